@@ -1,0 +1,5 @@
+"""``python -m rplang`` is the ``rp`` command."""
+
+from rplang.cli import entry
+
+entry()

@@ -1,0 +1,73 @@
+"""The Python API behind the CLI: load a program, check it, run it.
+
+    >>> loaded = load("programs/pickup_rod.rp")          # doctest: +SKIP
+    >>> report = run(loaded, executions=100, seed=1)     # doctest: +SKIP
+
+``load`` parses and checks against a backend's sensors, actions and taught
+poses, raising :class:`~rplang.errors.RpError` (with every problem) on a bad
+program; ``run`` executes it and returns the :class:`Report`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from rplang import backends
+from rplang.backends.base import Backend
+from rplang.builtins import Builtin, registry
+from rplang.checker import Program, check
+from rplang.errors import UsageError
+from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter, Report
+from rplang.parser import parse
+
+
+@dataclass
+class Loaded:
+    """A checked program with the backend and built-ins it was checked against."""
+
+    program: Program
+    backend: Backend
+    builtins: dict[str, Builtin]
+    source: str
+
+
+def read_source(path: str | Path) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UsageError(f"cannot read '{path}': no such file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise UsageError(f"cannot read '{path}': {error}") from None
+
+
+def load_source(
+    source: str,
+    file: str = "<string>",
+    *,
+    backend: Backend | None = None,
+    entry: str | None = None,
+) -> Loaded:
+    """Parse and check program text."""
+    backend = backend if backend is not None else backends.create()
+    builtins = registry(backend)
+    program = check(parse(source, file), builtins, backend.poses(), entry)
+    return Loaded(program, backend, builtins, source)
+
+
+def load(path: str | Path, *, backend: Backend | None = None, entry: str | None = None) -> Loaded:
+    """Read, parse and check a ``.rp`` file."""
+    return load_source(read_source(path), str(path), backend=backend, entry=entry)
+
+
+def run(
+    loaded: Loaded,
+    executions: int = 1,
+    *,
+    out: Callable[[str], None] = print,
+    max_steps: int = DEFAULT_MAX_STEPS,
+) -> Report:
+    """Run a loaded program ``executions`` times on its backend."""
+    interpreter = Interpreter(loaded.program, loaded.backend, loaded.builtins, out=out, max_steps=max_steps)
+    return interpreter.run(executions)

@@ -1,0 +1,51 @@
+"""Backends by name: the built-in ones, and third-party ones from entry points.
+
+A third-party package registers ``name = "module:factory"`` in the entry
+point group ``rplang.backends``; ``factory(**options)`` returns a
+:class:`~rplang.backends.base.Backend`. Until the simulator lands, the
+default backend is the recording fake.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from importlib.metadata import entry_points
+from typing import Any
+
+from rplang.backends.base import ActionInfo, Backend, BackendError, SensorInfo
+from rplang.errors import UsageError
+
+DEFAULT_BACKEND = "fake"
+ENTRY_POINT_GROUP = "rplang.backends"
+
+
+def _fake(**options: Any) -> Backend:
+    from rplang.backends.fake import FakeBackend
+
+    return FakeBackend(seed=options.get("seed"))
+
+
+BUILTIN: dict[str, Callable[..., Backend]] = {"fake": _fake}
+
+
+def available() -> list[str]:
+    """Names of every backend that can be created."""
+    names = set(BUILTIN)
+    names.update(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
+    return sorted(names)
+
+
+def create(name: str = DEFAULT_BACKEND, **options: Any) -> Backend:
+    """Create the backend called ``name``; unknown names are a usage error."""
+    factory = BUILTIN.get(name)
+    if factory is None:
+        for ep in entry_points(group=ENTRY_POINT_GROUP):
+            if ep.name == name:
+                factory = ep.load()
+                break
+    if factory is None:
+        raise UsageError(f"unknown backend '{name}' (available: {', '.join(available())})")
+    return factory(**options)
+
+
+__all__ = ["ActionInfo", "Backend", "BackendError", "SensorInfo", "available", "create"]

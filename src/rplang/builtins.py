@@ -1,0 +1,245 @@
+"""The language's built-ins, bound to the engine and the backend.
+
+A :class:`Builtin` carries what the checker needs (arity, parameter and
+result types) and what the interpreter calls. :func:`registry` makes a fresh
+dictionary per run — standard functions, the engine's functions, and the
+backend's sensors and actions — so a caller can add or replace entries
+without touching module state (a test can swap one sensor for a script).
+
+A built-in raises :class:`BuiltinError` (or the backend's
+:class:`~rplang.backends.base.BackendError`); the interpreter attaches the
+call's position.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+from rplang.backends.base import Backend, BackendError
+from rplang.engine.calibration import Calibration, CalibrationError
+from rplang.geometry import Pose
+from rplang.values import ANY, BOOL, MAPPING, NONE, NUMBER, POSE, STRING, MappingValue, Value
+
+#: Readings averaged to measure a reference signal s_ref.
+REFERENCE_SAMPLES = 10
+
+
+class BuiltinError(Exception):
+    """A built-in was used wrongly at run time."""
+
+
+class Runtime(Protocol):
+    """What a built-in may use of the running interpreter."""
+
+    backend: Backend
+    engine: EngineBinding
+
+
+Impl = Callable[[Runtime, Sequence[Value]], Value]
+
+
+@dataclass(frozen=True, slots=True)
+class Builtin:
+    """A callable name: arity, static types, implementation, doc."""
+
+    name: str
+    params: tuple[str, ...]  # static type of each parameter (ANY to skip the check)
+    returns: str
+    impl: Impl
+    doc: str = ""
+    optional: int = 0  # how many trailing params may be left out
+
+    @property
+    def min_args(self) -> int:
+        return len(self.params) - self.optional
+
+    @property
+    def max_args(self) -> int:
+        return len(self.params)
+
+
+# ---- the engine, bound to a backend ------------------------------------------------
+
+
+class EngineBinding:
+    """The engine's state for one run: a calibration per mapping, and Case 2 bases."""
+
+    def __init__(self, backend: Backend, poses: dict[str, Pose]) -> None:
+        self.backend = backend
+        self.poses = poses
+        self.calibrations: dict[str, Calibration] = {}
+        self._bases: dict[str, Pose] = {}
+
+    def calibration(self, mapping: MappingValue) -> Calibration:
+        cal = self.calibrations.get(mapping.name)
+        if cal is None:
+            cal = self.calibrations[mapping.name] = Calibration(mapping.spec)
+        if cal.s_ref is None:
+            self.measure_reference(cal)
+        return cal
+
+    def measure_reference(self, cal: Calibration) -> None:
+        """s_ref: the signal with the object at the reference, averaged."""
+        readings = self.backend.measure_reference(cal.spec.sensors.sensors, REFERENCE_SAMPLES)
+        s_ref = sum(k * readings[name] for name, k in cal.spec.sensors.terms)
+        cal.set_reference(s_ref, self.backend.time())
+
+    def start_execution(self, number: int) -> None:
+        self._bases.clear()
+        for cal in self.calibrations.values():
+            cal.start_execution(number)
+
+    def signal(self, cal: Calibration) -> float:
+        """The mapping's signal relative to s_ref, averaged over SAMPLES readings."""
+        spec = cal.spec
+        total = 0.0
+        for _ in range(spec.samples):
+            total += sum(k * self.backend.read(name) for name, k in spec.sensors.terms)
+        assert cal.s_ref is not None
+        return total / spec.samples - cal.s_ref
+
+    def frame(self, cal: Calibration) -> Pose:
+        return self.poses[cal.spec.position]
+
+    def get_correction(self, mapping: MappingValue) -> Pose:
+        cal = self.calibration(mapping)
+        spec, frame = cal.spec, self.frame(cal)
+        signal = self.signal(cal)
+        if not spec.modifies:
+            return frame.moved(frame, spec.kind, spec.axis, cal.locate(signal))
+        base = self._bases.setdefault(spec.name, self.backend.pose())
+        try:
+            correction, done = cal.step(signal, self.backend.time())
+        except CalibrationError as error:
+            raise BuiltinError(str(error)) from None
+        if done:
+            self._bases.pop(spec.name, None)
+        return base.moved(frame, spec.kind, spec.axis, correction)
+
+    def update(self, mapping: MappingValue, pose: Pose) -> None:
+        cal = self.calibration(mapping)
+        if cal.spec.modifies:
+            raise BuiltinError(
+                f"update({mapping.name}, ...) is for mappings with MODIFIES FALSE; "
+                f"{mapping.name} learns from its corrective motions by itself"
+            )
+        frame = self.frame(cal)
+        try:
+            cal.update(pose.offset_along(frame, cal.spec.kind, cal.spec.axis), self.backend.time())
+        except CalibrationError as error:
+            raise BuiltinError(str(error)) from None
+
+    def at_reference(self, mapping: MappingValue) -> bool:
+        cal = self.calibration(mapping)
+        done = cal.settle(self.signal(cal), self.backend.time())
+        if done:
+            self._bases.pop(mapping.name, None)
+        return done
+
+
+# ---- implementations ----------------------------------------------------------------
+
+
+def _num(value: Value) -> float:
+    assert isinstance(value, float | int) and not isinstance(value, bool)
+    return float(value)
+
+
+def _mapping(value: Value) -> MappingValue:
+    assert isinstance(value, MappingValue)
+    return value
+
+
+def _pose(value: Value) -> Pose:
+    assert isinstance(value, Pose)
+    return value
+
+
+def _sqrt(rt: Runtime, args: Sequence[Value]) -> Value:
+    x = _num(args[0])
+    if x < 0:
+        raise BuiltinError(f"sqrt of a negative number ({x:g})")
+    return math.sqrt(x)
+
+
+def _round(rt: Runtime, args: Sequence[Value]) -> Value:
+    digits = int(_num(args[1])) if len(args) > 1 else 0
+    return float(round(_num(args[0]), digits))
+
+
+def _atan2(rt: Runtime, args: Sequence[Value]) -> Value:
+    return math.degrees(math.atan2(_num(args[0]), _num(args[1])))
+
+
+def _unary(fn: Callable[[float], float]) -> Impl:
+    return lambda rt, args: fn(_num(args[0]))
+
+
+STANDARD: tuple[Builtin, ...] = (
+    Builtin("abs", (NUMBER,), NUMBER, _unary(abs), "absolute value"),
+    Builtin("sqrt", (NUMBER,), NUMBER, _sqrt, "square root"),
+    Builtin("min", (NUMBER, NUMBER), NUMBER, lambda rt, a: min(_num(a[0]), _num(a[1])), "the smaller"),
+    Builtin("max", (NUMBER, NUMBER), NUMBER, lambda rt, a: max(_num(a[0]), _num(a[1])), "the larger"),
+    Builtin("round", (NUMBER, NUMBER), NUMBER, _round, "round(x) or round(x, digits)", optional=1),
+    Builtin("floor", (NUMBER,), NUMBER, _unary(lambda x: float(math.floor(x))), "round down"),
+    Builtin("sin", (NUMBER,), NUMBER, _unary(lambda d: math.sin(math.radians(d))), "sine of degrees"),
+    Builtin("cos", (NUMBER,), NUMBER, _unary(lambda d: math.cos(math.radians(d))), "cosine of degrees"),
+    Builtin("tan", (NUMBER,), NUMBER, _unary(lambda d: math.tan(math.radians(d))), "tangent of degrees"),
+    Builtin("atan2", (NUMBER, NUMBER), NUMBER, _atan2, "angle of (x, y) in degrees: atan2(y, x)"),
+    Builtin(
+        "distance", (POSE, POSE), NUMBER,
+        lambda rt, a: _pose(a[0]).distance_to(_pose(a[1])), "distance between two poses (mm)",
+    ),
+    Builtin("time", (), NUMBER, lambda rt, a: rt.backend.time(), "the cell's clock (s)"),
+    Builtin(
+        "getCorrection", (MAPPING,), POSE, lambda rt, a: rt.engine.get_correction(_mapping(a[0])),
+        "the corrected pose for the mapping's current signal",
+    ),
+    Builtin(
+        "update", (MAPPING, POSE), NONE,
+        lambda rt, a: rt.engine.update(_mapping(a[0]), _pose(a[1])),
+        "add a data tuple: the object was found at this pose (MODIFIES FALSE)",
+    ),
+    Builtin(
+        "atReference", (MAPPING,), BOOL, lambda rt, a: rt.engine.at_reference(_mapping(a[0])),
+        "is the mapping's signal within SNR of s_ref? (closes a correction sequence)",
+    ),
+    Builtin(
+        "signal", (MAPPING,), NUMBER,
+        lambda rt, a: rt.engine.signal(rt.engine.calibration(_mapping(a[0]))),
+        "the mapping's current signal relative to s_ref",
+    ),
+)
+
+_RESULT_TYPES = {"none": NONE, "number": NUMBER, "bool": BOOL, "string": STRING, "pose": POSE}
+
+
+def _sensor(name: str) -> Impl:
+    return lambda rt, args: rt.backend.read(name)
+
+
+def _action(name: str) -> Impl:
+    def call(rt: Runtime, args: Sequence[Value]) -> Value:
+        result = rt.backend.act(name, [a for a in args if not isinstance(a, MappingValue)])
+        return result
+
+    return call
+
+
+def registry(backend: Backend) -> dict[str, Builtin]:
+    """A fresh registry: standard built-ins, then the backend's sensors and actions."""
+    table = {b.name: b for b in STANDARD}
+    for sensor in backend.sensors().values():
+        table[sensor.name] = Builtin(sensor.name, (), NUMBER, _sensor(sensor.name), f"read sensor {sensor.name}")
+    for action in backend.actions().values():
+        table[action.name] = Builtin(
+            action.name, (ANY,) * action.arity, _RESULT_TYPES.get(action.returns, ANY),
+            _action(action.name), action.doc,
+        )
+    return table
+
+
+__all__ = ["BackendError", "Builtin", "BuiltinError", "EngineBinding", "Runtime", "registry"]

@@ -1,0 +1,297 @@
+"""The mapping specification and its schema (the paper's Table 1, and more).
+
+A mapping names the reference pose (POSITION, also the task frame), the
+DIMENSION in which the change occurs, the SENSORS whose (combined) signal
+observes it, the SNR below which a change is not recognised, whether a robot
+motion alters the signal (MODIFIES), and the RANGE every correction is
+clamped to. Optional rows tune the engine.
+
+The language hands rows over as *neutral values*, so this module never sees
+a syntax tree:
+
+* numbers are ``float`` (already in mm, deg or s), truth values ``bool``,
+  strings ``str``;
+* a bare name is a :class:`Symbol`;
+* a linear expression of names (``Sensor1 - Sensor2``, ``0.5 * S``) is a
+  :class:`LinearCombination`;
+* ``[a, b]`` is a ``list``, ``(a, b)`` a ``tuple``.
+
+:func:`validate_row` checks one row and returns the fields it sets; it raises
+:class:`SpecError` whose ``index`` says which value of the row is wrong, so
+the language can point at it. :data:`ROWS` is the schema the checker uses.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class SpecError(ValueError):
+    """A mapping row is wrong. ``index`` is the offending value's position, if any."""
+
+    def __init__(self, message: str, index: int | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.index = index
+
+
+@dataclass(frozen=True, slots=True)
+class Symbol:
+    """A bare name written in a mapping row."""
+
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class LinearCombination:
+    """``Σ coefficient · sensor`` — the mapping's signal before s_ref is taken off."""
+
+    terms: tuple[tuple[str, float], ...]
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.terms)
+
+    def __str__(self) -> str:
+        parts = []
+        for i, (name, k) in enumerate(self.terms):
+            sign = "-" if k < 0 else ("+" if i else "")
+            mag = "" if abs(k) == 1 else f"{abs(k):g} * "
+            parts.append(f"{sign} {mag}{name}".strip() if i else f"{sign}{mag}{name}")
+        return " ".join(parts)
+
+
+Value = float | bool | str | Symbol | LinearCombination | list[Any] | tuple[Any, ...]
+
+ESTIMATORS = ("linear",)
+KINDS = ("TRANSLATION", "ROTATION")
+AXES = ("X", "Y", "Z")
+
+
+@dataclass(frozen=True, slots=True)
+class MappingSpec:
+    """A validated mapping. Lengths in mm, angles in degrees, times in seconds."""
+
+    name: str
+    position: str  # name of the reference pose p_ref (the task frame)
+    kind: str  # "TRANSLATION" or "ROTATION"
+    axis: str  # "X", "Y" or "Z" of the task frame
+    sensors: LinearCombination
+    snr: float  # signal units (e.g. ADC counts)
+    modifies: bool
+    range: tuple[float, float]  # mm or deg
+    estimator: str = "linear"
+    initial_slope: float = 1.0  # signal units per mm or deg
+    initial_table: tuple[tuple[float, float], ...] = ()
+    tolerance: float | None = None  # mm or deg; None: derived (see tolerance_value)
+    samples: int = 1
+    max_corrections: int = 20
+    window: int | None = None
+    age: float | None = None  # s
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def unit(self) -> str:
+        return "mm" if self.kind == "TRANSLATION" else "deg"
+
+    def tolerance_value(self) -> float:
+        """The hit tolerance: the TOLERANCE row, else the offset the SNR hides.
+
+        A signal change below SNR is not recognised, so an estimate cannot be
+        judged finer than SNR / |slope|; with the initial slope that is the
+        default, floored at 1 mm (or 1 deg).
+        """
+        if self.tolerance is not None:
+            return self.tolerance
+        return max(1.0, self.snr / abs(self.initial_slope))
+
+    def clamp(self, correction: float) -> float:
+        low, high = self.range
+        return min(high, max(low, correction))
+
+
+# ---- row parsers ------------------------------------------------------------------
+
+
+def _number(value: Value, what: str, index: int = 0) -> float:
+    if isinstance(value, bool) or not isinstance(value, float | int):
+        raise SpecError(f"expected {what}, got {_show(value)}", index)
+    if not math.isfinite(value):
+        raise SpecError(f"expected a finite {what}", index)
+    return float(value)
+
+
+def _show(value: Value) -> str:
+    if isinstance(value, Symbol):
+        return f"the name '{value.name}'"
+    if isinstance(value, bool):
+        return "TRUE" if value else "FALSE"
+    if isinstance(value, LinearCombination):
+        return f"'{value}'"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, tuple):
+        return "a tuple"
+    if isinstance(value, str):
+        return f'"{value}"'
+    return f"{value:g}"
+
+
+def _count(values: Sequence[Value], n: int, what: str) -> None:
+    if len(values) != n:
+        raise SpecError(f"expected {what}", n if len(values) > n else None)
+
+
+def _position(values: Sequence[Value]) -> dict[str, Any]:
+    _count(values, 1, "the name of a POSE")
+    if not isinstance(values[0], Symbol):
+        raise SpecError(f"expected the name of a POSE, got {_show(values[0])}", 0)
+    return {"position": values[0].name}
+
+
+def _dimension(values: Sequence[Value]) -> dict[str, Any]:
+    expected = "TRANSLATION X|Y|Z or ROTATION X|Y|Z"
+    _count(values, 2, expected)
+    kind, axis = values
+    if not isinstance(kind, Symbol) or kind.name.upper() not in KINDS:
+        raise SpecError(f"expected {expected}, got {_show(kind)}", 0)
+    if not isinstance(axis, Symbol) or axis.name.upper() not in AXES:
+        raise SpecError(f"expected the axis X, Y or Z, got {_show(axis)}", 1)
+    return {"kind": kind.name.upper(), "axis": axis.name.upper()}
+
+
+def _sensors(values: Sequence[Value]) -> dict[str, Any]:
+    expected = "a sensor or a linear combination of sensors (e.g. Sensor1 - Sensor2)"
+    _count(values, 1, expected)
+    value = values[0]
+    if isinstance(value, Symbol):
+        value = LinearCombination(((value.name, 1.0),))
+    if not isinstance(value, LinearCombination) or not value.terms:
+        raise SpecError(f"expected {expected}, got {_show(value)}", 0)
+    return {"sensors": value}
+
+
+def _snr(values: Sequence[Value]) -> dict[str, Any]:
+    _count(values, 1, "one positive number")
+    snr = _number(values[0], "a positive number")
+    if snr <= 0:
+        raise SpecError(f"expected a positive number, got {snr:g}", 0)
+    return {"snr": snr}
+
+
+def _modifies(values: Sequence[Value]) -> dict[str, Any]:
+    _count(values, 1, "TRUE or FALSE")
+    if not isinstance(values[0], bool):
+        raise SpecError(f"expected TRUE or FALSE, got {_show(values[0])}", 0)
+    return {"modifies": values[0]}
+
+
+def _range(values: Sequence[Value]) -> dict[str, Any]:
+    expected = "an interval [low, high] with low < 0 < high"
+    _count(values, 1, expected)
+    value = values[0]
+    if not isinstance(value, list) or len(value) != 2:
+        raise SpecError(f"expected {expected}, got {_show(value)}", 0)
+    low, high = (_number(v, "a number", 0) for v in value)
+    if not low < 0 < high:
+        raise SpecError(f"expected {expected}, got [{low:g}, {high:g}]", 0)
+    return {"range": (low, high)}
+
+
+def _estimator(values: Sequence[Value]) -> dict[str, Any]:
+    expected = "one of " + ", ".join(ESTIMATORS)
+    _count(values, 1, expected)
+    value = values[0]
+    if not isinstance(value, Symbol) or value.name.lower() not in ESTIMATORS:
+        raise SpecError(f"expected {expected}, got {_show(value)}", 0)
+    return {"estimator": value.name.lower()}
+
+
+def _initial(values: Sequence[Value]) -> dict[str, Any]:
+    expected = "SLOPE k or TABLE [(x, s), ...]"
+    if len(values) != 2 or not isinstance(values[0], Symbol):
+        raise SpecError(f"expected {expected}", 0 if values else None)
+    how = values[0].name.upper()
+    if how == "SLOPE":
+        slope = _number(values[1], "a non-zero slope", 1)
+        if slope == 0:
+            raise SpecError("expected a non-zero slope", 1)
+        return {"initial_slope": slope}
+    if how == "TABLE":
+        table = values[1]
+        if not isinstance(table, list) or not table:
+            raise SpecError("expected a list of (x, s) pairs", 1)
+        pairs = []
+        for item in table:
+            if not isinstance(item, tuple) or len(item) != 2:
+                raise SpecError("expected each entry of the TABLE to be a pair (x, s)", 1)
+            pairs.append((_number(item[0], "a number", 1), _number(item[1], "a number", 1)))
+        return {"initial_table": tuple(pairs)}
+    raise SpecError(f"expected {expected}, got {_show(values[0])}", 0)
+
+
+def _positive(name: str, integer: bool) -> Callable[[Sequence[Value]], dict[str, Any]]:
+    what = "a positive whole number" if integer else "a positive number"
+
+    def parse(values: Sequence[Value]) -> dict[str, Any]:
+        _count(values, 1, what)
+        number = _number(values[0], what)
+        if number <= 0 or (integer and number != int(number)):
+            raise SpecError(f"expected {what}, got {number:g}", 0)
+        return {name: int(number) if integer else number}
+
+    return parse
+
+
+@dataclass(frozen=True, slots=True)
+class RowSchema:
+    """One row of the schema: whether it is required, how it parses, what it means."""
+
+    parse: Callable[[Sequence[Value]], dict[str, Any]]
+    required: bool
+    doc: str
+
+
+ROWS: dict[str, RowSchema] = {
+    "POSITION": RowSchema(_position, True, "reference pose p_ref; also the task frame"),
+    "DIMENSION": RowSchema(_dimension, True, "TRANSLATION X|Y|Z or ROTATION X|Y|Z of the task frame"),
+    "SENSORS": RowSchema(_sensors, True, "one sensor or a linear combination of sensors"),
+    "SNR": RowSchema(_snr, True, "a change is recognised when |s - s_ref| > SNR"),
+    "MODIFIES": RowSchema(_modifies, True, "does a robot motion alter the signal?"),
+    "RANGE": RowSchema(_range, True, "every correction is clamped to [low, high] (mm or deg)"),
+    "ESTIMATOR": RowSchema(_estimator, False, "how f_est is fitted to S (default linear)"),
+    "INITIAL": RowSchema(_initial, False, "SLOPE k (default 1, the bisecting line) or TABLE [(x, s), ...]"),
+    "TOLERANCE": RowSchema(_positive("tolerance", False), False, "how close counts as a hit (mm or deg)"),
+    "SAMPLES": RowSchema(_positive("samples", True), False, "readings averaged per signal"),
+    "MAXCORRECTIONS": RowSchema(_positive("max_corrections", True), False, "corrective motions allowed (default 20)"),
+    "WINDOW": RowSchema(_positive("window", True), False, "keep only the newest n tuples"),
+    "AGE": RowSchema(_positive("age", False), False, "keep only tuples younger than this (s)"),
+}
+
+
+def validate_row(key: str, values: Sequence[Value]) -> dict[str, Any]:
+    """Check one row against :data:`ROWS`; return the fields it sets."""
+    schema = ROWS.get(key.upper())
+    if schema is None:
+        raise SpecError(f"unknown mapping row '{key}'")
+    return schema.parse(values)
+
+
+def missing_rows(keys: Sequence[str]) -> list[str]:
+    """The required rows not among ``keys``, in schema order."""
+    present = {k.upper() for k in keys}
+    return [k for k, s in ROWS.items() if s.required and k not in present]
+
+
+def build_spec(name: str, rows: Mapping[str, Sequence[Value]]) -> MappingSpec:
+    """Validate every row and build the spec; raises the first :class:`SpecError`."""
+    missing = missing_rows(list(rows))
+    if missing:
+        raise SpecError(f"mapping '{name}' lacks the row{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    fields: dict[str, Any] = {}
+    for key, values in rows.items():
+        fields.update(validate_row(key, values))
+    return MappingSpec(name=name, **fields)

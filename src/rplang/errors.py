@@ -1,0 +1,128 @@
+"""Positions and the error tree.
+
+Every error that a user can cause is an :class:`RpError`. It knows its exit
+code and, where the mistake has a place in a file, its :class:`Span`. Errors
+never hold a copy of the source: the CLI attaches the text when it formats
+the message (:func:`format_diagnostic`), so the same error object serves the
+command line, the pytest plugin and the Python API.
+
+Exit codes follow the BSD ``sysexits`` convention the jlox test suite uses:
+64 usage, 65 bad program or configuration, 70 runtime failure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+EX_OK = 0
+EX_USAGE = 64
+EX_DATAERR = 65
+EX_SOFTWARE = 70
+
+
+@dataclass(frozen=True, slots=True)
+class Span:
+    """A region of a source file: 1-based lines and columns, end exclusive."""
+
+    file: str
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+
+class RpError(Exception):
+    """Base of every error a user can cause; shows itself, knows its exit code."""
+
+    exit_code = EX_SOFTWARE
+    kind = "error"
+
+    def __init__(self, message: str, span: Span | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.span = span
+
+    def __str__(self) -> str:
+        return f"{self.span}: {self.message}" if self.span else self.message
+
+    def diagnostics(self) -> Sequence[RpError]:
+        """The individual messages this error stands for (one, or many)."""
+        return (self,)
+
+
+class UsageError(RpError):
+    """The command line was wrong (exit 64)."""
+
+    exit_code = EX_USAGE
+
+
+class ProgramError(RpError):
+    """The program text is wrong: syntax or static check (exit 65)."""
+
+    exit_code = EX_DATAERR
+
+
+class RpSyntaxError(ProgramError):
+    """The program does not parse."""
+
+
+class CheckError(ProgramError):
+    """A static check failed before anything moved."""
+
+
+class ConfigError(RpError):
+    """A configuration (cell file, store, backend option) is wrong (exit 65)."""
+
+    exit_code = EX_DATAERR
+
+
+class RpRuntimeError(RpError):
+    """The program failed while it ran (exit 70); the robot has been stopped."""
+
+    exit_code = EX_SOFTWARE
+
+
+class ErrorList(ProgramError):
+    """Several errors found at once (the checker reports all of them)."""
+
+    def __init__(self, errors: Iterable[RpError]) -> None:
+        self.errors = sorted(
+            errors,
+            key=lambda e: (e.span.file, e.span.line, e.span.column) if e.span else ("", 0, 0),
+        )
+        count = len(self.errors)
+        super().__init__(f"{count} error{'s' if count != 1 else ''} found")
+        if any(e.exit_code != EX_DATAERR for e in self.errors):
+            self.exit_code = max(e.exit_code for e in self.errors)
+
+    def diagnostics(self) -> Sequence[RpError]:
+        return self.errors
+
+
+def format_diagnostic(error: RpError, source: str | None = None) -> str:
+    """Format one error like a compiler: location, message, line and caret.
+
+    ``source`` is the whole text of ``error.span.file``; without it only the
+    first line is produced.
+    """
+    span = error.span
+    head = f"{span}: {error.kind}: {error.message}" if span else f"rp: {error.kind}: {error.message}"
+    if span is None or source is None:
+        return head
+    lines = source.splitlines()
+    if not 1 <= span.line <= len(lines):
+        return head
+    text = lines[span.line - 1].replace("\t", " ")
+    number = str(span.line)
+    gutter = " " * len(number)
+    if span.end_line == span.line and span.end_column > span.column:
+        width = span.end_column - span.column
+    else:
+        width = max(1, len(text) - span.column + 1) if span.end_line > span.line else 1
+    width = max(1, min(width, max(1, len(text) - span.column + 1)))
+    caret = " " * (span.column - 1) + "^" * width
+    return f"{head}\n {number} | {text}\n {gutter} | {caret}"

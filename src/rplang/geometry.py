@@ -1,0 +1,163 @@
+"""Poses: a position in mm and a KUKA-style orientation (A, B, C) in degrees.
+
+A about Z, B about Y, C about X, applied as R = Rz(A) Ry(B) Rx(C). Pure
+Python (no numpy) because poses are built on every MOVE and a start-up
+without numpy keeps ``rp check`` fast.
+
+Two kinds of arithmetic, kept apart on purpose:
+
+* ``pose + offset`` and ``pose - pose`` are component-wise, the way a robot
+  programmer reads ``p_pickup + {z: 50}``; angle differences are wrapped
+  to (-180, 180].
+* :meth:`Pose.moved` and :meth:`Pose.offset_along` move along one axis of a
+  *task frame* (the mapping's POSITION), which is what corrections need.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+Matrix = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+COMPONENTS = ("x", "y", "z", "a", "b", "c")
+#: Tolerances for pose equality: 0.01 mm and 0.01 degrees.
+POSITION_TOLERANCE_MM = 0.01
+ANGLE_TOLERANCE_DEG = 0.01
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+
+
+def wrap_deg(angle: float) -> float:
+    """An angle in degrees wrapped to (-180, 180]."""
+    wrapped = math.fmod(angle, 360.0)
+    if wrapped <= -180.0:
+        wrapped += 360.0
+    elif wrapped > 180.0:
+        wrapped -= 360.0
+    return wrapped
+
+
+def _rot(axis: int, deg: float) -> Matrix:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    if axis == 0:
+        return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
+    if axis == 1:
+        return ((c, 0.0, s), (0.0, 1.0, 0.0), (-s, 0.0, c))
+    return ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
+
+
+def _mul(p: Matrix, q: Matrix) -> Matrix:
+    rows = tuple(tuple(sum(p[i][k] * q[k][j] for k in range(3)) for j in range(3)) for i in range(3))
+    return rows  # type: ignore[return-value]
+
+
+def _transpose(p: Matrix) -> Matrix:
+    return tuple(tuple(p[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """A Cartesian pose: x, y, z in mm; a, b, c in degrees."""
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    a: float = 0.0
+    b: float = 0.0
+    c: float = 0.0
+
+    ZERO: ClassVar[Pose]
+
+    def component(self, name: str) -> float:
+        value: float = getattr(self, name)
+        return value
+
+    def __add__(self, other: Pose) -> Pose:
+        return Pose(
+            self.x + other.x, self.y + other.y, self.z + other.z,
+            wrap_deg(self.a + other.a), wrap_deg(self.b + other.b), wrap_deg(self.c + other.c),
+        )
+
+    def __sub__(self, other: Pose) -> Pose:
+        return Pose(
+            self.x - other.x, self.y - other.y, self.z - other.z,
+            wrap_deg(self.a - other.a), wrap_deg(self.b - other.b), wrap_deg(self.c - other.c),
+        )
+
+    def __neg__(self) -> Pose:
+        return Pose.ZERO - self
+
+    def scaled(self, factor: float) -> Pose:
+        return Pose(*(factor * v for v in self.values()))
+
+    def values(self) -> tuple[float, float, float, float, float, float]:
+        return (self.x, self.y, self.z, self.a, self.b, self.c)
+
+    def close_to(self, other: Pose) -> bool:
+        """Equal within 0.01 mm per axis and 0.01 degrees per angle."""
+        d = self - other
+        return (
+            max(abs(d.x), abs(d.y), abs(d.z)) <= POSITION_TOLERANCE_MM
+            and max(abs(d.a), abs(d.b), abs(d.c)) <= ANGLE_TOLERANCE_DEG
+        )
+
+    def distance_to(self, other: Pose) -> float:
+        """Straight-line distance between the positions, in mm."""
+        return math.dist((self.x, self.y, self.z), (other.x, other.y, other.z))
+
+    def rotation(self) -> Matrix:
+        return _mul(_mul(_rot(2, self.a), _rot(1, self.b)), _rot(0, self.c))
+
+    @staticmethod
+    def from_rotation(x: float, y: float, z: float, r: Matrix) -> Pose:
+        b = math.degrees(math.asin(max(-1.0, min(1.0, -r[2][0]))))
+        if abs(r[2][0]) < 1.0 - 1e-12:
+            a = math.degrees(math.atan2(r[1][0], r[0][0]))
+            c = math.degrees(math.atan2(r[2][1], r[2][2]))
+        else:  # gimbal lock: B = ±90°, put everything into A
+            a = math.degrees(math.atan2(-r[0][1], r[1][1]))
+            c = 0.0
+        return Pose(x, y, z, a, b, c)
+
+    def moved(self, frame: Pose, kind: str, axis: str, amount: float) -> Pose:
+        """This pose moved by ``amount`` (mm or deg) along/about an axis of ``frame``.
+
+        ``kind`` is ``"TRANSLATION"`` or ``"ROTATION"``, ``axis`` ``"X"``, ``"Y"``
+        or ``"Z"``. A rotation turns the orientation about the frame's axis and
+        keeps the position (the tool point turns in place).
+        """
+        k = _AXES[axis]
+        rf = frame.rotation()
+        if kind == "TRANSLATION":
+            return Pose(
+                self.x + rf[0][k] * amount, self.y + rf[1][k] * amount, self.z + rf[2][k] * amount,
+                self.a, self.b, self.c,
+            )
+        turn = _mul(_mul(rf, _rot(k, amount)), _transpose(rf))
+        return Pose.from_rotation(self.x, self.y, self.z, _mul(turn, self.rotation()))
+
+    def offset_along(self, frame: Pose, kind: str, axis: str) -> float:
+        """How far this pose lies from ``frame`` along/about one of its axes (mm or deg)."""
+        k = _AXES[axis]
+        rf = frame.rotation()
+        if kind == "TRANSLATION":
+            delta = (self.x - frame.x, self.y - frame.y, self.z - frame.z)
+            return sum(rf[i][k] * delta[i] for i in range(3))
+        relative = _mul(_transpose(rf), self.rotation())
+        i, j = [n for n in range(3) if n != k]
+        # For a rotation about axis k, R[j][i] = sin θ and R[i][i] = cos θ (X: y,z; Y: z,x; Z: x,y).
+        if k == 1:
+            i, j = j, i
+        return math.degrees(math.atan2(relative[j][i], relative[i][i]))
+
+    def __str__(self) -> str:
+        return "{" + ", ".join(f"{n}: {_fmt(v)}" for n, v in zip(COMPONENTS, self.values(), strict=True)) + "}"
+
+
+def _fmt(value: float) -> str:
+    text = f"{value:.3f}".rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
+
+
+Pose.ZERO = Pose()

@@ -1,0 +1,396 @@
+"""Tree-walking evaluation of a checked program.
+
+Scopes: each routine call gets a dictionary of locals (parameters and the
+variables it assigns); constants, poses, mappings and routines are global.
+A variable exists from its first assignment; reading it earlier is a
+runtime error at the use.
+
+Safety nets, each ending with a clear error and never a Python traceback:
+
+* a step budget per execution (default 1,000,000 statements) names the
+  innermost loop running when it is exhausted — an endless ``DO … WHILE
+  TRUE`` ends at its own line;
+* a call-depth limit turns runaway recursion into an error at the call;
+* every failure tells the backend to stop before the error leaves
+  :meth:`Interpreter.run`.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from rplang import ast
+from rplang.backends.base import Backend, BackendError
+from rplang.builtins import Builtin, BuiltinError, EngineBinding
+from rplang.checker import Program
+from rplang.errors import RpError, RpRuntimeError, Span
+from rplang.geometry import COMPONENTS, Pose
+from rplang.values import MappingValue, Value, numbers_equal, show, type_name
+
+DEFAULT_MAX_STEPS = 1_000_000
+MAX_CALL_DEPTH = 200
+_PYTHON_RECURSION_LIMIT = 20_000
+
+
+class _ReturnSignal(Exception):
+    def __init__(self, value: Value) -> None:
+        self.value = value
+
+
+class _HaltSignal(Exception):
+    def __init__(self, span: Span) -> None:
+        self.span = span
+
+
+@dataclass
+class ExecutionRecord:
+    """What one execution of the entry program did."""
+
+    number: int
+    steps: int
+    moves: int
+    mappings: dict[str, dict[str, Any]]
+
+
+@dataclass
+class Report:
+    """The result of a run: every execution, and how it ended."""
+
+    program: str
+    entry: str
+    backend: str
+    executions: list[ExecutionRecord] = field(default_factory=list)
+    halted: str | None = None  # "file:line" of a HALT, if one stopped the run
+    tuples: dict[str, int] = field(default_factory=dict)
+
+    def hit_rate(self, mapping: str) -> float | None:
+        hits = [e.mappings[mapping]["hit"] for e in self.executions if e.mappings.get(mapping, {}).get("hit") is not None]
+        return sum(hits) / len(hits) if hits else None
+
+
+class Interpreter:
+    """Runs a checked :class:`Program` on a backend."""
+
+    def __init__(
+        self,
+        program: Program,
+        backend: Backend,
+        builtins: dict[str, Builtin],
+        *,
+        out: Callable[[str], None] = print,
+        max_steps: int = DEFAULT_MAX_STEPS,
+    ) -> None:
+        self.program = program
+        self.backend = backend
+        self.builtins = builtins
+        self.out = out
+        self.max_steps = max_steps
+        self.globals: dict[str, Value] = dict(program.taught_poses)
+        self.engine = EngineBinding(backend, {})
+        self.steps = 0
+        self.moves = 0
+        self.depth = 0
+        self.loops: list[ast.Stmt] = []
+        self._exec: dict[type, Callable[[Any, dict[str, Value]], None]] = {
+            ast.Assign: self._assign, ast.Move: self._move, ast.If: self._if,
+            ast.DoWhile: self._do_while, ast.While: self._while, ast.For: self._for,
+            ast.CallStmt: self._call_stmt, ast.Return: self._return, ast.Wait: self._wait,
+            ast.Print: self._print, ast.Halt: self._halt,
+        }
+        self._eval: dict[type, Callable[[Any, dict[str, Value]], Value]] = {
+            ast.Number: lambda n, env: n.value, ast.String: lambda n, env: n.value,
+            ast.Bool: lambda n, env: n.value, ast.Here: lambda n, env: self._backend(n.span, backend.pose),
+            ast.Var: self._var, ast.Call: self._call, ast.PoseLiteral: self._pose_literal,
+            ast.Component: self._component, ast.Unary: self._unary, ast.Binary: self._binary,
+        }
+
+    # ---- running
+    def run(self, executions: int = 1) -> Report:
+        """Run the entry program ``executions`` times; stop the backend on any error."""
+        program = self.program
+        report = Report(program.file, program.entry.name, self.backend.name)
+        old_limit = sys.getrecursionlimit()
+        sys.setrecursionlimit(max(old_limit, _PYTHON_RECURSION_LIMIT))
+        try:
+            self._define_globals()
+            for spec in program.mappings.values():
+                self._backend(None, lambda s=spec: self.engine.calibration(MappingValue(s)))
+            for number in range(1, executions + 1):
+                self._backend(None, lambda n=number: self.backend.reset(n))
+                self.engine.start_execution(number)
+                self.steps = self.moves = 0
+                try:
+                    self._invoke(program.entry, [], program.entry.span)
+                except _HaltSignal as halt:
+                    report.halted = f"{halt.span.file}:{halt.span.line}"
+                finally:
+                    report.executions.append(self._record(number))
+                if report.halted:
+                    break
+        except RpError:
+            self._stop()
+            raise
+        except RecursionError:
+            self._stop()
+            raise RpRuntimeError("the program is nested too deeply to run", program.entry.span) from None
+        except BaseException:
+            self._stop()
+            raise
+        finally:
+            sys.setrecursionlimit(old_limit)
+        report.tuples = {name: len(cal.tuples) for name, cal in self.engine.calibrations.items()}
+        return report
+
+    def _record(self, number: int) -> ExecutionRecord:
+        mappings = {
+            name: {
+                "hit": cal.stats.hit, "corrections": cal.stats.corrections,
+                "updates": cal.stats.updates, "tuples_added": cal.stats.tuples_added,
+            }
+            for name, cal in self.engine.calibrations.items()
+        }
+        return ExecutionRecord(number, self.steps, self.moves, mappings)
+
+    def _stop(self) -> None:
+        try:
+            self.backend.stop()
+        except BackendError:  # pragma: no cover - a failing stop must not hide the error
+            pass
+
+    def _define_globals(self) -> None:
+        env: dict[str, Value] = {}
+        for const in self.program.constants:
+            self.globals[const.name] = self.eval(const.value, env)
+        for name, spec in self.program.mappings.items():
+            self.globals[name] = MappingValue(spec)
+        self.engine.poses = {n: v for n, v in self.globals.items() if isinstance(v, Pose)}
+
+    def _backend(self, span: Span | None, action: Callable[[], Any]) -> Any:
+        try:
+            return action()
+        except (BackendError, BuiltinError) as error:
+            raise RpRuntimeError(str(error), span) from None
+
+    # ---- routines
+    def _invoke(self, routine: ast.Routine, args: Sequence[Value], span: Span) -> Value:
+        if self.depth >= MAX_CALL_DEPTH:
+            raise RpRuntimeError(
+                f"calls nested {MAX_CALL_DEPTH} deep when calling '{routine.name}': "
+                "does a recursive FUNCTION or PROCEDURE lack a base case?",
+                span,
+            )
+        env: dict[str, Value] = {p.name: a for p, a in zip(routine.params, args, strict=True)}
+        self.depth += 1
+        try:
+            self.block(routine.body, env)
+        except _ReturnSignal as ret:
+            return ret.value
+        finally:
+            self.depth -= 1
+        if routine.kind == "FUNCTION":
+            raise RpRuntimeError(f"FUNCTION '{routine.name}' ended without RETURN", routine.name_span)
+        return None
+
+    # ---- statements
+    def block(self, body: tuple[ast.Stmt, ...], env: dict[str, Value]) -> None:
+        for stmt in body:
+            self.steps += 1
+            if self.steps > self.max_steps:
+                self._out_of_steps(stmt)
+            self._exec[type(stmt)](stmt, env)
+
+    def _out_of_steps(self, stmt: ast.Stmt) -> None:
+        where = self.loops[-1] if self.loops else stmt
+        what = {ast.DoWhile: "DO … WHILE loop", ast.While: "WHILE loop", ast.For: "FOR loop"}.get(type(where), "program")
+        raise RpRuntimeError(
+            f"step budget of {self.max_steps:,} statements exhausted in this {what}: "
+            "does it ever end? (raise the budget with --max-steps)",
+            where.span,
+        )
+
+    def _assign(self, node: ast.Assign, env: dict[str, Value]) -> None:
+        env[node.name] = self.eval(node.value, env)
+
+    def _move(self, node: ast.Move, env: dict[str, Value]) -> None:
+        target = self.eval(node.target, env)
+        if not isinstance(target, Pose):
+            raise RpRuntimeError(f"MOVE needs a pose, got a {type_name(target)}", node.target.span)
+        self._backend(node.span, lambda: self.backend.move(target, node.kind))
+        self.moves += 1
+
+    def _if(self, node: ast.If, env: dict[str, Value]) -> None:
+        if self._truth(node.condition, env, "IF"):
+            self.block(node.then, env)
+        elif node.otherwise is not None:
+            self.block(node.otherwise, env)
+
+    def _do_while(self, node: ast.DoWhile, env: dict[str, Value]) -> None:
+        self.loops.append(node)
+        try:
+            while True:
+                self.block(node.body, env)
+                if not self._truth(node.condition, env, "WHILE"):
+                    break
+                self._tick(node)
+        finally:
+            self.loops.pop()
+
+    def _while(self, node: ast.While, env: dict[str, Value]) -> None:
+        self.loops.append(node)
+        try:
+            while self._truth(node.condition, env, "WHILE"):
+                self.block(node.body, env)
+                self._tick(node)
+        finally:
+            self.loops.pop()
+
+    def _tick(self, loop: ast.Stmt) -> None:
+        """Count a loop's iteration, so an empty body still exhausts the budget."""
+        self.steps += 1
+        if self.steps > self.max_steps:
+            self._out_of_steps(loop)
+
+    def _for(self, node: ast.For, env: dict[str, Value]) -> None:
+        start = self._number(node.start, env, "FOR")
+        stop = self._number(node.stop, env, "TO")
+        step = 1.0 if node.step is None else self._number(node.step, env, "STEP")
+        if step == 0:
+            raise RpRuntimeError("STEP 0 would never reach the end of the loop", node.step.span if node.step else node.span)
+        self.loops.append(node)
+        try:
+            i = start
+            while (i <= stop) if step > 0 else (i >= stop):
+                env[node.var] = i
+                self.block(node.body, env)
+                self._tick(node)
+                i += step
+        finally:
+            self.loops.pop()
+
+    def _call_stmt(self, node: ast.CallStmt, env: dict[str, Value]) -> None:
+        self._call(node.call, env)
+
+    def _return(self, node: ast.Return, env: dict[str, Value]) -> None:
+        raise _ReturnSignal(None if node.value is None else self.eval(node.value, env))
+
+    def _wait(self, node: ast.Wait, env: dict[str, Value]) -> None:
+        seconds = self._number(node.seconds, env, "WAIT")
+        if seconds < 0:
+            raise RpRuntimeError(f"WAIT needs a duration of 0 s or more, got {show(seconds)}", node.seconds.span)
+        self._backend(node.span, lambda: self.backend.wait(seconds))
+
+    def _print(self, node: ast.Print, env: dict[str, Value]) -> None:
+        self.out(" ".join(show(self.eval(v, env)) for v in node.values))
+
+    def _halt(self, node: ast.Halt, env: dict[str, Value]) -> None:
+        raise _HaltSignal(node.span)
+
+    # ---- expressions
+    def eval(self, node: ast.Expr, env: dict[str, Value]) -> Value:
+        return self._eval[type(node)](node, env)
+
+    def _truth(self, node: ast.Expr, env: dict[str, Value], what: str) -> bool:
+        value = self.eval(node, env)
+        if not isinstance(value, bool):
+            raise RpRuntimeError(f"{what} needs TRUE or FALSE, got a {type_name(value)}", node.span)
+        return value
+
+    def _number(self, node: ast.Expr, env: dict[str, Value], what: str) -> float:
+        value = self.eval(node, env)
+        if isinstance(value, bool) or not isinstance(value, float | int):
+            raise RpRuntimeError(f"{what} needs a number, got a {type_name(value)}", node.span)
+        return float(value)
+
+    def _var(self, node: ast.Var, env: dict[str, Value]) -> Value:
+        try:
+            return env[node.name]
+        except KeyError:
+            pass
+        try:
+            return self.globals[node.name]
+        except KeyError:
+            raise RpRuntimeError(f"variable '{node.name}' is used before it is assigned", node.span) from None
+
+    def _call(self, node: ast.Call, env: dict[str, Value]) -> Value:
+        args = [self.eval(a, env) for a in node.args]
+        routine = self.program.routines.get(node.name)
+        if routine is not None:
+            return self._invoke(routine, args, node.span)
+        builtin = self.builtins[node.name]
+        for i, (value, want) in enumerate(zip(args, builtin.params, strict=False)):
+            if want != "any" and type_name(value) != want:
+                raise RpRuntimeError(f"argument {i + 1} of {node.name} must be a {want}, got a {type_name(value)}", node.args[i].span)
+        return self._backend(node.span, lambda: builtin.impl(self, args))
+
+    def _pose_literal(self, node: ast.PoseLiteral, env: dict[str, Value]) -> Value:
+        parts = {f.name: self._number(f.value, env, f"component {f.name}") for f in node.fields}
+        return Pose(**parts)
+
+    def _component(self, node: ast.Component, env: dict[str, Value]) -> Value:
+        target = self.eval(node.target, env)
+        if not isinstance(target, Pose):
+            raise RpRuntimeError(f"'.{node.name}' needs a pose, got a {type_name(target)}", node.target.span)
+        if node.name not in COMPONENTS:  # pragma: no cover - the checker rejects it
+            raise RpRuntimeError(f"a pose has no component '{node.name}'", node.name_span)
+        return target.component(node.name)
+
+    def _unary(self, node: ast.Unary, env: dict[str, Value]) -> Value:
+        if node.op == "NOT":
+            return not self._truth(node.operand, env, "NOT")
+        value = self.eval(node.operand, env)
+        if isinstance(value, Pose):
+            return -value
+        if isinstance(value, bool) or not isinstance(value, float | int):
+            raise RpRuntimeError(f"cannot negate a {type_name(value)}", node.span)
+        return -value
+
+    def _binary(self, node: ast.Binary, env: dict[str, Value]) -> Value:
+        op = node.op
+        if op == "AND":
+            return self._truth(node.left, env, "AND") and self._truth(node.right, env, "AND")
+        if op == "OR":
+            return self._truth(node.left, env, "OR") or self._truth(node.right, env, "OR")
+        left, right = self.eval(node.left, env), self.eval(node.right, env)
+        return _apply(op, left, right, node)
+
+
+def _is_number(value: Value) -> bool:
+    return isinstance(value, float | int) and not isinstance(value, bool)
+
+
+def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
+    if _is_number(left) and _is_number(right):
+        a, b = float(left), float(right)  # type: ignore[arg-type]
+        if op == "+":
+            return a + b
+        if op == "-":
+            return a - b
+        if op == "*":
+            return a * b
+        if op == "/":
+            if b == 0:
+                raise RpRuntimeError("division by zero", node.right.span)
+            return a / b
+        if op == "==":
+            return numbers_equal(a, b)
+        if op == "!=":
+            return not numbers_equal(a, b)
+        return {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b}[op]
+    if isinstance(left, Pose) and isinstance(right, Pose):
+        if op == "+":
+            return left + right
+        if op == "-":
+            return left - right
+        if op == "==":
+            return left.close_to(right)
+        if op == "!=":
+            return not left.close_to(right)
+    elif op == "+" and (isinstance(left, str) or isinstance(right, str)):
+        return show(left) + show(right)
+    elif op in ("==", "!="):
+        same = type_name(left) == type_name(right) and left == right
+        return same if op == "==" else not same
+    raise RpRuntimeError(f"cannot apply '{op}' to a {type_name(left)} and a {type_name(right)}", node.op_span)

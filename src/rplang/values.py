@@ -1,0 +1,66 @@
+"""Runtime values of the language and their names for messages.
+
+Numbers are ``float`` (in mm, deg or s where a unit was written), truth
+values ``bool``, strings ``str``, poses :class:`~rplang.geometry.Pose`, and a
+mapping is a :class:`MappingValue`. ``bool`` is kept apart from numbers on
+purpose: ``TRUE + 1`` is a type error, not 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rplang.engine.spec import MappingSpec
+from rplang.geometry import Pose, _fmt
+
+
+@dataclass(frozen=True, slots=True)
+class MappingValue:
+    """A reference to a declared MAPPING."""
+
+    spec: MappingSpec
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+
+Value = float | bool | str | Pose | MappingValue | None
+
+#: Static type names; "any" where the checker cannot know.
+NUMBER, BOOL, STRING, POSE, MAPPING, NONE, ANY = "number", "bool", "string", "pose", "mapping", "none", "any"
+
+
+def type_name(value: Value) -> str:
+    if isinstance(value, bool):
+        return BOOL
+    if isinstance(value, float | int):
+        return NUMBER
+    if isinstance(value, str):
+        return STRING
+    if isinstance(value, Pose):
+        return POSE
+    if isinstance(value, MappingValue):
+        return MAPPING
+    return NONE
+
+
+def show(value: Value) -> str:
+    """How PRINT shows a value."""
+    if isinstance(value, bool):
+        return "TRUE" if value else "FALSE"
+    if isinstance(value, float | int):
+        if math.isfinite(value) and value == int(value) and abs(value) < 1e15:
+            return str(int(value))
+        return _fmt(value) if math.isfinite(value) and abs(value) >= 1e-3 else f"{value:g}"
+    if isinstance(value, MappingValue):
+        return f"MAPPING {value.name}"
+    if value is None:
+        return "NONE"
+    return str(value)
+
+
+def numbers_equal(a: float, b: float) -> bool:
+    """Numbers compare equal within a relative 1e-9 (so 0.1 + 0.2 == 0.3)."""
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
