@@ -57,15 +57,40 @@ def grammar_path() -> Path:
     )
 
 
+class _ReservedWords:
+    """Keywords are reserved everywhere, not only where the grammar expects them.
+
+    lark's contextual lexer would read ``PROCEDURE`` as a plain name inside a
+    block, where no declaration may start; retyping such a name as its
+    keyword gives the parser (and so the user) the real mistake. The lexer
+    stays contextual so that units (``2 s``) do not reserve ``s`` or ``m``.
+    """
+
+    def __init__(self) -> None:
+        self.keywords: dict[str, str] = {}
+
+    def __call__(self, token: Token) -> Token:
+        keyword = self.keywords.get(token.upper())
+        return Token.new_borrow_pos(keyword, token.value, token) if keyword else token
+
+
 @cache
 def _lark() -> Lark:
-    return Lark(
+    reserved = _ReservedWords()
+    parser = Lark(
         grammar_path().read_text(encoding="utf-8"),
         parser="lalr",
         propagate_positions=True,
         maybe_placeholders=True,
+        lexer_callbacks={"NAME": reserved},
         cache=True,
     )
+    reserved.keywords = {
+        t.pattern.value.upper(): t.name
+        for t in parser.terminals
+        if t.pattern.type == "str" and t.pattern.value.isalpha()
+    }
+    return parser
 
 
 def parse(text: str, file: str = "<string>") -> ast.Module:
@@ -220,9 +245,9 @@ class _ToAst(Transformer_NonRecursive):  # type: ignore[type-arg]
         return ast.Halt(self._span(meta))
 
     # -- expressions
-    def _binary(self, op: str, meta: Any, children: list[Any], op_span: Span | None = None) -> ast.Binary:
-        left, right = children[0], children[-1]
-        return ast.Binary(op, left, right, self._span(meta), op_span or _between(left.span, right.span))
+    def _binary(self, op: str, meta: Any, children: list[Any]) -> ast.Binary:
+        left, token, right = children
+        return ast.Binary(op, left, right, self._span(meta), self._tok(token))
 
     def or_op(self, meta: Any, children: list[Any]) -> ast.Binary:
         return self._binary("OR", meta, children)
@@ -234,8 +259,7 @@ class _ToAst(Transformer_NonRecursive):  # type: ignore[type-arg]
         return ast.Unary("NOT", children[0], self._span(meta))
 
     def compare(self, meta: Any, children: list[Any]) -> ast.Binary:
-        left, op, right = children
-        return ast.Binary(str(op), left, right, self._span(meta), self._tok(op))
+        return self._binary(str(children[1]), meta, children)
 
     def add(self, meta: Any, children: list[Any]) -> ast.Binary:
         return self._binary("+", meta, children)
@@ -250,7 +274,7 @@ class _ToAst(Transformer_NonRecursive):  # type: ignore[type-arg]
         return self._binary("/", meta, children)
 
     def neg(self, meta: Any, children: list[Any]) -> ast.Expr:
-        operand = children[0]
+        operand = children[1]
         span = self._span(meta)
         if isinstance(operand, ast.Number):  # fold "-10" so mapping rows see a constant
             return ast.Number(-operand.value, operand.unit, span)
@@ -298,10 +322,6 @@ class _ToAst(Transformer_NonRecursive):  # type: ignore[type-arg]
 
 def _as_body(branch: Any) -> tuple[ast.Stmt, ...]:
     return branch if isinstance(branch, tuple) else (branch,)
-
-
-def _between(left: Span, right: Span) -> Span:
-    return Span(left.file, left.end_line, left.end_column, right.line, right.column)
 
 
 # ---- syntax errors in words ---------------------------------------------------------
@@ -445,6 +465,12 @@ def _unexpected_token(error: UnexpectedToken, file: str) -> RpSyntaxError:
             "a braceless DO body ends at its WHILE, so this '{' cannot follow; "
             "for a WHILE loop inside a DO, write DO { ... } WHILE",
             at,
+        )
+    last = stack[-1] if stack else None
+    if isinstance(last, Token) and last.type.isalpha() and last.type.isupper() and str(last).isalpha() \
+            and last.type not in ("NAME", "NUMBER", "STRING", "UNIT") and token.type in ("EQUAL", "LPAR"):
+        return RpSyntaxError(
+            f"'{last}' is a keyword and cannot be used as a name", _token_span(file, last)
         )
     if "SEMICOLON" in expected:
         context = _context(stack) or "the statement"

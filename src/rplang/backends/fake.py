@@ -13,7 +13,8 @@ scripted per sensor:
 The default set of sensors and actions is the paper's cell (two distance
 sensors, a force sensor, a vacuum gripper), so the paper's program checks
 and runs on it unchanged. The reference reading of each sensor is its value
-at the reference, given by ``reference`` (default: the scripted value).
+at the reference, given by ``reference`` (default: the scripted value, the
+first one of a sequence, 0 for a callable).
 """
 
 from __future__ import annotations
@@ -113,8 +114,7 @@ class FakeBackend:
             if name in self._reference:
                 out[name] = float(self._reference[name])
             else:
-                script = self._scripts.get(name)
-                out[name] = float(script) if isinstance(script, int | float) else 0.0
+                out[name] = _first_value(self._scripts.get(name))
         return out
 
     def act(self, action: str, args: Sequence[ActionValue]) -> ActionValue:
@@ -139,3 +139,11 @@ class FakeBackend:
     def commands(self, kind: str) -> list[tuple[Any, ...]]:
         """The logged commands of one kind ("move", "read", "act", ...)."""
         return [entry for entry in self.log if entry[0] == kind]
+
+
+def _first_value(script: Script | None) -> float:
+    if isinstance(script, int | float):
+        return float(script)
+    if script is None or callable(script) or not script or script[0] is None:
+        return 0.0
+    return float(script[0])

@@ -1,0 +1,98 @@
+"""The golden corpus: every ``tests/programs/**/*.rp`` states what it must do.
+
+Directives, each in a ``//`` comment of the program:
+
+* ``// expect: TEXT`` — the next line PRINT must produce;
+* ``// expect error: LINE:COL message`` — a syntax or check error (exit 65);
+* ``// expect runtime error: LINE:COL message`` — a runtime error (exit 70);
+* ``// executions: N`` — run N executions (default 1);
+* ``// sensor NAME: v1, v2, ...`` — scripted readings on the fake backend
+  (``none`` is a fault); ``// reference NAME: v`` — its reference reading.
+
+The message in an error directive must be contained in the real one; the
+set of errors must match exactly. The runner drives the same code path as
+``rp run`` and also checks the exit code each error class stands for.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from rplang.api import load_source, run
+from rplang.backends.fake import PAPER_SENSORS, FakeBackend
+from rplang.errors import EX_DATAERR, EX_OK, EX_SOFTWARE, RpError
+
+CORPUS = Path(__file__).parent / "programs"
+CASES = sorted(CORPUS.rglob("*.rp"))
+_DIRECTIVE = re.compile(r"//\s*(expect runtime error|expect error|expect|executions|sensor|reference)\b\s*([^:]*):\s?(.*)$")
+
+
+@dataclass
+class Expectation:
+    output: list[str] = field(default_factory=list)
+    errors: list[tuple[int, int, str]] = field(default_factory=list)
+    exit_code: int = EX_OK
+    executions: int = 1
+    sensors: dict[str, list[float | None]] = field(default_factory=dict)
+    reference: dict[str, float] = field(default_factory=dict)
+
+
+def parse_expectations(text: str) -> Expectation:
+    exp = Expectation()
+    for line in text.splitlines():
+        match = _DIRECTIVE.search(line)
+        if not match:
+            continue
+        kind, name, rest = match.group(1), match.group(2).strip(), match.group(3).rstrip()
+        if kind == "expect":
+            exp.output.append(rest)
+        elif kind in ("expect error", "expect runtime error"):
+            where = re.match(r"(\d+):(\d+)\s+(.*)", rest)
+            assert where, f"malformed directive: {line}"
+            exp.errors.append((int(where.group(1)), int(where.group(2)), where.group(3)))
+            exp.exit_code = EX_DATAERR if kind == "expect error" else EX_SOFTWARE
+        elif kind == "executions":
+            exp.executions = int(rest)
+        elif kind == "sensor":
+            exp.sensors[name] = [None if v.strip() == "none" else float(v) for v in rest.split(",")]
+        elif kind == "reference":
+            exp.reference[name] = float(rest)
+    return exp
+
+
+def test_the_corpus_is_large_enough() -> None:
+    assert len(CASES) >= 60
+
+
+@pytest.mark.parametrize("path", CASES, ids=[str(p.relative_to(CORPUS)) for p in CASES])
+def test_program(path: Path) -> None:
+    text = path.read_text(encoding="utf-8")
+    exp = parse_expectations(text)
+    scripts: dict[str, object] = dict(PAPER_SENSORS)
+    scripts.update(exp.sensors)
+    backend = FakeBackend(scripts, reference=exp.reference)  # type: ignore[arg-type]
+    output: list[str] = []
+    errors: list[tuple[int, int, str]] = []
+    code = EX_OK
+    try:
+        loaded = load_source(text, str(path), backend=backend)
+        run(loaded, exp.executions, out=output.append)
+    except RpError as error:
+        code = error.exit_code
+        for item in error.diagnostics():
+            assert item.span is not None, f"error without a position: {item.message}"
+            errors.append((item.span.line, item.span.column, item.message))
+        if code == EX_SOFTWARE:
+            assert backend.stopped, "the backend was not stopped after a runtime error"
+    assert output == exp.output
+    got = sorted(errors)
+    want = sorted(exp.errors)
+    assert len(got) == len(want), f"errors: {got}"
+    for (gl, gc, gm), (wl, wc, wm) in zip(got, want, strict=True):
+        assert (gl, gc) == (wl, wc), f"error at {gl}:{gc} ({gm}), expected {wl}:{wc} ({wm})"
+        assert wm in gm, f"at {gl}:{gc}: {gm!r} does not contain {wm!r}"
+    assert code == exp.exit_code
