@@ -28,7 +28,9 @@ from rplang.errors import EX_DATAERR, EX_OK, EX_SOFTWARE, RpError
 
 CORPUS = Path(__file__).parent / "programs"
 CASES = sorted(CORPUS.rglob("*.rp"))
-_DIRECTIVE = re.compile(r"//\s*(expect runtime error|expect error|expect|executions|sensor|reference)\b\s*([^:]*):\s?(.*)$")
+_DIRECTIVE = re.compile(
+    r"//\s*(expect runtime error|expect error|expect|executions|sensor|reference)\b\s*([^:]*):\s?(.*)$"
+)
 
 
 @dataclass

@@ -94,9 +94,7 @@ class Binary:
     op_span: Span
 
 
-Expr: TypeAlias = (
-    Number | String | Bool | Here | Var | Call | PoseLiteral | Component | Unary | Binary
-)
+Expr: TypeAlias = Number | String | Bool | Here | Var | Call | PoseLiteral | Component | Unary | Binary
 
 # ---- statements --------------------------------------------------------------
 

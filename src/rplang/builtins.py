@@ -190,25 +190,38 @@ STANDARD: tuple[Builtin, ...] = (
     Builtin("tan", (NUMBER,), NUMBER, _unary(lambda d: math.tan(math.radians(d))), "tangent of degrees"),
     Builtin("atan2", (NUMBER, NUMBER), NUMBER, _atan2, "angle of (x, y) in degrees: atan2(y, x)"),
     Builtin(
-        "distance", (POSE, POSE), NUMBER,
-        lambda rt, a: _pose(a[0]).distance_to(_pose(a[1])), "distance between two poses (mm)",
+        "distance",
+        (POSE, POSE),
+        NUMBER,
+        lambda rt, a: _pose(a[0]).distance_to(_pose(a[1])),
+        "distance between two poses (mm)",
     ),
     Builtin("time", (), NUMBER, lambda rt, a: rt.backend.time(), "the cell's clock (s)"),
     Builtin(
-        "getCorrection", (MAPPING,), POSE, lambda rt, a: rt.engine.get_correction(_mapping(a[0])),
+        "getCorrection",
+        (MAPPING,),
+        POSE,
+        lambda rt, a: rt.engine.get_correction(_mapping(a[0])),
         "the corrected pose for the mapping's current signal",
     ),
     Builtin(
-        "update", (MAPPING, POSE), NONE,
+        "update",
+        (MAPPING, POSE),
+        NONE,
         lambda rt, a: rt.engine.update(_mapping(a[0]), _pose(a[1])),
         "add a data tuple: the object was found at this pose (MODIFIES FALSE)",
     ),
     Builtin(
-        "atReference", (MAPPING,), BOOL, lambda rt, a: rt.engine.at_reference(_mapping(a[0])),
+        "atReference",
+        (MAPPING,),
+        BOOL,
+        lambda rt, a: rt.engine.at_reference(_mapping(a[0])),
         "is the mapping's signal within SNR of s_ref? (closes a correction sequence)",
     ),
     Builtin(
-        "signal", (MAPPING,), NUMBER,
+        "signal",
+        (MAPPING,),
+        NUMBER,
         lambda rt, a: rt.engine.signal(rt.engine.calibration(_mapping(a[0]))),
         "the mapping's current signal relative to s_ref",
     ),
@@ -236,8 +249,11 @@ def registry(backend: Backend) -> dict[str, Builtin]:
         table[sensor.name] = Builtin(sensor.name, (), NUMBER, _sensor(sensor.name), f"read sensor {sensor.name}")
     for action in backend.actions().values():
         table[action.name] = Builtin(
-            action.name, (ANY,) * action.arity, _RESULT_TYPES.get(action.returns, ANY),
-            _action(action.name), action.doc,
+            action.name,
+            (ANY,) * action.arity,
+            _RESULT_TYPES.get(action.returns, ANY),
+            _action(action.name),
+            action.doc,
         )
     return table
 

@@ -40,6 +40,7 @@ from rplang.values import ANY, BOOL, MAPPING, NONE, NUMBER, POSE, STRING
 
 _ARITHMETIC = {"+", "-", "*", "/"}
 _ORDERING = {"<", "<=", ">", ">="}
+_COMPONENT_LIST = "components are x, y, z, a, b, c"
 
 
 @dataclass
@@ -193,7 +194,11 @@ class _Checker:
                 ok = False
                 continue
             except SpecError as error:
-                span = row.values[error.index].span if error.index is not None and error.index < len(row.values) else row.span
+                span = (
+                    row.values[error.index].span
+                    if error.index is not None and error.index < len(row.values)
+                    else row.span
+                )
                 self.error(f"{row.key}: {error.message}", span)
                 ok = False
                 continue
@@ -216,11 +221,19 @@ class _Checker:
             if target is None or target.kind not in ("POSE", "TAUGHT"):
                 poses = [n for n, g in self.globals.items() if g.kind in ("POSE", "TAUGHT")]
                 found = f", but '{name}' is a {target.kind}" if target else ""
-                self.error(f"POSITION must name a POSE{found}{'' if target else suggest(name, poses)}", row.values[0].span)
+                self.error(
+                    f"POSITION must name a POSE{found}{'' if target else suggest(name, poses)}", row.values[0].span
+                )
         if row.key == "SENSORS":
             combo = values[0]
-            names = combo.sensors if isinstance(combo, LinearCombination) else ((combo.name,) if isinstance(combo, Symbol) else ())
-            sensors = [n for n, b in self.builtins.items() if b.params == () and b.returns == NUMBER and n not in ("time",)]
+            names = (
+                combo.sensors
+                if isinstance(combo, LinearCombination)
+                else ((combo.name,) if isinstance(combo, Symbol) else ())
+            )
+            sensors = [
+                n for n, b in self.builtins.items() if b.params == () and b.returns == NUMBER and n not in ("time",)
+            ]
             for name in names:
                 if name not in sensors:
                     self.error(f"SENSORS: the cell has no sensor '{name}'{suggest(name, sensors)}", row.values[0].span)
@@ -285,8 +298,12 @@ class _Scope:
             candidates = list(self.local_names()) + [n for n, g in self.c.globals.items()]
             self.c.error(f"undefined name '{node.name}'{suggest(node.name, candidates)}", node.span)
             return ANY
-        if g.kind in ("PROCEDURE", "FUNCTION", "PROGRAM") or (g.kind == "BUILTIN"):
-            self.c.error(f"'{node.name}' is a {g.kind.lower() if g.kind != 'BUILTIN' else 'built-in'}: call it as {node.name}(...)", node.span)
+        if g.kind in ("PROCEDURE", "FUNCTION", "PROGRAM", "BUILTIN"):
+            what = "built-in" if g.kind == "BUILTIN" else g.kind.lower()
+            self.c.error(
+                f"'{node.name}' is a {what}: call it as {node.name}(...)",
+                node.span,
+            )
             return ANY
         return g.type
 
@@ -307,7 +324,10 @@ class _Scope:
             seen: set[str] = set()
             for f in node.fields:
                 if f.name not in COMPONENTS:
-                    self.c.error(f"a pose has no component '{f.name}'{suggest(f.name, COMPONENTS)}; components are x, y, z, a, b, c", f.span)
+                    self.c.error(
+                        f"a pose has no component '{f.name}'{suggest(f.name, COMPONENTS)}; {_COMPONENT_LIST}",
+                        f.span,
+                    )
                 elif f.name in seen:
                     self.c.error(f"component '{f.name}' given twice", f.span)
                 seen.add(f.name)
@@ -316,7 +336,10 @@ class _Scope:
         if isinstance(node, ast.Component):
             self.expect(node.target, POSE, f"'.{node.name}'")
             if node.name not in COMPONENTS:
-                self.c.error(f"a pose has no component '{node.name}'{suggest(node.name, COMPONENTS)}; components are x, y, z, a, b, c", node.name_span)
+                self.c.error(
+                    f"a pose has no component '{node.name}'{suggest(node.name, COMPONENTS)}; {_COMPONENT_LIST}",
+                    node.name_span,
+                )
             return NUMBER
         if isinstance(node, ast.Unary):
             if node.op == "NOT":
@@ -364,12 +387,16 @@ class _Scope:
         if g is None or g.kind not in ("PROCEDURE", "FUNCTION", "BUILTIN", "PROGRAM"):
             callables = [n for n, x in self.c.globals.items() if x.kind in ("PROCEDURE", "FUNCTION", "BUILTIN")]
             if g is None:
-                self.c.error(f"undefined procedure or function '{node.name}'{suggest(node.name, callables)}", node.name_span)
+                self.c.error(
+                    f"undefined procedure or function '{node.name}'{suggest(node.name, callables)}", node.name_span
+                )
             else:
                 self.c.error(f"'{node.name}' is a {g.kind}, not something to call", node.name_span)
             return ANY
         if g.kind == "PROGRAM":
-            self.c.error(f"'{node.name}' is a PROGRAM (an entry point) and cannot be called; make it a PROCEDURE", node.name_span)
+            self.c.error(
+                f"'{node.name}' is a PROGRAM (an entry point) and cannot be called; make it a PROCEDURE", node.name_span
+            )
             return ANY
         if g.kind == "BUILTIN":
             b = self.c.builtins[node.name]
@@ -394,8 +421,9 @@ class _Scope:
         if low <= n <= high:
             return
         want = str(low) if low == high else f"{low} to {high}"
+        plural, verb = "s" if high != 1 else "", "was" if n == 1 else "were"
         self.c.error(
-            f"'{node.name}' takes {want} argument{'s' if high != 1 else ''}, but {n} {'was' if n == 1 else 'were'} given",
+            f"'{node.name}' takes {want} argument{plural}, but {n} {verb} given",
             node.span,
         )
 
@@ -409,8 +437,11 @@ class _ConstScope(_Scope):
 
     def lookup_var(self, node: ast.Var) -> str:
         g = self.c.globals.get(node.name)
-        if g is not None and g.kind in ("CONST", "POSE") and g.span is not None and (
-            (g.span.line, g.span.column) >= (self.decl.name_span.line, self.decl.name_span.column)
+        if (
+            g is not None
+            and g.kind in ("CONST", "POSE")
+            and g.span is not None
+            and ((g.span.line, g.span.column) >= (self.decl.name_span.line, self.decl.name_span.column))
         ):
             self.c.error(f"'{node.name}' is used before its declaration", node.span)
             return ANY
@@ -450,7 +481,12 @@ class _RoutineChecker(_Scope):
         g = self.c.globals.get(name)
         if g is not None:
             kind = "built-in" if g.kind == "BUILTIN" else g.kind
-            self.c.error(f"cannot assign to {kind} '{name}'" if what == "variable" else f"parameter '{name}' shadows the {kind} '{name}'", span)
+            self.c.error(
+                f"cannot assign to {kind} '{name}'"
+                if what == "variable"
+                else f"parameter '{name}' shadows the {kind} '{name}'",
+                span,
+            )
             return
         self.locals.add(name)
 

@@ -31,20 +31,29 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    check = sub.add_parser("check", help="check programs without running them", description=(
-        "Parse and check programs; report every error at once. Exit 0 if all are fine, 65 otherwise."))
+    check = sub.add_parser(
+        "check",
+        help="check programs without running them",
+        description=("Parse and check programs; report every error at once. Exit 0 if all are fine, 65 otherwise."),
+    )
     check.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
     check.add_argument("--backend", default=None, help="check against this backend's sensors and actions")
 
-    run = sub.add_parser("run", help="run a program", description=(
-        "Run a program's entry PROGRAM N times (executions) on a backend."))
+    run = sub.add_parser(
+        "run", help="run a program", description=("Run a program's entry PROGRAM N times (executions) on a backend.")
+    )
     run.add_argument("file", metavar="FILE", help="the .rp program")
     run.add_argument("-n", "--executions", type=_positive, default=1, metavar="N", help="executions to run (default 1)")
     run.add_argument("--seed", type=int, default=None, help="random seed for the backend")
     run.add_argument("--entry", default=None, metavar="NAME", help="the PROGRAM to run (default: the first)")
     run.add_argument("--backend", default=None, help="backend name (default: the simulator, for now the fake)")
-    run.add_argument("--max-steps", type=_positive, default=None, metavar="N",
-                     help="statements allowed per execution before it is stopped (default 1,000,000)")
+    run.add_argument(
+        "--max-steps",
+        type=_positive,
+        default=None,
+        metavar="N",
+        help="statements allowed per execution before it is stopped (default 1,000,000)",
+    )
     return parser
 
 

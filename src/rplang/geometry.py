@@ -75,14 +75,22 @@ class Pose:
 
     def __add__(self, other: Pose) -> Pose:
         return Pose(
-            self.x + other.x, self.y + other.y, self.z + other.z,
-            wrap_deg(self.a + other.a), wrap_deg(self.b + other.b), wrap_deg(self.c + other.c),
+            self.x + other.x,
+            self.y + other.y,
+            self.z + other.z,
+            wrap_deg(self.a + other.a),
+            wrap_deg(self.b + other.b),
+            wrap_deg(self.c + other.c),
         )
 
     def __sub__(self, other: Pose) -> Pose:
         return Pose(
-            self.x - other.x, self.y - other.y, self.z - other.z,
-            wrap_deg(self.a - other.a), wrap_deg(self.b - other.b), wrap_deg(self.c - other.c),
+            self.x - other.x,
+            self.y - other.y,
+            self.z - other.z,
+            wrap_deg(self.a - other.a),
+            wrap_deg(self.b - other.b),
+            wrap_deg(self.c - other.c),
         )
 
     def __neg__(self) -> Pose:
@@ -131,8 +139,12 @@ class Pose:
         rf = frame.rotation()
         if kind == "TRANSLATION":
             return Pose(
-                self.x + rf[0][k] * amount, self.y + rf[1][k] * amount, self.z + rf[2][k] * amount,
-                self.a, self.b, self.c,
+                self.x + rf[0][k] * amount,
+                self.y + rf[1][k] * amount,
+                self.z + rf[2][k] * amount,
+                self.a,
+                self.b,
+                self.c,
             )
         turn = _mul(_mul(rf, _rot(k, amount)), _transpose(rf))
         return Pose.from_rotation(self.x, self.y, self.z, _mul(turn, self.rotation()))

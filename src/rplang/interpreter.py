@@ -17,6 +17,7 @@ Safety nets, each ending with a clear error and never a Python traceback:
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -67,7 +68,9 @@ class Report:
     tuples: dict[str, int] = field(default_factory=dict)
 
     def hit_rate(self, mapping: str) -> float | None:
-        hits = [e.mappings[mapping]["hit"] for e in self.executions if e.mappings.get(mapping, {}).get("hit") is not None]
+        hits = [
+            e.mappings[mapping]["hit"] for e in self.executions if e.mappings.get(mapping, {}).get("hit") is not None
+        ]
         return sum(hits) / len(hits) if hits else None
 
 
@@ -95,16 +98,29 @@ class Interpreter:
         self.depth = 0
         self.loops: list[ast.Stmt] = []
         self._exec: dict[type, Callable[[Any, dict[str, Value]], None]] = {
-            ast.Assign: self._assign, ast.Move: self._move, ast.If: self._if,
-            ast.DoWhile: self._do_while, ast.While: self._while, ast.For: self._for,
-            ast.CallStmt: self._call_stmt, ast.Return: self._return, ast.Wait: self._wait,
-            ast.Print: self._print, ast.Halt: self._halt,
+            ast.Assign: self._assign,
+            ast.Move: self._move,
+            ast.If: self._if,
+            ast.DoWhile: self._do_while,
+            ast.While: self._while,
+            ast.For: self._for,
+            ast.CallStmt: self._call_stmt,
+            ast.Return: self._return,
+            ast.Wait: self._wait,
+            ast.Print: self._print,
+            ast.Halt: self._halt,
         }
         self._eval: dict[type, Callable[[Any, dict[str, Value]], Value]] = {
-            ast.Number: lambda n, env: n.value, ast.String: lambda n, env: n.value,
-            ast.Bool: lambda n, env: n.value, ast.Here: lambda n, env: self._backend(n.span, backend.pose),
-            ast.Var: self._var, ast.Call: self._call, ast.PoseLiteral: self._pose_literal,
-            ast.Component: self._component, ast.Unary: self._unary, ast.Binary: self._binary,
+            ast.Number: self._literal,
+            ast.String: self._literal,
+            ast.Bool: self._literal,
+            ast.Here: self._here,
+            ast.Var: self._var,
+            ast.Call: self._call,
+            ast.PoseLiteral: self._pose_literal,
+            ast.Component: self._component,
+            ast.Unary: self._unary,
+            ast.Binary: self._binary,
         }
 
     # ---- running
@@ -117,9 +133,9 @@ class Interpreter:
         try:
             self._define_globals()
             for spec in program.mappings.values():
-                self._backend(None, lambda s=spec: self.engine.calibration(MappingValue(s)))
+                self._backend(None, self.engine.calibration, MappingValue(spec))
             for number in range(1, executions + 1):
-                self._backend(None, lambda n=number: self.backend.reset(n))
+                self._backend(None, self.backend.reset, number)
                 self.engine.start_execution(number)
                 self.steps = self.moves = 0
                 try:
@@ -147,18 +163,18 @@ class Interpreter:
     def _record(self, number: int) -> ExecutionRecord:
         mappings = {
             name: {
-                "hit": cal.stats.hit, "corrections": cal.stats.corrections,
-                "updates": cal.stats.updates, "tuples_added": cal.stats.tuples_added,
+                "hit": cal.stats.hit,
+                "corrections": cal.stats.corrections,
+                "updates": cal.stats.updates,
+                "tuples_added": cal.stats.tuples_added,
             }
             for name, cal in self.engine.calibrations.items()
         }
         return ExecutionRecord(number, self.steps, self.moves, mappings)
 
     def _stop(self) -> None:
-        try:
+        with contextlib.suppress(BackendError):  # a failing stop must not hide the error
             self.backend.stop()
-        except BackendError:  # pragma: no cover - a failing stop must not hide the error
-            pass
 
     def _define_globals(self) -> None:
         env: dict[str, Value] = {}
@@ -168,9 +184,10 @@ class Interpreter:
             self.globals[name] = MappingValue(spec)
         self.engine.poses = {n: v for n, v in self.globals.items() if isinstance(v, Pose)}
 
-    def _backend(self, span: Span | None, action: Callable[[], Any]) -> Any:
+    def _backend(self, span: Span | None, action: Callable[..., Any], *args: Any) -> Any:
+        """Call into the backend or a built-in; their failures become runtime errors at ``span``."""
         try:
-            return action()
+            return action(*args)
         except (BackendError, BuiltinError) as error:
             raise RpRuntimeError(str(error), span) from None
 
@@ -204,7 +221,9 @@ class Interpreter:
 
     def _out_of_steps(self, stmt: ast.Stmt) -> None:
         where = self.loops[-1] if self.loops else stmt
-        what = {ast.DoWhile: "DO … WHILE loop", ast.While: "WHILE loop", ast.For: "FOR loop"}.get(type(where), "program")
+        what = {ast.DoWhile: "DO … WHILE loop", ast.While: "WHILE loop", ast.For: "FOR loop"}.get(
+            type(where), "program"
+        )
         raise RpRuntimeError(
             f"step budget of {self.max_steps:,} statements exhausted in this {what}: "
             "does it ever end? (raise the budget with --max-steps)",
@@ -218,7 +237,7 @@ class Interpreter:
         target = self.eval(node.target, env)
         if not isinstance(target, Pose):
             raise RpRuntimeError(f"MOVE needs a pose, got a {type_name(target)}", node.target.span)
-        self._backend(node.span, lambda: self.backend.move(target, node.kind))
+        self._backend(node.span, self.backend.move, target, node.kind)
         self.moves += 1
 
     def _if(self, node: ast.If, env: dict[str, Value]) -> None:
@@ -258,7 +277,9 @@ class Interpreter:
         stop = self._number(node.stop, env, "TO")
         step = 1.0 if node.step is None else self._number(node.step, env, "STEP")
         if step == 0:
-            raise RpRuntimeError("STEP 0 would never reach the end of the loop", node.step.span if node.step else node.span)
+            raise RpRuntimeError(
+                "STEP 0 would never reach the end of the loop", node.step.span if node.step else node.span
+            )
         self.loops.append(node)
         try:
             i = start
@@ -280,7 +301,7 @@ class Interpreter:
         seconds = self._number(node.seconds, env, "WAIT")
         if seconds < 0:
             raise RpRuntimeError(f"WAIT needs a duration of 0 s or more, got {show(seconds)}", node.seconds.span)
-        self._backend(node.span, lambda: self.backend.wait(seconds))
+        self._backend(node.span, self.backend.wait, seconds)
 
     def _print(self, node: ast.Print, env: dict[str, Value]) -> None:
         self.out(" ".join(show(self.eval(v, env)) for v in node.values))
@@ -304,6 +325,13 @@ class Interpreter:
             raise RpRuntimeError(f"{what} needs a number, got a {type_name(value)}", node.span)
         return float(value)
 
+    def _literal(self, node: ast.Number | ast.String | ast.Bool, env: dict[str, Value]) -> Value:
+        return node.value
+
+    def _here(self, node: ast.Here, env: dict[str, Value]) -> Value:
+        pose: Pose = self._backend(node.span, self.backend.pose)
+        return pose
+
     def _var(self, node: ast.Var, env: dict[str, Value]) -> Value:
         try:
             return env[node.name]
@@ -322,8 +350,11 @@ class Interpreter:
         builtin = self.builtins[node.name]
         for i, (value, want) in enumerate(zip(args, builtin.params, strict=False)):
             if want != "any" and type_name(value) != want:
-                raise RpRuntimeError(f"argument {i + 1} of {node.name} must be a {want}, got a {type_name(value)}", node.args[i].span)
-        return self._backend(node.span, lambda: builtin.impl(self, args))
+                raise RpRuntimeError(
+                    f"argument {i + 1} of {node.name} must be a {want}, got a {type_name(value)}", node.args[i].span
+                )
+        result: Value = self._backend(node.span, builtin.impl, self, args)
+        return result
 
     def _pose_literal(self, node: ast.PoseLiteral, env: dict[str, Value]) -> Value:
         parts = {f.name: self._number(f.value, env, f"component {f.name}") for f in node.fields}

@@ -52,9 +52,7 @@ def grammar_path() -> Path:
     checkout = Path(__file__).resolve().parents[2] / "grammar" / "rp.lark"
     if checkout.is_file():
         return checkout
-    raise FileNotFoundError(
-        "rplang's grammar (rp.lark) is missing: reinstall the package (pip install .)"
-    )
+    raise FileNotFoundError("rplang's grammar (rp.lark) is missing: reinstall the package (pip install .)")
 
 
 class _ReservedWords:
@@ -327,18 +325,38 @@ def _as_body(branch: Any) -> tuple[ast.Stmt, ...]:
 # ---- syntax errors in words ---------------------------------------------------------
 
 _PUNCTUATION = {
-    "SEMICOLON": "';'", "LBRACE": "'{'", "RBRACE": "'}'", "LPAR": "'('", "RPAR": "')'",
-    "LSQB": "'['", "RSQB": "']'", "COMMA": "','", "COLON": "':'", "DOT": "'.'",
-    "EQUAL": "'='", "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'", "SLASH": "'/'",
-    "COMP_OP": "a comparison", "NAME": "a name", "NUMBER": "a number",
-    "STRING": "a string", "UNIT": "a unit", "$END": "the end of the file",
+    "SEMICOLON": "';'",
+    "LBRACE": "'{'",
+    "RBRACE": "'}'",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "LSQB": "'['",
+    "RSQB": "']'",
+    "COMMA": "','",
+    "COLON": "':'",
+    "DOT": "'.'",
+    "EQUAL": "'='",
+    "PLUS": "'+'",
+    "MINUS": "'-'",
+    "STAR": "'*'",
+    "SLASH": "'/'",
+    "COMP_OP": "a comparison",
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "STRING": "a string",
+    "UNIT": "a unit",
+    "$END": "the end of the file",
 }
 _EXPRESSION_START = {"NAME", "NUMBER", "LPAR", "MINUS"}
 _STATEMENT_START = {"MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRINT", "HALT"}
 _DECLARATION_START = {"PROGRAM", "PROCEDURE", "FUNCTION", "CONST", "POSE", "MAPPING"}
 _STATEMENT_NAMES = {
-    "MOVE": "the MOVE statement", "WAIT": "the WAIT statement", "PRINT": "the PRINT statement",
-    "RETURN": "the RETURN statement", "HALT": "HALT", "CONST": "the CONST declaration",
+    "MOVE": "the MOVE statement",
+    "WAIT": "the WAIT statement",
+    "PRINT": "the PRINT statement",
+    "RETURN": "the RETURN statement",
+    "HALT": "HALT",
+    "CONST": "the CONST declaration",
     "POSE": "the POSE declaration",
 }
 
@@ -364,7 +382,7 @@ def _describe_token(token: Token) -> str:
 def _expected_words(expected: set[str]) -> str:
     words: list[str] = []
     rest = set(expected)
-    if _EXPRESSION_START <= rest:
+    if rest >= _EXPRESSION_START:
         words.append("an expression")
         rest -= _EXPRESSION_START | {"STRING", "TRUE", "FALSE", "HERE", "LBRACE", "NOT"}
     if {"MOVE", "IF"} <= rest:
@@ -427,7 +445,7 @@ def _unclosed_brace(stack: list[Any]) -> Token | None:
 def _syntax_error(error: UnexpectedInput, text: str, file: str) -> RpSyntaxError:
     if isinstance(error, UnexpectedCharacters):
         span = Span(file, error.line, error.column, error.line, error.column + 1)
-        rest = text[error.pos_in_stream:]
+        rest = text[error.pos_in_stream :]
         if rest.startswith("/*"):
             return RpSyntaxError("unterminated comment: '/*' has no closing '*/'", span)
         if rest.startswith('"'):
@@ -455,9 +473,7 @@ def _unexpected_token(error: UnexpectedToken, file: str) -> RpSyntaxError:
     if token.type == "$END":
         brace = _unclosed_brace(stack)
         if brace is not None and "RBRACE" in expected | {"RBRACE"}:
-            return RpSyntaxError(
-                "unclosed '{': expected '}' before the end of the file", _token_span(file, brace)
-            )
+            return RpSyntaxError("unclosed '{': expected '}' before the end of the file", _token_span(file, brace))
         return RpSyntaxError(f"unexpected end of file; expected {_expected_words(expected)}", previous)
 
     if token.type == "LBRACE" and _in_braceless_do(stack):
@@ -467,11 +483,15 @@ def _unexpected_token(error: UnexpectedToken, file: str) -> RpSyntaxError:
             at,
         )
     last = stack[-1] if stack else None
-    if isinstance(last, Token) and last.type.isalpha() and last.type.isupper() and str(last).isalpha() \
-            and last.type not in ("NAME", "NUMBER", "STRING", "UNIT") and token.type in ("EQUAL", "LPAR"):
-        return RpSyntaxError(
-            f"'{last}' is a keyword and cannot be used as a name", _token_span(file, last)
-        )
+    if (
+        isinstance(last, Token)
+        and last.type.isalpha()
+        and last.type.isupper()
+        and str(last).isalpha()
+        and last.type not in ("NAME", "NUMBER", "STRING", "UNIT")
+        and token.type in ("EQUAL", "LPAR")
+    ):
+        return RpSyntaxError(f"'{last}' is a keyword and cannot be used as a name", _token_span(file, last))
     if "SEMICOLON" in expected:
         context = _context(stack) or "the statement"
         if previous is not None and token.line is not None and token.line > previous.line:

@@ -68,9 +68,7 @@ class Calibration:
         self.spec = spec
         self.s_ref: float | None = None
         self.s_ref_time: float | None = None
-        self.tuples: list[DataTuple] = [
-            DataTuple(x, s, 0.0, "initial", 0) for x, s in spec.initial_table
-        ]
+        self.tuples: list[DataTuple] = [DataTuple(x, s, 0.0, "initial", 0) for x, s in spec.initial_table]
         self.execution = 0
         self.stats = ExecutionStats()
         self._estimate: LinearEstimate | None = None
@@ -84,9 +82,7 @@ class Calibration:
     def estimate(self) -> LinearEstimate:
         """f_est, refitted lazily after S changed."""
         if self._estimate is None:
-            self._estimate = LinearEstimate(
-                ((t.x, t.s) for t in self.tuples), self.spec.initial_slope
-            )
+            self._estimate = LinearEstimate(((t.x, t.s) for t in self.tuples), self.spec.initial_slope)
         return self._estimate
 
     def add(self, x: float, s: float, time: float, source: str) -> None:
@@ -119,8 +115,7 @@ class Calibration:
         """Case 1: the search found the object at ``x_change``; add (x_change, s_act)."""
         if self._last_signal is None or self._last_estimate is None:
             raise CalibrationError(
-                f"update({self.spec.name}, ...) needs a getCorrection({self.spec.name}) before it "
-                "in the same execution"
+                f"update({self.spec.name}, ...) needs a getCorrection({self.spec.name}) before it in the same execution"
             )
         self.stats.updates += 1
         hit = abs(x_change - self._last_estimate) <= self.spec.tolerance_value()
