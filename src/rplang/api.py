@@ -18,7 +18,7 @@ from rplang import backends
 from rplang.backends.base import Backend
 from rplang.builtins import Builtin, registry
 from rplang.checker import Program, check
-from rplang.errors import UsageError
+from rplang.errors import ProgramError, Span, UsageError
 from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter, Report
 from rplang.parser import parse
 
@@ -52,7 +52,10 @@ def load_source(
     """Parse and check program text."""
     backend = backend if backend is not None else backends.create()
     builtins = registry(backend)
-    program = check(parse(source, file), builtins, backend.poses(), entry)
+    try:
+        program = check(parse(source, file), builtins, backend.poses(), entry)
+    except RecursionError:
+        raise ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2)) from None
     return Loaded(program, backend, builtins, source)
 
 

@@ -1,0 +1,126 @@
+"""The rp command as a user runs it: exit codes, messages with carets, no tracebacks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rplang import __version__
+from rplang.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PROGRAMS = sorted((ROOT / "programs").glob("*.rp"))
+
+
+def rp(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "rplang", *args], capture_output=True, text=True, cwd=cwd, timeout=120
+    )
+
+
+def test_shipped_programs_check() -> None:
+    result = rp("check", *map(str, PROGRAMS))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count(": ok") == len(PROGRAMS)
+
+
+@pytest.mark.parametrize("program", PROGRAMS, ids=[p.name for p in PROGRAMS])
+def test_shipped_programs_run(program: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(program), "-n", "3", "--seed", "1"]) == 0
+    assert "3 executions" in capsys.readouterr().out
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert __version__ in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args", [["run"], ["frobnicate"], ["run", "x.rp", "-n", "zero"], ["run", "x.rp", "-n", "0"]])
+def test_usage_errors_exit_64(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(args) == 64
+    err = capsys.readouterr().err
+    assert "rp: error:" in err and "Traceback" not in err
+
+
+def test_missing_file_is_a_usage_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check", str(tmp_path / "nope.rp")]) == 64
+    assert "no such file" in capsys.readouterr().err
+
+
+# The four mistakes the issue names, made in the paper's program.
+MISTAKES = {
+    "deleted ';'": ("  MOVE offsetest;", "  MOVE offsetest", "expected ';' after the MOVE statement"),
+    "misspelt mapping": (
+        "getCorrection(Distance)",
+        "getCorrection(Distnce)",
+        "undefined name 'Distnce' (did you mean 'Distance'?)",
+    ),
+    "unclosed '{'": ("PROCEDURE releaseRod() {\n  vacuumOff();\n}", "PROCEDURE releaseRod() {\n  vacuumOff();\n", "unclosed '{'"),
+    "wrong arity": ("    searchRod();", "    searchRod(1, 2);", "'searchRod' takes 0 arguments, but 2 were given"),
+}
+
+
+@pytest.mark.parametrize("mistake", MISTAKES, ids=list(MISTAKES))
+def test_mistakes_in_the_paper_program(mistake: str, tmp_path: Path) -> None:
+    old, new, message = MISTAKES[mistake]
+    text = (ROOT / "programs" / "pickup_rod.rp").read_text()
+    assert old in text
+    broken = tmp_path / "pickup_rod.rp"
+    broken.write_text(text.replace(old, new, 1))
+    result = rp("check", str(broken))
+    assert result.returncode == 65
+    assert "Traceback" not in result.stderr
+    first = result.stderr.splitlines()[0]
+    assert first.startswith(f"{broken}:") and f"error: {message}" in first
+    assert " | " in result.stderr and "^" in result.stderr  # the line and its caret
+
+
+def test_every_error_is_reported_at_once(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.rp"
+    bad.write_text("PROGRAM main() {\n  MOVE 3;\n  y = nope;\n  nothing();\n}\n")
+    result = rp("check", str(bad))
+    assert result.returncode == 65
+    assert result.stderr.count("error:") == 3
+    assert result.stderr.strip().endswith("3 errors")
+
+
+def test_endless_loop_ends_with_70_at_the_loop(tmp_path: Path) -> None:
+    spin = tmp_path / "spin.rp"
+    spin.write_text("PROGRAM spin() {\n  x = 0;\n  DO\n    x = x + 1;\n  WHILE TRUE\n}\n")
+    result = rp("run", str(spin), "--max-steps", "5000")
+    assert result.returncode == 70
+    assert f"{spin}:3:3: error: step budget of 5,000 statements exhausted" in result.stderr
+
+
+def test_runaway_recursion_ends_with_70(tmp_path: Path) -> None:
+    rec = tmp_path / "rec.rp"
+    rec.write_text("FUNCTION f(n) {\n  RETURN f(n + 1);\n}\nPROGRAM main() {\n  PRINT f(0);\n}\n")
+    result = rp("run", str(rec))
+    assert result.returncode == 70
+    assert "lack a base case" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_entry_selection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    two = tmp_path / "two.rp"
+    two.write_text('PROGRAM a() { PRINT "a"; }\nPROGRAM b() { PRINT "b"; }\n')
+    assert main(["run", str(two), "--entry", "b"]) == 0
+    assert capsys.readouterr().out.startswith("b\n")
+    assert main(["run", str(two), "--entry", "c"]) == 65
+    assert "no PROGRAM named 'c'" in capsys.readouterr().err
+
+
+def test_halt_exits_zero_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    prog = tmp_path / "h.rp"
+    prog.write_text("PROGRAM main() {\n  HALT;\n}\n")
+    assert main(["run", str(prog), "-n", "5"]) == 0
+    assert f"halted by HALT at {prog}:2" in capsys.readouterr().out
+
+
+def test_unknown_backend_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(PROGRAMS[0]), "--backend", "nosuch"]) == 64
+    assert "unknown backend 'nosuch'" in capsys.readouterr().err

@@ -1,0 +1,65 @@
+"""Poses: component arithmetic, tolerant equality, motion along a task frame."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from rplang.geometry import Pose, wrap_deg
+
+angles = st.floats(-179.0, 179.0)
+amounts = st.floats(-30.0, 30.0)
+frames = st.builds(
+    Pose,
+    st.floats(-1000, 1000),
+    st.floats(-1000, 1000),
+    st.floats(-1000, 1000),
+    angles,
+    st.floats(-80.0, 80.0),  # away from gimbal lock
+    angles,
+)
+
+
+def test_offset_and_difference_are_inverse() -> None:
+    p = Pose(600, 10, 150, 0, 180, 0)
+    q = p + Pose(z=50)
+    assert q.z == 200
+    assert (q - p).close_to(Pose(z=50))
+
+
+def test_angles_wrap_into_half_open_interval() -> None:
+    assert wrap_deg(190) == -170
+    assert wrap_deg(-180) == 180
+    assert wrap_deg(180) == 180
+    assert (Pose(a=170) + Pose(a=20)).a == pytest.approx(-170)
+
+
+def test_equality_tolerance_is_a_hundredth() -> None:
+    p = Pose(600)
+    assert p.close_to(p + Pose(x=0.009))
+    assert not p.close_to(p + Pose(x=0.011))
+    assert not p.close_to(p + Pose(c=0.02))
+
+
+@pytest.mark.parametrize("kind", ["TRANSLATION", "ROTATION"])
+@pytest.mark.parametrize("axis", ["X", "Y", "Z"])
+@given(frame=frames, amount=amounts)
+def test_moving_along_a_frame_axis_is_measured_back(kind: str, axis: str, frame: Pose, amount: float) -> None:
+    moved = frame.moved(frame, kind, axis, amount)
+    assert moved.offset_along(frame, kind, axis) == pytest.approx(amount, abs=1e-6)
+
+
+@given(frame=frames, amount=amounts)
+def test_translation_keeps_orientation_and_distance(frame: Pose, amount: float) -> None:
+    moved = frame.moved(frame, "TRANSLATION", "X", amount)
+    assert moved.distance_to(frame) == pytest.approx(abs(amount), abs=1e-6)
+    assert (moved.a, moved.b, moved.c) == (frame.a, frame.b, frame.c)
+
+
+@given(frame=frames, amount=amounts)
+def test_rotation_keeps_the_tool_point(frame: Pose, amount: float) -> None:
+    moved = frame.moved(frame, "ROTATION", "Z", amount)
+    assert math.dist((moved.x, moved.y, moved.z), (frame.x, frame.y, frame.z)) == 0

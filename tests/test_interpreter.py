@@ -1,0 +1,133 @@
+"""Interpreter: scopes, routines, the backend seam, and the safety nets."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pytest
+
+from rplang.api import load_source, run
+from rplang.backends.fake import FakeBackend
+from rplang.errors import EX_DATAERR, EX_SOFTWARE, ProgramError, RpRuntimeError
+from rplang.geometry import Pose
+
+from conftest import Ran
+
+RunText = Callable[..., Ran]
+
+
+def test_routine_locals_do_not_leak(run_text: RunText) -> None:
+    ran = run_text(
+        """
+        PROCEDURE setX() { x = 5; }
+        FUNCTION twice(x) { y = 2 * x; RETURN y; }
+        PROGRAM main() { x = 1; setX(); PRINT x, twice(4); }
+        """
+    )
+    assert ran.output == ["1 8"]
+
+
+def test_recursion_has_its_own_frames(run_text: RunText) -> None:
+    ran = run_text(
+        """
+        FUNCTION depth(n) { local = n; IF n > 0 THEN inner = depth(n - 1); RETURN local; }
+        PROGRAM main() { PRINT depth(5); }
+        """
+    )
+    assert ran.output == ["5"]
+
+
+def test_globals_are_shared_by_every_routine(run_text: RunText) -> None:
+    ran = run_text(
+        """
+        CONST k = 3;
+        POSE p = {x: k};
+        FUNCTION f() { RETURN p.x + k; }
+        PROGRAM main() { PRINT f(); }
+        """
+    )
+    assert ran.output == ["6"]
+
+
+def test_moves_reach_the_backend_in_order(run_text: RunText) -> None:
+    ran = run_text("POSE p = {x: 1}; PROGRAM main() { MOVE p; MOVE LIN p + {z: 5}; }")
+    moves = ran.backend.commands("move")
+    assert moves == [("move", "PTP", Pose(1)), ("move", "LIN", Pose(1, 0, 5))]
+
+
+def test_each_execution_resets_the_backend_and_counts(run_text: RunText) -> None:
+    ran = run_text("PROGRAM main() { MOVE HERE; }", executions=3)
+    assert [e[1] for e in ran.backend.commands("reset")] == [1, 2, 3]
+    assert [e.moves for e in ran.report.executions] == [1, 1, 1]
+
+
+def test_runtime_error_stops_the_backend_and_carries_position() -> None:
+    backend = FakeBackend()
+    loaded = load_source("PROGRAM main() {\n  MOVE HERE;\n  x = 1 / 0;\n}", "t.rp", backend=backend)
+    with pytest.raises(RpRuntimeError) as info:
+        run(loaded)
+    assert info.value.exit_code == EX_SOFTWARE
+    assert info.value.span is not None and (info.value.span.line, info.value.span.column) == (3, 11)
+    assert backend.log[-1] == ("stop",)
+
+
+def test_step_budget_names_the_innermost_loop() -> None:
+    source = "PROGRAM main() {\n  FOR i = 1 TO 10 {\n    WHILE TRUE { x = 1; }\n  }\n}"
+    loaded = load_source(source, "t.rp", backend=FakeBackend())
+    with pytest.raises(RpRuntimeError) as info:
+        run(loaded, max_steps=500)
+    assert "WHILE loop" in info.value.message and "500" in info.value.message
+    assert info.value.span is not None and info.value.span.line == 3
+
+
+def test_the_budget_is_per_execution() -> None:
+    loaded = load_source("PROGRAM main() { FOR i = 1 TO 100 { } }", "t.rp", backend=FakeBackend())
+    report = run(loaded, executions=5, max_steps=250)
+    assert len(report.executions) == 5
+
+
+def test_deep_nesting_is_a_program_error_not_a_crash() -> None:
+    deep = "x = " + "NOT (" * 5000 + "TRUE" + ")" * 5000 + ";"
+    with pytest.raises(ProgramError) as info:
+        load_source("PROGRAM main() { " + deep + " }", "t.rp", backend=FakeBackend())
+    assert info.value.exit_code == EX_DATAERR
+    assert "nested too deeply" in info.value.message
+
+
+def test_halt_ends_the_run_cleanly(run_text: RunText) -> None:
+    ran = run_text("PROGRAM main() {\n  PRINT 1;\n  HALT;\n}", executions=4)
+    assert ran.output == ["1"]
+    assert ran.report.halted == "test.rp:3"
+    assert len(ran.report.executions) == 1
+
+
+def test_scripted_sensor_can_follow_the_robot(run_text: RunText) -> None:
+    backend = FakeBackend({"Probe": lambda b: b.pose().x / 10})
+    ran = run_text("PROGRAM main() { MOVE {x: 50}; PRINT Probe(); }", backend=backend)
+    assert ran.output == ["5"]
+
+
+def test_an_action_can_return_a_value(run_text: RunText) -> None:
+    from rplang.backends.base import ActionInfo
+
+    backend = FakeBackend(
+        {"S": 1.0},
+        {"gripped": ActionInfo("gripped", 0, returns="bool")},
+        action_results={"gripped": lambda: True},
+    )
+    ran = run_text("PROGRAM main() { IF gripped() THEN PRINT \"yes\"; }", backend=backend)
+    assert ran.output == ["yes"]
+
+
+def test_backend_names_are_checked_per_backend() -> None:
+    backend = FakeBackend({"Laser": 1.0}, {})
+    with pytest.raises(ProgramError) as info:
+        load_source("PROGRAM main() { x = Sensor1(); vacuumOn(); }", "t.rp", backend=backend)
+    messages = [d.message for d in info.value.diagnostics()]
+    assert any("Sensor1" in m for m in messages) and any("vacuumOn" in m for m in messages)
+
+
+def test_taught_poses_are_global_names(run_text: RunText) -> None:
+    backend = FakeBackend(poses={"home": Pose(0, 0, 800)})
+    ran = run_text("PROGRAM main() { MOVE home; PRINT HERE.z; }", backend=backend)
+    assert ran.output == ["800"]
