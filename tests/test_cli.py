@@ -16,9 +16,7 @@ PROGRAMS = sorted((ROOT / "programs").glob("*.rp"))
 
 
 def rp(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "rplang", *args], capture_output=True, text=True, cwd=cwd, timeout=120
-    )
+    return subprocess.run([sys.executable, "-m", "rplang", *args], capture_output=True, text=True, cwd=cwd, timeout=120)
 
 
 def test_shipped_programs_check() -> None:
@@ -60,7 +58,11 @@ MISTAKES = {
         "getCorrection(Distnce)",
         "undefined name 'Distnce' (did you mean 'Distance'?)",
     ),
-    "unclosed '{'": ("PROCEDURE releaseRod() {\n  vacuumOff();\n}", "PROCEDURE releaseRod() {\n  vacuumOff();\n", "unclosed '{'"),
+    "unclosed '{'": (
+        "PROCEDURE releaseRod() {\n  vacuumOff();\n}",
+        "PROCEDURE releaseRod() {\n  vacuumOff();\n",
+        "unclosed '{'",
+    ),
     "wrong arity": ("    searchRod();", "    searchRod(1, 2);", "'searchRod' takes 0 arguments, but 2 were given"),
 }
 

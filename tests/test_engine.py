@@ -26,7 +26,8 @@ def spec(**rows: tuple[object, ...]) -> MappingSpec:
 
 def test_a_complete_mapping_builds() -> None:
     s = spec()
-    assert (s.position, s.kind, s.axis, s.snr, s.modifies, s.range) == ("p", "TRANSLATION", "X", 5.0, False, (-240, 240))
+    assert (s.position, s.kind, s.axis, s.snr, s.modifies) == ("p", "TRANSLATION", "X", 5.0, False)
+    assert s.range == (-240, 240)
     assert s.sensors == LinearCombination((("S1", 1.0),))
     assert (s.estimator, s.initial_slope, s.max_corrections) == ("linear", 1.0, 20)
 
@@ -45,7 +46,9 @@ def test_a_complete_mapping_builds() -> None:
         ("ESTIMATOR", (Symbol("magic"),), "one of", 0),
     ],
 )
-def test_rows_are_validated_with_the_offending_value(key: str, values: tuple[object, ...], fragment: str, index: int) -> None:
+def test_rows_are_validated_with_the_offending_value(
+    key: str, values: tuple[object, ...], fragment: str, index: int
+) -> None:
     with pytest.raises(SpecError) as info:
         validate_row(key, values)  # type: ignore[arg-type]
     assert fragment in info.value.message

@@ -6,12 +6,11 @@ from collections.abc import Callable
 
 import pytest
 
+from conftest import Ran
 from rplang.api import load_source, run
 from rplang.backends.fake import FakeBackend
 from rplang.errors import EX_DATAERR, EX_SOFTWARE, ProgramError, RpRuntimeError
 from rplang.geometry import Pose
-
-from conftest import Ran
 
 RunText = Callable[..., Ran]
 
@@ -115,7 +114,7 @@ def test_an_action_can_return_a_value(run_text: RunText) -> None:
         {"gripped": ActionInfo("gripped", 0, returns="bool")},
         action_results={"gripped": lambda: True},
     )
-    ran = run_text("PROGRAM main() { IF gripped() THEN PRINT \"yes\"; }", backend=backend)
+    ran = run_text('PROGRAM main() { IF gripped() THEN PRINT "yes"; }', backend=backend)
     assert ran.output == ["yes"]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import pytest
@@ -117,10 +118,8 @@ def _check_quietly(text: str) -> None:
     from rplang.api import load_source
     from rplang.errors import RpError
 
-    try:
+    with contextlib.suppress(RpError):
         load_source(text, "fuzz.rp")
-    except RpError:
-        pass
 
 
 @settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow], deadline=None)

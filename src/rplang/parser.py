@@ -8,9 +8,10 @@ Design:
   back to the checkout's copy: both install modes read the live grammar.
 * One LALR parser per process, built lazily; lark caches its tables on disk
   (``cache=True``), so start-up does not pay for the table construction.
-* lark builds a tree with positions (``propagate_positions``), and a
-  non-recursive transformer turns it into :mod:`rplang.ast` nodes, so deep
-  nesting cannot exhaust Python's stack.
+* The AST is built inside lark's LALR loop (an inline transformer with every
+  token kept): no intermediate parse tree, no recursion, so deep nesting
+  cannot exhaust Python's stack, and a node's span runs from its first token
+  to its last.
 * Syntax errors become one :class:`~rplang.errors.RpSyntaxError` worded for a
   person: what was expected and after what ("expected ';' after the MOVE
   statement"), read off the parser's state at the failure, never a token dump.
@@ -19,14 +20,15 @@ Design:
 from __future__ import annotations
 
 import math
+import threading
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from lark import Lark, Token, Tree
+from lark import Lark, Token
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
-from lark.visitors import Transformer_NonRecursive, v_args
 
 from rplang import ast
 from rplang.errors import RpSyntaxError, Span
@@ -72,39 +74,58 @@ class _ReservedWords:
         return Token.new_borrow_pos(keyword, token.value, token) if keyword else token
 
 
+_lock = threading.Lock()
+
+
 @cache
-def _lark() -> Lark:
+def _lark() -> tuple[Lark, _ToAst]:
     reserved = _ReservedWords()
+    builder = _ToAst()
     parser = Lark(
         grammar_path().read_text(encoding="utf-8"),
         parser="lalr",
-        propagate_positions=True,
+        keep_all_tokens=True,
         maybe_placeholders=True,
+        transformer=builder,
         lexer_callbacks={"NAME": reserved},
         cache=True,
     )
-    reserved.keywords = {
-        t.pattern.value.upper(): t.name
-        for t in parser.terminals
-        if t.pattern.type == "str" and t.pattern.value.isalpha()
-    }
-    return parser
+    words = [t for t in parser.terminals if t.pattern.type == "str" and t.pattern.value.isalpha()]
+    reserved.keywords = {t.pattern.value.upper(): t.name for t in words}
+    _SYNTAX.update(reserved.keywords.values())
+    return parser, builder
 
 
 def parse(text: str, file: str = "<string>") -> ast.Module:
     """Parse a whole ``.rp`` file. Raises :class:`RpSyntaxError`."""
-    try:
-        tree = _lark().parse(text)
-    except UnexpectedInput as error:
-        raise _syntax_error(error, text, file) from None
-    except RecursionError:  # pragma: no cover - lark's LALR loop does not recurse
-        raise RpSyntaxError("the program is nested too deeply", Span(file, 1, 1, 1, 2)) from None
-    module = _ToAst(file).transform(tree)
+    parser, builder = _lark()
+    with _lock:  # the builder knows the file name while it runs
+        builder.file = file
+        try:
+            module = parser.parse(text)
+        except UnexpectedInput as error:
+            raise _syntax_error(error, text, file) from None
     assert isinstance(module, ast.Module)
     return module
 
 
-# ---- tree to AST ------------------------------------------------------------------
+# ---- building the AST while parsing ---------------------------------------------------
+#
+# The AST is built by lark's LALR loop itself (an inline transformer): no
+# parse tree, no recursion, and no per-node position bookkeeping by lark.
+# Every token is kept (keep_all_tokens), so a node's span runs from its
+# first token to its last; punctuation and keywords are then dropped.
+
+#: Token types that carry no value: punctuation here, keywords added when the parser is built.
+_SYNTAX: set[str] = {
+    "SEMICOLON", "LBRACE", "RBRACE", "LPAR", "RPAR", "LSQB", "RSQB", "COMMA", "COLON", "DOT", "EQUAL",
+}  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class _Block:
+    statements: tuple[ast.Stmt, ...]
+    span: Span
 
 
 def _token_span(file: str, token: Token) -> Span:
@@ -130,196 +151,210 @@ def _unescape(body: str) -> str:
     return "".join(out)
 
 
-def _present(children: list[Any]) -> list[Any]:
-    """Children without lark's placeholders and kept punctuation."""
-    return [c for c in children if c is not None and not (isinstance(c, Token) and c.type == "SEMICOLON")]
+def _values(children: list[Any]) -> list[Any]:
+    """Children without placeholders, punctuation and keywords."""
+    return [c for c in children if c is not None and not (isinstance(c, Token) and c.type in _SYNTAX)]
 
 
-@v_args(meta=True)
-class _ToAst(Transformer_NonRecursive):  # type: ignore[type-arg]
-    def __init__(self, file: str) -> None:
-        super().__init__()
-        self.file = file
+def _body(value: Any) -> tuple[ast.Stmt, ...]:
+    return value.statements if isinstance(value, _Block) else (value,)
 
-    def _span(self, meta: Any) -> Span:
-        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column)
+
+class _ToAst:
+    """lark callbacks, one per rule alias, each returning an AST node."""
+
+    def __init__(self) -> None:
+        self.file = "<string>"
 
     def _tok(self, token: Token) -> Span:
         return _token_span(self.file, token)
 
+    def _span(self, children: list[Any]) -> Span:
+        first = next(c for c in children if c is not None)
+        last = next(c for c in reversed(children) if c is not None)
+        a = self._tok(first) if isinstance(first, Token) else first.span
+        b = self._tok(last) if isinstance(last, Token) else last.span
+        return Span(self.file, a.line, a.column, b.end_line, b.end_column)
+
     # -- declarations
-    def start(self, meta: Any, children: list[Any]) -> ast.Module:
+    def start(self, children: list[Any]) -> ast.Module:
         return ast.Module(self.file, tuple(children))
 
-    def _routine(self, kind: str, meta: Any, children: list[Any]) -> ast.Routine:
-        name, *rest = children
+    def _routine(self, kind: str, children: list[Any]) -> ast.Routine:
+        name, *rest = _values(children)
         params: tuple[ast.Param, ...] = rest[0] if len(rest) == 2 else ()
-        body = rest[-1]
-        return ast.Routine(kind, str(name), params, body, self._span(meta), self._tok(name))
+        return ast.Routine(kind, str(name), params, rest[-1].statements, self._span(children), self._tok(name))
 
-    def program_decl(self, meta: Any, children: list[Any]) -> ast.Routine:
-        return self._routine("PROGRAM", meta, children)
+    def program_decl(self, children: list[Any]) -> ast.Routine:
+        return self._routine("PROGRAM", children)
 
-    def procedure_decl(self, meta: Any, children: list[Any]) -> ast.Routine:
-        return self._routine("PROCEDURE", meta, children)
+    def procedure_decl(self, children: list[Any]) -> ast.Routine:
+        return self._routine("PROCEDURE", children)
 
-    def function_decl(self, meta: Any, children: list[Any]) -> ast.Routine:
-        return self._routine("FUNCTION", meta, children)
+    def function_decl(self, children: list[Any]) -> ast.Routine:
+        return self._routine("FUNCTION", children)
 
-    def params(self, meta: Any, children: list[Any]) -> tuple[ast.Param, ...]:
-        return tuple(ast.Param(str(t), self._tok(t)) for t in children if t is not None)
+    def params(self, children: list[Any]) -> tuple[ast.Param, ...]:
+        return tuple(ast.Param(str(t), self._tok(t)) for t in _values(children))
 
-    def const_decl(self, meta: Any, children: list[Any]) -> ast.Const:
-        name, value = children
-        return ast.Const("CONST", str(name), value, self._span(meta), self._tok(name))
+    def _const(self, kind: str, children: list[Any]) -> ast.Const:
+        name, value = _values(children)
+        return ast.Const(kind, str(name), value, self._span(children), self._tok(name))
 
-    def pose_decl(self, meta: Any, children: list[Any]) -> ast.Const:
-        name, value = children
-        return ast.Const("POSE", str(name), value, self._span(meta), self._tok(name))
+    def const_decl(self, children: list[Any]) -> ast.Const:
+        return self._const("CONST", children)
 
-    def mapping_decl(self, meta: Any, children: list[Any]) -> ast.Mapping:
-        name, *rows = children
-        return ast.Mapping(str(name), tuple(rows), self._span(meta), self._tok(name))
+    def pose_decl(self, children: list[Any]) -> ast.Const:
+        return self._const("POSE", children)
 
-    def mapping_row(self, meta: Any, children: list[Any]) -> ast.MappingRow:
-        key, *values = _present(children)
-        return ast.MappingRow(str(key).upper(), tuple(values), self._span(meta), self._tok(key))
+    def mapping_decl(self, children: list[Any]) -> ast.Mapping:
+        name, *rows = _values(children)
+        return ast.Mapping(str(name), tuple(rows), self._span(children), self._tok(name))
 
-    def row_list(self, meta: Any, children: list[Any]) -> ast.RowList:
-        return ast.RowList(tuple(_present(children)), self._span(meta))
+    def mapping_row(self, children: list[Any]) -> ast.MappingRow:
+        key, *values = _values(children)
+        return ast.MappingRow(str(key).upper(), tuple(values), self._span(children), self._tok(key))
 
-    def row_tuple(self, meta: Any, children: list[Any]) -> ast.RowTuple:
-        return ast.RowTuple(tuple(children), self._span(meta))
+    def row_list(self, children: list[Any]) -> ast.RowList:
+        return ast.RowList(tuple(_values(children)), self._span(children))
+
+    def row_tuple(self, children: list[Any]) -> ast.RowTuple:
+        return ast.RowTuple(tuple(_values(children)), self._span(children))
 
     # -- statements
-    def block(self, meta: Any, children: list[Any]) -> tuple[ast.Stmt, ...]:
-        return tuple(children)
+    def block(self, children: list[Any]) -> _Block:
+        return _Block(tuple(_values(children)), self._span(children))
 
-    def assign_stmt(self, meta: Any, children: list[Any]) -> ast.Assign:
-        name, value = children
-        return ast.Assign(str(name), value, self._span(meta), self._tok(name))
+    def assign_stmt(self, children: list[Any]) -> ast.Assign:
+        name, value = _values(children)
+        return ast.Assign(str(name), value, self._span(children), self._tok(name))
 
-    def move_stmt(self, meta: Any, children: list[Any]) -> ast.Move:
-        kind, target = children
-        return ast.Move(str(kind).upper() if kind is not None else "PTP", target, self._span(meta))
+    def move_stmt(self, children: list[Any]) -> ast.Move:
+        values = _values(children)
+        kind = str(values[0]).upper() if len(values) == 2 else "PTP"
+        return ast.Move(kind, values[-1], self._span(children))
 
-    def move_kind(self, meta: Any, children: list[Any]) -> Token:
+    def move_kind(self, children: list[Any]) -> Token:
         token: Token = children[0]
-        return token
+        return Token.new_borrow_pos("MOVE_KIND", str(token), token)
 
-    def if_stmt(self, meta: Any, children: list[Any]) -> ast.If:
-        condition, then, otherwise = children
-        return ast.If(condition, _as_body(then), None if otherwise is None else _as_body(otherwise), self._span(meta))
+    def if_stmt(self, children: list[Any]) -> ast.If:
+        condition, then, *otherwise = _values(children)
+        other = _body(otherwise[0]) if otherwise else None
+        return ast.If(condition, _body(then), other, self._span(children))
 
-    def do_block(self, meta: Any, children: list[Any]) -> ast.DoWhile:
-        body, condition = _present(children)
-        return ast.DoWhile(body, condition, self._span(meta))
+    def do_block(self, children: list[Any]) -> ast.DoWhile:
+        body, condition = _values(children)
+        return ast.DoWhile(body.statements, condition, self._span(children))
 
-    def do_braceless(self, meta: Any, children: list[Any]) -> ast.DoWhile:
-        *body, condition = _present(children)
-        return ast.DoWhile(tuple(body), condition, self._span(meta))
+    def do_braceless(self, children: list[Any]) -> ast.DoWhile:
+        *body, condition = _values(children)
+        return ast.DoWhile(tuple(body), condition, self._span(children))
 
-    def while_stmt(self, meta: Any, children: list[Any]) -> ast.While:
-        condition, body = children
-        return ast.While(condition, body, self._span(meta))
+    def while_stmt(self, children: list[Any]) -> ast.While:
+        condition, body = _values(children)
+        return ast.While(condition, body.statements, self._span(children))
 
-    def for_stmt(self, meta: Any, children: list[Any]) -> ast.For:
-        var, start, stop, step, body = children
-        return ast.For(str(var), start, stop, step, body, self._span(meta), self._tok(var))
+    def for_stmt(self, children: list[Any]) -> ast.For:
+        values = _values(children)
+        var, start, stop = values[:3]
+        step = values[3] if len(values) == 5 else None
+        return ast.For(str(var), start, stop, step, values[-1].statements, self._span(children), self._tok(var))
 
-    def call_stmt(self, meta: Any, children: list[Any]) -> ast.CallStmt:
-        return ast.CallStmt(children[0], self._span(meta))
+    def call_stmt(self, children: list[Any]) -> ast.CallStmt:
+        return ast.CallStmt(_values(children)[0], self._span(children))
 
-    def return_stmt(self, meta: Any, children: list[Any]) -> ast.Return:
-        return ast.Return(children[0] if children else None, self._span(meta))
+    def return_stmt(self, children: list[Any]) -> ast.Return:
+        values = _values(children)
+        return ast.Return(values[0] if values else None, self._span(children))
 
-    def wait_stmt(self, meta: Any, children: list[Any]) -> ast.Wait:
-        return ast.Wait(children[0], self._span(meta))
+    def wait_stmt(self, children: list[Any]) -> ast.Wait:
+        return ast.Wait(_values(children)[0], self._span(children))
 
-    def print_stmt(self, meta: Any, children: list[Any]) -> ast.Print:
-        return ast.Print(tuple(children), self._span(meta))
+    def print_stmt(self, children: list[Any]) -> ast.Print:
+        return ast.Print(tuple(_values(children)), self._span(children))
 
-    def halt_stmt(self, meta: Any, children: list[Any]) -> ast.Halt:
-        return ast.Halt(self._span(meta))
+    def halt_stmt(self, children: list[Any]) -> ast.Halt:
+        return ast.Halt(self._span(children))
 
     # -- expressions
-    def _binary(self, op: str, meta: Any, children: list[Any]) -> ast.Binary:
+    def _binary(self, op: str, children: list[Any]) -> ast.Binary:
         left, token, right = children
-        return ast.Binary(op, left, right, self._span(meta), self._tok(token))
+        return ast.Binary(op, left, right, self._span(children), self._tok(token))
 
-    def or_op(self, meta: Any, children: list[Any]) -> ast.Binary:
-        return self._binary("OR", meta, children)
+    def or_op(self, children: list[Any]) -> ast.Binary:
+        return self._binary("OR", children)
 
-    def and_op(self, meta: Any, children: list[Any]) -> ast.Binary:
-        return self._binary("AND", meta, children)
+    def and_op(self, children: list[Any]) -> ast.Binary:
+        return self._binary("AND", children)
 
-    def not_op(self, meta: Any, children: list[Any]) -> ast.Unary:
-        return ast.Unary("NOT", children[0], self._span(meta))
+    def not_op(self, children: list[Any]) -> ast.Unary:
+        return ast.Unary("NOT", children[1], self._span(children))
 
-    def compare(self, meta: Any, children: list[Any]) -> ast.Binary:
-        return self._binary(str(children[1]), meta, children)
+    def compare(self, children: list[Any]) -> ast.Binary:
+        return self._binary(str(children[1]), children)
 
-    def add(self, meta: Any, children: list[Any]) -> ast.Binary:
-        return self._binary("+", meta, children)
+    def add(self, children: list[Any]) -> ast.Binary:
+        return self._binary("+", children)
 
-    def sub(self, meta: Any, children: list[Any]) -> ast.Binary:
-        return self._binary("-", meta, children)
+    def sub(self, children: list[Any]) -> ast.Binary:
+        return self._binary("-", children)
 
-    def mul(self, meta: Any, children: list[Any]) -> ast.Binary:
-        return self._binary("*", meta, children)
+    def mul(self, children: list[Any]) -> ast.Binary:
+        return self._binary("*", children)
 
-    def div(self, meta: Any, children: list[Any]) -> ast.Binary:
-        return self._binary("/", meta, children)
+    def div(self, children: list[Any]) -> ast.Binary:
+        return self._binary("/", children)
 
-    def neg(self, meta: Any, children: list[Any]) -> ast.Expr:
+    def neg(self, children: list[Any]) -> ast.Expr:
         operand = children[1]
-        span = self._span(meta)
+        span = self._span(children)
         if isinstance(operand, ast.Number):  # fold "-10" so mapping rows see a constant
             return ast.Number(-operand.value, operand.unit, span)
         return ast.Unary("-", operand, span)
 
-    def component(self, meta: Any, children: list[Any]) -> ast.Component:
-        target, name = children
-        return ast.Component(target, str(name), self._span(meta), self._tok(name))
+    def atom(self, children: list[Any]) -> ast.Expr:  # "(" expr ")"
+        inner: ast.Expr = children[1]
+        return inner
 
-    def quantity(self, meta: Any, children: list[Any]) -> ast.Number:
+    def component(self, children: list[Any]) -> ast.Component:
+        target, name = _values(children)
+        return ast.Component(target, str(name), self._span(children), self._tok(name))
+
+    def quantity(self, children: list[Any]) -> ast.Number:
         number, unit = children
         value = float(number)
         unit_name = None
         if unit is not None:
             factor, unit_name = UNITS[str(unit).lower()]
             value *= factor
-        return ast.Number(value, unit_name, self._span(meta))
+        return ast.Number(value, unit_name, self._span(children))
 
-    def string(self, meta: Any, children: list[Any]) -> ast.String:
-        return ast.String(_unescape(str(children[0])[1:-1]), self._span(meta))
+    def string(self, children: list[Any]) -> ast.String:
+        return ast.String(_unescape(str(children[0])[1:-1]), self._span(children))
 
-    def true(self, meta: Any, children: list[Any]) -> ast.Bool:
-        return ast.Bool(True, self._span(meta))
+    def true(self, children: list[Any]) -> ast.Bool:
+        return ast.Bool(True, self._span(children))
 
-    def false(self, meta: Any, children: list[Any]) -> ast.Bool:
-        return ast.Bool(False, self._span(meta))
+    def false(self, children: list[Any]) -> ast.Bool:
+        return ast.Bool(False, self._span(children))
 
-    def here(self, meta: Any, children: list[Any]) -> ast.Here:
-        return ast.Here(self._span(meta))
+    def here(self, children: list[Any]) -> ast.Here:
+        return ast.Here(self._span(children))
 
-    def var(self, meta: Any, children: list[Any]) -> ast.Var:
-        return ast.Var(str(children[0]), self._span(meta))
+    def var(self, children: list[Any]) -> ast.Var:
+        return ast.Var(str(children[0]), self._span(children))
 
-    def call(self, meta: Any, children: list[Any]) -> ast.Call:
-        name, *args = children
-        return ast.Call(str(name), tuple(a for a in args if a is not None), self._span(meta), self._tok(name))
+    def call(self, children: list[Any]) -> ast.Call:
+        name, *args = _values(children)
+        return ast.Call(str(name), tuple(args), self._span(children), self._tok(name))
 
-    def pose_literal(self, meta: Any, children: list[Any]) -> ast.PoseLiteral:
-        return ast.PoseLiteral(tuple(c for c in children if c is not None), self._span(meta))
+    def pose_literal(self, children: list[Any]) -> ast.PoseLiteral:
+        return ast.PoseLiteral(tuple(_values(children)), self._span(children))
 
-    def field(self, meta: Any, children: list[Any]) -> ast.Field:
-        name, value = children
+    def field(self, children: list[Any]) -> ast.Field:
+        name, value = _values(children)
         return ast.Field(str(name), value, self._tok(name))
-
-
-def _as_body(branch: Any) -> tuple[ast.Stmt, ...]:
-    return branch if isinstance(branch, tuple) else (branch,)
 
 
 # ---- syntax errors in words ---------------------------------------------------------
@@ -401,9 +436,9 @@ def _end_span(file: str, value: Any) -> Span | None:
     """A zero-width span just after ``value`` (a token or an AST/lark node)."""
     if isinstance(value, Token) and value.end_line is not None:
         return Span(file, value.end_line, value.end_column or 1, value.end_line, (value.end_column or 1) + 1)
-    if isinstance(value, Tree) and not value.meta.empty:
-        meta = value.meta
-        return Span(file, meta.end_line, meta.end_column, meta.end_line, meta.end_column + 1)
+    span = getattr(value, "span", None)
+    if isinstance(span, Span):
+        return Span(file, span.end_line, span.end_column, span.end_line, span.end_column + 1)
     return None
 
 
@@ -422,8 +457,8 @@ def _context(stack: list[Any]) -> str | None:
                 return f"the assignment to '{stack[i - 1]}'"
             if kind in ("LBRACE", "SEMICOLON", "RBRACE", "THEN", "ELSE", "DO"):
                 break
-        elif isinstance(value, Tree) and value.data == "call" and i == len(stack) - 1:
-            return f"the call to '{value.children[0]}'"
+        elif isinstance(value, ast.Call) and i == len(stack) - 1:
+            return f"the call to '{value.name}'"
     return None
 
 

@@ -9,7 +9,6 @@ default backend is the recording fake.
 from __future__ import annotations
 
 from collections.abc import Callable
-from importlib.metadata import entry_points
 from typing import Any
 
 from rplang.backends.base import ActionInfo, Backend, BackendError, SensorInfo
@@ -30,6 +29,8 @@ BUILTIN: dict[str, Callable[..., Backend]] = {"fake": _fake}
 
 def available() -> list[str]:
     """Names of every backend that can be created."""
+    from importlib.metadata import entry_points  # only when needed: it costs start-up time
+
     names = set(BUILTIN)
     names.update(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
     return sorted(names)
@@ -39,6 +40,8 @@ def create(name: str = DEFAULT_BACKEND, **options: Any) -> Backend:
     """Create the backend called ``name``; unknown names are a usage error."""
     factory = BUILTIN.get(name)
     if factory is None:
+        from importlib.metadata import entry_points
+
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             if ep.name == name:
                 factory = ep.load()

@@ -27,7 +27,9 @@ class LinearEstimate:
         self.initial_slope = initial_slope
         by_signal: dict[float, list[float]] = {0.0: [0.0]}
         for x, s in tuples:
-            by_signal.setdefault(float(s), []).append(float(x))
+            # Signals closer than 1e-9 count as equal: a knot spacing near zero would
+            # make the inverse's slope overflow.
+            by_signal.setdefault(round(float(s), 9) + 0.0, []).append(float(x))
         self._s = sorted(by_signal)
         self._x = [sum(by_signal[s]) / len(by_signal[s]) for s in self._s]
         order = sorted(range(len(self._s)), key=lambda i: self._x[i])

@@ -1,0 +1,110 @@
+"""Parse-and-check speed, and the start-up of ``rp check`` as a whole process.
+
+Prints, measured side by side in one run:
+
+* the time to parse and check a generated 1,000-line program (target: under
+  100 ms on the reference machine), and the lines per second;
+* the whole-process time of ``rp check programs/pickup_rod.rp`` against
+  ``python -c pass`` (target: within 0.3 s of it), as medians of
+  interleaved runs.
+
+Usage: ``python benchmarks/parse.py [--quick]``. Nothing is asserted: the
+figures go into benchmarks/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from rplang.api import load_source  # noqa: E402
+from rplang.backends.fake import FakeBackend  # noqa: E402
+
+HEADER = """POSE p_ref = {x: 600, y: 0, z: 150, a: 0, b: 180, c: 0};
+CONST pitch = 5 mm;
+MAPPING Belt {
+  POSITION p_ref; DIMENSION TRANSLATION X; SENSORS Sensor1;
+  SNR 5.0; MODIFIES FALSE; RANGE [-240, 240];
+}
+"""
+
+ROUTINE = """PROCEDURE task{i}(n) {{
+  pos = getCorrection(Belt);
+  MOVE LIN pos + {{z: 10 mm, x: n * pitch}};
+  IF (ForceZ() < 5) THEN {{
+    k = 0;
+    DO
+      MOVE HERE + {{x: pitch}};
+      k = k + 1;
+    WHILE (ForceZ() < 5 AND k < 10)
+  }} ELSE PRINT "found", n, pos.x - p_ref.x;
+  update(Belt, HERE);
+  FOR j = 1 TO 3 STEP 1 {{ WAIT 10 ms; }}
+}}
+"""
+
+
+def generated_program(lines: int = 1000) -> str:
+    parts = [HEADER]
+    i = 0
+    while sum(p.count("\n") for p in parts) < lines - 3:
+        parts.append(ROUTINE.format(i=i))
+        i += 1
+    calls = "".join(f"  task{k}({k});\n" for k in range(min(i, 1)))
+    parts.append("PROGRAM main() {\n" + calls + "}\n")
+    return "".join(parts)
+
+
+def time_parse_check(source: str, repeats: int) -> float:
+    load_source(source, "generated.rp", backend=FakeBackend())  # warm: lark tables, imports
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        load_source(source, "generated.rp", backend=FakeBackend())
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def time_processes(repeats: int) -> tuple[float, float]:
+    rp = [sys.executable, "-m", "rplang", "check", str(ROOT / "programs" / "pickup_rod.rp")]
+    bare = [sys.executable, "-c", "pass"]
+    subprocess.run(rp, check=True, capture_output=True)  # warm the disk cache and lark's table cache
+    rp_times, bare_times = [], []
+    for _ in range(repeats):
+        for command, bucket in ((bare, bare_times), (rp, rp_times)):
+            start = time.perf_counter()
+            subprocess.run(command, check=True, capture_output=True)
+            bucket.append(time.perf_counter() - start)
+    return statistics.median(rp_times), statistics.median(bare_times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (for CI)")
+    args = parser.parse_args()
+    repeats = 3 if args.quick else 15
+
+    source = generated_program()
+    lines = source.count("\n")
+    seconds = time_parse_check(source, repeats)
+    print(
+        f"parse+check of a generated {lines}-line program: {seconds * 1000:.1f} ms "
+        f"({lines / seconds:,.0f} lines/s; target < 100 ms)"
+    )
+
+    rp_s, bare_s = time_processes(repeats)
+    print(
+        f"rp check programs/pickup_rod.rp: {rp_s * 1000:.0f} ms; python -c pass: {bare_s * 1000:.0f} ms; "
+        f"difference {1000 * (rp_s - bare_s):.0f} ms (target < 300 ms), ratio {rp_s / bare_s:.1f}x"
+    )
+
+
+if __name__ == "__main__":
+    main()
