@@ -427,8 +427,8 @@ def _expected_words(expected: set[str]) -> str:
         words.append("a declaration (PROGRAM, PROCEDURE, FUNCTION, CONST, POSE or MAPPING)")
         rest -= _DECLARATION_START
     words.extend(sorted(_word(t) for t in rest))
-    if not words:
-        return "something else"
+    if not words or len(words) > 6:  # a merged LALR state: a long list helps nobody
+        return "something else here"
     return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " or " + words[-1]
 
 
@@ -468,6 +468,13 @@ def _in_braceless_do(stack: list[Any]) -> bool:
         return False
     before = kinds[: len(kinds) - 1 - kinds[::-1].index("WHILE")]
     return "DO" in before and "LBRACE" not in before[len(before) - 1 - before[::-1].index("DO") :]
+
+
+def _rightmost(value: Any) -> Any:
+    """The last leaf of an expression: where a unit written after it would attach."""
+    while isinstance(value, ast.Binary | ast.Unary):
+        value = value.right if isinstance(value, ast.Binary) else value.operand
+    return value
 
 
 def _unclosed_brace(stack: list[Any]) -> Token | None:
@@ -527,6 +534,15 @@ def _unexpected_token(error: UnexpectedToken, file: str) -> RpSyntaxError:
         and token.type in ("EQUAL", "LPAR")
     ):
         return RpSyntaxError(f"'{last}' is a keyword and cannot be used as a name", _token_span(file, last))
+    tail = _rightmost(last)
+    if isinstance(tail, ast.Number) and tail.unit is None and token.type == "NAME" and token.line == tail.span.line:
+        units = ", ".join(UNITS)
+        return RpSyntaxError(f"unknown unit '{token}' (units are {units})", at)
+    before = stack[-2] if len(stack) > 1 else None
+    if token.type == "COMP_OP" and isinstance(before, Token) and before.type == "COMP_OP":
+        return RpSyntaxError("comparisons cannot be chained: write a < b AND b < c", at)
+    if token.type == "EQUAL" and isinstance(last, Token) and last.type == "EQUAL":
+        return RpSyntaxError("a comparison ('==') is not a statement; to assign, write a single '='", at)
     if "SEMICOLON" in expected:
         context = _context(stack) or "the statement"
         if previous is not None and token.line is not None and token.line > previous.line:
