@@ -6,10 +6,15 @@ from collections.abc import Callable
 from typing import Any
 
 import pytest
+from hypothesis import settings
 
 from rplang.api import Loaded, load_source, run
 from rplang.backends.fake import FakeBackend
 from rplang.interpreter import Report
+
+# Shared machines are noisy: no per-example deadline (timings belong in benchmarks/).
+settings.register_profile("rplang", deadline=None)
+settings.load_profile("rplang")
 
 
 class Ran:

@@ -65,13 +65,12 @@ class Builtin:
 
 
 class EngineBinding:
-    """The engine's state for one run: a calibration per mapping, and Case 2 bases."""
+    """The engine's state for one run: a calibration per mapping, bound to the backend."""
 
     def __init__(self, backend: Backend, poses: dict[str, Pose]) -> None:
         self.backend = backend
         self.poses = poses
         self.calibrations: dict[str, Calibration] = {}
-        self._bases: dict[str, Pose] = {}
 
     def calibration(self, mapping: MappingValue) -> Calibration:
         cal = self.calibrations.get(mapping.name)
@@ -88,7 +87,6 @@ class EngineBinding:
         cal.set_reference(s_ref, self.backend.time())
 
     def start_execution(self, number: int) -> None:
-        self._bases.clear()
         for cal in self.calibrations.values():
             cal.start_execution(number)
 
@@ -99,25 +97,24 @@ class EngineBinding:
         for _ in range(spec.samples):
             total += sum(k * self.backend.read(name) for name, k in spec.sensors.terms)
         assert cal.s_ref is not None
+        cal.now = self.backend.time()
         return total / spec.samples - cal.s_ref
 
     def frame(self, cal: Calibration) -> Pose:
         return self.poses[cal.spec.position]
 
     def get_correction(self, mapping: MappingValue) -> Pose:
+        """Case 1: p_ref moved by x_est. Case 2: HERE moved by the session's next step."""
         cal = self.calibration(mapping)
         spec, frame = cal.spec, self.frame(cal)
         signal = self.signal(cal)
         if not spec.modifies:
             return frame.moved(frame, spec.kind, spec.axis, cal.locate(signal))
-        base = self._bases.setdefault(spec.name, self.backend.pose())
         try:
-            correction, done = cal.step(signal, self.backend.time())
+            step, _ = cal.step(signal, self.backend.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
-        if done:
-            self._bases.pop(spec.name, None)
-        return base.moved(frame, spec.kind, spec.axis, correction)
+        return self.backend.pose().moved(frame, spec.kind, spec.axis, step)
 
     def update(self, mapping: MappingValue, pose: Pose) -> None:
         cal = self.calibration(mapping)
@@ -134,10 +131,14 @@ class EngineBinding:
 
     def at_reference(self, mapping: MappingValue) -> bool:
         cal = self.calibration(mapping)
-        done = cal.settle(self.signal(cal), self.backend.time())
-        if done:
-            self._bases.pop(mapping.name, None)
-        return done
+        try:
+            return cal.settle(self.signal(cal), self.backend.time())
+        except CalibrationError as error:
+            raise BuiltinError(str(error)) from None
+
+    def reference(self, mapping: MappingValue) -> None:
+        """Measure and store s_ref now (the object must be at the reference)."""
+        self.measure_reference(self.calibration(mapping))
 
 
 # ---- implementations ----------------------------------------------------------------
@@ -217,6 +218,13 @@ STANDARD: tuple[Builtin, ...] = (
         BOOL,
         lambda rt, a: rt.engine.at_reference(_mapping(a[0])),
         "is the mapping's signal within SNR of s_ref? (closes a correction sequence)",
+    ),
+    Builtin(
+        "reference",
+        (MAPPING,),
+        NONE,
+        lambda rt, a: rt.engine.reference(_mapping(a[0])),
+        "measure and store the mapping's reference signal s_ref now",
     ),
     Builtin(
         "signal",

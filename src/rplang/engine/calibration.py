@@ -1,64 +1,51 @@
 """One mapping's live calibration: s_ref, the data set S, and the two cases.
 
-Case 1 (MODIFIES FALSE): :meth:`Calibration.correction` estimates where the
-object is, x_est = f_est⁻¹(s_act), with a dead band and the RANGE clamp;
-after the program's search, :meth:`Calibration.update` adds the tuple
-(x_change, s_act) — the signal has not changed during the search.
+Case 1 (MODIFIES FALSE): :meth:`Calibration.locate` estimates where the
+object is, x_est = f_est⁻¹(s_act), with a dead band (|s_act| ≤ SNR → 0) and
+the RANGE clamp; after the program's search, :meth:`Calibration.update` adds
+the tuple (x_change, s_act) — the signal has not changed during the search.
 
-Case 2 (MODIFIES TRUE): a motion alters the signal, so the robot corrects
-with a *sequence* of motions. The first step comes from f_est, every later
-one from the secant through the last two (correction, signal) pairs. Each
-correction is cumulative: ``c`` is the total motion since the sequence
-began, so the object's offset after it is x0 + c and the root is c = -x0.
-When the signal is within SNR the sequence closes and every pair (c_i, s_i)
-yields a tuple (c_i - c_final, s_i): the paper's stack of corrections.
+Case 2 (MODIFIES TRUE): :meth:`Calibration.step` drives a
+:class:`~rplang.engine.secant.CorrectionSession`; when the signal is back
+within SNR the session's stack becomes one tuple per motion.
 
-Signals given to this module are relative (s - s_ref); the language
-measures the sensors. Times are seconds of the backend's clock.
+Bookkeeping per execution (:class:`ExecutionStats`): a *hit* is an estimate
+that was right — in Case 1 no update needed or update's offset within
+TOLERANCE of x_est; in Case 2 the reference reached with at most one motion.
+
+Signals given to this module are relative (s - s_ref) and in the sensor's
+unit; offsets are in mm or degrees; times are seconds of the backend's clock.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 
-from rplang.engine.changefn import LinearEstimate
+from rplang.engine.changefn import Estimate, fit
+from rplang.engine.dataset import DataSet, DataTuple
+from rplang.engine.secant import CorrectionSession, SessionError
 from rplang.engine.spec import MappingSpec
+
+__all__ = ["Calibration", "CalibrationError", "DataTuple", "ExecutionStats"]
 
 
 class CalibrationError(Exception):
-    """The engine cannot do what was asked (e.g. update before getCorrection)."""
-
-
-@dataclass(frozen=True, slots=True)
-class DataTuple:
-    """One element of S: offset x (mm or deg), relative signal s, and provenance."""
-
-    x: float
-    s: float
-    time: float
-    source: str  # "initial", "update", "secant" or "import"
-    execution: int
+    """The engine cannot do what was asked (update before getCorrection, no convergence, ...)."""
 
 
 @dataclass(slots=True)
 class ExecutionStats:
     """What one execution did with this mapping."""
 
-    corrections: int = 0
+    corrections: int = 0  # Case 2 motions
     updates: int = 0
+    searches: int = 0  # Case 1 updates whose offset missed the estimate
     hit: bool | None = None
     tuples_added: int = 0
 
-
-@dataclass(slots=True)
-class _Sequence:
-    """An open Case 2 correction sequence: (cumulative correction, signal) pairs."""
-
-    pairs: list[tuple[float, float]] = field(default_factory=list)
-
-    @property
-    def current(self) -> float:
-        return self.pairs[-1][0]
+    def record_hit(self, hit: bool) -> None:
+        self.hit = hit if self.hit is None else self.hit and hit
 
 
 class Calibration:
@@ -68,27 +55,36 @@ class Calibration:
         self.spec = spec
         self.s_ref: float | None = None
         self.s_ref_time: float | None = None
-        self.tuples: list[DataTuple] = [DataTuple(x, s, 0.0, "initial", 0) for x, s in spec.initial_table]
+        self.data = DataSet()
+        for x, s in spec.initial_table:
+            self.data.append(x, s, 0.0, "initial", 0)
         self.execution = 0
+        self.now = 0.0
         self.stats = ExecutionStats()
-        self._estimate: LinearEstimate | None = None
+        self._estimate: Estimate | None = None
+        self._fitted_version = -1
         self._last_signal: float | None = None
         self._last_estimate: float | None = None
-        self._sequence: _Sequence | None = None
-        self._next: float | None = None
+        self.session: CorrectionSession | None = None
+
+    @property
+    def tuples(self) -> list[DataTuple]:
+        return list(self.data)
 
     # -- the estimate
     @property
-    def estimate(self) -> LinearEstimate:
-        """f_est, refitted lazily after S changed."""
-        if self._estimate is None:
-            self._estimate = LinearEstimate(((t.x, t.s) for t in self.tuples), self.spec.initial_slope)
+    def estimate(self) -> Estimate:
+        """f_est over the tuples the drift rows let it see, refitted lazily after S changed."""
+        spec = self.spec
+        if self._estimate is None or self._fitted_version != self.data.version or spec.age is not None:
+            view = self.data.view(spec.window, spec.age, self.now)
+            self._estimate = fit(spec.estimator, view.x, view.s, spec.initial_slope)
+            self._fitted_version = self.data.version
         return self._estimate
 
     def add(self, x: float, s: float, time: float, source: str) -> None:
-        self.tuples.append(DataTuple(x, s, time, source, self.execution))
+        self.data.append(x, s, time, source, self.execution)
         self.stats.tuples_added += 1
-        self._estimate = None
 
     def set_reference(self, s_ref: float, time: float) -> None:
         self.s_ref, self.s_ref_time = s_ref, time
@@ -97,85 +93,91 @@ class Calibration:
         self.execution = number
         self.stats = ExecutionStats()
         self._last_signal = self._last_estimate = None
-        self._sequence = None
-        self._next = None
+        self.session = None
 
     def in_dead_band(self, signal: float) -> bool:
         return abs(signal) <= self.spec.snr
 
+    def tolerance(self, signal: float) -> float:
+        """The hit tolerance: TOLERANCE, else the offset the SNR hides at this signal.
+
+        A signal change below SNR is not recognised, so an estimate cannot be
+        judged finer than SNR × |dx/ds| of f_est⁻¹ at the signal; at least 1
+        (mm or deg), at most a tenth of RANGE's width.
+        """
+        if self.spec.tolerance is not None:
+            return self.spec.tolerance
+        low, high = self.spec.range
+        hidden = self.spec.snr * abs(self.estimate.inverse_slope(signal))
+        return min(max(1.0, hidden), (high - low) / 10)
+
     # -- Case 1
     def locate(self, signal: float) -> float:
-        """Case 1: x_est for relative signal ``signal``: dead band, inverse, clamp."""
+        """Case 1: x_est for the relative signal: dead band, inverse, clamp."""
+        if not math.isfinite(signal):
+            raise CalibrationError(f"{self.spec.name}: the signal is not a number ({signal})")
         self._last_signal = signal
         x_est = 0.0 if self.in_dead_band(signal) else self.spec.clamp(self.estimate.inverse(signal))
         self._last_estimate = x_est
         return x_est
 
     def update(self, x_change: float, time: float) -> None:
-        """Case 1: the search found the object at ``x_change``; add (x_change, s_act)."""
+        """Case 1: the object was found at ``x_change``; add (x_change, s_act)."""
         if self._last_signal is None or self._last_estimate is None:
-            raise CalibrationError(
-                f"update({self.spec.name}, ...) needs a getCorrection({self.spec.name}) before it in the same execution"
-            )
+            name = self.spec.name
+            raise CalibrationError(f"update({name}, ...) needs a getCorrection({name}) before it in the same execution")
         self.stats.updates += 1
-        hit = abs(x_change - self._last_estimate) <= self.spec.tolerance_value()
-        self.stats.hit = hit if self.stats.hit is None else self.stats.hit and hit
-        if not hit or not self.in_dead_band(self._last_signal):
+        hit = abs(x_change - self._last_estimate) <= self.tolerance(self._last_signal)
+        self.stats.record_hit(hit)
+        if not hit:
+            self.stats.searches += 1
+        # A tuple inside the dead band says nothing about f beyond the root; skip it when it agrees.
+        if not (hit and self.in_dead_band(self._last_signal)):
             self.add(x_change, self._last_signal, time, "update")
 
     # -- Case 2
     def step(self, signal: float, time: float) -> tuple[float, bool]:
-        """Case 2: the next cumulative correction for the signal read now.
+        """Case 2: the motion to make now, for the signal just read.
 
-        Returns ``(c, done)``: move to base ⊕ c; ``done`` when the signal is
-        already within SNR (c is then the current correction, no motion).
+        Returns ``(step, done)``: move by ``step`` (mm or deg) along the
+        dimension; ``done`` when the signal is within SNR (step is then 0).
         """
-        seq = self._sequence
-        if seq is None:
-            seq = self._sequence = _Sequence()
-            current = 0.0
-        else:
-            current = self._next if self._next is not None else seq.current
-        seq.pairs.append((current, signal))
-        if self.in_dead_band(signal):
-            self._close(time)
-            return current, True
-        if len(seq.pairs) > self.spec.max_corrections:
-            self._sequence = None
-            raise CalibrationError(
-                f"{self.spec.name}: the signal did not reach the reference after "
-                f"{self.spec.max_corrections} corrections (MAXCORRECTIONS)"
-            )
-        if len(seq.pairs) == 1:
-            target = -self.estimate.inverse(signal)
-        else:
-            (c0, s0), (c1, s1) = seq.pairs[-2], seq.pairs[-1]
-            if s1 == s0 or c1 == c0:
-                target = c1 - self.estimate.slope_at(s1) * s1
-            else:
-                target = c1 - s1 * (c1 - c0) / (s1 - s0)
-        self._next = self.spec.clamp(target)
+        session = self._session()
+        before = session.correction
+        try:
+            if session.observe(signal):
+                self._close(time)
+                return 0.0, True
+            target = session.next_correction()
+        except SessionError as error:
+            self.session = None
+            raise CalibrationError(str(error)) from None
         self.stats.corrections += 1
-        return self._next, False
+        return target - before, False
 
     def settle(self, signal: float, time: float) -> bool:
-        """atReference: True when within SNR; closes an open Case 2 sequence."""
-        if not self.in_dead_band(signal):
-            return False
-        if self._sequence is not None:
-            current = self._next if self._next is not None else self._sequence.current
-            self._sequence.pairs.append((current, signal))
-            self._close(time)
-        return True
+        """atReference: True when within SNR; closes an open Case 2 session."""
+        if self.session is not None:
+            try:
+                done = self.session.observe(signal)
+            except SessionError as error:
+                self.session = None
+                raise CalibrationError(str(error)) from None
+            if done:
+                self._close(time)
+            return done
+        return self.in_dead_band(signal)
+
+    def _session(self) -> CorrectionSession:
+        if self.session is None:
+            spec = self.spec
+            self.session = CorrectionSession(self.estimate, spec.snr, spec.range, spec.max_corrections, spec.name)
+        return self.session
 
     def _close(self, time: float) -> None:
-        seq = self._sequence
-        self._sequence, self._next = None, None
-        if seq is None:
+        session, self.session = self.session, None
+        if session is None:
             return
-        final = seq.pairs[-1][0]
-        moves = len(seq.pairs) - 1
-        hit = moves <= 1
-        self.stats.hit = hit if self.stats.hit is None else self.stats.hit and hit
-        for c, s in seq.pairs[:-1]:
-            self.add(c - final, s, time, "secant")
+        self.stats.record_hit(session.motions <= 1)
+        for x, s in session.tuples():
+            self.add(x, s, time, "secant")

@@ -1,73 +1,220 @@
-"""Estimates f_est of the change function, fitted to the data set S.
+"""Estimates f_est of the change function, fitted to a view of the data set S.
 
-An estimate is fitted once from tuples (x, s) — x the object's offset from
-the reference (mm or deg), s the signal relative to s_ref — and evaluated by
-calling it: ``est(x)`` gives s, ``est.inverse(s)`` gives x.
+An estimate is fitted once and evaluated by calling it: ``est(x)`` is the
+signal expected at offset x (mm or deg), ``est.inverse(s)`` the offset
+estimated for a signal s relative to s_ref. Three kinds, chosen by the
+mapping's ``ESTIMATOR`` row:
 
-:class:`LinearEstimate` is the paper's own: linear interpolation over all
-tuples, with the change function's one known point, the root (0, 0),
-always included. Tuples with equal signals are averaged, so the inverse is a
-function of s even for noisy, non-monotone data. Outside the data the outer
-segment's slope extends the estimate; with no tuples it is the initial line
-s = k·x (the paper starts from the bisecting line, k = 1).
+``linear``
+    The paper's own: linear interpolation over all tuples. Tuples with equal
+    signals are averaged, so the inverse is a function of s even for noisy,
+    non-monotone data — but noise then makes it wiggle.
+``isotonic``
+    A monotone least-squares fit (PAVA, ``scipy.optimize.isotonic_regression``)
+    of s over x, its direction taken from the data; linear through the means
+    of the fitted blocks. Noise is averaged away instead of interpolated.
+``pchip``
+    A monotone cubic (``scipy.interpolate.PchipInterpolator``) through the
+    isotonic knots: smooth, and it never overshoots.
+
+Every estimate passes through the change function's one known point, the
+root (0, 0) — by definition s is relative to s_ref — weighted as the
+:data:`REFERENCE_WEIGHT` readings s_ref is averaged from. Outside the knots
+the outer segment's slope extends the estimate; with no tuple at all it is
+the initial line s = k·x (k = 1 is the paper's bisecting line). The inverse
+is always defined, single-valued and finite; for ``isotonic`` and ``pchip``
+it is monotone.
 """
 
 from __future__ import annotations
 
-from bisect import bisect_right
-from collections.abc import Iterable
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+import numpy.typing as npt
+
+from rplang.engine.dataset import FloatArray
+
+#: The root (0, 0) counts as this many tuples: s_ref is the mean of as many readings.
+REFERENCE_WEIGHT = 10.0
+#: Signals (and offsets) closer than this are one knot: a spacing near zero would make slopes overflow.
+KNOT_RESOLUTION = 1e-9
 
 
-class LinearEstimate:
-    """Piecewise-linear f_est through (0, 0) and the tuples; its inverse by interpolation in s."""
+class Estimate(ABC):
+    """A fitted f_est with its inverse. Subclasses build the knots."""
 
-    def __init__(self, tuples: Iterable[tuple[float, float]], initial_slope: float = 1.0) -> None:
-        if initial_slope == 0:
-            raise ValueError("initial_slope must be non-zero")
+    kind: str
+
+    def __init__(self, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0) -> None:
+        if initial_slope == 0 or not math.isfinite(initial_slope):
+            raise ValueError("initial_slope must be finite and non-zero")
         self.initial_slope = initial_slope
-        by_signal: dict[float, list[float]] = {0.0: [0.0]}
-        for x, s in tuples:
-            # Signals closer than 1e-9 count as equal: a knot spacing near zero would
-            # make the inverse's slope overflow.
-            by_signal.setdefault(round(float(s), 9) + 0.0, []).append(float(x))
-        self._s = sorted(by_signal)
-        self._x = [sum(by_signal[s]) / len(by_signal[s]) for s in self._s]
-        order = sorted(range(len(self._s)), key=lambda i: self._x[i])
-        self._fx = [self._x[i] for i in order]
-        self._fs = [self._s[i] for i in order]
+        xa, sa = np.asarray(x, dtype=float).reshape(-1), np.asarray(s, dtype=float).reshape(-1)
+        if xa.shape != sa.shape or not (np.isfinite(xa).all() and np.isfinite(sa).all()):
+            raise ValueError("tuples must be finite pairs (x, s)")
+        self.count = len(xa)
+        xk, sk = self._knots(xa, sa)
+        self.knots_x, self.knots_s = xk, sk  # f_est's knots, by increasing x
+        order = np.argsort(sk, kind="stable")
+        self._inv_s, self._inv_x = sk[order], xk[order]  # the inverse's knots, by increasing s
+
+    @abstractmethod
+    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Knots (x ascending) through which f_est runs, the root included."""
 
     @property
-    def size(self) -> int:
-        """Number of knots, the root included."""
-        return len(self._s)
+    def fitted(self) -> bool:
+        """False while the estimate is still the initial line."""
+        return len(self.knots_x) >= 2
 
     def __call__(self, x: float) -> float:
         """f_est(x): the signal expected at offset x."""
-        if len(self._fx) < 2:
+        if not self.fitted:
             return self.initial_slope * x
-        return _interp(x, self._fx, self._fs)
+        return _finite(self._forward(x), self.initial_slope * x)
 
     def inverse(self, s: float) -> float:
         """f_est⁻¹(s): the offset estimated for signal s."""
-        if len(self._s) < 2:
+        if not self.fitted:
             return s / self.initial_slope
-        return _interp(s, self._s, self._x)
+        return _finite(self._backward(s), s / self.initial_slope)
 
-    def slope_at(self, s: float) -> float:
-        """dx/ds of the inverse at signal s (used when a secant step is degenerate)."""
-        if len(self._s) < 2:
+    def inverse_slope(self, s: float) -> float:
+        """dx/ds of the inverse at signal s (a secant step's fallback slope)."""
+        if not self.fitted:
             return 1.0 / self.initial_slope
-        i = min(max(bisect_right(self._s, s) - 1, 0), len(self._s) - 2)
-        ds = self._s[i + 1] - self._s[i]
-        return (self._x[i + 1] - self._x[i]) / ds
+        ts, vs = self._inv_s, self._inv_x
+        i = _segment(ts, s)
+        return _finite(float((vs[i + 1] - vs[i]) / (ts[i + 1] - ts[i])), 1.0 / self.initial_slope)
+
+    def _forward(self, x: float) -> float:
+        return _interp(x, self.knots_x, self.knots_s)
+
+    def _backward(self, s: float) -> float:
+        return _interp(s, self._inv_s, self._inv_x)
 
 
-def _interp(t: float, ts: list[float], vs: list[float]) -> float:
-    """Linear interpolation with linear extrapolation by the outer segments; ts ascending."""
-    n = len(ts)
-    i = bisect_right(ts, t) - 1
-    i = min(max(i, 0), n - 2)
-    t0, t1 = ts[i], ts[i + 1]
-    if t1 == t0:
-        return vs[i]
-    return vs[i] + (vs[i + 1] - vs[i]) * (t - t0) / (t1 - t0)
+class LinearEstimate(Estimate):
+    """The paper's estimate: linear interpolation over every tuple (equal signals averaged)."""
+
+    kind = "linear"
+
+    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        # Group by signal (the inverse must be a function of s), averaging x; the root is a tuple too.
+        s_all = np.append(np.round(s / KNOT_RESOLUTION) * KNOT_RESOLUTION, 0.0)
+        x_all = np.append(x, 0.0)
+        keys, where = np.unique(s_all, return_inverse=True)
+        sums = np.bincount(where, weights=x_all)
+        counts = np.bincount(where)
+        xk = sums / counts
+        order = np.argsort(xk, kind="stable")
+        return xk[order], keys[order]
+
+    def _forward(self, x: float) -> float:
+        # f over x needs x ascending and distinct; equal offsets average their signals.
+        xk, sk = self.knots_x, self.knots_s
+        if np.any(np.diff(xk) <= KNOT_RESOLUTION):
+            keys, where = np.unique(np.round(xk / KNOT_RESOLUTION) * KNOT_RESOLUTION, return_inverse=True)
+            sk = np.bincount(where, weights=sk) / np.bincount(where)
+            xk = keys
+            if len(xk) < 2:
+                return self.initial_slope * x
+        return _interp(x, xk, sk)
+
+
+class IsotonicEstimate(Estimate):
+    """A monotone least-squares fit of s over x; linear through the block means."""
+
+    kind = "isotonic"
+
+    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        return _isotonic_knots(x, s, self.initial_slope)
+
+
+class PchipEstimate(Estimate):
+    """A monotone cubic through the isotonic knots; linear beyond the outer knots."""
+
+    kind = "pchip"
+
+    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        xk, sk = _isotonic_knots(x, s, self.initial_slope)
+        if len(xk) >= 3:
+            from scipy.interpolate import PchipInterpolator
+
+            self._f = PchipInterpolator(xk, sk, extrapolate=False)
+            order = np.argsort(sk)
+            self._g = PchipInterpolator(sk[order], xk[order], extrapolate=False)
+        return xk, sk
+
+    def _forward(self, x: float) -> float:
+        if len(self.knots_x) < 3 or not self.knots_x[0] <= x <= self.knots_x[-1]:
+            return _interp(x, self.knots_x, self.knots_s)
+        return float(self._f(x))
+
+    def _backward(self, s: float) -> float:
+        if len(self._inv_s) < 3 or not self._inv_s[0] <= s <= self._inv_s[-1]:
+            return _interp(s, self._inv_s, self._inv_x)
+        return float(self._g(s))
+
+
+ESTIMATORS: dict[str, type[Estimate]] = {
+    "linear": LinearEstimate,
+    "isotonic": IsotonicEstimate,
+    "pchip": PchipEstimate,
+}
+
+
+def fit(kind: str, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0) -> Estimate:
+    """Fit the estimator called ``kind`` to tuples (x, s)."""
+    return ESTIMATORS[kind](x, s, initial_slope)
+
+
+# ---- helpers ---------------------------------------------------------------------------
+
+
+def _isotonic_knots(x: FloatArray, s: FloatArray, initial_slope: float) -> tuple[FloatArray, FloatArray]:
+    from scipy.optimize import isotonic_regression
+
+    xs = np.append(x, 0.0)
+    ss = np.append(s, 0.0)
+    w = np.append(np.ones(len(x)), REFERENCE_WEIGHT)
+    # The direction: the sign of the least-squares slope through the root, else the initial slope's.
+    trend = float(np.dot(w * xs, ss))
+    increasing = trend > 0 if trend != 0 else initial_slope > 0
+    order = np.lexsort((ss if increasing else -ss, xs))
+    xs, ss, w = xs[order], ss[order], w[order]
+    fitted = isotonic_regression(ss, weights=w, increasing=increasing).x
+    # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
+    starts = np.flatnonzero(np.r_[True, np.abs(np.diff(fitted)) > KNOT_RESOLUTION])
+    wsum = np.add.reduceat(w, starts)
+    xk = np.add.reduceat(w * xs, starts) / wsum
+    sk = fitted[starts]
+    keep = np.r_[True, np.diff(xk) > KNOT_RESOLUTION]  # blocks at one offset (ties in x) pool
+    if not keep.all():
+        groups = np.cumsum(keep) - 1
+        wg = np.bincount(groups, weights=wsum)
+        xk = np.bincount(groups, weights=wsum * xk) / wg
+        sk = np.bincount(groups, weights=wsum * sk) / wg
+    return xk, sk
+
+
+def _segment(ts: FloatArray, t: float) -> int:
+    """Index i of the segment [ts[i], ts[i+1]] used for t (outer segments extend)."""
+    i = int(np.searchsorted(ts, t, side="right")) - 1
+    return min(max(i, 0), len(ts) - 2)
+
+
+def _interp(t: float, ts: FloatArray, vs: FloatArray) -> float:
+    """Piecewise-linear through (ts, vs), ts ascending, extended by the outer segments."""
+    i = _segment(ts, t)
+    t0, t1 = float(ts[i]), float(ts[i + 1])
+    v0, v1 = float(vs[i]), float(vs[i + 1])
+    if t1 - t0 <= 0:
+        return v0
+    return v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+
+
+def _finite(value: float, fallback: float) -> float:
+    return value if math.isfinite(value) else fallback

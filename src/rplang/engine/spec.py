@@ -66,7 +66,7 @@ class LinearCombination:
 
 Value = float | bool | str | Symbol | LinearCombination | list[Any] | tuple[Any, ...]
 
-ESTIMATORS = ("linear",)
+ESTIMATORS = ("linear", "isotonic", "pchip")
 KINDS = ("TRANSLATION", "ROTATION")
 AXES = ("X", "Y", "Z")
 
@@ -86,7 +86,7 @@ class MappingSpec:
     estimator: str = "linear"
     initial_slope: float = 1.0  # signal units per mm or deg
     initial_table: tuple[tuple[float, float], ...] = ()
-    tolerance: float | None = None  # mm or deg; None: derived (see tolerance_value)
+    tolerance: float | None = None  # mm or deg; None: derived (Calibration.tolerance)
     samples: int = 1
     max_corrections: int = 20
     window: int | None = None
@@ -96,17 +96,6 @@ class MappingSpec:
     @property
     def unit(self) -> str:
         return "mm" if self.kind == "TRANSLATION" else "deg"
-
-    def tolerance_value(self) -> float:
-        """The hit tolerance: the TOLERANCE row, else the offset the SNR hides.
-
-        A signal change below SNR is not recognised, so an estimate cannot be
-        judged finer than SNR / |slope|; with the initial slope that is the
-        default, floored at 1 mm (or 1 deg).
-        """
-        if self.tolerance is not None:
-            return self.tolerance
-        return max(1.0, self.snr / abs(self.initial_slope))
 
     def clamp(self, correction: float) -> float:
         low, high = self.range

@@ -1,0 +1,123 @@
+"""The data set S: every data tuple a mapping has gathered, kept whole.
+
+Columnar numpy storage that grows by doubling, so recording a tuple is O(1)
+amortised and |S| = 10⁶ costs 29 bytes a tuple (x, s, time: float64;
+execution: int32; source: int8). Estimators never see S itself, only a
+:meth:`DataSet.view` — the newest ``window`` tuples, or those younger than
+``age`` seconds — so drift handling restricts what is fitted while the raw
+data stays untouched.
+
+Units: x in mm or degrees (the mapping's dimension), s in the signal's unit
+relative to s_ref, time in seconds of the backend's clock.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+SOURCES = ("initial", "update", "secant", "import")
+_SOURCE_CODE = {name: i for i, name in enumerate(SOURCES)}
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class DataTuple:
+    """One element of S."""
+
+    x: float
+    s: float
+    time: float
+    source: str  # one of SOURCES
+    execution: int
+
+
+@dataclass(frozen=True, slots=True)
+class View:
+    """What an estimator sees of S: offsets and signals (read-only arrays)."""
+
+    x: FloatArray
+    s: FloatArray
+    time: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+
+class DataSet:
+    """S, append-only; :attr:`version` changes whenever it does."""
+
+    def __init__(self, capacity: int = 16) -> None:
+        self._x = np.empty(capacity)
+        self._s = np.empty(capacity)
+        self._t = np.empty(capacity)
+        self._execution = np.empty(capacity, dtype=np.int32)
+        self._source = np.empty(capacity, dtype=np.int8)
+        self._n = 0
+        self.version = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __iter__(self) -> Iterator[DataTuple]:
+        for i in range(self._n):
+            yield self[i]
+
+    def __getitem__(self, i: int) -> DataTuple:
+        if not -self._n <= i < self._n:
+            raise IndexError(i)
+        i %= self._n
+        return DataTuple(
+            float(self._x[i]), float(self._s[i]), float(self._t[i]),
+            SOURCES[int(self._source[i])], int(self._execution[i]),
+        )  # fmt: skip
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held per stored tuple times |S| (excluding unused capacity)."""
+        per_tuple = sum(a.itemsize for a in (self._x, self._s, self._t, self._execution, self._source))
+        return per_tuple * self._n
+
+    def append(self, x: float, s: float, time: float, source: str, execution: int) -> None:
+        """Record one tuple. ``x`` and ``s`` must be finite."""
+        if not (np.isfinite(x) and np.isfinite(s)):
+            raise ValueError(f"a data tuple must be finite, got ({x}, {s})")
+        if self._n == len(self._x):
+            self._grow()
+        n = self._n
+        self._x[n], self._s[n], self._t[n] = x, s, time
+        self._source[n] = _SOURCE_CODE[source]
+        self._execution[n] = execution
+        self._n = n + 1
+        self.version += 1
+
+    def _grow(self) -> None:
+        size = 2 * len(self._x)
+        for name in ("_x", "_s", "_t", "_execution", "_source"):
+            old = getattr(self, name)
+            new = np.empty(size, dtype=old.dtype)
+            new[: self._n] = old[: self._n]
+            setattr(self, name, new)
+
+    def clear(self) -> None:
+        self._n = 0
+        self.version += 1
+
+    def view(self, window: int | None = None, age: float | None = None, now: float | None = None) -> View:
+        """The tuples an estimator may use: at most the newest ``window``, none older than ``age`` s."""
+        start = 0 if window is None else max(0, self._n - window)
+        x, s, t = self._x[start : self._n], self._s[start : self._n], self._t[start : self._n]
+        if age is not None and now is not None:
+            keep = t >= now - age
+            x, s, t = x[keep], s[keep], t[keep]
+        return View(_frozen(x), _frozen(s), _frozen(t))
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    view = a.view()
+    view.flags.writeable = False
+    return view

@@ -1,0 +1,156 @@
+"""Case 2: a correction session of corrective motions (the paper's §4.1), made safe.
+
+While an object is grasped, a robot motion changes the signal, so the robot
+can correct by root finding: find the cumulative correction c at which the
+signal h(c) = f_real(x0 + c) is back at the reference (0). The session keeps
+the stack of (c_i, s_i): c_i is the total correction applied when s_i was
+read, so the object's offset at reading i was c_i - c_final, and each motion
+yields one data tuple when the session ends.
+
+The first step comes from f_est: c_1 = -f_est⁻¹(s_0). Later steps use live
+readings only — the secant through the last two pairs — with the safeguards
+noise needs and the paper does not have:
+
+* a secant through two readings closer than the SNR is noise, so the
+  secant's second point is the newest earlier reading that differs from the
+  current one by more than the SNR; while there is none, f_est's slope at
+  the current signal is used, the step doubled with every motion so that a
+  guess far too steep does not creep; a secant whose sign contradicts an
+  f_est learnt from data is outvoted (the initial guess is not trusted so);
+* once the residual has changed sign the root is bracketed: keep the bracket
+  and take Illinois (modified regula falsi) steps, which stay inside it and
+  are still superlinear;
+* every correction is clamped to RANGE; more than MAXCORRECTIONS motions, a
+  non-finite reading or a stalled step raise :class:`SessionError`, and a
+  session that ends in an error yields no tuple.
+
+Several readings at one correction (say getCorrection's and atReference's)
+are averaged. The session is a small stateful object because one evaluation
+of h is one robot motion: SciPy's solvers, which call h synchronously, do not
+fit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from rplang.engine.changefn import Estimate
+
+
+class SessionError(Exception):
+    """A correction session cannot go on."""
+
+
+@dataclass(slots=True)
+class _Reading:
+    correction: float  # cumulative correction c (mm or deg)
+    total: float = 0.0
+    count: int = 0
+
+    @property
+    def signal(self) -> float:
+        return self.total / self.count
+
+
+@dataclass
+class CorrectionSession:
+    """The state of one Case 2 session of one mapping."""
+
+    estimate: Estimate
+    snr: float
+    range: tuple[float, float]
+    max_corrections: int
+    name: str = "mapping"
+    readings: list[_Reading] = field(default_factory=list)
+    done: bool = False
+    _bracket: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+    @property
+    def motions(self) -> int:
+        return max(0, len(self.readings) - 1)
+
+    @property
+    def correction(self) -> float:
+        """The cumulative correction the robot stands at now."""
+        return self.readings[-1].correction if self.readings else 0.0
+
+    def observe(self, signal: float) -> bool:
+        """Record a reading at the current correction; True (and done) when within SNR."""
+        if not math.isfinite(signal):
+            raise SessionError(f"{self.name}: the signal is not a number ({signal})")
+        if not self.readings:
+            self.readings.append(_Reading(0.0))
+        reading = self.readings[-1]
+        reading.total += signal
+        reading.count += 1
+        if abs(signal) <= self.snr:
+            self.done = True
+        return self.done
+
+    def next_correction(self) -> float:
+        """The cumulative correction to move to next (the signal must have been observed)."""
+        if self.done:
+            return self.correction
+        if self.motions >= self.max_corrections:
+            raise SessionError(
+                f"{self.name}: the signal did not reach the reference after {self.max_corrections} "
+                "corrections (MAXCORRECTIONS); is RANGE wide enough, and is the SNR above the noise?"
+            )
+        c = self._step()
+        low, high = self.range
+        c = min(high, max(low, c))
+        if abs(c - self.correction) < 1e-9:
+            raise SessionError(
+                f"{self.name}: the correction is stuck at {c:g} (the RANGE limit?) while the signal "
+                f"is still {self.readings[-1].signal:g} away from the reference"
+            )
+        self.readings.append(_Reading(c))
+        return c
+
+    def tuples(self) -> list[tuple[float, float]]:
+        """Once done: one (offset, signal) tuple per motion (the paper's stack)."""
+        if not self.done:
+            return []
+        final = self.correction
+        return [(r.correction - final, r.signal) for r in self.readings[:-1]]
+
+    # ---- the step
+    def _step(self) -> float:
+        current = self.readings[-1]
+        c1, s1 = current.correction, current.signal
+        if len(self.readings) == 1:
+            return c1 - self.estimate.inverse(s1)
+        previous = self.readings[-2]
+        self._update_bracket(previous.correction, previous.signal, c1, s1)
+        if self._bracket is not None:
+            (a, sa), (b, sb) = self._bracket
+            return b - sb * (b - a) / (sb - sa)
+        fallback = s1 * self.estimate.inverse_slope(s1)
+        partner = self._partner(s1)
+        if partner is None:
+            # The signal has not moved beyond the noise yet: f_est's slope, the step doubled per motion
+            # so that a guess far too steep does not creep.
+            return c1 - fallback * 2.0 ** (len(self.readings) - 2)
+        slope = (c1 - partner.correction) / (s1 - partner.signal)  # dc/ds by the secant
+        if self.estimate.fitted and slope * self.estimate.inverse_slope(s1) < 0:
+            return c1 - fallback  # a learnt estimate outvotes one noisy secant; the initial guess does not
+        return c1 - s1 * slope
+
+    def _partner(self, s1: float) -> _Reading | None:
+        """The newest earlier reading whose signal differs from s1 by more than the noise (SNR)."""
+        for reading in reversed(self.readings[:-1]):
+            if abs(reading.signal - s1) > self.snr:
+                return reading
+        return None
+
+    def _update_bracket(self, c0: float, s0: float, c1: float, s1: float) -> None:
+        if self._bracket is None:
+            if s0 * s1 < 0:
+                self._bracket = ((c0, s0), (c1, s1))
+            return
+        (a, sa), (b, sb) = self._bracket
+        if s1 * sb < 0:
+            self._bracket = ((b, sb), (c1, s1))  # the old end b is the one kept
+        else:
+            self._bracket = ((a, sa / 2), (c1, s1))  # Illinois: halve the kept end's value
