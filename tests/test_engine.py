@@ -33,7 +33,7 @@ def test_a_complete_mapping_builds() -> None:
     assert (s.position, s.kind, s.axis, s.snr, s.modifies) == ("p", "TRANSLATION", "X", 5.0, False)
     assert s.range == (-240, 240)
     assert s.sensors == LinearCombination((("S1", 1.0),))
-    assert (s.estimator, s.initial_slope, s.max_corrections) == ("linear", 1.0, 20)
+    assert (s.estimator, s.initial_slope, s.max_corrections) == ("isotonic", 1.0, 20)
 
 
 @pytest.mark.parametrize(

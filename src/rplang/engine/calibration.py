@@ -99,16 +99,18 @@ class Calibration:
         return abs(signal) <= self.spec.snr
 
     def tolerance(self, signal: float) -> float:
-        """The hit tolerance: TOLERANCE, else the offset the SNR hides at this signal.
+        """The hit tolerance: TOLERANCE, else the offsets the SNR hides at this signal.
 
-        A signal change below SNR is not recognised, so an estimate cannot be
-        judged finer than SNR × |dx/ds| of f_est⁻¹ at the signal; at least 1
-        (mm or deg), at most a tenth of RANGE's width.
+        A signal change within SNR is not recognised, so the estimate cannot be
+        judged finer than the offsets whose estimated signals lie within SNR of
+        this one: half of |f_est⁻¹(s + SNR) − f_est⁻¹(s − SNR)|. At least 1 (mm
+        or deg), at most a tenth of RANGE's width.
         """
         if self.spec.tolerance is not None:
             return self.spec.tolerance
         low, high = self.spec.range
-        hidden = self.spec.snr * abs(self.estimate.inverse_slope(signal))
+        inverse, snr = self.estimate.inverse, self.spec.snr
+        hidden = abs(inverse(signal + snr) - inverse(signal - snr)) / 2
         return min(max(1.0, hidden), (high - low) / 10)
 
     # -- Case 1

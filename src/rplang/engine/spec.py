@@ -67,6 +67,8 @@ class LinearCombination:
 Value = float | bool | str | Symbol | LinearCombination | list[Any] | tuple[Any, ...]
 
 ESTIMATORS = ("linear", "isotonic", "pchip")
+#: Chosen by measurement: benchmarks/engine.py, the synthetic learning study.
+DEFAULT_ESTIMATOR = "isotonic"
 KINDS = ("TRANSLATION", "ROTATION")
 AXES = ("X", "Y", "Z")
 
@@ -83,7 +85,7 @@ class MappingSpec:
     snr: float  # signal units (e.g. ADC counts)
     modifies: bool
     range: tuple[float, float]  # mm or deg
-    estimator: str = "linear"
+    estimator: str = DEFAULT_ESTIMATOR
     initial_slope: float = 1.0  # signal units per mm or deg
     initial_table: tuple[tuple[float, float], ...] = ()
     tolerance: float | None = None  # mm or deg; None: derived (Calibration.tolerance)
@@ -251,7 +253,7 @@ ROWS: dict[str, RowSchema] = {
     "SNR": RowSchema(_snr, True, "a change is recognised when |s - s_ref| > SNR"),
     "MODIFIES": RowSchema(_modifies, True, "does a robot motion alter the signal?"),
     "RANGE": RowSchema(_range, True, "every correction is clamped to [low, high] (mm or deg)"),
-    "ESTIMATOR": RowSchema(_estimator, False, "how f_est is fitted to S (default linear)"),
+    "ESTIMATOR": RowSchema(_estimator, False, "linear (the paper), isotonic (the default) or pchip"),
     "INITIAL": RowSchema(_initial, False, "SLOPE k (default 1, the bisecting line) or TABLE [(x, s), ...]"),
     "TOLERANCE": RowSchema(_positive("tolerance", False), False, "how close counts as a hit (mm or deg)"),
     "SAMPLES": RowSchema(_positive("samples", True), False, "readings averaged per signal"),

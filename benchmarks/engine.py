@@ -1,0 +1,336 @@
+"""The change-function engine: latency, memory, and which estimator learns best.
+
+Prints, measured side by side in one run:
+
+1. **Case 1 estimate latency** — the median time of ``Calibration.locate``
+   (dead band, f_est⁻¹, clamp) with |S| = 10² … 10⁶ and S unchanged since
+   the last fit, beside a naive baseline that rebuilds the arrays from a
+   Python list of tuples on every call (what a first implementation does);
+   the ratio; and, for honesty, the time of one refit after S changed.
+   Targets: ≤ 20 µs at 10⁵, ≥ 20× faster than the baseline there.
+2. **Recording tuples** — the median time to record one tuple at each size,
+   beside a baseline that rebuilds its arrays (``numpy.append``) per tuple;
+   the total time to record 10⁵ tuples one by one (target < 2 s); bytes per
+   tuple, traced with ``tracemalloc`` (target ≤ 64), beside a list of tuples.
+3. **A synthetic learning study** — the paper's two tasks on a synthetic
+   GP2D12 cell (the reference's curve, each sensor's own gain and offset
+   within the datasheet spread, σ = 10 mV, a 10-bit ADC at 5 V, so SNR in
+   counts): translation (Case 1, one sensor, SNR 5, ±240 mm) and rotation
+   (Case 2, the difference of two sensors 44 cm apart, SNR 10, ±10°). Each
+   estimator — and no learning at all, for scale — meets the same sensors and
+   the same objects. Printed: hits per execution (all, and the last 20) —
+   in Case 1 an estimate within the offsets the SNR hides on the *true*
+   curve, one yardstick for all — the mean error of the estimate in the last
+   50 executions, corrective motions per execution, sessions that failed.
+
+Usage: ``python benchmarks/engine.py [--quick]``. Nothing is asserted: the
+figures go into benchmarks/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import sys
+import time
+import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from rplang.backends.characteristics import adc_counts, gp2d12_volts  # noqa: E402
+from rplang.engine.calibration import Calibration, CalibrationError  # noqa: E402
+from rplang.engine.dataset import DataSet  # noqa: E402
+from rplang.engine.spec import DEFAULT_ESTIMATOR, ESTIMATORS, LinearCombination, MappingSpec  # noqa: E402
+
+
+def spec(estimator: str, **overrides: object) -> MappingSpec:
+    fields: dict[str, object] = {
+        "name": "Belt",
+        "position": "p_ref",
+        "kind": "TRANSLATION",
+        "axis": "X",
+        "sensors": LinearCombination((("Sensor1", 1.0),)),
+        "snr": 5.0,
+        "modifies": False,
+        "range": (-240.0, 240.0),
+        "estimator": estimator,
+    }
+    fields.update(overrides)
+    return MappingSpec(**fields)  # type: ignore[arg-type]
+
+
+def median_ns(call: Callable[[], object], repeat: int) -> float:
+    """Median wall time of one call, in ns (each sample times one call)."""
+    samples = []
+    for _ in range(repeat):
+        t0 = time.perf_counter_ns()
+        call()
+        samples.append(time.perf_counter_ns() - t0)
+    return statistics.median(samples)
+
+
+# ---- 1. the Case 1 estimate --------------------------------------------------------
+
+
+def filled(estimator: str, n: int, rng: np.random.Generator) -> Calibration:
+    cal = Calibration(spec(estimator))
+    x = rng.uniform(-240, 240, n)
+    s = -0.27 * x + rng.normal(0, 2, n)
+    for xi, si in zip(x.tolist(), s.tolist(), strict=True):
+        cal.data.append(xi, si, 0.0, "update", 1)
+    return cal
+
+
+def naive_locate(tuples: list[tuple[float, float]], signal: float) -> float:
+    """Rebuild the arrays from the list, sort, interpolate: the baseline."""
+    xs = np.array([t[0] for t in tuples])
+    ss = np.array([t[1] for t in tuples])
+    order = np.argsort(ss)
+    return float(np.interp(signal, ss[order], xs[order]))
+
+
+def estimate_latency(sizes: list[int], estimator: str) -> None:
+    print(f"\n1. Case 1 estimate (locate), estimator {estimator}, S unchanged since the last fit")
+    print(f"{'|S|':>9} {'engine':>10} {'naive':>12} {'ratio':>8} {'one refit':>11}")
+    rng = np.random.default_rng(1)
+    filled(estimator, 10, rng).locate(100.0)  # warm up (outside the dead band): SciPy's import is no refit
+    for n in sizes:
+        cal = filled(estimator, n, rng)
+        signals = iter(rng.uniform(-60, 60, 100_000).tolist())
+        t0 = time.perf_counter()
+        cal.locate(10.0)  # the lazy fit
+        refit_ms = (time.perf_counter() - t0) * 1e3
+        view = cal.data.view()
+        tuples = list(zip(view.x.tolist(), view.s.tolist(), strict=True))
+        ours = median_ns(lambda c=cal, it=signals: c.locate(next(it)), 2000)
+        naive = median_ns(lambda tp=tuples, it=signals: naive_locate(tp, next(it)), 30 if n < 10**5 else 5)
+        print(f"{n:>9,} {ours / 1e3:>8.1f}µs {naive / 1e3:>10.1f}µs {naive / ours:>7.0f}× {refit_ms:>9.2f}ms")
+
+
+# ---- 2. recording tuples --------------------------------------------------------------
+
+
+def recording(sizes: list[int]) -> None:
+    print("\n2. Recording one tuple (Calibration.add); baseline: numpy.append per tuple")
+    print(f"{'|S|':>9} {'engine':>10} {'naive':>12} {'ratio':>8}")
+    rng = np.random.default_rng(2)
+    for n in sizes:
+        cal = filled("linear", n, rng)
+        ours = median_ns(lambda c=cal: c.add(1.0, 2.0, 3.0, "update"), 2000)
+        xs, ss, ts = cal.data.view().x.copy(), cal.data.view().s.copy(), cal.data.view().time.copy()
+
+        def naive() -> None:
+            nonlocal xs, ss, ts
+            xs, ss, ts = np.append(xs, 1.0), np.append(ss, 2.0), np.append(ts, 3.0)
+
+        theirs = median_ns(naive, 50 if n < 10**5 else 10)
+        print(f"{n:>9,} {ours / 1e3:>8.2f}µs {theirs / 1e3:>10.2f}µs {theirs / ours:>7.0f}×")
+    cal = Calibration(spec("linear"))
+    n = 100_000
+    values = rng.uniform(-240, 240, n).tolist()
+    t0 = time.perf_counter()
+    for v in values:
+        cal.add(v, v, 0.0, "update")
+    print(f"10⁵ tuples recorded one by one: {time.perf_counter() - t0:.3f} s in all")
+
+
+def memory(n: int) -> None:
+    gc.collect()
+    tracemalloc.start()
+    data = DataSet()
+    for i in range(n):
+        data.append(float(i), float(i), float(i), "update", i)
+    ours = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    del data
+    gc.collect()
+    tracemalloc.start()
+    rows = [(float(i), float(-i), float(i) + 0.5, "update", i) for i in range(n)]
+    theirs = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    del rows
+    print(f"memory at |S| = {n:,}: {ours / n:.1f} bytes per tuple (a list of tuples: {theirs / n:.0f})")
+
+
+# ---- 3. the learning study ---------------------------------------------------------
+
+
+@dataclass
+class Sensor:
+    """A GP2D12 with its own gain and offset (the datasheet's spread), read through a 10-bit ADC."""
+
+    gain: float
+    offset: float
+    rng: np.random.Generator
+    sigma: float = 0.010  # V
+
+    def read(self, d_cm: float) -> float:
+        volts = self.gain * float(gp2d12_volts(d_cm)) + self.offset + self.rng.normal(0, self.sigma)
+        return float(adc_counts(volts))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> Sensor:
+        return cls(rng.uniform(0.88, 1.12), rng.uniform(-0.15, 0.15), rng)
+
+
+REFERENCE_READINGS = 10
+
+
+@dataclass
+class Outcome:
+    hits: list[bool]
+    errors: list[float]  # |x_est - x| (Case 1) or the final residual (Case 2)
+    motions: list[int]
+    failures: int
+
+
+def translation(estimator: str | None, seed: int, executions: int) -> Outcome:
+    """Case 1: the rod lies at x along the belt; Sensor1 looks along x from 45 cm (21–69 cm)."""
+    rng = np.random.default_rng(seed)
+    sensor = Sensor.draw(rng)
+    offsets = rng.uniform(-240, 240, executions)
+    d_cm = lambda x: 45.0 + x / 10.0  # noqa: E731
+
+    cal = Calibration(spec(estimator or "linear"))
+    s_ref = float(np.mean([sensor.read(d_cm(0.0)) for _ in range(REFERENCE_READINGS)]))
+    out = Outcome([], [], [], 0)
+    for k, x in enumerate(offsets.tolist(), start=1):
+        if estimator is None:
+            cal.data.clear()  # no learning: the initial guess every time
+        cal.start_execution(k)
+        x_est = cal.locate(sensor.read(d_cm(x)) - s_ref)
+        cal.update(x, time=float(k))  # the search finds the rod where it is
+        out.hits.append(abs(x_est - x) <= true_tolerance(sensor, d_cm, x, cal.spec.snr))
+        out.errors.append(abs(x_est - x))
+    return out
+
+
+def true_tolerance(sensor: Sensor, d_cm: Callable[[float], float], x: float, snr: float) -> float:
+    """The engine's default tolerance, taken on the true curve: the offsets the SNR hides at x.
+
+    Every estimator is judged by this one yardstick (the engine's own hit
+    bookkeeping uses f_est, so a wiggly estimate would grade itself leniently).
+    """
+    counts_per_mm = abs(sensor.gain * float(gp2d12_volts(d_cm(x + 0.5)) - gp2d12_volts(d_cm(x - 0.5)))) / 5.0 * 1023
+    return max(1.0, snr / counts_per_mm)
+
+
+def rotation(estimator: str | None, seed: int, executions: int) -> Outcome:
+    """Case 2: two sensors 44 cm apart at 25 cm read the grasped rod's angle as a difference."""
+    rng = np.random.default_rng(seed)
+    left, right = Sensor.draw(rng), Sensor.draw(rng)
+    angles = rng.uniform(-10, 10, executions)
+    half = 22.0  # cm, half the baseline
+
+    def signal(theta: float) -> float:
+        dd = half * np.tan(np.radians(theta))
+        return left.read(25.0 + dd) - right.read(25.0 - dd)
+
+    rot = spec(
+        estimator or "linear", kind="ROTATION", axis="Z", snr=10.0, modifies=True, range=(-10.0, 10.0),
+        sensors=LinearCombination((("Sensor1", 1.0), ("Sensor2", -1.0))),
+    )  # fmt: skip
+    cal = Calibration(rot)
+    s_ref = float(np.mean([signal(0.0) for _ in range(REFERENCE_READINGS)]))
+    out = Outcome([], [], [], 0)
+    for k, theta in enumerate(angles.tolist(), start=1):
+        if estimator is None:
+            cal.data.clear()
+        cal.start_execution(k)
+        c = 0.0
+        try:
+            while True:
+                step, done = cal.step(signal(theta + c) - s_ref, time=float(k))
+                if done:
+                    break
+                c += step
+        except CalibrationError:
+            out.failures += 1
+        out.hits.append(bool(cal.stats.hit))
+        out.motions.append(cal.stats.corrections)
+        out.errors.append(abs(theta + c))
+    return out
+
+
+def paired(values: dict[str | None, list[float]], kind: str | None) -> str:
+    """The mean per-seed difference from ``linear`` with its standard error (same seeds: paired)."""
+    if kind == "linear":
+        return "(the paper)"
+    diff = np.array(values[kind]) - np.array(values["linear"])
+    se = diff.std(ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
+    return f"{diff.mean():+.2f} ± {se:.2f}"
+
+
+@dataclass
+class Summary:
+    hits: float  # share of executions that hit
+    last: float  # the same over the last executions
+    metric: list[float]  # one figure per seed
+    failures: int
+
+
+def summarise(
+    task: Callable[[str | None, int, int], Outcome], seeds: int, executions: int, metric: Callable[[Outcome], float]
+) -> dict[str | None, Summary]:
+    """Run ``task`` for every estimator (and no learning) on the same seeds."""
+    tail = min(20, executions)
+    table = {}
+    for kind in [*ESTIMATORS, None]:
+        runs = [task(kind, seed, executions) for seed in range(seeds)]
+        table[kind] = Summary(
+            float(np.mean([np.mean(r.hits) for r in runs])),
+            float(np.mean([np.mean(r.hits[-tail:]) for r in runs])),
+            [metric(r) for r in runs],
+            sum(r.failures for r in runs),
+        )
+    return table
+
+
+def study(seeds: int, executions: int) -> None:
+    print(
+        f"\n3. Synthetic learning study: GP2D12 curve, sensor spread, σ = 10 mV, 10-bit ADC; "
+        f"{executions} executions × {seeds} seeds, the same sensors and objects for every estimator"
+    )
+    tail, late = min(20, executions), min(50, executions)
+    print("\n   translation (Case 1, SNR 5 counts, RANGE ±240 mm)")
+    header = f"   {'estimator':<12} {'hits':>7} {'last ' + str(tail):>9} {'|error|, last ' + str(late):>18}"
+    print(f"{header} {'vs linear':>16}")
+    table = summarise(translation, seeds, executions, lambda r: float(np.mean(r.errors[-late:])))
+    for kind, row in table.items():
+        versus = paired({k: v.metric for k, v in table.items()}, kind) if kind else ""
+        print(
+            f"   {kind or 'no learning':<12} {row.hits:>7.1%} {row.last:>9.1%} {np.mean(row.metric):>15.1f} mm"
+            f" {versus:>16}"
+        )
+    print("\n   rotation (Case 2, SNR 10 counts, RANGE ±10°)")
+    header = f"   {'estimator':<12} {'one-motion':>11} {'last ' + str(tail):>9} {'motions':>8}"
+    print(f"{header} {'vs linear':>13} {'failed':>7}")
+    table = summarise(rotation, seeds, executions, lambda r: float(np.mean(r.motions)))
+    for kind, row in table.items():
+        versus = paired({k: v.metric for k, v in table.items()}, kind) if kind else ""
+        print(
+            f"   {kind or 'no learning':<12} {row.hits:>11.1%} {row.last:>9.1%} {np.mean(row.metric):>8.2f}"
+            f" {versus:>13} {row.failures:>7}"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes and few seeds (CI)")
+    args = parser.parse_args()
+    sizes = [10**2, 10**3, 10**4] if args.quick else [10**2, 10**3, 10**4, 10**5, 10**6]
+    estimate_latency(sizes, DEFAULT_ESTIMATOR)
+    recording(sizes)
+    memory(10**4 if args.quick else 10**6)
+    study(seeds=3 if args.quick else 30, executions=100)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,30 @@
+"""Sensor characteristics: the physical curves behind simulated readings.
+
+The GP2D12 curve is the fit from the shared reference (RMS error 5 mV over
+the datasheet table): V(d) = 29.04 / (d + 2.19) + 0.0716 with d in cm,
+valid from 10 cm to 80 cm (below 10 cm the real curve folds over, so a
+reading there is ambiguous). Readings go through an ADC: a 10-bit converter
+at 5 V makes one count 4.9 mV, so the paper's SNR values (5 and 10) read as
+counts.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+#: The GP2D12's valid range (cm).
+GP2D12_RANGE_CM = (10.0, 80.0)
+
+
+def gp2d12_volts(d_cm: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """The typical GP2D12 output (V) at distance ``d_cm`` (cm)."""
+    d = np.asarray(d_cm, dtype=float)
+    return np.asarray(29.04 / (d + 2.19) + 0.0716, dtype=float)
+
+
+def adc_counts(volts: npt.ArrayLike, bits: int = 10, reference: float = 5.0) -> npt.NDArray[np.float64]:
+    """An ideal ADC's reading of ``volts`` (rounded, clipped to 0 … 2^bits − 1)."""
+    top = 2**bits - 1
+    counts: npt.NDArray[np.float64] = np.clip(np.rint(np.asarray(volts, dtype=float) / reference * top), 0, top)
+    return counts
