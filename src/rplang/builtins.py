@@ -90,15 +90,18 @@ class EngineBinding:
         for cal in self.calibrations.values():
             cal.start_execution(number)
 
+    def raw(self, cal: Calibration, samples: int) -> float:
+        """The mapping's sensor combination, read now and averaged over ``samples`` readings."""
+        total = 0.0
+        for _ in range(samples):
+            total += sum(k * self.backend.read(name) for name, k in cal.spec.sensors.terms)
+        cal.now = self.backend.time()
+        return total / samples
+
     def signal(self, cal: Calibration) -> float:
         """The mapping's signal relative to s_ref, averaged over SAMPLES readings."""
-        spec = cal.spec
-        total = 0.0
-        for _ in range(spec.samples):
-            total += sum(k * self.backend.read(name) for name, k in spec.sensors.terms)
         assert cal.s_ref is not None
-        cal.now = self.backend.time()
-        return total / spec.samples - cal.s_ref
+        return self.raw(cal, cal.spec.samples) - cal.s_ref
 
     def frame(self, cal: Calibration) -> Pose:
         return self.poses[cal.spec.position]
@@ -137,8 +140,9 @@ class EngineBinding:
             raise BuiltinError(str(error)) from None
 
     def reference(self, mapping: MappingValue) -> None:
-        """Measure and store s_ref now (the object must be at the reference)."""
-        self.measure_reference(self.calibration(mapping))
+        """The program says the object is at the reference: read s_ref now, averaged."""
+        cal = self.calibration(mapping)
+        cal.set_reference(self.raw(cal, REFERENCE_SAMPLES), self.backend.time())
 
 
 # ---- implementations ----------------------------------------------------------------

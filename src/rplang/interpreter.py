@@ -157,7 +157,7 @@ class Interpreter:
             raise
         finally:
             sys.setrecursionlimit(old_limit)
-        report.tuples = {name: len(cal.tuples) for name, cal in self.engine.calibrations.items()}
+        report.tuples = {name: len(cal.data) for name, cal in self.engine.calibrations.items()}
         return report
 
     def _record(self, number: int) -> ExecutionRecord:
@@ -166,6 +166,7 @@ class Interpreter:
                 "hit": cal.stats.hit,
                 "corrections": cal.stats.corrections,
                 "updates": cal.stats.updates,
+                "searches": cal.stats.searches,
                 "tuples_added": cal.stats.tuples_added,
             }
             for name, cal in self.engine.calibrations.items()
