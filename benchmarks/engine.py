@@ -44,7 +44,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from rplang.backends.characteristics import adc_counts, gp2d12_volts  # noqa: E402
+from rplang.backends.characteristics import adc_counts, gp2d12  # noqa: E402
 from rplang.engine.calibration import Calibration, CalibrationError  # noqa: E402
 from rplang.engine.dataset import DataSet  # noqa: E402
 from rplang.engine.spec import DEFAULT_ESTIMATOR, ESTIMATORS, LinearCombination, MappingSpec  # noqa: E402
@@ -172,7 +172,7 @@ class Sensor:
     sigma: float = 0.010  # V
 
     def read(self, d_cm: float) -> float:
-        volts = self.gain * float(gp2d12_volts(d_cm)) + self.offset + self.rng.normal(0, self.sigma)
+        volts = self.gain * float(gp2d12(d_cm)) + self.offset + self.rng.normal(0, self.sigma)
         return float(adc_counts(volts))
 
     @classmethod
@@ -218,7 +218,7 @@ def true_tolerance(sensor: Sensor, d_cm: Callable[[float], float], x: float, snr
     Every estimator is judged by this one yardstick (the engine's own hit
     bookkeeping uses f_est, so a wiggly estimate would grade itself leniently).
     """
-    counts_per_mm = abs(sensor.gain * float(gp2d12_volts(d_cm(x + 0.5)) - gp2d12_volts(d_cm(x - 0.5)))) / 5.0 * 1023
+    counts_per_mm = abs(sensor.gain * float(gp2d12(d_cm(x + 0.5)) - gp2d12(d_cm(x - 0.5)))) / 5.0 * 1023
     return max(1.0, snr / counts_per_mm)
 
 

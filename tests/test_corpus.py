@@ -82,7 +82,7 @@ def test_program(path: Path) -> None:
     code = EX_OK
     try:
         loaded = load_source(text, str(path), backend=backend)
-        run(loaded, exp.executions, out=output.append)
+        run(loaded, exp.executions, out=output.append, stop_on_error=True)
     except RpError as error:
         code = error.exit_code
         for item in error.diagnostics():

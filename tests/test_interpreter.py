@@ -64,7 +64,7 @@ def test_runtime_error_stops_the_backend_and_carries_position() -> None:
     backend = FakeBackend()
     loaded = load_source("PROGRAM main() {\n  MOVE HERE;\n  x = 1 / 0;\n}", "t.rp", backend=backend)
     with pytest.raises(RpRuntimeError) as info:
-        run(loaded)
+        run(loaded, stop_on_error=True)
     assert info.value.exit_code == EX_SOFTWARE
     assert info.value.span is not None and (info.value.span.line, info.value.span.column) == (3, 11)
     assert backend.log[-1] == ("stop",)
@@ -74,7 +74,7 @@ def test_step_budget_names_the_innermost_loop() -> None:
     source = "PROGRAM main() {\n  FOR i = 1 TO 10 {\n    WHILE TRUE { x = 1; }\n  }\n}"
     loaded = load_source(source, "t.rp", backend=FakeBackend())
     with pytest.raises(RpRuntimeError) as info:
-        run(loaded, max_steps=500)
+        run(loaded, max_steps=500, stop_on_error=True)
     assert "WHILE loop" in info.value.message and "500" in info.value.message
     assert info.value.span is not None and info.value.span.line == 3
 
@@ -130,3 +130,15 @@ def test_taught_poses_are_global_names(run_text: RunText) -> None:
     backend = FakeBackend(poses={"home": Pose(0, 0, 800)})
     ran = run_text("PROGRAM main() { MOVE home; PRINT HERE.z; }", backend=backend)
     assert ran.output == ["800"]
+
+
+def test_a_failed_execution_is_recorded_and_the_run_goes_on() -> None:
+    backend = FakeBackend({"Sensor1": [1.0, None, 1.0, 1.0]})  # the second reading is a sensor fault
+    loaded = load_source("PROGRAM main() {\n  PRINT Sensor1();\n}", "t.rp", backend=backend)
+    output: list[str] = []
+    report = run(loaded, executions=3, out=output.append)
+    assert output == ["1", "1"]
+    assert [e.error is not None for e in report.executions] == [False, True, False]
+    failed = report.failed[0]
+    assert failed.number == 2 and failed.error is not None and failed.error.startswith("t.rp:2:9: ")
+    assert ("stop",) in backend.log

@@ -19,8 +19,9 @@ from rplang.backends.base import Backend
 from rplang.builtins import Builtin, registry
 from rplang.checker import Program, check
 from rplang.errors import ProgramError, Span, UsageError
-from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter, Report
+from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter
 from rplang.parser import parse
+from rplang.report import Report
 
 
 @dataclass
@@ -70,7 +71,16 @@ def run(
     *,
     out: Callable[[str], None] = print,
     max_steps: int = DEFAULT_MAX_STEPS,
+    stop_on_error: bool = False,
 ) -> Report:
-    """Run a loaded program ``executions`` times on its backend."""
-    interpreter = Interpreter(loaded.program, loaded.backend, loaded.builtins, out=out, max_steps=max_steps)
-    return interpreter.run(executions)
+    """Run a loaded program ``executions`` times on its backend.
+
+    A runtime error inside an execution is recorded in the report and the run
+    goes on (``report.failed``), unless ``stop_on_error`` makes it raise.
+    """
+    backend = loaded.backend
+    interpreter = Interpreter(loaded.program, backend, loaded.builtins, out=out, max_steps=max_steps)
+    report = interpreter.run(executions, stop_on_error=stop_on_error, seed=getattr(backend, "seed", None))
+    cell = getattr(backend, "cell", None)
+    report.cell = getattr(cell, "file", None)
+    return report

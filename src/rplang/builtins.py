@@ -110,6 +110,9 @@ class EngineBinding:
         """Case 1: p_ref moved by x_est. Case 2: HERE moved by the session's next step."""
         cal = self.calibration(mapping)
         spec, frame = cal.spec, self.frame(cal)
+        if cal.stats.signal is None:  # the execution's first look: note the truth for the report
+            truth = getattr(self.backend, "truth", None)
+            cal.stats.x_true = truth(frame, spec.kind, spec.axis) if truth is not None else None
         signal = self.signal(cal)
         if not spec.modifies:
             return frame.moved(frame, spec.kind, spec.axis, cal.locate(signal))

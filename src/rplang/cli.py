@@ -12,10 +12,17 @@ import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from rplang import __version__
 from rplang.errors import EX_OK, EX_SOFTWARE, RpError, UsageError, format_diagnostic
+
+if TYPE_CHECKING:
+    from rplang.backends.base import Backend
+    from rplang.report import Report
+
+
+CELL_HELP = "the simulator's cell file (default: <program>.cell.toml beside the program, else the paper's cell)"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -38,6 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     check.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
     check.add_argument("--backend", default=None, help="check against this backend's sensors and actions")
+    check.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
 
     run = sub.add_parser(
         "run", help="run a program", description=("Run a program's entry PROGRAM N times (executions) on a backend.")
@@ -46,7 +54,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-n", "--executions", type=_positive, default=1, metavar="N", help="executions to run (default 1)")
     run.add_argument("--seed", type=int, default=None, help="random seed for the backend")
     run.add_argument("--entry", default=None, metavar="NAME", help="the PROGRAM to run (default: the first)")
-    run.add_argument("--backend", default=None, help="backend name (default: the simulator, for now the fake)")
+    run.add_argument("--backend", default=None, help="backend name (default: sim, the simulator)")
+    run.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    run.add_argument("--report", default=None, metavar="FILE", help="write the report as JSON (docs/report.md)")
+    run.add_argument(
+        "--stop-on-error", action="store_true", help="end the run at the first failed execution (default: go on)"
+    )
     run.add_argument(
         "--max-steps",
         type=_positive,
@@ -76,10 +89,13 @@ def _report(error: RpError, sources: dict[str, str]) -> None:
         print(f"{count} errors", file=sys.stderr)
 
 
-def _backend(name: str | None, seed: int | None = None):  # type: ignore[no-untyped-def]
+def _backend(name: str | None, program: str, cell: str | None, seed: int | None = None) -> Backend:
+    """The backend to use; the cell file is ``--cell``, else ``<program>.cell.toml`` if it exists."""
     from rplang import backends
+    from rplang.backends.cell import cell_path_for
 
-    return backends.create(name or backends.DEFAULT_BACKEND, seed=seed)
+    found = cell if cell is not None else cell_path_for(program)
+    return backends.create(name or backends.DEFAULT_BACKEND, seed=seed, cell=found)
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -90,7 +106,7 @@ def _check(args: argparse.Namespace) -> int:
         sources: dict[str, str] = {}
         try:
             sources[file] = read_source(file)
-            load_source(sources[file], file, backend=_backend(args.backend))
+            load_source(sources[file], file, backend=_backend(args.backend, file, args.cell))
         except RpError as error:
             _report(error, sources)
             worst = max(worst, error.exit_code)
@@ -105,22 +121,33 @@ def _run(args: argparse.Namespace) -> int:
     sources: dict[str, str] = {}
     try:
         sources[args.file] = read_source(args.file)
-        loaded = load_source(sources[args.file], args.file, backend=_backend(args.backend, args.seed), entry=args.entry)
+        backend = _backend(args.backend, args.file, args.cell, args.seed)
+        loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
         kwargs = {"max_steps": args.max_steps} if args.max_steps else {}
-        report = run(loaded, args.executions, **kwargs)
+        report = run(loaded, args.executions, stop_on_error=args.stop_on_error, **kwargs)
+        if args.report:
+            _write_report(report, args.report)
     except RpError as error:
         _report(error, sources)
         return error.exit_code
-    name = Path(args.file).name
-    done = len(report.executions)
-    print(f"{name}: {done} execution{'s' if done != 1 else ''} of {report.entry} on the {report.backend} backend")
-    for mapping, tuples in report.tuples.items():
-        rate = report.hit_rate(mapping)
-        hits = "-" if rate is None else f"{100 * rate:.0f}%"
-        print(f"  {mapping:<12} hits {hits:>5}   tuples in S {tuples}")
-    if report.halted:
-        print(f"halted by HALT at {report.halted}")
+    from rplang.report import format_summary
+
+    for line in format_summary(report, Path(args.file).name):
+        print(line)
+    if report.failed:
+        first = report.failed[0]
+        if first.failure is not None:
+            print(f"rp: execution {first.number} of {len(report.executions)} failed:", file=sys.stderr)
+            _report(first.failure, sources)
+        return EX_SOFTWARE
     return EX_OK
+
+
+def _write_report(report: Report, path: str) -> None:
+    try:
+        report.write_json(path)
+    except OSError as error:
+        raise UsageError(f"cannot write the report to '{path}': {error.strerror or error}") from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

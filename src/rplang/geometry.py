@@ -38,6 +38,11 @@ def wrap_deg(angle: float) -> float:
     return wrapped
 
 
+def rotation_z(deg: float) -> Matrix:
+    """The rotation by ``deg`` degrees about z."""
+    return _rot(2, deg)
+
+
 def _rot(axis: int, deg: float) -> Matrix:
     c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
     if axis == 0:
@@ -47,12 +52,14 @@ def _rot(axis: int, deg: float) -> Matrix:
     return ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
 
 
-def _mul(p: Matrix, q: Matrix) -> Matrix:
+def matmul(p: Matrix, q: Matrix) -> Matrix:
+    """The product of two 3x3 matrices."""
     rows = tuple(tuple(sum(p[i][k] * q[k][j] for k in range(3)) for j in range(3)) for i in range(3))
     return rows  # type: ignore[return-value]
 
 
-def _transpose(p: Matrix) -> Matrix:
+def transpose(p: Matrix) -> Matrix:
+    """The transpose (for a rotation: its inverse)."""
     return tuple(tuple(p[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
 
 
@@ -115,10 +122,16 @@ class Pose:
         return math.dist((self.x, self.y, self.z), (other.x, other.y, other.z))
 
     def rotation(self) -> Matrix:
-        return _mul(_mul(_rot(2, self.a), _rot(1, self.b)), _rot(0, self.c))
+        return matmul(matmul(_rot(2, self.a), _rot(1, self.b)), _rot(0, self.c))
 
     @staticmethod
-    def from_rotation(x: float, y: float, z: float, r: Matrix) -> Pose:
+    def from_rotation(x: float, y: float, z: float, r: Matrix, near: Pose | None = None) -> Pose:
+        """The pose with position (x, y, z) and rotation matrix ``r``.
+
+        Every orientation has two A, B, C triples, (a, b, c) and
+        (a + 180, 180 - b, c + 180); the one nearer ``near`` (if given) is
+        chosen, so turning a tool that points down keeps B near 180.
+        """
         b = math.degrees(math.asin(max(-1.0, min(1.0, -r[2][0]))))
         if abs(r[2][0]) < 1.0 - 1e-12:
             a = math.degrees(math.atan2(r[1][0], r[0][0]))
@@ -126,7 +139,12 @@ class Pose:
         else:  # gimbal lock: B = ±90°, put everything into A
             a = math.degrees(math.atan2(-r[0][1], r[1][1]))
             c = 0.0
-        return Pose(x, y, z, a, b, c)
+        pose = Pose(x, y, z, a, b, c)
+        if near is not None:
+            other = Pose(x, y, z, wrap_deg(a + 180.0), wrap_deg(180.0 - b), wrap_deg(c + 180.0))
+            if _angular_distance(other, near) < _angular_distance(pose, near):
+                return other
+        return pose
 
     def moved(self, frame: Pose, kind: str, axis: str, amount: float) -> Pose:
         """This pose moved by ``amount`` (mm or deg) along/about an axis of ``frame``.
@@ -146,8 +164,8 @@ class Pose:
                 self.b,
                 self.c,
             )
-        turn = _mul(_mul(rf, _rot(k, amount)), _transpose(rf))
-        return Pose.from_rotation(self.x, self.y, self.z, _mul(turn, self.rotation()))
+        turn = matmul(matmul(rf, _rot(k, amount)), transpose(rf))
+        return Pose.from_rotation(self.x, self.y, self.z, matmul(turn, self.rotation()), near=self)
 
     def offset_along(self, frame: Pose, kind: str, axis: str) -> float:
         """How far this pose lies from ``frame`` along/about one of its axes (mm or deg)."""
@@ -156,7 +174,7 @@ class Pose:
         if kind == "TRANSLATION":
             delta = (self.x - frame.x, self.y - frame.y, self.z - frame.z)
             return sum(rf[i][k] * delta[i] for i in range(3))
-        relative = _mul(_transpose(rf), self.rotation())
+        relative = matmul(transpose(rf), self.rotation())
         i, j = [n for n in range(3) if n != k]
         # For a rotation about axis k, R[j][i] = sin θ and R[i][i] = cos θ (X: y,z; Y: z,x; Z: x,y).
         if k == 1:
@@ -165,6 +183,10 @@ class Pose:
 
     def __str__(self) -> str:
         return "{" + ", ".join(f"{n}: {_fmt(v)}" for n, v in zip(COMPONENTS, self.values(), strict=True)) + "}"
+
+
+def _angular_distance(p: Pose, q: Pose) -> float:
+    return sum(abs(wrap_deg(u - v)) for u, v in ((p.a, q.a), (p.b, q.b), (p.c, q.c)))
 
 
 def _fmt(value: float) -> str:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 from rplang import ast
@@ -29,6 +28,7 @@ from rplang.builtins import Builtin, BuiltinError, EngineBinding
 from rplang.checker import Program
 from rplang.errors import RpError, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, Pose
+from rplang.report import ExecutionRecord, MappingRecord, Report
 from rplang.values import MappingValue, Value, numbers_equal, show, type_name
 
 DEFAULT_MAX_STEPS = 1_000_000
@@ -44,34 +44,6 @@ class _ReturnSignal(Exception):
 class _HaltSignal(Exception):
     def __init__(self, span: Span) -> None:
         self.span = span
-
-
-@dataclass
-class ExecutionRecord:
-    """What one execution of the entry program did."""
-
-    number: int
-    steps: int
-    moves: int
-    mappings: dict[str, dict[str, Any]]
-
-
-@dataclass
-class Report:
-    """The result of a run: every execution, and how it ended."""
-
-    program: str
-    entry: str
-    backend: str
-    executions: list[ExecutionRecord] = field(default_factory=list)
-    halted: str | None = None  # "file:line" of a HALT, if one stopped the run
-    tuples: dict[str, int] = field(default_factory=dict)
-
-    def hit_rate(self, mapping: str) -> float | None:
-        hits = [
-            e.mappings[mapping]["hit"] for e in self.executions if e.mappings.get(mapping, {}).get("hit") is not None
-        ]
-        return sum(hits) / len(hits) if hits else None
 
 
 class Interpreter:
@@ -124,10 +96,15 @@ class Interpreter:
         }
 
     # ---- running
-    def run(self, executions: int = 1) -> Report:
-        """Run the entry program ``executions`` times; stop the backend on any error."""
+    def run(self, executions: int = 1, *, stop_on_error: bool = False, seed: int | None = None) -> Report:
+        """Run the entry program ``executions`` times; stop the backend on any error.
+
+        A runtime error ends its execution, which is recorded with the error;
+        the run goes on with the next one unless ``stop_on_error``. Errors
+        outside an execution (measuring the reference signals) end the run.
+        """
         program = self.program
-        report = Report(program.file, program.entry.name, self.backend.name)
+        report = Report(program.file, program.entry.name, self.backend.name, seed=seed)
         old_limit = sys.getrecursionlimit()
         sys.setrecursionlimit(max(old_limit, _PYTHON_RECURSION_LIMIT))
         try:
@@ -135,15 +112,7 @@ class Interpreter:
             for spec in program.mappings.values():
                 self._backend(None, self.engine.calibration, MappingValue(spec))
             for number in range(1, executions + 1):
-                self._backend(None, self.backend.reset, number)
-                self.engine.start_execution(number)
-                self.steps = self.moves = 0
-                try:
-                    self._invoke(program.entry, [], program.entry.span)
-                except _HaltSignal as halt:
-                    report.halted = f"{halt.span.file}:{halt.span.line}"
-                finally:
-                    report.executions.append(self._record(number))
+                report.executions.append(self._execution(number, report, stop_on_error))
                 if report.halted:
                     break
         except RpError:
@@ -160,18 +129,42 @@ class Interpreter:
         report.tuples = {name: len(cal.data) for name, cal in self.engine.calibrations.items()}
         return report
 
-    def _record(self, number: int) -> ExecutionRecord:
-        mappings = {
-            name: {
-                "hit": cal.stats.hit,
-                "corrections": cal.stats.corrections,
-                "updates": cal.stats.updates,
-                "searches": cal.stats.searches,
-                "tuples_added": cal.stats.tuples_added,
-            }
-            for name, cal in self.engine.calibrations.items()
-        }
-        return ExecutionRecord(number, self.steps, self.moves, mappings)
+    def _execution(self, number: int, report: Report, stop_on_error: bool) -> ExecutionRecord:
+        program = self.program
+        self._backend(None, self.backend.reset, number)
+        self.engine.start_execution(number)
+        self.steps = self.moves = self.depth = 0
+        self.loops = []
+        start = self.backend.time()
+        error: RpRuntimeError | None = None
+        try:
+            self._invoke(program.entry, [], program.entry.span)
+        except _HaltSignal as halt:
+            report.halted = f"{halt.span.file}:{halt.span.line}"
+        except RpRuntimeError as failure:
+            self._stop()
+            if stop_on_error:
+                raise
+            error = failure
+        return self._record(number, self.backend.time() - start, error)
+
+    def _record(self, number: int, cycle_time: float, error: RpRuntimeError | None) -> ExecutionRecord:
+        mappings = {}
+        for name, cal in self.engine.calibrations.items():
+            stats = cal.stats
+            mappings[name] = MappingRecord(
+                case=2 if cal.spec.modifies else 1,
+                hit=stats.hit,
+                corrections=stats.corrections,
+                searched=stats.searches > 0,
+                updates=stats.updates,
+                x_est=stats.x_est,
+                x_true=stats.x_true,
+                signal=stats.signal,
+                tuples_added=stats.tuples_added,
+            )
+        message = str(error) if error is not None else None
+        return ExecutionRecord(number, self.steps, self.moves, mappings, cycle_time, message, error)
 
     def _stop(self) -> None:
         with contextlib.suppress(BackendError):  # a failing stop must not hide the error

@@ -23,7 +23,6 @@ import math
 import threading
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from rplang import ast
 from rplang.errors import RpSyntaxError, Span
+from rplang.resources import data_path
 
 #: Units a number may carry, and the factor to the project's base units:
 #: lengths in mm, angles in degrees, durations in seconds.
@@ -48,13 +48,7 @@ UNITS: dict[str, tuple[float, str]] = {
 
 def grammar_path() -> Path:
     """Where the grammar is: packaged in the wheel, else in the checkout."""
-    packaged = resources.files("rplang").joinpath("grammar").joinpath("rp.lark")
-    if packaged.is_file():
-        return Path(str(packaged))
-    checkout = Path(__file__).resolve().parents[2] / "grammar" / "rp.lark"
-    if checkout.is_file():
-        return checkout
-    raise FileNotFoundError("rplang's grammar (rp.lark) is missing: reinstall the package (pip install .)")
+    return data_path("grammar/rp.lark", "grammar/rp.lark")
 
 
 class _ReservedWords:

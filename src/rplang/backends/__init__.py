@@ -2,8 +2,11 @@
 
 A third-party package registers ``name = "module:factory"`` in the entry
 point group ``rplang.backends``; ``factory(**options)`` returns a
-:class:`~rplang.backends.base.Backend`. Until the simulator lands, the
-default backend is the recording fake.
+:class:`~rplang.backends.base.Backend`. The default backend is the
+simulator (``sim``); ``fake`` is the recording fake that tests script.
+
+Options every factory receives (and may ignore): ``seed`` (an int or None)
+and ``cell`` (the path of a cell file, or None for the backend's default).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from typing import Any
 from rplang.backends.base import ActionInfo, Backend, BackendError, SensorInfo
 from rplang.errors import UsageError
 
-DEFAULT_BACKEND = "fake"
+DEFAULT_BACKEND = "sim"
 ENTRY_POINT_GROUP = "rplang.backends"
 
 
@@ -24,7 +27,15 @@ def _fake(**options: Any) -> Backend:
     return FakeBackend(seed=options.get("seed"))
 
 
-BUILTIN: dict[str, Callable[..., Backend]] = {"fake": _fake}
+def _sim(**options: Any) -> Backend:
+    from rplang.backends.cell import load_cell
+    from rplang.backends.sim import SimBackend
+
+    cell = options.get("cell")
+    return SimBackend(load_cell(cell) if cell is not None else None, seed=options.get("seed"))
+
+
+BUILTIN: dict[str, Callable[..., Backend]] = {"sim": _sim, "fake": _fake}
 
 
 def available() -> list[str]:

@@ -10,6 +10,8 @@ counts.
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 import numpy.typing as npt
 
@@ -17,10 +19,12 @@ import numpy.typing as npt
 GP2D12_RANGE_CM = (10.0, 80.0)
 
 
-def gp2d12_volts(d_cm: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    """The typical GP2D12 output (V) at distance ``d_cm`` (cm)."""
-    d = np.asarray(d_cm, dtype=float)
-    return np.asarray(29.04 / (d + 2.19) + 0.0716, dtype=float)
+Distances = TypeVar("Distances", float, npt.NDArray[np.float64])
+
+
+def gp2d12(d_cm: Distances) -> Distances:
+    """The typical GP2D12 output (V) at distance ``d_cm`` (cm); element-wise for an array."""
+    return 29.04 / (d_cm + 2.19) + 0.0716
 
 
 def adc_counts(volts: npt.ArrayLike, bits: int = 10, reference: float = 5.0) -> npt.NDArray[np.float64]:

@@ -43,6 +43,9 @@ class ExecutionStats:
     searches: int = 0  # Case 1 updates whose offset missed the estimate
     hit: bool | None = None
     tuples_added: int = 0
+    signal: float | None = None  # the first signal of the execution (relative to s_ref)
+    x_est: float | None = None  # the first estimate of the object's offset
+    x_true: float | None = None  # the true offset, if the caller knows it (reports only)
 
     def record_hit(self, hit: bool) -> None:
         self.hit = hit if self.hit is None else self.hit and hit
@@ -121,6 +124,8 @@ class Calibration:
         self._last_signal = signal
         x_est = 0.0 if self.in_dead_band(signal) else self.spec.clamp(self.estimate.inverse(signal))
         self._last_estimate = x_est
+        if self.stats.signal is None:
+            self.stats.signal, self.stats.x_est = signal, x_est
         return x_est
 
     def update(self, x_change: float, time: float) -> None:
@@ -146,6 +151,9 @@ class Calibration:
         """
         session = self._session()
         before = session.correction
+        if self.stats.signal is None and math.isfinite(signal):
+            x_est = 0.0 if self.in_dead_band(signal) else self.estimate.inverse(signal)
+            self.stats.signal, self.stats.x_est = signal, x_est
         try:
             if session.observe(signal):
                 self._close(time)

@@ -1,0 +1,405 @@
+"""The simulated cell: a kinematic world behind the backend protocol.
+
+No physics is integrated; the world is geometry and a clock.
+
+* **Objects** are boxes lying flat (the rod), placed anew by :meth:`reset`
+  for every execution with the cell's random offsets. A grasped object
+  moves rigidly with the tool, so turning the tool turns the object — which
+  is why the paper's rotation is Case 2 (the motion alters the signal) and
+  its translation Case 1 (the robot's search does not move the rod).
+* **Distance sensors** are rays from their mounts: the reading is the
+  characteristic's voltage at the distance to the first box face hit, with
+  the unit's own gain and offset (drawn once per run within the data sheet's
+  spread), additive Gaussian noise, rare spikes, and an ADC. A distance
+  outside the valid range, or no object in view, is a fault
+  (:class:`~rplang.backends.base.BackendError`), never a reading.
+* **The force sensor** reads the contact force while the tool presses onto
+  an object's top face, else noise around 0 N.
+* **The vacuum gripper** holds an object only when the tool is on its top
+  face within the grasp tolerance; otherwise the grasp fails with a clear
+  error at the call.
+* **Time**: a motion takes its length over the speed (or its angle over the
+  rotation speed, whichever is longer) plus the settling time; a sensor read
+  waits for the sensor's next update; actions take their duration. Every
+  commanded pose is checked against the workspace (and against driving the
+  tool into an object) before the motion: a violation raises and the robot
+  does not move.
+
+Reproducible: every random stream is a :class:`numpy.random.Generator`
+seeded from (seed, purpose, index). The rod's placement in execution k
+depends only on (seed, k), so two runs that read their sensors differently
+still meet the same rods. Noise is drawn in blocks for speed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rplang.backends.base import ActionInfo, ActionValue, BackendError, SensorInfo
+from rplang.backends.cell import Cell, Characteristic, DistanceSensor, ForceSensor, WorldObject, load_cell
+from rplang.backends.characteristics import gp2d12
+from rplang.geometry import Matrix, Pose, matmul, rotation_z, transpose
+
+#: Above the top face by at most this, the tool touches it (mm).
+CONTACT_MM = 1.0
+#: Deeper than this into an object is a collision (mm).
+COLLISION_MM = 5.0
+_BLOCK = 512
+
+# Random streams, by purpose.
+_PLACEMENT, _NOISE, _SPREAD, _TIMING = range(4)
+
+
+class _Stream:
+    """Standard normals and uniforms drawn from a generator in blocks."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self._normal: list[float] = []
+        self._uniform: list[float] = []
+
+    def normal(self) -> float:
+        if not self._normal:
+            self._normal = self.rng.standard_normal(_BLOCK).tolist()
+        return self._normal.pop()
+
+    def uniform(self) -> float:
+        if not self._uniform:
+            self._uniform = self.rng.random(_BLOCK).tolist()
+        return self._uniform.pop()
+
+
+@dataclass
+class _Body:
+    """An object's state: top-face centre (mm) and rotation; ``held`` is its pose in the tool frame."""
+
+    spec: WorldObject
+    position: tuple[float, float, float]
+    rotation: Matrix
+    yaw: float  # degrees about world z, from its nominal
+    held: tuple[tuple[float, float, float], Matrix] | None = None
+
+
+class _Clocked:
+    """A sensor's update schedule: readings are taken at update instants."""
+
+    def __init__(self, period: tuple[float, float], timing: _Stream) -> None:
+        self.mean, self.spread = period
+        self.timing = timing
+        self.next = self._period() * timing.uniform()
+
+    def _period(self) -> float:
+        return self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0)
+
+    def wait(self, now: float) -> float:
+        """The time of the first update after ``now``."""
+        if self.next <= now:
+            self.next = now + self._period() * self.timing.uniform()  # phase after a long pause
+        at = self.next
+        self.next = at + self._period()
+        return at
+
+
+class SimBackend:
+    """A simulated robot cell described by a :class:`~rplang.backends.cell.Cell`."""
+
+    name = "sim"
+
+    def __init__(self, cell: Cell | None = None, *, seed: int | None = None) -> None:
+        self.cell = cell if cell is not None else load_cell(_default_cell())
+        self.seed = 0 if seed is None else seed
+        self._clock = 0.0
+        self._pose = self.cell.home
+        self._execution = 0
+        self.stopped = False
+        sensors = list(self.cell.sensors.values())
+        self._noise = {s.name: _Stream(self._rng(_NOISE, i)) for i, s in enumerate(sensors)}
+        self._timers = {
+            s.name: _Clocked(s.update_period, _Stream(self._rng(_TIMING, i))) for i, s in enumerate(sensors)
+        }
+        self._unit: dict[str, tuple[float, float]] = {}  # each distance sensor's own (gain, offset V)
+        for i, s in enumerate(sensors):
+            if isinstance(s, DistanceSensor):
+                u = self._rng(_SPREAD, i).uniform(-1.0, 1.0, 2)
+                self._unit[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
+        self._bodies: dict[str, _Body] = {}
+        self._place(nominal=True)
+
+    def _rng(self, purpose: int, index: int) -> np.random.Generator:
+        return np.random.default_rng([self.seed, purpose, index])
+
+    # ---- declarations
+    def sensors(self) -> Mapping[str, SensorInfo]:
+        return {
+            s.name: SensorInfo(s.name, "counts" if isinstance(s, DistanceSensor) else "N", s.kind)
+            for s in self.cell.sensors.values()
+        }
+
+    def actions(self) -> Mapping[str, ActionInfo]:
+        return {a.name: ActionInfo(a.name, 0, "none", a.doc) for a in self.cell.actions.values()}
+
+    def poses(self) -> Mapping[str, Pose]:
+        return self.cell.poses
+
+    # ---- the world
+    def reset(self, execution: int) -> None:
+        """A new rod on the belt (its offsets drawn from (seed, execution)); the gripper lets go."""
+        self._execution = execution
+        self._place(nominal=False)
+
+    def _place(self, nominal: bool) -> None:
+        rng = self._rng(_PLACEMENT, self._execution)
+        self._bodies = {}
+        for name, spec in self.cell.objects.items():
+            offset = {k: 0.0 for k in ("x", "y", "z", "a")}
+            if not nominal:
+                for k, dist in spec.offsets.items():
+                    offset[k] = float(
+                        rng.uniform(dist.a, dist.b) if dist.kind == "uniform" else rng.normal(dist.a, dist.b)
+                    )
+            p = spec.pose
+            yaw = p.a + offset["a"]
+            self._bodies[name] = _Body(
+                spec, (p.x + offset["x"], p.y + offset["y"], p.z + offset["z"]), rotation_z(yaw), offset["a"]
+            )
+
+    def truth(self, frame: Pose, kind: str, axis: str) -> float | None:
+        """The (first) object's true offset from ``frame`` along a mapping's dimension, for reports."""
+        body = next(iter(self._bodies.values()), None)
+        if body is None:
+            return None
+        r = frame.rotation()
+        k = "XYZ".index(axis)
+        if kind == "TRANSLATION":
+            nominal = body.spec.pose
+            delta = (body.position[0] - nominal.x, body.position[1] - nominal.y, body.position[2] - nominal.z)
+            return sum(r[i][k] * delta[i] for i in range(3))
+        return body.yaw * r[2][k]  # objects lie flat: their rotation is a yaw about world z
+
+    # ---- the robot
+    def pose(self) -> Pose:
+        return self._pose
+
+    def move(self, target: Pose, kind: str) -> None:
+        if not all(math.isfinite(v) for v in target.values()):
+            raise BackendError(f"the target pose {target} is not finite")
+        why = self.cell.workspace.violation(target)
+        if why:
+            raise BackendError(f"{kind} motion refused: {why}; the robot has stopped")
+        for body in self._bodies.values():
+            if body.held is None:
+                depth = _depth_into(body, target)
+                if depth > COLLISION_MM:
+                    raise BackendError(
+                        f"{kind} motion refused: the tool would drive {depth:.0f} mm into the {body.spec.name}; "
+                        "the robot has stopped"
+                    )
+        start = self._pose
+        length = start.distance_to(target)
+        angle = _angle_between(start.rotation(), target.rotation())
+        motion = self.cell.motion
+        self._clock += max(length / motion.speed, angle / motion.rotation_speed) + motion.settle
+        self._pose = target
+        for body in self._bodies.values():
+            if body.held is not None:
+                _carry(body, target)
+
+    def act(self, action: str, args: Sequence[ActionValue]) -> ActionValue:
+        spec = self.cell.actions.get(action)
+        if spec is None:
+            raise BackendError(f"no action named '{action}'")
+        self._clock += spec.duration
+        if spec.does == "release":
+            for held in self._bodies.values():
+                held.held = None
+            return None
+        body, why = self._graspable()
+        if body is None:
+            raise BackendError(f"{action}: the grasp failed: {why}")
+        tool = self._pose.rotation()
+        inverse = transpose(tool)
+        rel = _apply(inverse, _sub(body.position, (self._pose.x, self._pose.y, self._pose.z)))
+        body.held = (rel, matmul(inverse, body.rotation))
+        return None
+
+    def _graspable(self) -> tuple[_Body | None, str]:
+        why = "no object under the gripper"
+        for body in self._bodies.values():
+            local = _local(body, (self._pose.x, self._pose.y, self._pose.z))
+            across, along = body.spec.grasp_tolerance
+            gap = local[2]
+            if abs(local[0]) > body.spec.size[0] / 2 or abs(local[1]) > body.spec.size[1] / 2:
+                continue
+            if gap > CONTACT_MM:
+                why = f"the cup is {gap:.1f} mm above the {body.spec.name}"
+            elif abs(local[0]) > across:
+                why = (
+                    f"the cup is {abs(local[0]):.1f} mm across the {body.spec.name}'s centreline (tolerance {across:g})"
+                )
+            elif abs(local[1]) > along:
+                why = f"the cup is {abs(local[1]):.1f} mm along the {body.spec.name} (tolerance {along:g})"
+            else:
+                return body, ""
+        return None, why
+
+    # ---- sensors
+    def read(self, sensor: str) -> float:
+        spec = self.cell.sensors.get(sensor)
+        if spec is None:
+            raise BackendError(f"no sensor named '{sensor}'")
+        self._clock = self._timers[sensor].wait(self._clock)
+        if isinstance(spec, ForceSensor):
+            return self._force(spec)
+        return self._distance_reading(spec)
+
+    def _force(self, spec: ForceSensor) -> float:
+        noise = spec.noise * self._noise[spec.name].normal()
+        tool = (self._pose.x, self._pose.y, self._pose.z)
+        for body in self._bodies.values():
+            local = _local(body, tool)
+            on_top = abs(local[0]) <= body.spec.size[0] / 2 and abs(local[1]) <= body.spec.size[1] / 2
+            if body.held is not None or (on_top and local[2] <= CONTACT_MM):
+                return spec.contact + noise  # pressing on it, or carrying it (its weight)
+        return noise
+
+    def _distance_reading(self, spec: DistanceSensor) -> float:
+        distance = self._distance(spec)
+        low, high = spec.characteristic.valid
+        if distance is None:
+            raise BackendError(f"{spec.name}: a fault: no object in view within {high / 10:g} cm")
+        if not low <= distance <= high:
+            raise BackendError(
+                f"{spec.name}: a fault: the object is {distance / 10:.1f} cm away, outside the sensor's valid range "
+                f"{low / 10:g}-{high / 10:g} cm"
+            )
+        gain, offset = self._unit[spec.name]
+        stream = self._noise[spec.name]
+        volts = gain * _volts(spec.characteristic, distance) + offset + spec.noise * stream.normal()
+        if spec.spike_rate and stream.uniform() < spec.spike_rate:
+            low_v, high_v = spec.spike_size
+            size = low_v + (high_v - low_v) * stream.uniform()
+            volts += size if stream.uniform() < 0.5 else -size
+        top = 2**spec.adc_bits - 1
+        return float(min(top, max(0, round(volts / spec.adc_reference * top))))
+
+    def _distance(self, spec: DistanceSensor) -> float | None:
+        nearest: float | None = None
+        for body in self._bodies.values():
+            t = _ray_box(body, spec.mount, spec.direction)
+            if t is not None and (nearest is None or t < nearest):
+                nearest = t
+        return nearest
+
+    def measure_reference(self, sensors: Sequence[str], samples: int) -> dict[str, float]:
+        """Place the object at its nominal pose, average ``samples`` readings per sensor, put things back."""
+        saved = self._bodies
+        self._place(nominal=True)
+        try:
+            return {name: sum(self.read(name) for _ in range(samples)) / samples for name in sensors}
+        finally:
+            self._bodies = saved
+
+    # ---- the clock
+    def wait(self, seconds: float) -> None:
+        self._clock += max(0.0, seconds)
+
+    def time(self) -> float:
+        return self._clock
+
+    def stop(self) -> None:
+        self.stopped = True
+
+
+def _default_cell() -> Path:
+    from rplang.backends.cell import default_cell_path
+
+    return default_cell_path()
+
+
+# ---- geometry (pure Python: these run on every reading) ----------------------------------
+
+
+def _volts(ch: Characteristic, distance_mm: float) -> float:
+    if ch.kind == "gp2d12":
+        return gp2d12(distance_mm / 10.0)
+    if ch.kind == "linear":
+        return ch.linear[0] + ch.linear[1] * distance_mm
+    points = ch.points
+    if distance_mm <= points[0][0]:
+        return points[0][1]
+    for (d0, v0), (d1, v1) in itertools.pairwise(points):
+        if distance_mm <= d1:
+            return v0 + (v1 - v0) * (distance_mm - d0) / (d1 - d0)
+    return points[-1][1]
+
+
+def _sub(p: tuple[float, float, float], q: tuple[float, float, float]) -> tuple[float, float, float]:
+    return (p[0] - q[0], p[1] - q[1], p[2] - q[2])
+
+
+def _apply(r: Matrix, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    return (
+        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
+        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
+        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
+    )
+
+
+def _angle_between(p: Matrix, q: Matrix) -> float:
+    """The angle (degrees) of the rotation taking p to q."""
+    trace = sum(p[k][i] * q[k][i] for i in range(3) for k in range(3))
+    return math.degrees(math.acos(max(-1.0, min(1.0, (trace - 1.0) / 2.0))))
+
+
+def _local(body: _Body, point: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``point`` in the body's frame: origin at its top-face centre, z up from the top face."""
+    return _apply(transpose(body.rotation), _sub(point, body.position))
+
+
+def _depth_into(body: _Body, target: Pose) -> float:
+    local = _local(body, (target.x, target.y, target.z))
+    w, length, h = body.spec.size
+    if abs(local[0]) <= w / 2 and abs(local[1]) <= length / 2 and -h <= local[2] < 0:
+        return -local[2]
+    return 0.0
+
+
+def _carry(body: _Body, tool: Pose) -> None:
+    assert body.held is not None
+    rel, rot = body.held
+    r = tool.rotation()
+    offset = _apply(r, rel)
+    body.position = (tool.x + offset[0], tool.y + offset[1], tool.z + offset[2])
+    body.rotation = matmul(r, rot)
+    body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.spec.pose.a
+
+
+def _ray_box(body: _Body, origin: tuple[float, float, float], direction: tuple[float, float, float]) -> float | None:
+    """Distance along the ray to the box (slab method in the box's frame), or None if it misses."""
+    inverse = transpose(body.rotation)
+    o = _apply(inverse, _sub(origin, body.position))
+    d = _apply(inverse, direction)
+    w, length, h = body.spec.size
+    bounds = ((-w / 2, w / 2), (-length / 2, length / 2), (-h, 0.0))
+    near, far = -math.inf, math.inf
+    for i in range(3):
+        low, high = bounds[i]
+        if abs(d[i]) < 1e-12:
+            if not low <= o[i] <= high:
+                return None
+            continue
+        t0, t1 = (low - o[i]) / d[i], (high - o[i]) / d[i]
+        if t0 > t1:
+            t0, t1 = t1, t0
+        near, far = max(near, t0), min(far, t1)
+        if near > far:
+            return None
+    if far < 0:
+        return None
+    return max(near, 0.0)
