@@ -126,3 +126,53 @@ def test_halt_exits_zero_with_a_message(tmp_path: Path, capsys: pytest.CaptureFi
 def test_unknown_backend_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", str(PROGRAMS[0]), "--backend", "nosuch"]) == 64
     assert "unknown backend 'nosuch'" in capsys.readouterr().err
+
+
+def test_the_papers_experiment_prints_its_summary(tmp_path: Path) -> None:
+    report = tmp_path / "report.json"
+    result = rp("run", str(ROOT / "programs" / "pickup_rod.rp"), "-n", "40", "--seed", "1", "--report", str(report))
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert "40 executions of pickupRod on the sim backend" in lines[0] and "seed 1" in lines[0]
+    assert lines[1].split()[:4] == ["mapping", "case", "hits", "last"]
+    assert lines[2].split()[:2] == ["Distance", "1"] and lines[3].split()[:2] == ["Rotation", "2"]
+    assert "cycle time" in lines[4]
+    import json
+
+    data = json.loads(report.read_text())
+    assert data["schema"] == "rplang.report/1" and len(data["executions"]) == 40
+    assert set(data["summary"]["mappings"]) == {"Distance", "Rotation"}
+
+
+def test_a_move_outside_the_workspace_stops_with_70_at_the_move(tmp_path: Path) -> None:
+    far = tmp_path / "far.rp"
+    far.write_text("PROGRAM reach() {\n  MOVE HERE + {z: 10};\n  MOVE HERE + {x: 5000};\n}\n")
+    result = rp("run", str(far), "-n", "2")
+    assert result.returncode == 70
+    assert f"{far}:3:3: error: PTP motion refused: x = " in result.stderr
+    assert "outside the workspace" in result.stderr and "Traceback" not in result.stderr
+    assert "2 executions failed" in result.stdout
+
+
+def test_a_typo_in_a_cell_file_is_65_naming_the_key(tmp_path: Path) -> None:
+    program = tmp_path / "task.rp"
+    program.write_text("PROGRAM task() { MOVE HERE; }\n")
+    cell = tmp_path / "task.cell.toml"  # found beside the program
+    text = (ROOT / "programs" / "pickup_rod.cell.toml").read_text()
+    cell.write_text(text.replace("rotation_speed = 60", "rotaton_speed = 60"))
+    for command in ("check", "run"):
+        result = rp(command, str(program))
+        assert result.returncode == 65, result.stderr
+        assert f"{cell}: motion.rotaton_speed: unknown key" in result.stderr
+    other = tmp_path / "other.toml"
+    other.write_text(text)
+    assert rp("run", str(program), "--cell", str(other)).returncode == 0
+    assert rp("run", str(program), "--cell", str(tmp_path / "missing.toml")).returncode == 65
+
+
+def test_stop_on_error_ends_the_run_at_the_first_failure(tmp_path: Path) -> None:
+    far = tmp_path / "far.rp"
+    far.write_text("PROGRAM reach() {\n  MOVE HERE + {x: 5000};\n}\n")
+    result = rp("run", str(far), "-n", "5", "--stop-on-error")
+    assert result.returncode == 70
+    assert result.stderr.count("error:") == 1 and "executions failed" not in result.stdout
