@@ -15,11 +15,13 @@ noise needs and the paper does not have:
   secant's second point is the newest earlier reading that differs from the
   current one by more than the SNR; while there is none, f_est's slope at
   the current signal is used, the step doubled with every motion so that a
-  guess far too steep does not creep; a secant whose sign contradicts an
-  f_est learnt from data is outvoted (the initial guess is not trusted so);
+  guess far too steep does not creep. Live readings beyond the noise always
+  outvote f_est: letting a (wiggly, or simply wrong) estimate overrule a
+  secant sent corrections to the RANGE limit in the simulated paper task;
 * once the residual has changed sign the root is bracketed: keep the bracket
   and take Illinois (modified regula falsi) steps, which stay inside it and
-  are still superlinear;
+  are still superlinear; a bracket that collapses while the signal is still
+  outside the SNR was built on a misread (a spike) and is dropped;
 * every correction is clamped to RANGE; more than MAXCORRECTIONS motions, a
   non-finite reading or a stalled step raise :class:`SessionError`, and a
   session that ends in an error yields no tuple.
@@ -36,6 +38,9 @@ import math
 from dataclasses import dataclass, field
 
 from rplang.engine.changefn import Estimate
+
+#: A bracketed step shorter than this share of RANGE's width means the bracket has collapsed.
+MIN_STEP = 1e-3
 
 
 class SessionError(Exception):
@@ -97,9 +102,14 @@ class CorrectionSession:
                 f"{self.name}: the signal did not reach the reference after {self.max_corrections} "
                 "corrections (MAXCORRECTIONS); is RANGE wide enough, and is the SNR above the noise?"
             )
-        c = self._step()
         low, high = self.range
-        c = min(high, max(low, c))
+        c = min(high, max(low, self._step()))
+        if self._bracket is not None and abs(c - self.correction) < MIN_STEP * (high - low):
+            # A bracket that collapses while the signal is still outside the SNR rests on a misread
+            # (a spike): forget it and step from the current reading with f_est's slope.
+            self._bracket = None
+            current = self.readings[-1]
+            c = min(high, max(low, current.correction - current.signal * self.estimate.inverse_slope(current.signal)))
         if abs(c - self.correction) < 1e-9:
             raise SessionError(
                 f"{self.name}: the correction is stuck at {c:g} (the RANGE limit?) while the signal "
@@ -133,8 +143,6 @@ class CorrectionSession:
             # so that a guess far too steep does not creep.
             return c1 - fallback * 2.0 ** (len(self.readings) - 2)
         slope = (c1 - partner.correction) / (s1 - partner.signal)  # dc/ds by the secant
-        if self.estimate.fitted and slope * self.estimate.inverse_slope(s1) < 0:
-            return c1 - fallback  # a learnt estimate outvotes one noisy secant; the initial guess does not
         return c1 - s1 * slope
 
     def _partner(self, s1: float) -> _Reading | None:
