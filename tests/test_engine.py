@@ -299,3 +299,12 @@ def test_case2_a_first_motion_that_reaches_the_reference_is_a_hit() -> None:
     assert (step, done) == (pytest.approx(-12.0), False)
     assert cal.settle(0.4, time=1.0)
     assert cal.stats.hit is True and [(t.x, t.s) for t in cal.tuples] == [(pytest.approx(12.0), 12.0)]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_inverse_slope_is_never_zero(kind: str) -> None:
+    # Two tuples at one offset with different signals: a flat piece of the inverse.
+    est = fit(kind, [5.0, 5.0, 10.0], [4.0, 12.0, 20.0])
+    for s in (-30.0, 0.0, 6.0, 8.0, 11.0, 40.0):
+        slope = est.inverse_slope(s)
+        assert math.isfinite(slope) and abs(slope) > 1e-6

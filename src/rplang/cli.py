@@ -82,11 +82,21 @@ def _positive(text: str) -> int:
 
 def _report(error: RpError, sources: dict[str, str]) -> None:
     for item in error.diagnostics():
-        source = sources.get(item.span.file) if item.span else None
+        source = _source(item.span.file, sources) if item.span else None
         print(format_diagnostic(item, source), file=sys.stderr)
     count = len(error.diagnostics())
     if count > 1:
         print(f"{count} errors", file=sys.stderr)
+
+
+def _source(file: str, sources: dict[str, str]) -> str | None:
+    """The text of ``file`` for a caret: the program's, or another file's (a cell file) read now."""
+    if file not in sources:
+        try:
+            sources[file] = Path(file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+    return sources[file]
 
 
 def _backend(name: str | None, program: str, cell: str | None, seed: int | None = None) -> Backend:

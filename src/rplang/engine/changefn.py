@@ -87,7 +87,13 @@ class Estimate(ABC):
             return 1.0 / self.initial_slope
         ts, vs = self._inv_s, self._inv_x
         i = _segment(ts, s)
-        return _finite(float((vs[i + 1] - vs[i]) / (ts[i + 1] - ts[i])), 1.0 / self.initial_slope)
+        local = float((vs[i + 1] - vs[i]) / (ts[i + 1] - ts[i]))
+        if not math.isfinite(local) or abs(local) < KNOT_RESOLUTION:
+            # A flat piece (noisy tuples at one offset) would make a step of zero: take the overall slope.
+            local = float((vs[-1] - vs[0]) / (ts[-1] - ts[0]))
+        if not math.isfinite(local) or abs(local) < KNOT_RESOLUTION:
+            return 1.0 / self.initial_slope
+        return local
 
     def _forward(self, x: float) -> float:
         return _interp(x, self.knots_x, self.knots_s)

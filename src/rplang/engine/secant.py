@@ -89,7 +89,7 @@ class CorrectionSession:
         reading = self.readings[-1]
         reading.total += signal
         reading.count += 1
-        if abs(signal) <= self.snr:
+        if abs(reading.signal) <= self.snr:  # the mean of the readings at this correction
             self.done = True
         return self.done
 
