@@ -212,3 +212,18 @@ def test_the_paper_program_learns_on_the_simulator() -> None:
     assert all(m["x_true"] is not None for m in distance)
     late = [abs(m["x_est"] - m["x_true"]) for m in distance[-20:]]
     assert sum(late) / len(late) < 15  # mm
+
+
+def test_taught_poses_of_the_cell_are_names_in_programs(tmp_path: Path) -> None:
+    cell = tmp_path / "task.cell.toml"
+    cell.write_text(
+        PAPER_CELL.replace(
+            "[sensors.Sensor1]", "[poses]\np_park = { x = 300, y = 300, z = 500, b = 180 }\n\n[sensors.Sensor1]"
+        )
+    )
+    program = tmp_path / "task.rp"
+    program.write_text("PROGRAM task() {\n  MOVE p_park;\n  PRINT HERE.x;\n}\n")
+    backend = SimBackend(load_cell(cell))
+    output: list[str] = []
+    report = run(load(program, backend=backend), 1, out=output.append)
+    assert output == ["300"] and not report.failed
