@@ -203,11 +203,11 @@ def format_summary(report: Report, name: str) -> list[str]:
 
 
 def _shown_path(path: str) -> str:
-    """Relative to the working directory when inside it, else as given."""
+    """Relative to the working directory when inside it, else the file's name (e.g. the packaged cell)."""
     try:
         return str(Path(path).resolve().relative_to(Path.cwd()))
     except ValueError:
-        return path
+        return Path(path).name
 
 
 def _pct(rate: float | None) -> str:
