@@ -89,10 +89,10 @@ class _Body:
 class _Clocked:
     """A sensor's update schedule: readings are taken at update instants."""
 
-    def __init__(self, period: tuple[float, float], timing: _Stream) -> None:
+    def __init__(self, period: tuple[float, float], timing: _Stream, now: float = 0.0) -> None:
         self.mean, self.spread = period
         self.timing = timing
-        self.next = self._period() * timing.uniform()
+        self.next = now + self._period() * timing.uniform()
 
     def _period(self) -> float:
         return self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0)
@@ -118,21 +118,27 @@ class SimBackend:
         self._pose = self.cell.home
         self._execution = 0
         self.stopped = False
-        sensors = list(self.cell.sensors.values())
-        self._noise = {s.name: _Stream(self._rng(_NOISE, i)) for i, s in enumerate(sensors)}
-        self._timers = {
-            s.name: _Clocked(s.update_period, _Stream(self._rng(_TIMING, i))) for i, s in enumerate(sensors)
-        }
         self._unit: dict[str, tuple[float, float]] = {}  # each distance sensor's own (gain, offset V)
-        for i, s in enumerate(sensors):
+        for i, s in enumerate(self.cell.sensors.values()):
             if isinstance(s, DistanceSensor):
                 u = self._rng(_SPREAD, i).uniform(-1.0, 1.0, 2)
                 self._unit[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
+        self._noise: dict[str, _Stream] = {}
+        self._timers: dict[str, _Clocked] = {}
+        self._streams()
         self._bodies: dict[str, _Body] = {}
         self._place(nominal=True)
 
-    def _rng(self, purpose: int, index: int) -> np.random.Generator:
-        return np.random.default_rng([self.seed, purpose, index])
+    def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
+        return np.random.default_rng([self.seed, purpose, index, execution])
+
+    def _streams(self) -> None:
+        """Noise and update phases drawn afresh from (seed, sensor, execution): an execution depends on nothing
+        before it but S, so 50 + 50 executions in two runs are the same as 100 in one."""
+        n = self._execution
+        for i, s in enumerate(self.cell.sensors.values()):
+            self._noise[s.name] = _Stream(self._rng(_NOISE, i, n))
+            self._timers[s.name] = _Clocked(s.update_period, _Stream(self._rng(_TIMING, i, n)), self._clock)
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
@@ -149,8 +155,10 @@ class SimBackend:
 
     # ---- the world
     def reset(self, execution: int) -> None:
-        """A new rod on the belt (its offsets drawn from (seed, execution)); the gripper lets go."""
+        """Execution ``execution``: a new rod (its offsets drawn from (seed, execution)), the robot at home."""
         self._execution = execution
+        self._pose = self.cell.home
+        self._streams()
         self._place(nominal=False)
 
     def _place(self, nominal: bool) -> None:
