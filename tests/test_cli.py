@@ -26,8 +26,8 @@ def test_shipped_programs_check() -> None:
 
 
 @pytest.mark.parametrize("program", PROGRAMS, ids=[p.name for p in PROGRAMS])
-def test_shipped_programs_run(program: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", str(program), "-n", "3", "--seed", "1"]) == 0
+def test_shipped_programs_run(program: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    assert main(["run", str(program), "-n", "3", "--seed", "1", "--store", str(tmp_path / "s.sqlite")]) == 0
     assert "3 executions" in capsys.readouterr().out
 
 
@@ -130,7 +130,9 @@ def test_unknown_backend_is_a_usage_error(capsys: pytest.CaptureFixture[str]) ->
 
 def test_the_papers_experiment_prints_its_summary(tmp_path: Path) -> None:
     report = tmp_path / "report.json"
-    result = rp("run", str(ROOT / "programs" / "pickup_rod.rp"), "-n", "40", "--seed", "1", "--report", str(report))
+    store = str(tmp_path / "s.sqlite")
+    program = str(ROOT / "programs" / "pickup_rod.rp")
+    result = rp("run", program, "-n", "40", "--seed", "1", "--report", str(report), "--store", store)
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert "40 executions of pickupRod on the sim backend" in lines[0] and "seed 1" in lines[0]

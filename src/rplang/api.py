@@ -16,12 +16,13 @@ from pathlib import Path
 
 from rplang import backends
 from rplang.backends.base import Backend
-from rplang.builtins import Builtin, registry
+from rplang.builtins import Builtin, EngineBinding, registry
 from rplang.checker import Program, check
 from rplang.errors import ProgramError, Span, UsageError
 from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter
 from rplang.parser import parse
-from rplang.report import Report
+from rplang.report import ExecutionRecord, Report
+from rplang.store import Store
 
 
 @dataclass
@@ -72,15 +73,34 @@ def run(
     out: Callable[[str], None] = print,
     max_steps: int = DEFAULT_MAX_STEPS,
     stop_on_error: bool = False,
+    store: Store | None = None,
+    warn: Callable[[str], None] | None = None,
+    on_execution: Callable[[ExecutionRecord], None] | None = None,
 ) -> Report:
     """Run a loaded program ``executions`` times on its backend.
 
     A runtime error inside an execution is recorded in the report and the run
     goes on (``report.failed``), unless ``stop_on_error`` makes it raise.
+    With a ``store`` the calibration continues from the store's S and s_ref,
+    executions are numbered on from the store's last one, and each execution
+    is committed as it ends; ``warn`` receives the store's warnings (an
+    archived mapping). ``on_execution`` is called after each execution.
     """
     backend = loaded.backend
-    interpreter = Interpreter(loaded.program, backend, loaded.builtins, out=out, max_steps=max_steps)
-    report = interpreter.run(executions, stop_on_error=stop_on_error, seed=getattr(backend, "seed", None))
-    cell = getattr(backend, "cell", None)
-    report.cell = getattr(cell, "file", None)
+    seed = getattr(backend, "seed", None)
+    cell = getattr(getattr(backend, "cell", None), "file", None)
+    engine, first = None, 1
+    if store is not None:
+        run_id = store.begin_run(loaded.program.file, cell, seed, backend.name)
+        engine = EngineBinding(backend, {}, store, run_id, warn)
+        first = store.last_execution() + 1
+    interpreter = Interpreter(loaded.program, backend, loaded.builtins, out=out, max_steps=max_steps, engine=engine)
+    report = interpreter.run(executions, stop_on_error=stop_on_error, seed=seed, first=first, on_execution=on_execution)
+    report.cell = cell
     return report
+
+
+def default_store_path(program: str | Path) -> Path:
+    """``<program>.calib.sqlite`` beside the program."""
+    path = Path(program)
+    return path.with_name(path.stem + ".calib.sqlite")

@@ -16,12 +16,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from rplang.backends.base import Backend, BackendError
 from rplang.engine.calibration import Calibration, CalibrationError
 from rplang.geometry import Pose
 from rplang.values import ANY, BOOL, MAPPING, NONE, NUMBER, POSE, STRING, MappingValue, Value
+
+if TYPE_CHECKING:
+    from rplang.store import Store
 
 #: Readings averaged to measure a reference signal s_ref.
 REFERENCE_SAMPLES = 10
@@ -67,24 +70,72 @@ class Builtin:
 class EngineBinding:
     """The engine's state for one run: a calibration per mapping, bound to the backend."""
 
-    def __init__(self, backend: Backend, poses: dict[str, Pose]) -> None:
+    def __init__(
+        self,
+        backend: Backend,
+        poses: dict[str, Pose],
+        store: Store | None = None,
+        run: int | None = None,
+        warn: Callable[[str], None] | None = None,
+    ) -> None:
         self.backend = backend
         self.poses = poses
         self.calibrations: dict[str, Calibration] = {}
+        self.store, self.run = store, run
+        self.warn = warn or (lambda message: None)
+        self._stored: dict[str, int] = {}  # mapping name -> its id in the store
+        self._committed: dict[str, int] = {}  # mapping name -> tuples of S already in the store
+        # The calibration clock continues across runs: a backend whose clock restarts at 0 (the simulator)
+        # is shifted past the store's last time; one on wall-clock time is not.
+        self.time_offset = max(0.0, store.last_clock() - backend.time()) if store is not None else 0.0
+
+    def time(self) -> float:
+        """The calibration clock (s): the backend's, continued across runs with a store."""
+        return self.backend.time() + self.time_offset
 
     def calibration(self, mapping: MappingValue) -> Calibration:
         cal = self.calibrations.get(mapping.name)
         if cal is None:
             cal = self.calibrations[mapping.name] = Calibration(mapping.spec)
+            if self.store is not None:
+                self._restore(cal)
         if cal.s_ref is None:
             self.measure_reference(cal)
         return cal
+
+    def _restore(self, cal: Calibration) -> None:
+        assert self.store is not None
+        stored, warning = self.store.open_mapping(cal.spec, self.frame(cal))
+        if warning:
+            self.warn(warning)
+        for x, s, t, source, execution in stored.tuples:
+            cal.data.append(x, s, t, source, execution)
+        if stored.s_ref is not None:
+            cal.set_reference(stored.s_ref, stored.s_ref_time or 0.0)
+        self._stored[cal.spec.name] = stored.id
+        self._committed[cal.spec.name] = len(cal.data)
 
     def measure_reference(self, cal: Calibration) -> None:
         """s_ref: the signal with the object at the reference, averaged."""
         readings = self.backend.measure_reference(cal.spec.sensors.sensors, REFERENCE_SAMPLES)
         s_ref = sum(k * readings[name] for name, k in cal.spec.sensors.terms)
-        cal.set_reference(s_ref, self.backend.time())
+        self._set_reference(cal, s_ref)
+
+    def _set_reference(self, cal: Calibration, s_ref: float) -> None:
+        cal.set_reference(s_ref, self.time())
+        if self.store is not None and cal.spec.name in self._stored:
+            self.store.save_reference(self._stored[cal.spec.name], s_ref, self.time())
+
+    def commit(self, number: int, error: str | None = None) -> None:
+        """Store what execution ``number`` added to every S, in one transaction (no store: nothing)."""
+        if self.store is None or self.run is None:
+            return
+        rows: list[tuple[int, float, float, float, str, int]] = []
+        for name, cal in self.calibrations.items():
+            start = self._committed.get(name, len(cal.data))
+            rows.extend((self._stored[name], *cal.data.row(i)) for i in range(start, len(cal.data)))
+            self._committed[name] = len(cal.data)
+        self.store.commit_execution(self.run, number, self.time(), rows, error)
 
     def start_execution(self, number: int) -> None:
         for cal in self.calibrations.values():
@@ -95,7 +146,7 @@ class EngineBinding:
         total = 0.0
         for _ in range(samples):
             total += sum(k * self.backend.read(name) for name, k in cal.spec.sensors.terms)
-        cal.now = self.backend.time()
+        cal.now = self.time()
         return total / samples
 
     def signal(self, cal: Calibration) -> float:
@@ -117,7 +168,7 @@ class EngineBinding:
         if not spec.modifies:
             return frame.moved(frame, spec.kind, spec.axis, cal.locate(signal))
         try:
-            step, _ = cal.step(signal, self.backend.time())
+            step, _ = cal.step(signal, self.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
         return self.backend.pose().moved(frame, spec.kind, spec.axis, step)
@@ -131,21 +182,21 @@ class EngineBinding:
             )
         frame = self.frame(cal)
         try:
-            cal.update(pose.offset_along(frame, cal.spec.kind, cal.spec.axis), self.backend.time())
+            cal.update(pose.offset_along(frame, cal.spec.kind, cal.spec.axis), self.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
 
     def at_reference(self, mapping: MappingValue) -> bool:
         cal = self.calibration(mapping)
         try:
-            return cal.settle(self.signal(cal), self.backend.time())
+            return cal.settle(self.signal(cal), self.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
 
     def reference(self, mapping: MappingValue) -> None:
         """The program says the object is at the reference: read s_ref now, averaged."""
         cal = self.calibration(mapping)
-        cal.set_reference(self.raw(cal, REFERENCE_SAMPLES), self.backend.time())
+        self._set_reference(cal, self.raw(cal, REFERENCE_SAMPLES))
 
 
 # ---- implementations ----------------------------------------------------------------

@@ -8,6 +8,8 @@ program or configuration, 70 runtime failure).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import traceback
 from collections.abc import Sequence
@@ -19,7 +21,9 @@ from rplang.errors import EX_OK, EX_SOFTWARE, RpError, UsageError, format_diagno
 
 if TYPE_CHECKING:
     from rplang.backends.base import Backend
+    from rplang.engine.spec import MappingSpec
     from rplang.report import Report
+    from rplang.store import Store
 
 
 CELL_HELP = "the simulator's cell file (default: <program>.cell.toml beside the program, else the paper's cell)"
@@ -57,6 +61,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", default=None, help="backend name (default: sim, the simulator)")
     run.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
     run.add_argument("--report", default=None, metavar="FILE", help="write the report as JSON (docs/report.md)")
+    store = run.add_mutually_exclusive_group()
+    store.add_argument(
+        "--store", default=None, metavar="PATH", help="calibration store (default: <program>.calib.sqlite beside it)"
+    )
+    store.add_argument("--no-store", action="store_true", help="learn in memory only; keep nothing")
+    run.add_argument("--fresh", action="store_true", help="start a new calibration (the old one stays archived)")
     run.add_argument(
         "--stop-on-error", action="store_true", help="end the run at the first failed execution (default: go on)"
     )
@@ -67,7 +77,89 @@ def _parser() -> argparse.ArgumentParser:
         metavar="N",
         help="statements allowed per execution before it is stopped (default 1,000,000)",
     )
+    _calib_parser(sub)
     return parser
+
+
+def _calib_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    calib = sub.add_parser(
+        "calib",
+        help="look at and manage a calibration store",
+        description="TARGET is a program (its store <program>.calib.sqlite beside it) or a store file.",
+    )
+    commands = calib.add_subparsers(dest="calib_command", metavar="COMMAND", parser_class=_Parser, required=True)
+    commands.add_parser("list", help="the stored mappings").add_argument("target", metavar="TARGET")
+    show = commands.add_parser("show", help="a mapping's tuples and its current estimate")
+    show.add_argument("target", metavar="TARGET")
+    show.add_argument("mapping", metavar="MAPPING")
+    export = commands.add_parser("export", help="the stored tuples as CSV or JSON")
+    export.add_argument("target", metavar="TARGET")
+    export.add_argument("-o", "--output", default=None, metavar="FILE", help="write here (default: standard output)")
+    export.add_argument("--format", choices=("csv", "json"), default=None, help="default: from -o's suffix, else csv")
+    imp = commands.add_parser("import", help="add tuples from a CSV file or a JSON export (source 'import')")
+    imp.add_argument("target", metavar="TARGET")
+    imp.add_argument("file", metavar="FILE", help=".json (an export) or .csv with columns x, s [, mapping, time]")
+    imp.add_argument("--mapping", default=None, metavar="NAME", help="only this mapping (or: the CSV's mapping)")
+    reset = commands.add_parser("reset", help="archive a mapping's data: the next run starts it afresh")
+    reset.add_argument("target", metavar="TARGET")
+    reset.add_argument("mapping", metavar="MAPPING")
+    reref = commands.add_parser("reref", help="measure a mapping's reference signal again, on the backend")
+    reref.add_argument("target", metavar="PROGRAM", help="the program (for its backend and cell)")
+    reref.add_argument("mapping", metavar="MAPPING")
+    reref.add_argument("--store", default=None, metavar="PATH", help="the store (default: beside the program)")
+    reref.add_argument("--backend", default=None)
+    reref.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    reref.add_argument("--seed", type=int, default=None)
+
+
+def _calib(args: argparse.Namespace) -> int:
+    from rplang import calib
+
+    command = args.calib_command
+    if command == "reref":
+        return _reref(args)
+    store = calib.open_store(args.target, must_exist=command != "import")
+    with store:
+        if command == "list":
+            lines = calib.list_lines(store)
+        elif command == "show":
+            lines = calib.show_lines(store, args.mapping)
+        elif command == "export":
+            kind = args.format or ("json" if args.output and args.output.endswith(".json") else "csv")
+            text = calib.export_text(store, kind)
+            if args.output is None:
+                sys.stdout.write(text)
+                return EX_OK
+            try:
+                Path(args.output).write_text(text, encoding="utf-8")
+            except OSError as error:
+                raise UsageError(f"cannot write '{args.output}': {error.strerror or error}") from None
+            lines = [f"{args.output}: {len(store.active())} mappings exported as {kind}"]
+        elif command == "import":
+            lines = calib.import_file(store, args.file, args.mapping)
+        else:
+            lines = calib.reset_lines(store, args.mapping)
+    for line in lines:
+        print(line)
+    return EX_OK
+
+
+def _reref(args: argparse.Namespace) -> int:
+    from rplang import calib
+    from rplang.api import load
+    from rplang.builtins import REFERENCE_SAMPLES
+
+    backend = _backend(args.backend, args.target, args.cell, args.seed)
+    loaded = load(args.target, backend=backend)  # checks the program, and that its sensors exist
+
+    def measure(spec: MappingSpec) -> float:
+        readings = loaded.backend.measure_reference(spec.sensors.sensors, REFERENCE_SAMPLES)
+        return sum(k * readings[name] for name, k in spec.sensors.terms)
+
+    with calib.open_store(args.store or args.target) as store:
+        for line in calib.reref_lines(store, args.mapping, measure):
+            print(line)
+    return EX_OK
 
 
 def _positive(text: str) -> int:
@@ -134,7 +226,10 @@ def _run(args: argparse.Namespace) -> int:
         backend = _backend(args.backend, args.file, args.cell, args.seed)
         loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
         kwargs = {"max_steps": args.max_steps} if args.max_steps else {}
-        report = run(loaded, args.executions, stop_on_error=args.stop_on_error, **kwargs)
+        with _open_store(args) as store:
+            before = store.last_execution() if store is not None else 0
+            report = run(loaded, args.executions, stop_on_error=args.stop_on_error, store=store, warn=_warn, **kwargs)
+            where = _store_line(store, before) if store is not None else "  calibration: in memory only (--no-store)"
         if args.report:
             _write_report(report, args.report)
     except RpError as error:
@@ -144,6 +239,7 @@ def _run(args: argparse.Namespace) -> int:
 
     for line in format_summary(report, Path(args.file).name):
         print(line)
+    print(where)
     if report.failed:
         first = report.failed[0]
         if first.failure is not None:
@@ -151,6 +247,31 @@ def _run(args: argparse.Namespace) -> int:
             _report(first.failure, sources)
         return EX_SOFTWARE
     return EX_OK
+
+
+def _warn(message: str) -> None:
+    print(f"rp: warning: {message}", file=sys.stderr)
+
+
+def _open_store(args: argparse.Namespace) -> contextlib.AbstractContextManager[Store | None]:
+    if args.no_store:
+        if args.fresh:
+            raise UsageError("--fresh needs a store (it archives the stored calibration); drop --no-store")
+        return contextlib.nullcontext(None)
+    from rplang.api import default_store_path
+    from rplang.store import Store
+
+    store = Store(args.store or default_store_path(args.file))
+    if args.fresh:
+        count = store.archive()
+        if count:
+            _warn(f"--fresh: {count} stored mapping{'s' if count != 1 else ''} archived in {store.path}")
+    return store
+
+
+def _store_line(store: Store, before: int) -> str:
+    where = f"  calibration store: {store.path}"
+    return f"{where} (continued after execution {before})" if before else f"{where} (new calibration)"
 
 
 def _write_report(report: Report, path: str) -> None:
@@ -168,6 +289,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _check(args)
         if args.command == "run":
             return _run(args)
+        if args.command == "calib":
+            return _calib(args)
         _parser().print_help()
         return EX_OK
     except RpError as error:
@@ -176,6 +299,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (rp calib export | head): not an error of rp's
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EX_OK
     except Exception:  # a bug in rp itself, not in the user's program
         traceback.print_exc()
         print("rp: internal error (a bug in rp, not in your program): please report it", file=sys.stderr)

@@ -57,6 +57,7 @@ class Interpreter:
         *,
         out: Callable[[str], None] = print,
         max_steps: int = DEFAULT_MAX_STEPS,
+        engine: EngineBinding | None = None,
     ) -> None:
         self.program = program
         self.backend = backend
@@ -64,7 +65,7 @@ class Interpreter:
         self.out = out
         self.max_steps = max_steps
         self.globals: dict[str, Value] = dict(program.taught_poses)
-        self.engine = EngineBinding(backend, {})
+        self.engine = engine if engine is not None else EngineBinding(backend, {})
         self.steps = 0
         self.moves = 0
         self.depth = 0
@@ -96,12 +97,22 @@ class Interpreter:
         }
 
     # ---- running
-    def run(self, executions: int = 1, *, stop_on_error: bool = False, seed: int | None = None) -> Report:
+    def run(
+        self,
+        executions: int = 1,
+        *,
+        stop_on_error: bool = False,
+        seed: int | None = None,
+        first: int = 1,
+        on_execution: Callable[[ExecutionRecord], None] | None = None,
+    ) -> Report:
         """Run the entry program ``executions`` times; stop the backend on any error.
 
         A runtime error ends its execution, which is recorded with the error;
         the run goes on with the next one unless ``stop_on_error``. Errors
         outside an execution (measuring the reference signals) end the run.
+        Executions are numbered from ``first`` (a store continues the count);
+        each is committed to the engine's store before ``on_execution`` sees it.
         """
         program = self.program
         report = Report(program.file, program.entry.name, self.backend.name, seed=seed)
@@ -111,8 +122,11 @@ class Interpreter:
             self._define_globals()
             for spec in program.mappings.values():
                 self._backend(None, self.engine.calibration, MappingValue(spec))
-            for number in range(1, executions + 1):
-                report.executions.append(self._execution(number, report, stop_on_error))
+            for number in range(first, first + executions):
+                record = self._execution(number, report, stop_on_error)
+                report.executions.append(record)
+                if on_execution is not None:
+                    on_execution(record)
                 if report.halted:
                     break
         except RpError:
@@ -144,9 +158,12 @@ class Interpreter:
         except RpRuntimeError as failure:
             self._stop()
             if stop_on_error:
+                self.engine.commit(number, str(failure))  # what it learnt before failing is kept
                 raise
             error = failure
-        return self._record(number, self.backend.time() - start, error)
+        record = self._record(number, self.backend.time() - start, error)
+        self.engine.commit(number, record.error)
+        return record
 
     def _record(self, number: int, cycle_time: float, error: RpRuntimeError | None) -> ExecutionRecord:
         mappings = {}

@@ -67,14 +67,17 @@ class DataSet:
         for i in range(self._n):
             yield self[i]
 
-    def __getitem__(self, i: int) -> DataTuple:
-        if not -self._n <= i < self._n:
-            raise IndexError(i)
-        i %= self._n
-        return DataTuple(
+    def row(self, i: int) -> tuple[float, float, float, str, int]:
+        """Tuple ``i`` as plain values: (x, s, time, source, execution)."""
+        return (
             float(self._x[i]), float(self._s[i]), float(self._t[i]),
             SOURCES[int(self._source[i])], int(self._execution[i]),
         )  # fmt: skip
+
+    def __getitem__(self, i: int) -> DataTuple:
+        if not -self._n <= i < self._n:
+            raise IndexError(i)
+        return DataTuple(*self.row(i % self._n))
 
     @property
     def nbytes(self) -> int:

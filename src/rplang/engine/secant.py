@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 from rplang.engine.changefn import Estimate
 
 #: A bracketed step shorter than this share of RANGE's width means the bracket has collapsed.
-MIN_STEP = 1e-3
+MIN_STEP = 1e-6
 
 
 class SessionError(Exception):

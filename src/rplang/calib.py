@@ -1,0 +1,202 @@
+"""``rp calib``: look at, move and repair a calibration store.
+
+Every command takes a TARGET: a program (its store is ``<program>.calib.sqlite``
+beside it) or a store file. Commands return lines to print and raise
+:class:`~rplang.errors.RpError` on a mistake; the CLI prints.
+
+* ``list`` — the active mappings: tuples, s_ref, the last execution, since when.
+* ``show MAPPING`` — its tuples, and its current estimate as a table.
+* ``export [-o FILE] [--format csv|json]`` — every active mapping's S (JSON also
+  carries the specification and s_ref, so it can be imported into an empty store).
+* ``import FILE [--mapping NAME]`` — tuples from a JSON export or a CSV file
+  (columns ``x, s`` and optionally ``mapping, time``), recorded with source
+  ``import``. In a CSV, s is the signal's change from the reference signal.
+* ``reset MAPPING`` — archive its data: the next run starts it afresh.
+* ``reref MAPPING`` — measure s_ref again now, on the backend.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from rplang.engine.changefn import fit
+from rplang.errors import ConfigError, UsageError
+from rplang.geometry import Pose
+from rplang.store import Store, StoredMapping, spec_from_json, spec_to_json
+
+EXPORT_SCHEMA = "rplang.calibration/1"
+
+
+def store_path(target: str) -> Path:
+    """A program's default store, or the store file given."""
+    path = Path(target)
+    if path.suffix == ".rp":
+        from rplang.api import default_store_path
+
+        return default_store_path(path)
+    return path
+
+
+def open_store(target: str, *, must_exist: bool = True) -> Store:
+    path = store_path(target)
+    if must_exist and not path.exists():
+        raise UsageError(f"no calibration store at {path} (run the program first, or give the store's path)")
+    return Store(path)
+
+
+def _mapping(store: Store, name: str) -> StoredMapping:
+    found = store.find(name)
+    if found is None:
+        names = ", ".join(m.name for m in store.active()) or "none"
+        raise UsageError(f"no mapping '{name}' in {store.path} (stored: {names})")
+    return found
+
+
+def list_lines(store: Store) -> list[str]:
+    mappings = store.active()
+    if not mappings:
+        return [f"{store.path}: no calibration stored yet"]
+    lines = [f"{store.path}: {len(mappings)} mapping{'s' if len(mappings) != 1 else ''}, "
+             f"last execution {store.last_execution()}"]  # fmt: skip
+    lines.append(f"  {'mapping':<12} {'case':>4} {'tuples':>7} {'s_ref':>9} {'last tuple from execution':>26}")
+    for m in mappings:
+        case = 2 if m.spec.modifies else 1
+        s_ref = f"{m.s_ref:.1f}" if m.s_ref is not None else "-"
+        last = str(max(t[4] for t in m.tuples)) if m.tuples else "-"
+        lines.append(f"  {m.name:<12} {case:>4} {len(m.tuples):>7} {s_ref:>9} {last:>26}")
+    archived = store.archived_count()
+    if archived:
+        lines.append(f"  ({archived} archived mapping{'s' if archived != 1 else ''} kept in the file)")
+    return lines
+
+
+def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:
+    m = _mapping(store, name)
+    spec, unit = m.spec, m.spec.unit
+    what = f"{spec.kind} {spec.axis} of {spec.position}"
+    lines = [f"{m.name}: {what}, SENSORS {spec.sensors}, ESTIMATOR {spec.estimator}"]
+    lines.append(f"  s_ref {m.s_ref if m.s_ref is not None else '-'}; {len(m.tuples)} tuples")
+    lines.append(f"  {'x (' + unit + ')':>12} {'s':>10} {'source':>8} {'execution':>10}")
+    for x, s, _t, source, n in m.tuples:
+        lines.append(f"  {x:>12.2f} {s:>10.2f} {source:>8} {n:>10}")
+    x_all = [p[0] for p in spec.initial_table] + [t[0] for t in m.tuples]
+    s_all = [p[1] for p in spec.initial_table] + [t[1] for t in m.tuples]
+    estimate = fit(spec.estimator, x_all, s_all, spec.initial_slope)
+    low, high = spec.range
+    lines.append(f"  the estimate f_est over RANGE [{low:g}, {high:g}] {unit}:")
+    lines.append(f"  {'x (' + unit + ')':>12} {'f_est(x)':>10}")
+    for i in range(rows):
+        x = low + (high - low) * i / (rows - 1)
+        lines.append(f"  {x:>12.2f} {estimate(x):>10.2f}")
+    return lines
+
+
+def export_text(store: Store, kind: str) -> str:
+    mappings = store.active()
+    if kind == "json":
+        data = {
+            "schema": EXPORT_SCHEMA,
+            "mappings": [
+                {
+                    "name": m.name,
+                    "spec": spec_to_json(m.spec),
+                    "frame": list(m.frame.values()),
+                    "s_ref": m.s_ref,
+                    "s_ref_time": m.s_ref_time,
+                    "tuples": [
+                        {"x": x, "s": s, "time": t, "source": src, "execution": n} for x, s, t, src, n in m.tuples
+                    ],
+                }
+                for m in mappings
+            ],
+        }
+        return json.dumps(data, indent=1, allow_nan=False) + "\n"
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["mapping", "x", "s", "time", "source", "execution"])
+    for m in mappings:
+        for x, s, t, src, n in m.tuples:
+            writer.writerow([m.name, repr(x), repr(s), repr(t), src, n])
+    return out.getvalue()
+
+
+def import_file(store: Store, file: str, mapping: str | None) -> list[str]:
+    path = Path(file)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise UsageError(f"cannot read '{file}': {error}") from None
+    now = store.last_clock()
+    if path.suffix.lower() == ".json":
+        return _import_json(store, file, text, mapping, now)
+    return _import_csv(store, file, text, mapping, now)
+
+
+def _import_json(store: Store, file: str, text: str, only: str | None, now: float) -> list[str]:
+    try:
+        data = json.loads(text)
+        if data.get("schema") != EXPORT_SCHEMA:
+            found = data.get("schema")
+            raise ConfigError(f"{file}: not an rp calib export (schema {found!r}, expected {EXPORT_SCHEMA})")
+        lines = []
+        for entry in data["mappings"]:
+            if only is not None and entry["name"] != only:
+                continue
+            spec = spec_from_json(entry["spec"])
+            stored, warning = store.open_mapping(spec, Pose(*entry["frame"]))
+            if warning:
+                lines.append(f"warning: {warning}")
+            if stored.s_ref is None and entry.get("s_ref") is not None:
+                store.save_reference(stored.id, float(entry["s_ref"]), float(entry.get("s_ref_time") or now))
+            rows = [(float(t["x"]), float(t["s"]), float(t.get("time", now)), "import", int(t.get("execution", 0)))
+                    for t in entry["tuples"]]  # fmt: skip
+            store.add_tuples(stored.id, rows)
+            lines.append(f"{spec.name}: {len(rows)} tuples imported into {store.path}")
+        return lines
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        raise ConfigError(f"{file}: not a valid rp calib export ({type(error).__name__}: {error})") from None
+
+
+def _import_csv(store: Store, file: str, text: str, only: str | None, now: float) -> list[str]:
+    reader = csv.DictReader(io.StringIO(text))
+    columns = set(reader.fieldnames or ())
+    if not {"x", "s"} <= columns:
+        raise ConfigError(f"{file}: expected a CSV with columns x and s (and optionally mapping, time)")
+    per_mapping: dict[str, list[tuple[float, float, float, str, int]]] = {}
+    for line, row in enumerate(reader, start=2):
+        name = only or row.get("mapping") or ""
+        if not name:
+            raise UsageError(f"{file}:{line}: no mapping column: say which with --mapping NAME")
+        if only is not None and row.get("mapping") not in (None, "", only):
+            continue
+        try:
+            values = (float(row["x"]), float(row["s"]), float(row.get("time") or now), "import", 0)
+        except ValueError:
+            raise ConfigError(f"{file}:{line}: expected numbers in x and s, got {row['x']!r}, {row['s']!r}") from None
+        per_mapping.setdefault(name, []).append(values)
+    lines = []
+    for name, rows in per_mapping.items():
+        stored = _mapping(store, name)
+        store.add_tuples(stored.id, rows)
+        lines.append(f"{name}: {len(rows)} tuples imported into {store.path}")
+    return lines or [f"{file}: no tuples to import"]
+
+
+def reset_lines(store: Store, name: str) -> list[str]:
+    _mapping(store, name)
+    store.archive(name)
+    return [f"{name}: archived in {store.path}; the next run calibrates it afresh"]
+
+
+def reref_lines(store: Store, name: str, measure: Callable[[Any], float]) -> list[str]:
+    """Measure s_ref anew with ``measure(spec)`` (the CLI binds it to a backend)."""
+    m = _mapping(store, name)
+    s_ref = measure(m.spec)
+    old = f"{m.s_ref:.2f}" if m.s_ref is not None else "none"
+    store.save_reference(m.id, s_ref, store.last_clock())
+    return [f"{name}: s_ref {s_ref:.2f} (was {old})"]

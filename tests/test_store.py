@@ -1,0 +1,238 @@
+"""The calibration store: learning across runs, spec changes, damaged files, concurrency, SIGKILL."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rplang.api import load, run
+from rplang.backends.sim import SimBackend
+from rplang.report import Report
+from rplang.store import Store, StoreError
+
+ROOT = Path(__file__).resolve().parents[1]
+PROGRAM = ROOT / "programs" / "pickup_rod.rp"
+
+
+def paper(store: Store | None, executions: int, seed: int = 4, program: Path = PROGRAM) -> Report:
+    loaded = load(program, backend=SimBackend(seed=seed))
+    return run(loaded, executions, out=lambda _: None, store=store)
+
+
+def hits(report: Report, mapping: str) -> list[bool | None]:
+    return [e.mappings[mapping].hit for e in report.executions]
+
+
+def test_two_runs_continue_one_calibration_exactly(tmp_path: Path) -> None:
+    whole = paper(None, 40)
+    with Store(tmp_path / "s.sqlite") as store:
+        first = paper(store, 20)
+    with Store(tmp_path / "s.sqlite") as store:
+        second = paper(store, 20)
+        assert store.last_execution() == 40 and store.executions() == list(range(1, 41))
+    assert [e.number for e in second.executions] == list(range(21, 41))
+    for mapping in ("Distance", "Rotation"):
+        assert hits(first, mapping) + hits(second, mapping) == hits(whole, mapping)
+    assert second.tuples == whole.tuples
+
+
+def test_a_changed_sensor_expression_archives_the_old_data(tmp_path: Path) -> None:
+    store_path = tmp_path / "s.sqlite"
+    with Store(store_path) as store:
+        paper(store, 5)
+    changed = tmp_path / "changed.rp"
+    source = PROGRAM.read_text()
+    changed.write_text(source.replace("SENSORS   Sensor1 - Sensor2;", "SENSORS   Sensor2 - Sensor1;"))
+    warnings: list[str] = []
+    with Store(store_path) as store:
+        report = run(
+            load(changed, backend=SimBackend(seed=4)), 1, out=lambda _: None, store=store, warn=warnings.append
+        )
+        assert store.archived_count() == 1
+    assert len(warnings) == 1 and "mapping Rotation: SENSORS changed" in warnings[0] and "archived" in warnings[0]
+    assert report.tuples["Rotation"] <= 2  # started afresh
+    assert report.tuples["Distance"] >= 5  # untouched
+    snr = tmp_path / "snr.rp"
+    snr.write_text(changed.read_text().replace("SNR       5.0;", "SNR       6.0;"))
+    with Store(store_path) as store:
+        before = store.find("Distance")
+        assert before is not None
+        run(load(snr, backend=SimBackend(seed=4)), 1, out=lambda _: None, store=store, warn=warnings.append)
+        after = store.find("Distance")
+        assert after is not None and after.id == before.id and after.spec.snr == 6.0  # kept: SNR does not invalidate
+    assert len(warnings) == 1
+
+
+def damaged(tmp_path: Path) -> list[Path]:
+    good = tmp_path / "good.sqlite"
+    with Store(good) as store:
+        paper(store, 3)
+    size = good.stat().st_size
+    truncated = tmp_path / "truncated.sqlite"
+    truncated.write_bytes(good.read_bytes()[: size // 2])
+    corrupt = tmp_path / "corrupt.sqlite"
+    data = bytearray(good.read_bytes())
+    for i in range(4096 + 100, min(size, 4096 * 3), 7):  # scribble over the pages after the first
+        data[i] = 0xA5
+    corrupt.write_bytes(bytes(data))
+    text = tmp_path / "notes.sqlite"
+    text.write_text("these are not the calibration data you are looking for\n")
+    empty = tmp_path / "empty.sqlite"
+    empty.write_bytes(b"")
+    newer = tmp_path / "newer.sqlite"
+    newer.write_bytes(good.read_bytes())
+    db = sqlite3.connect(newer)
+    db.execute("PRAGMA user_version = 99")
+    db.close()
+    return [truncated, corrupt, text, empty, newer]
+
+
+def test_a_damaged_or_foreign_file_is_refused_and_left_untouched(tmp_path: Path) -> None:
+    for path in damaged(tmp_path):
+        before = path.read_bytes()
+        with pytest.raises(StoreError) as info:
+            Store(path)
+        assert str(path) in str(info.value) and info.value.exit_code == 65
+        assert path.read_bytes() == before, f"{path.name} was modified"
+        assert not Path(str(path) + "-wal").exists()
+
+
+def test_the_cli_refuses_a_corrupt_store_with_65(tmp_path: Path) -> None:
+    corrupt = damaged(tmp_path)[1]
+    before = corrupt.read_bytes()
+    result = subprocess.run(
+        [sys.executable, "-m", "rplang", "run", str(PROGRAM), "-n", "1", "--store", str(corrupt)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 65 and "damaged" in result.stderr and "Traceback" not in result.stderr
+    assert corrupt.read_bytes() == before
+
+
+CHILD = """
+import sys
+from rplang.api import load, run
+from rplang.backends.sim import SimBackend
+from rplang.store import Store
+store = Store(sys.argv[1])
+loaded = load(sys.argv[2], backend=SimBackend(seed=int(sys.argv[3])))
+def committed(record):
+    print(record.number, flush=True)
+run(loaded, int(sys.argv[4]), out=lambda _: None, store=store, on_execution=committed)
+"""
+
+
+def test_two_runs_at_once_do_not_corrupt_the_store(tmp_path: Path) -> None:
+    path = tmp_path / "shared.sqlite"
+    children = [
+        subprocess.Popen(
+            [sys.executable, "-c", CHILD, str(path), str(PROGRAM), str(seed), "25"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for seed in (1, 2)
+    ]
+    outputs = [child.communicate(timeout=120) for child in children]
+    codes = [child.returncode for child in children]
+    for code, (_, err) in zip(codes, outputs, strict=True):
+        assert code == 0 or "store in use" in err, err
+    with Store(path) as store:
+        done = store.executions()
+    assert len(done) == sum(len(out.split()) for out, _ in outputs)
+
+
+@pytest.mark.slow
+def test_sigkill_at_any_moment_loses_at_most_the_execution_in_progress(tmp_path: Path) -> None:
+    path = tmp_path / "killed.sqlite"
+    rng = random.Random(7)
+    reported: set[int] = set()
+    for round_ in range(50):
+        child = subprocess.Popen(
+            [sys.executable, "-c", CHILD, str(path), str(PROGRAM), str(round_), "100000"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        time.sleep(rng.uniform(0.2, 1.6))
+        os.kill(child.pid, signal.SIGKILL)
+        out, _ = child.communicate(timeout=60)
+        reported.update(int(n) for n in out.split())
+        with Store(path) as store:  # opens: the integrity check passed
+            stored = set(store.executions())
+            assert reported <= stored, f"round {round_}: lost {sorted(reported - stored)[:5]}"
+            assert len(stored) == len(store.executions())
+    assert len(reported) > 50  # the children did get work done
+
+
+def test_export_then_import_reproduces_the_estimate(tmp_path: Path) -> None:
+    from rplang.calib import export_text, import_file
+    from rplang.engine.changefn import fit
+
+    with Store(tmp_path / "a.sqlite") as store:
+        paper(store, 15)
+        (tmp_path / "e.json").write_text(export_text(store, "json"))
+        original = {m.name: m for m in store.active()}
+    with Store(tmp_path / "b.sqlite") as fresh:
+        import_file(fresh, str(tmp_path / "e.json"), None)
+        copied = {m.name: m for m in fresh.active()}
+    assert set(copied) == set(original)
+    for name, m in original.items():
+        c = copied[name]
+        assert c.s_ref == m.s_ref and [t[:2] for t in c.tuples] == [t[:2] for t in m.tuples]
+        assert {t[3] for t in c.tuples} == {"import"}
+        a = fit(m.spec.estimator, [t[0] for t in m.tuples], [t[1] for t in m.tuples])
+        b = fit(c.spec.estimator, [t[0] for t in c.tuples], [t[1] for t in c.tuples])
+        assert all(a.inverse(s) == b.inverse(s) for s in range(-200, 201, 7))
+
+
+def test_csv_import_of_hand_measured_tuples(tmp_path: Path) -> None:
+    from rplang.calib import import_file
+
+    with Store(tmp_path / "a.sqlite") as store:
+        paper(store, 1)
+        n = len(store.find("Distance").tuples)  # type: ignore[union-attr]
+        (tmp_path / "sheet.csv").write_text("x,s\n-100,60\n100,-35\n")
+        lines = import_file(store, str(tmp_path / "sheet.csv"), "Distance")
+        assert lines == [f"Distance: 2 tuples imported into {store.path}"]
+        tuples = store.find("Distance").tuples  # type: ignore[union-attr]
+        assert len(tuples) == n + 2 and tuples[-1][:2] == (100.0, -35.0) and tuples[-1][3] == "import"
+
+
+def test_rp_calib_commands(tmp_path: Path) -> None:
+    program = tmp_path / "task.rp"
+    program.write_text(PROGRAM.read_text())
+    (tmp_path / "task.cell.toml").write_text((ROOT / "programs" / "pickup_rod.cell.toml").read_text())
+
+    def rp(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "rplang", *args], capture_output=True, text=True, timeout=120)
+
+    assert rp("run", str(program), "-n", "10", "--seed", "3").returncode == 0
+    assert (tmp_path / "task.calib.sqlite").exists()
+    listed = rp("calib", "list", str(program))
+    assert listed.returncode == 0 and "Distance" in listed.stdout and "Rotation" in listed.stdout
+    shown = rp("calib", "show", str(program), "Distance")
+    assert shown.returncode == 0 and "f_est(x)" in shown.stdout
+    exported = rp("calib", "export", str(program), "--format", "json")
+    assert json.loads(exported.stdout)["schema"] == "rplang.calibration/1"
+    reref = rp("calib", "reref", str(program), "Rotation", "--seed", "3")
+    assert reref.returncode == 0 and "Rotation: s_ref" in reref.stdout
+    again = rp("run", str(program), "-n", "5", "--seed", "3")
+    assert "continued after execution 10" in again.stdout
+    assert rp("calib", "reset", str(program), "Distance").returncode == 0
+    assert "Distance" not in rp("calib", "list", str(program)).stdout.split("archived")[0].split("\n", 2)[-1]
+    fresh = rp("run", str(program), "-n", "2", "--fresh")
+    assert fresh.returncode == 0 and "new calibration" in fresh.stdout  # numbered from 1 again, the old data archived
+    assert "archived" in fresh.stderr
+    missing = rp("calib", "show", str(program), "Nope")
+    assert missing.returncode == 64 and "no mapping 'Nope'" in missing.stderr
