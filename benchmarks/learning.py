@@ -79,7 +79,7 @@ def true_table(
         offset = 0.0 if i < 0 else low + (high - low) * i / (points - 1)
         rod = cell.objects["rod"]
         placed = dataclasses.replace(rod, offsets={key: Dist("normal", offset, 0.0)})
-        backend = SimBackend(dataclasses.replace(cell, objects={"rod": placed}), seed=seed)
+        backend = SimBackend(dataclasses.replace(cell, objects={"rod": placed}), seed=seed, units=seed)
         backend.reset(1)
         try:
             s = sum(k * backend.read(n) for n, k in spec.sensors.terms)
@@ -95,7 +95,7 @@ def true_table(
 
 
 def run_config(name: str, seed: int, executions: int, cell: Cell, base: Loaded) -> Report:
-    backend = SimBackend(cell, seed=seed)
+    backend = SimBackend(cell, seed=seed, units=seed)  # every seed its own pair of sensor units
     program = base.program
     mappings = dict(program.mappings)
     if name == "paper":

@@ -161,5 +161,5 @@ def test_arbitrary_readings_never_give_nan_or_an_endless_session(readings: list[
 def test_a_tiny_snr_near_the_root_is_not_mistaken_for_a_collapsed_bracket() -> None:
     # Found by the property above: SNR 0.001 on a 10-wide RANGE; the last bracketed step is legitimately short.
     f = ChangeFunction("arctan", 0.2, 5.0)
-    session, offsets = run_session(f, 1.875, 0.005859375 * f.min_slope() * 5, 0.0, random.Random(0), slope=0.1)
+    session, _ = run_session(f, 1.875, 0.005859375 * f.min_slope() * 5, 0.0, random.Random(0), slope=0.1)
     assert session.done and session.motions <= BOUND

@@ -179,11 +179,15 @@ def test_time_motion_length_over_speed_and_sensor_cycles() -> None:
     assert 0.025 < sum(gaps[1:]) / len(gaps[1:]) < 0.05  # back-to-back reads: one cycle each
 
 
-def test_the_simulated_sensor_has_its_own_gain_and_offset() -> None:
-    a, b = SimBackend(seed=1), SimBackend(seed=2)
-    a.reset(1), b.reset(1)
-    ref = [x.measure_reference(["Sensor1"], 20)["Sensor1"] for x in (a, b)]
-    assert ref[0] != ref[1]  # two units, two curves: no program may rely on the nominal one
+def test_each_set_of_units_has_its_own_gain_and_offset_the_same_in_every_run() -> None:
+    def reference(**kw: int) -> float:
+        backend = SimBackend(**kw)
+        return backend.measure_reference(["Sensor1"], 40)["Sensor1"]
+
+    one, other = reference(units=1, seed=1), reference(units=2, seed=1)
+    again = reference(units=1, seed=9)  # another run (seed) on the same cell
+    assert abs(one - other) > 5  # two units, two curves: no program may rely on the nominal one
+    assert abs(one - again) < 2  # the same units in every run: only the noise differs
 
 
 # ---- runs -----------------------------------------------------------------------------

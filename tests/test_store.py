@@ -236,3 +236,25 @@ def test_rp_calib_commands(tmp_path: Path) -> None:
     assert "archived" in fresh.stderr
     missing = rp("calib", "show", str(program), "Nope")
     assert missing.returncode == 64 and "no mapping 'Nope'" in missing.stderr
+
+
+def test_a_second_run_starts_where_the_first_one_ended() -> None:
+    """10 pairs of seeds on one cell: the second run's first 10 executions against the first run's last 10."""
+    import statistics
+    import tempfile
+
+    first_last, second_first, fresh_first = [], [], []
+    for pair in range(10):
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "s.sqlite"
+            with Store(path) as store:
+                first = paper(store, 100, seed=2 * pair + 1)
+            with Store(path) as store:
+                second = paper(store, 10, seed=2 * pair + 2)
+        fresh = paper(None, 10, seed=2 * pair + 2)
+        first_last += [bool(h) for h in hits(first, "Distance")[-10:]]
+        second_first += [bool(h) for h in hits(second, "Distance")]
+        fresh_first += [bool(h) for h in hits(fresh, "Distance")]
+    # Equal in expectation (800 executions each way: 98.0 % and 97.8 %); 100 executions carry about ±2 % of noise.
+    assert statistics.fmean(second_first) >= statistics.fmean(first_last) - 0.04
+    assert statistics.fmean(second_first) >= statistics.fmean(fresh_first) + 0.2

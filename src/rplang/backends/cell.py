@@ -167,6 +167,7 @@ class Cell:
     conveyor_height: float  # mm: z of the belt's surface
     objects: Mapping[str, WorldObject]
     notes: Mapping[str, str] = field(default_factory=dict)
+    units: int = 0  # which physical units the cell's sensors are: their gain and offset are drawn from it
 
 
 # ---- reading ------------------------------------------------------------------------------
@@ -327,7 +328,7 @@ def _validate(data: dict[str, Any], file: str) -> Cell:
     top = r.table(
         data, "", ("workspace", "motion", "robot", "sensors", "conveyor", "objects"), ("cell", "poses", "actions")
     )
-    meta = r.table(top.get("cell", {}), "cell", (), ("name", "notes", "base"))
+    meta = r.table(top.get("cell", {}), "cell", (), ("name", "notes", "base", "units"))
     notes = r.table(meta.get("notes", {}), "cell.notes", (), tuple(meta.get("notes", {})))
     robot = r.table(top["robot"], "robot", ("home",))
     conveyor = r.table(top["conveyor"], "conveyor", ("height",))
@@ -343,6 +344,7 @@ def _validate(data: dict[str, Any], file: str) -> Cell:
         conveyor_height=r.number(conveyor["height"], "conveyor.height", "mm"),
         objects=r.each(top["objects"], "objects", lambda n, v, p: _object(r, n, v, p)),
         notes={k: r.string(v, f"cell.notes.{k}") for k, v in notes.items()},
+        units=r.integer(meta.get("units", 0), "cell.units", 0, 2**31 - 1),
     )
 
 

@@ -26,9 +26,11 @@ No physics is integrated; the world is geometry and a clock.
   does not move.
 
 Reproducible: every random stream is a :class:`numpy.random.Generator`
-seeded from (seed, purpose, index). The rod's placement in execution k
-depends only on (seed, k), so two runs that read their sensors differently
-still meet the same rods. Noise is drawn in blocks for speed.
+seeded from (seed, purpose, index, execution). The rod's placement, the
+noise and the sensor phases of execution k depend only on (seed, k), so
+two runs that read their sensors differently still meet the same rods. The
+units' gain and offset depend on the cell's ``units`` number only: the
+same sensors in every run. Noise is drawn in blocks for speed.
 """
 
 from __future__ import annotations
@@ -111,9 +113,12 @@ class SimBackend:
 
     name = "sim"
 
-    def __init__(self, cell: Cell | None = None, *, seed: int | None = None) -> None:
+    def __init__(self, cell: Cell | None = None, *, seed: int | None = None, units: int | None = None) -> None:
         self.cell = cell if cell is not None else load_cell(_default_cell())
         self.seed = 0 if seed is None else seed
+        # The sensors are physical units of the cell, the same in every run: their gain and offset come from
+        # the cell's `units` number, not from the run's seed (a study may pass `units` to vary them).
+        self.units = self.cell.units if units is None else units
         self._clock = 0.0
         self._pose = self.cell.home
         self._execution = 0
@@ -121,7 +126,7 @@ class SimBackend:
         self._unit: dict[str, tuple[float, float]] = {}  # each distance sensor's own (gain, offset V)
         for i, s in enumerate(self.cell.sensors.values()):
             if isinstance(s, DistanceSensor):
-                u = self._rng(_SPREAD, i).uniform(-1.0, 1.0, 2)
+                u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
                 self._unit[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
         self._noise: dict[str, _Stream] = {}
         self._timers: dict[str, _Clocked] = {}
