@@ -94,10 +94,13 @@ def true_table(
     return tuple(table)
 
 
-def run_config(name: str, seed: int, executions: int, cell: Cell, base: Loaded) -> Report:
+def run_config(
+    name: str, seed: int, executions: int, cell: Cell, base: Loaded, rows: dict[str, object] | None = None
+) -> Report:
+    """One run of ``base`` on ``cell``: configuration ``name``, and ``rows`` set on every mapping's spec."""
     backend = SimBackend(cell, seed=seed, units=seed)  # every seed its own pair of sensor units
     program = base.program
-    mappings = dict(program.mappings)
+    mappings = {k: dataclasses.replace(v, **(rows or {})) for k, v in program.mappings.items()}
     if name == "paper":
         mappings = {k: dataclasses.replace(v, estimator="linear") for k, v in mappings.items()}
     program = dataclasses.replace(program, mappings=mappings)

@@ -181,10 +181,13 @@ class EngineBinding:
                 f"{mapping.name} learns from its corrective motions by itself"
             )
         frame = self.frame(cal)
+        s_ref = cal.s_ref
         try:
             cal.update(pose.offset_along(frame, cal.spec.kind, cal.spec.axis), self.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
+        if cal.s_ref != s_ref and cal.s_ref is not None and self.store is not None:  # REFERENCE TRACK moved it
+            self.store.save_reference(self._stored[cal.spec.name], cal.s_ref, self.time())
 
     def at_reference(self, mapping: MappingValue) -> bool:
         cal = self.calibration(mapping)

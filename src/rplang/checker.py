@@ -212,7 +212,10 @@ class _Checker:
             )
             ok = False
         if ok:
-            self.mappings[decl.name] = build_spec(decl.name, rows)
+            try:
+                self.mappings[decl.name] = build_spec(decl.name, rows)
+            except SpecError as error:  # rows that are right alone but not together
+                self.error(error.message, decl.name_span)
 
     def _check_row_names(self, decl: ast.Mapping, row: ast.MappingRow, values: tuple[RowNeutral, ...]) -> None:
         if row.key == "POSITION" and isinstance(values[0], Symbol):

@@ -102,6 +102,19 @@ class Characteristic:
 
 
 @dataclass(frozen=True)
+class Drift:
+    """Warm-up: the gain and offset move from their start towards start + change with time constant ``tau``."""
+
+    offset: float  # V added once warm
+    gain: float  # relative change of the gain once warm
+    tau: float  # s, from the start of the run (power-on)
+
+    def share(self, t: float) -> float:
+        """How far the drift has gone at time ``t`` (0 … 1)."""
+        return 1.0 - math.exp(-max(0.0, t) / self.tau)
+
+
+@dataclass(frozen=True)
 class DistanceSensor:
     name: str
     mount: Vector  # mm, world
@@ -115,6 +128,7 @@ class DistanceSensor:
     update_period: Interval  # s: mean and half-width of a uniform spread
     gain_spread: float  # ± relative
     offset_spread: float  # ± V
+    drift: Drift | None = None
     kind: str = "distance"
 
 
@@ -384,7 +398,7 @@ def _sensor(r: _Reader, name: str, node: object, path: str) -> DistanceSensor | 
             _period(r, t.get("update_period", [1.0, 0.0]), f"{path}.update_period"),
         )
     required = ("kind", "mount", "direction", "characteristic", "noise", "update_period")
-    optional = ("adc_bits", "adc_reference", "spike_rate", "spike_size", "gain_spread", "offset_spread")
+    optional = ("adc_bits", "adc_reference", "spike_rate", "spike_size", "gain_spread", "offset_spread", "drift")
     t = r.table(node, path, required, optional)
     direction = r.vector(t["direction"], f"{path}.direction", "any unit")
     norm = math.sqrt(sum(v * v for v in direction))
@@ -406,6 +420,16 @@ def _sensor(r: _Reader, name: str, node: object, path: str) -> DistanceSensor | 
         update_period=_period(r, t["update_period"], f"{path}.update_period"),
         gain_spread=r.number(t.get("gain_spread", 0.0), f"{path}.gain_spread", "", minimum=0.0),
         offset_spread=r.number(t.get("offset_spread", 0.0), f"{path}.offset_spread", "volts", minimum=0.0),
+        drift=_drift(r, t["drift"], f"{path}.drift") if "drift" in t else None,
+    )
+
+
+def _drift(r: _Reader, node: object, path: str) -> Drift:
+    t = r.table(node, path, ("tau",), ("offset", "gain"))
+    return Drift(
+        r.number(t.get("offset", 0.0), f"{path}.offset", "volts"),
+        r.number(t.get("gain", 0.0), f"{path}.gain", "(a share, e.g. -0.05)"),
+        r.number(t["tau"], f"{path}.tau", "s", positive=True),
     )
 
 

@@ -292,6 +292,10 @@ class SimBackend:
                 f"{low / 10:g}-{high / 10:g} cm"
             )
         gain, offset = self._unit[spec.name]
+        if spec.drift is not None:  # warming up since the run started
+            share = spec.drift.share(self._clock)
+            gain *= 1.0 + spec.drift.gain * share
+            offset += spec.drift.offset * share
         stream = self._noise[spec.name]
         volts = gain * _volts(spec.characteristic, distance) + offset + spec.noise * stream.normal()
         if spec.spike_rate and stream.uniform() < spec.spike_rate:

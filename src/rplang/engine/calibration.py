@@ -22,12 +22,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from rplang.engine.changefn import Estimate, fit
 from rplang.engine.dataset import DataSet, DataTuple
 from rplang.engine.secant import CorrectionSession, SessionError
 from rplang.engine.spec import MappingSpec
 
 __all__ = ["Calibration", "CalibrationError", "DataTuple", "ExecutionStats"]
+
+
+#: REFERENCE TRACK: updates the residual is smoothed over, tuples needed before it starts, and the share
+#: of the SNR the smoothed residual must exceed to move s_ref.
+TRACK_MEMORY = 16.0
+TRACK_AFTER = 40
+TRACK_THRESHOLD = 0.35
 
 
 class CalibrationError(Exception):
@@ -69,6 +78,7 @@ class Calibration:
         self._last_signal: float | None = None
         self._last_estimate: float | None = None
         self.session: CorrectionSession | None = None
+        self._drift = 0.0  # REFERENCE TRACK: the smoothed residual of updates
 
     @property
     def tuples(self) -> list[DataTuple]:
@@ -81,7 +91,11 @@ class Calibration:
         spec = self.spec
         if self._estimate is None or self._fitted_version != self.data.version or spec.age is not None:
             view = self.data.view(spec.window, spec.age, self.now)
-            self._estimate = fit(spec.estimator, view.x, view.s, spec.initial_slope)
+            weights = None
+            factor = spec.forget_factor
+            if factor < 1.0 and len(view):  # the newest tuple weighs 1, one n tuples older λ^n
+                weights = np.maximum(factor ** np.arange(len(view) - 1, -1, -1, dtype=float), 1e-12)
+            self._estimate = fit(spec.estimator, view.x, view.s, spec.initial_slope, weights)
             self._fitted_version = self.data.version
         return self._estimate
 
@@ -134,13 +148,35 @@ class Calibration:
             name = self.spec.name
             raise CalibrationError(f"update({name}, ...) needs a getCorrection({name}) before it in the same execution")
         self.stats.updates += 1
-        hit = abs(x_change - self._last_estimate) <= self.tolerance(self._last_signal)
+        signal = self._last_signal
+        hit = abs(x_change - self._last_estimate) <= self.tolerance(signal)
         self.stats.record_hit(hit)
         if not hit:
             self.stats.searches += 1
+        if self.spec.reference_mode == "track":
+            signal = self._track(x_change, signal)
         # A tuple inside the dead band says nothing about f beyond the root; skip it when it agrees.
-        if not (hit and self.in_dead_band(self._last_signal)):
-            self.add(x_change, self._last_signal, time, "update")
+        if not (hit and self.in_dead_band(signal)):
+            self.add(x_change, signal, time, "update")
+
+    def _track(self, x: float, signal: float) -> float:
+        """REFERENCE TRACK: follow an additive drift of s_ref; returns the signal relative to the s_ref now.
+
+        An update is a known offset with its signal: the residual against the
+        current estimate, smoothed over about :data:`TRACK_MEMORY` updates, is
+        how far s_ref has moved since the data was gathered. Once it exceeds
+        half the SNR, s_ref moves by it (old tuples keep their values: they
+        were relative to the s_ref of their time).
+        """
+        if self.s_ref is None or len(self.data) < TRACK_AFTER:
+            return signal
+        residual = signal - self.estimate(x)
+        self._drift += (residual - self._drift) / TRACK_MEMORY
+        if abs(self._drift) > TRACK_THRESHOLD * self.spec.snr:
+            self.s_ref += self._drift
+            signal -= self._drift
+            self._drift = 0.0
+        return signal
 
     # -- Case 2
     def step(self, signal: float, time: float) -> tuple[float, bool]:

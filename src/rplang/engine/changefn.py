@@ -47,22 +47,27 @@ class Estimate(ABC):
 
     kind: str
 
-    def __init__(self, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0) -> None:
+    def __init__(
+        self, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0, weights: npt.ArrayLike | None = None
+    ) -> None:
         if initial_slope == 0 or not math.isfinite(initial_slope):
             raise ValueError("initial_slope must be finite and non-zero")
         self.initial_slope = initial_slope
         xa, sa = np.asarray(x, dtype=float).reshape(-1), np.asarray(s, dtype=float).reshape(-1)
         if xa.shape != sa.shape or not (np.isfinite(xa).all() and np.isfinite(sa).all()):
             raise ValueError("tuples must be finite pairs (x, s)")
+        wa = np.ones(len(xa)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+        if wa.shape != xa.shape or not (np.isfinite(wa).all() and (wa > 0).all()):
+            raise ValueError("weights must be positive, one per tuple")
         self.count = len(xa)
-        xk, sk = self._knots(xa, sa)
+        xk, sk = self._knots(xa, sa, wa)
         self.knots_x, self.knots_s = xk, sk  # f_est's knots, by increasing x
         order = np.argsort(sk, kind="stable")
         self._inv_s, self._inv_x = sk[order], xk[order]  # the inverse's knots, by increasing s
 
     @abstractmethod
-    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Knots (x ascending) through which f_est runs, the root included."""
+    def _knots(self, x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Knots (x ascending) through which f_est runs, the root included; ``w`` weighs the tuples."""
 
     @property
     def fitted(self) -> bool:
@@ -107,14 +112,13 @@ class LinearEstimate(Estimate):
 
     kind = "linear"
 
-    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _knots(self, x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
         # Group by signal (the inverse must be a function of s), averaging x; the root is a tuple too.
         s_all = np.append(np.round(s / KNOT_RESOLUTION) * KNOT_RESOLUTION, 0.0)
         x_all = np.append(x, 0.0)
+        w_all = np.append(w, 1.0)
         keys, where = np.unique(s_all, return_inverse=True)
-        sums = np.bincount(where, weights=x_all)
-        counts = np.bincount(where)
-        xk = sums / counts
+        xk = np.bincount(where, weights=w_all * x_all) / np.bincount(where, weights=w_all)
         order = np.argsort(xk, kind="stable")
         return xk[order], keys[order]
 
@@ -135,8 +139,8 @@ class IsotonicEstimate(Estimate):
 
     kind = "isotonic"
 
-    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
-        return _isotonic_knots(x, s, self.initial_slope)
+    def _knots(self, x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+        return _isotonic_knots(x, s, w, self.initial_slope)
 
 
 class PchipEstimate(Estimate):
@@ -144,8 +148,8 @@ class PchipEstimate(Estimate):
 
     kind = "pchip"
 
-    def _knots(self, x: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
-        xk, sk = _isotonic_knots(x, s, self.initial_slope)
+    def _knots(self, x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+        xk, sk = _isotonic_knots(x, s, w, self.initial_slope)
         if len(xk) >= 3:
             from scipy.interpolate import PchipInterpolator
 
@@ -172,20 +176,24 @@ ESTIMATORS: dict[str, type[Estimate]] = {
 }
 
 
-def fit(kind: str, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0) -> Estimate:
-    """Fit the estimator called ``kind`` to tuples (x, s)."""
-    return ESTIMATORS[kind](x, s, initial_slope)
+def fit(
+    kind: str, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0, weights: npt.ArrayLike | None = None
+) -> Estimate:
+    """Fit the estimator called ``kind`` to tuples (x, s), optionally weighted (forgetting)."""
+    return ESTIMATORS[kind](x, s, initial_slope, weights)
 
 
 # ---- helpers ---------------------------------------------------------------------------
 
 
-def _isotonic_knots(x: FloatArray, s: FloatArray, initial_slope: float) -> tuple[FloatArray, FloatArray]:
+def _isotonic_knots(
+    x: FloatArray, s: FloatArray, weights: FloatArray, initial_slope: float
+) -> tuple[FloatArray, FloatArray]:
     from scipy.optimize import isotonic_regression
 
     xs = np.append(x, 0.0)
     ss = np.append(s, 0.0)
-    w = np.append(np.ones(len(x)), REFERENCE_WEIGHT)
+    w = np.append(weights, REFERENCE_WEIGHT)
     # The direction: the sign of the least-squares slope through the root, else the initial slope's.
     trend = float(np.dot(w * xs, ss))
     increasing = trend > 0 if trend != 0 else initial_slope > 0

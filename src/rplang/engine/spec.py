@@ -69,6 +69,11 @@ Value = float | bool | str | Symbol | LinearCombination | list[Any] | tuple[Any,
 ESTIMATORS = ("linear", "isotonic", "pchip")
 #: Chosen by measurement: benchmarks/engine.py, the synthetic learning study.
 DEFAULT_ESTIMATOR = "isotonic"
+REFERENCE_MODES = ("fixed", "track")
+#: Drift handling by default, chosen by measurement (benchmarks/drift.py, docs/drift.md); with ESTIMATOR
+#: linear the paper's method stays whole: no forgetting, a fixed reference.
+DEFAULT_FORGET = 0.97
+DEFAULT_REFERENCE = "track"
 KINDS = ("TRANSLATION", "ROTATION")
 AXES = ("X", "Y", "Z")
 
@@ -93,7 +98,23 @@ class MappingSpec:
     max_corrections: int = 20
     window: int | None = None
     age: float | None = None  # s
+    forget: float | None = None  # λ: the weight of a tuple n tuples old is λ^n; None: the default (forgetting)
+    reference: str | None = None  # "fixed" or "track" (Case 1: follow an additive drift); None: the default
     extras: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def forget_factor(self) -> float:
+        """λ in effect: the FORGET row, else 0.97 — or 1 (never forget) for the paper's linear estimator."""
+        if self.forget is not None:
+            return self.forget
+        return 1.0 if self.estimator == "linear" else DEFAULT_FORGET
+
+    @property
+    def reference_mode(self) -> str:
+        """The REFERENCE row, else "track" — or "fixed" for the paper's linear estimator."""
+        if self.reference is not None:
+            return self.reference
+        return "fixed" if self.estimator == "linear" else DEFAULT_REFERENCE
 
     @property
     def unit(self) -> str:
@@ -237,6 +258,24 @@ def _positive(name: str, integer: bool) -> Callable[[Sequence[Value]], dict[str,
     return parse
 
 
+def _forget(values: Sequence[Value]) -> dict[str, Any]:
+    expected = "a factor λ with 0 < λ <= 1 (0.95: the last 20 tuples count most; 1: never forget)"
+    _count(values, 1, expected)
+    factor = _number(values[0], expected)
+    if not 0 < factor <= 1:
+        raise SpecError(f"expected {expected}, got {factor:g}", 0)
+    return {"forget": factor}
+
+
+def _reference(values: Sequence[Value]) -> dict[str, Any]:
+    expected = "FIXED or TRACK"
+    _count(values, 1, expected)
+    value = values[0]
+    if not isinstance(value, Symbol) or value.name.lower() not in REFERENCE_MODES:
+        raise SpecError(f"expected {expected}, got {_show(value)}", 0)
+    return {"reference": value.name.lower()}
+
+
 @dataclass(frozen=True, slots=True)
 class RowSchema:
     """One row of the schema: whether it is required, how it parses, what it means."""
@@ -260,6 +299,8 @@ ROWS: dict[str, RowSchema] = {
     "MAXCORRECTIONS": RowSchema(_positive("max_corrections", True), False, "corrective motions allowed (default 20)"),
     "WINDOW": RowSchema(_positive("window", True), False, "keep only the newest n tuples"),
     "AGE": RowSchema(_positive("age", False), False, "keep only tuples younger than this (s)"),
+    "FORGET": RowSchema(_forget, False, "weigh a tuple n tuples old by λ^n (default 0.97; 1: never)"),
+    "REFERENCE": RowSchema(_reference, False, "TRACK (default) an additive drift of s_ref from updates, or FIXED"),
 }
 
 
@@ -285,4 +326,6 @@ def build_spec(name: str, rows: Mapping[str, Sequence[Value]]) -> MappingSpec:
     fields: dict[str, Any] = {}
     for key, values in rows.items():
         fields.update(validate_row(key, values))
+    if fields.get("forget", 1.0) < 1.0 and fields.get("estimator", DEFAULT_ESTIMATOR) == "linear":
+        raise SpecError("FORGET weighs tuples, which the paper's linear interpolation cannot: use ESTIMATOR isotonic")
     return MappingSpec(name=name, **fields)
