@@ -93,7 +93,12 @@ def damaged(tmp_path: Path) -> list[Path]:
     db = sqlite3.connect(newer)
     db.execute("PRAGMA user_version = 99")
     db.close()
-    return [truncated, corrupt, text, empty, newer]
+    foreign = tmp_path / "foreign.sqlite"  # somebody else's database
+    db = sqlite3.connect(foreign)
+    db.execute("CREATE TABLE orders (id INTEGER)")
+    db.commit()
+    db.close()
+    return [truncated, corrupt, text, empty, newer, foreign]
 
 
 def test_a_damaged_or_foreign_file_is_refused_and_left_untouched(tmp_path: Path) -> None:

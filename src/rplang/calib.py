@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -63,16 +64,26 @@ def list_lines(store: Store) -> list[str]:
         return [f"{store.path}: no calibration stored yet"]
     lines = [f"{store.path}: {len(mappings)} mapping{'s' if len(mappings) != 1 else ''}, "
              f"last execution {store.last_execution()}"]  # fmt: skip
-    lines.append(f"  {'mapping':<12} {'case':>4} {'tuples':>7} {'s_ref':>9} {'last tuple from execution':>26}")
+    lines.append(f"  {'mapping':<12} {'case':>4} {'tuples':>7} {'s_ref':>9} {'newest from execution':>22} {'age':>8}")
+    now = time.time()
     for m in mappings:
         case = 2 if m.spec.modifies else 1
         s_ref = f"{m.s_ref:.1f}" if m.s_ref is not None else "-"
         last = str(max(t[4] for t in m.tuples)) if m.tuples else "-"
-        lines.append(f"  {m.name:<12} {case:>4} {len(m.tuples):>7} {s_ref:>9} {last:>26}")
+        age = _age(now - m.created)
+        lines.append(f"  {m.name:<12} {case:>4} {len(m.tuples):>7} {s_ref:>9} {last:>22} {age:>8}")
     archived = store.archived_count()
     if archived:
         lines.append(f"  ({archived} archived mapping{'s' if archived != 1 else ''} kept in the file)")
     return lines
+
+
+def _age(seconds: float) -> str:
+    """How long ago, in the largest unit that fits: 40 s, 12 min, 5 h, 3 days."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.0f} {unit}"
+    return f"{max(0.0, seconds):.0f} s"
 
 
 def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:

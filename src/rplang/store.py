@@ -89,6 +89,8 @@ CREATE TABLE executions (
 );
 """
 
+#: The tables of a store at SCHEMA_VERSION.
+TABLES = frozenset({"runs", "mappings", "tuples", "meta", "executions"})
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
 MIGRATIONS: dict[int, str] = {0: _SCHEMA_1}
 
@@ -108,6 +110,7 @@ class StoredMapping:
     s_ref: float | None
     s_ref_time: float | None
     tuples: list[tuple[float, float, float, str, int]]  # x, s, time, source, execution
+    created: float = 0.0  # Unix time the mapping was first stored
 
 
 def fingerprint(spec: MappingSpec, frame: Pose) -> str:
@@ -258,8 +261,8 @@ class Store:
         return self._load(int(row[0])) if row else None
 
     def _load(self, mapping_id: int) -> StoredMapping:
-        name, spec, frame, s_ref, s_ref_time = self._db.execute(
-            "SELECT name, spec, frame, s_ref, s_ref_time FROM mappings WHERE id = ?", (mapping_id,)
+        name, spec, frame, s_ref, s_ref_time, created = self._db.execute(
+            "SELECT name, spec, frame, s_ref, s_ref_time, created FROM mappings WHERE id = ?", (mapping_id,)
         ).fetchone()
         tuples = [
             (float(x), float(s), float(t), str(src), int(n))
@@ -267,9 +270,8 @@ class Store:
                 "SELECT x, s, time, source, execution FROM tuples WHERE mapping = ? ORDER BY rowid", (mapping_id,)
             )
         ]
-        return StoredMapping(
-            mapping_id, name, spec_from_json(json.loads(spec)), Pose(*json.loads(frame)), s_ref, s_ref_time, tuples
-        )
+        spec_, pose = spec_from_json(json.loads(spec)), Pose(*json.loads(frame))
+        return StoredMapping(mapping_id, name, spec_, pose, s_ref, s_ref_time, tuples, created)
 
     def open_mapping(self, spec: MappingSpec, frame: Pose) -> tuple[StoredMapping, str | None]:
         """The active mapping for ``spec`` (created if new); a warning if its old data had to be archived."""
@@ -300,7 +302,7 @@ class Store:
                 ),
             )
         assert cursor.lastrowid is not None
-        return StoredMapping(cursor.lastrowid, spec.name, spec, frame, None, None, []), warning
+        return StoredMapping(cursor.lastrowid, spec.name, spec, frame, None, None, [], time.time()), warning
 
     def _update_spec(self, mapping_id: int, spec: MappingSpec) -> None:
         with self._transaction():
@@ -419,6 +421,7 @@ def _check_readable(path: Path) -> None:
         try:
             check = db.execute("PRAGMA quick_check").fetchone()[0]
             version = int(db.execute("PRAGMA user_version").fetchone()[0])
+            tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         finally:
             db.close()
     except sqlite3.DatabaseError as error:
@@ -430,3 +433,7 @@ def _check_readable(path: Path) -> None:
             f"{path}: the store is from a newer rplang (schema {version}, this one reads {SCHEMA_VERSION}); "
             "it was left untouched"
         )
+    missing = sorted(TABLES - tables) if version == SCHEMA_VERSION else []
+    if missing or (version == 0 and tables):
+        what = f"it lacks the table{'s' if len(missing) != 1 else ''} {', '.join(missing)}" if missing else "no schema"
+        raise StoreError(f"{path}: an SQLite file but not a calibration store ({what}); it was left untouched")
