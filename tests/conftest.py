@@ -12,6 +12,8 @@ from rplang.api import Loaded, load_source, run
 from rplang.backends.fake import FakeBackend
 from rplang.interpreter import Report
 
+pytest_plugins = ["pytester"]  # tests/test_programs.py runs the rp fixture in a separate pytest
+
 # Shared machines are noisy: no per-example deadline (timings belong in benchmarks/).
 settings.register_profile("rplang", deadline=None)
 settings.load_profile("rplang")

@@ -1,0 +1,239 @@
+"""Testing robot programs with pytest: the ``rp`` fixture (a pytest plugin, entry point ``pytest11``).
+
+Installed with rplang, so any test can take the fixture::
+
+    def test_pickup_learns(rp):
+        report = rp.run("programs/pickup_rod.rp", executions=100, seed=1)
+        assert report.summary("Distance").last >= 0.95
+
+:class:`RpTester` runs programs on the simulator (or any backend) with a
+seed and returns the :class:`~rplang.report.Report`. A test may script a
+sensor (a number, a sequence whose last value repeats, a function of the
+backend, or ``None`` for a fault) or an action (a message makes it fail, a
+function replaces it) — the mocks of robot test tools — to exercise a
+program's error handling.
+
+A program that does not check, or an execution that fails while
+``errors="fail"`` (the default), fails the test with the program's own
+message — file, line, column and caret — and no traceback of the plugin.
+Pass ``errors="keep"`` to inspect ``report.failed`` instead.
+
+Relative program paths are taken from the test file's folder; each run uses
+no calibration store unless one is given (tests stay independent).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import pytest
+
+if TYPE_CHECKING:
+    from rplang.api import Loaded
+    from rplang.backends.base import ActionInfo, ActionValue, Backend, SensorInfo
+    from rplang.errors import RpError
+    from rplang.geometry import Pose
+    from rplang.report import Report
+    from rplang.store import Store
+
+T = TypeVar("T")
+SensorScript = float | Sequence[float | None] | Callable[[Any], float | None] | None
+ActionScript = str | Callable[..., Any]
+
+
+class ScriptedBackend:
+    """A backend with some sensors and actions replaced by a test's scripts; the rest is the real one's."""
+
+    def __init__(
+        self, inner: Backend, sensors: Mapping[str, SensorScript], actions: Mapping[str, ActionScript]
+    ) -> None:
+        known_sensors, known_actions = inner.sensors(), inner.actions()
+        for name in sensors:
+            if name not in known_sensors:
+                raise ValueError(f"cannot script sensor '{name}': the backend has {', '.join(known_sensors)}")
+        for name in actions:
+            if name not in known_actions:
+                raise ValueError(f"cannot script action '{name}': the backend has {', '.join(known_actions)}")
+        self.inner = inner
+        self.name = inner.name
+        self._sensors = dict(sensors)
+        self._actions = dict(actions)
+        self._cursor: dict[str, int] = {}
+        for attribute in ("seed", "cell", "truth"):
+            if hasattr(inner, attribute):
+                setattr(self, attribute, getattr(inner, attribute))
+
+    def sensors(self) -> Mapping[str, SensorInfo]:
+        return self.inner.sensors()
+
+    def actions(self) -> Mapping[str, ActionInfo]:
+        return self.inner.actions()
+
+    def poses(self) -> Mapping[str, Pose]:
+        return self.inner.poses()
+
+    def reset(self, execution: int) -> None:
+        self.inner.reset(execution)
+
+    def pose(self) -> Pose:
+        return self.inner.pose()
+
+    def move(self, target: Pose, kind: str) -> None:
+        self.inner.move(target, kind)
+
+    def read(self, sensor: str) -> float:
+        if sensor not in self._sensors:
+            return self.inner.read(sensor)
+        from rplang.backends.base import BackendError
+
+        script = self._sensors[sensor]
+        value: float | None
+        if callable(script):
+            value = script(self.inner)
+        elif isinstance(script, Sequence):
+            i = self._cursor.get(sensor, 0)
+            value = script[min(i, len(script) - 1)]
+            self._cursor[sensor] = i + 1
+        else:
+            value = script
+        if value is None or not math.isfinite(value):
+            raise BackendError(f"{sensor}: a fault (scripted by the test)")
+        return float(value)
+
+    def measure_reference(self, sensors: Sequence[str], samples: int) -> dict[str, float]:
+        return self.inner.measure_reference(sensors, samples)  # the reference is the real cell's
+
+    def act(self, action: str, args: Sequence[ActionValue]) -> ActionValue:
+        script = self._actions.get(action)
+        if script is None:
+            return self.inner.act(action, args)
+        if isinstance(script, str):
+            from rplang.backends.base import BackendError
+
+            raise BackendError(f"{action}: {script} (scripted by the test)")
+        result: ActionValue = script(*args)
+        return result
+
+    def wait(self, seconds: float) -> None:
+        self.inner.wait(seconds)
+
+    def time(self) -> float:
+        return self.inner.time()
+
+    def stop(self) -> None:
+        self.inner.stop()
+
+
+class RpTester:
+    """What the ``rp`` fixture gives a test."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+
+    def path(self, program: str | Path) -> Path:
+        path = Path(program)
+        return path if path.is_absolute() else self.folder / path
+
+    def backend(
+        self,
+        program: str | Path,
+        *,
+        seed: int = 0,
+        cell: str | Path | None = None,
+        backend: str | None = None,
+        sensors: Mapping[str, SensorScript] | None = None,
+        actions: Mapping[str, ActionScript] | None = None,
+    ) -> Backend:
+        """The backend a run would use: the cell beside the program (or ``cell``), scripts applied."""
+        from rplang import backends
+        from rplang.backends.cell import cell_path_for
+
+        found = self.path(cell) if cell is not None else cell_path_for(self.path(program))
+        made = _guard(lambda: backends.create(backend or backends.DEFAULT_BACKEND, seed=seed, cell=found))
+        if sensors or actions:
+            try:
+                return ScriptedBackend(made, sensors or {}, actions or {})
+            except ValueError as error:
+                pytest.fail(str(error), pytrace=False)
+        return made
+
+    def load(self, program: str | Path, *, entry: str | None = None, **backend_options: Any) -> Loaded:
+        """Parse and check ``program`` against its backend; a mistake fails the test with the compiler message."""
+        from rplang.api import load
+
+        target = self.backend(program, **backend_options)
+        return _guard(lambda: load(self.path(program), backend=target, entry=entry))
+
+    def run(
+        self,
+        program: str | Path | Loaded,
+        executions: int = 1,
+        *,
+        seed: int = 0,
+        cell: str | Path | None = None,
+        backend: str | None = None,
+        sensors: Mapping[str, SensorScript] | None = None,
+        actions: Mapping[str, ActionScript] | None = None,
+        store: Store | None = None,
+        errors: str = "fail",
+        output: list[str] | None = None,
+    ) -> Report:
+        """Run ``executions`` executions and return the report.
+
+        ``errors="fail"`` fails the test at the first failed execution with the
+        program's message; ``errors="keep"`` records failures in
+        ``report.failed``. PRINT output goes to ``output`` if given.
+        """
+        if errors not in ("fail", "keep"):
+            raise ValueError(f"errors must be 'fail' or 'keep', not {errors!r}")
+        from rplang.api import Loaded, run
+
+        if isinstance(program, Loaded):
+            loaded = program
+        else:
+            loaded = self.load(program, seed=seed, cell=cell, backend=backend, sensors=sensors, actions=actions)
+        sink = output.append if output is not None else (lambda _line: None)
+        report = _guard(lambda: run(loaded, executions, out=sink, store=store), loaded)
+        failure = report.failed[0].failure if report.failed else None
+        if errors == "fail" and failure is not None:
+            head = f"execution {report.failed[0].number} of {len(report.executions)} failed:"
+            pytest.fail(f"{head}\n{_describe(failure, loaded)}", pytrace=False)
+        return report
+
+
+def _guard(action: Callable[[], T], loaded: Loaded | None = None) -> T:
+    """Run ``action``; an rplang error fails the test with its own message, not a traceback."""
+    from rplang.errors import RpError
+
+    try:
+        return action()
+    except RpError as error:
+        message = _describe(error, loaded)
+    pytest.fail(message, pytrace=False)  # outside the handler: no "during handling" chain in the report
+
+
+def _describe(error: RpError, loaded: Loaded | None) -> str:
+    from rplang.errors import format_diagnostic
+
+    parts = []
+    for item in error.diagnostics():
+        source = None
+        if item.span is not None:
+            if loaded is not None and item.span.file == loaded.program.file:
+                source = loaded.source
+            else:
+                try:
+                    source = Path(item.span.file).read_text(encoding="utf-8")
+                except (OSError, UnicodeDecodeError):
+                    source = None
+        parts.append(format_diagnostic(item, source))
+    return "\n".join(parts)
+
+
+@pytest.fixture
+def rp(request: pytest.FixtureRequest) -> RpTester:
+    """Run and check rp programs on the simulator; paths relative to the test file's folder."""
+    return RpTester(Path(str(request.path)).parent)
