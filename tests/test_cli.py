@@ -178,3 +178,43 @@ def test_stop_on_error_ends_the_run_at_the_first_failure(tmp_path: Path) -> None
     result = rp("run", str(far), "-n", "5", "--stop-on-error")
     assert result.returncode == 70
     assert result.stderr.count("error:") == 1 and "executions failed" not in result.stdout
+
+
+def test_json_and_quiet(tmp_path: Path) -> None:
+    prog = tmp_path / "p.rp"
+    prog.write_text('PROGRAM p() {\n  PRINT "hello";\n  MOVE HERE + {z: 5};\n}\n')
+    result = rp("run", str(prog), "-n", "3", "--no-store", "--json")
+    assert result.returncode == 0
+    import json
+
+    assert json.loads(result.stdout)["summary"]["executions"] == 3  # stdout is the report alone
+    assert result.stderr.count("hello") == 3  # PRINT went to standard error
+    quiet = rp("run", str(prog), "-n", "3", "--no-store", "--quiet")
+    assert quiet.returncode == 0 and quiet.stdout == "hello\nhello\nhello\n"
+
+
+def test_the_progress_bar_shows_on_a_terminal_only(tmp_path: Path) -> None:
+    import os
+    import pty
+
+    args = ["run", str(ROOT / "programs" / "pickup_rod.rp"), "-n", "30", "--no-store"]
+    piped = rp(*args)
+    assert "━" not in piped.stdout and "30 executions" in piped.stdout
+    leader, follower = pty.openpty()
+    child = subprocess.Popen([sys.executable, "-m", "rplang", *args], stdout=follower, stderr=follower)
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    child.wait(timeout=120)
+    os.close(leader)
+    seen = b"".join(chunks).decode(errors="replace")
+    assert child.returncode == 0
+    assert "━" in seen and "/30" in seen  # the bar, counting executions
+    assert "30 executions of pickupRod" in seen  # and then the summary

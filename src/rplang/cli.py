@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import sys
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -22,7 +23,7 @@ from rplang.errors import EX_OK, EX_SOFTWARE, RpError, UsageError, format_diagno
 if TYPE_CHECKING:
     from rplang.backends.base import Backend
     from rplang.engine.spec import MappingSpec
-    from rplang.report import Report
+    from rplang.report import ExecutionRecord, Report
     from rplang.store import Store
 
 
@@ -61,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", default=None, help="backend name (default: sim, the simulator)")
     run.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
     run.add_argument("--report", default=None, metavar="FILE", help="write the report as JSON (docs/report.md)")
+    quiet = run.add_mutually_exclusive_group()
+    quiet.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar: errors only")
+    quiet.add_argument("--json", action="store_true", help="the report as JSON on standard output, no summary")
     store = run.add_mutually_exclusive_group()
     store.add_argument(
         "--store", default=None, metavar="PATH", help="calibration store (default: <program>.calib.sqlite beside it)"
@@ -226,20 +230,27 @@ def _run(args: argparse.Namespace) -> int:
         backend = _backend(args.backend, args.file, args.cell, args.seed)
         loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
         kwargs = {"max_steps": args.max_steps} if args.max_steps else {}
-        with _open_store(args) as store:
+        with _open_store(args) as store, _progress(args) as (out, tick):
             before = store.last_execution() if store is not None else 0
-            report = run(loaded, args.executions, stop_on_error=args.stop_on_error, store=store, warn=_warn, **kwargs)
+            report = run(
+                loaded, args.executions, stop_on_error=args.stop_on_error, store=store, warn=_warn,
+                out=out, on_execution=tick, **kwargs,
+            )  # fmt: skip
             where = _store_line(store, before) if store is not None else "  calibration: in memory only (--no-store)"
         if args.report:
             _write_report(report, args.report)
     except RpError as error:
         _report(error, sources)
         return error.exit_code
-    from rplang.report import format_summary
+    if args.json:
+        json.dump(report.to_json(), sys.stdout, indent=1, allow_nan=False)
+        print()
+    elif not args.quiet:
+        from rplang.report import format_summary
 
-    for line in format_summary(report, Path(args.file).name):
-        print(line)
-    print(where)
+        for line in format_summary(report, Path(args.file).name):
+            print(line)
+        print(where)
     if report.failed:
         first = report.failed[0]
         if first.failure is not None:
@@ -247,6 +258,28 @@ def _run(args: argparse.Namespace) -> int:
             _report(first.failure, sources)
         return EX_SOFTWARE
     return EX_OK
+
+
+@contextlib.contextmanager
+def _progress(args: argparse.Namespace) -> Iterator[tuple[Callable[[str], None], Callable[[ExecutionRecord], None]]]:
+    """Where PRINT goes, and what follows each execution: a progress bar on a terminal, nothing in a pipe.
+
+    With --json, standard output is the report's, so PRINT goes to standard error.
+    """
+    out: Callable[[str], None] = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    if args.quiet or args.json or args.executions < 2 or not sys.stdout.isatty():
+        yield out, lambda record: None
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, transient=True) as bar:
+        task = bar.add_task(Path(args.file).name, total=args.executions)
+
+        def tick(record: ExecutionRecord) -> None:
+            bar.advance(task)
+
+        yield (lambda line: bar.console.print(line, markup=False, highlight=False)), tick
 
 
 def _warn(message: str) -> None:
