@@ -39,7 +39,6 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from rplang.api import Loaded, load  # noqa: E402
 from rplang.backends.cell import Cell, DistanceSensor, default_cell_path, load_cell  # noqa: E402
-from rplang.backends.cell import Distribution as Dist  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
 from rplang.engine.spec import MappingSpec  # noqa: E402
@@ -66,32 +65,10 @@ def with_noise(cell: Cell, sigma: float, **changes: float) -> Cell:
     return dataclasses.replace(cell, sensors=sensors)
 
 
-def true_table(
-    cell: Cell, seed: int, spec: MappingSpec, frame: Pose, points: int = 49
-) -> tuple[tuple[float, float], ...]:
-    """The change function of this seed's sensors, sampled without noise: (offset, s - s_ref) pairs."""
-    cell = with_noise(cell, 0.0, spike_rate=0.0)
-    low, high = spec.range
-    key = "x" if spec.kind == "TRANSLATION" else "a"
-    table = []
-    reference: float | None = None
-    for i in range(-1, points):
-        offset = 0.0 if i < 0 else low + (high - low) * i / (points - 1)
-        rod = cell.objects["rod"]
-        placed = dataclasses.replace(rod, offsets={key: Dist("normal", offset, 0.0)})
-        backend = SimBackend(dataclasses.replace(cell, objects={"rod": placed}), seed=seed, units=seed)
-        backend.reset(1)
-        try:
-            s = sum(k * backend.read(n) for n, k in spec.sensors.terms)
-        except Exception:
-            continue  # out of the sensor's range there: the oracle has no tuple either
-        if reference is None:
-            reference = s
-            continue
-        truth = backend.truth(frame, spec.kind, spec.axis)
-        assert truth is not None
-        table.append((truth, s - reference))
-    return tuple(table)
+def true_table(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
+    """The change function of this seed's sensors, sampled without noise by the simulator."""
+    backend = SimBackend(cell, seed=seed, units=seed)
+    return tuple(backend.true_curve(frame, spec.kind, spec.axis, spec.sensors.terms, spec.range))
 
 
 def run_config(

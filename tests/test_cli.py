@@ -218,3 +218,24 @@ def test_the_progress_bar_shows_on_a_terminal_only(tmp_path: Path) -> None:
     assert child.returncode == 0
     assert "━" in seen and "/30" in seen  # the bar, counting executions
     assert "30 executions of pickupRod" in seen  # and then the summary
+
+
+def test_plots_of_a_run(tmp_path: Path) -> None:
+    report = tmp_path / "r.json"
+    store = tmp_path / "s.sqlite"
+    program = str(ROOT / "programs" / "pickup_rod.rp")
+    out = tmp_path / "plots"
+    result = rp("run", program, "-n", "15", "--store", str(store), "--report", str(report), "--plot", str(out))
+    assert result.returncode == 0, result.stderr
+    names = sorted(p.name for p in out.iterdir())
+    expected = [f"{m}-{kind}.png" for m in ("Distance", "Rotation") for kind in ("estimate", "hits")]
+    assert names == [*expected, "run.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000 for p in out.iterdir())
+    again = rp("plot", str(report), "-o", str(tmp_path / "again"))
+    assert again.returncode == 0 and len(again.stdout.split()) == 5
+    shown = rp("calib", "show", str(store), "Distance", "--plot", str(tmp_path / "d.png"))
+    assert shown.returncode == 0 and (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"schema": "something else"}')
+    refused = rp("plot", str(bad))
+    assert refused.returncode == 65 and "not an rp run report" in refused.stderr

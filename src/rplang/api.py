@@ -13,11 +13,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from rplang import backends
 from rplang.backends.base import Backend
 from rplang.builtins import Builtin, EngineBinding, registry
 from rplang.checker import Program, check
+from rplang.engine.calibration import Calibration
+from rplang.engine.spec import spec_to_json
 from rplang.errors import ProgramError, Span, UsageError
 from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter
 from rplang.parser import parse
@@ -97,7 +100,23 @@ def run(
     interpreter = Interpreter(loaded.program, backend, loaded.builtins, out=out, max_steps=max_steps, engine=engine)
     report = interpreter.run(executions, stop_on_error=stop_on_error, seed=seed, first=first, on_execution=on_execution)
     report.cell = cell
+    calibrations = interpreter.engine.calibrations
+    report.calibrations = {name: _calibration_json(interpreter, cal) for name, cal in calibrations.items()}
     return report
+
+
+def _calibration_json(interpreter: Interpreter, cal: Calibration) -> dict[str, Any]:
+    """What a plot needs of a mapping: its spec, s_ref, S, and the true curve where the backend knows it."""
+    spec = cal.spec
+    true_curve = getattr(interpreter.backend, "true_curve", None)
+    frame = interpreter.engine.poses.get(spec.position)
+    curve = true_curve(frame, spec.kind, spec.axis, spec.sensors.terms, spec.range) if true_curve and frame else None
+    return {
+        "spec": spec_to_json(spec),
+        "s_ref": cal.s_ref,
+        "tuples": [[x, s, n, source] for x, s, _t, source, n in (cal.data.row(i) for i in range(len(cal.data)))],
+        "true_curve": [list(p) for p in curve] if curve else None,
+    }
 
 
 def default_store_path(program: str | Path) -> Path:

@@ -26,9 +26,10 @@ from pathlib import Path
 from typing import Any
 
 from rplang.engine.changefn import fit
+from rplang.engine.spec import spec_from_json, spec_to_json
 from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
-from rplang.store import Store, StoredMapping, spec_from_json, spec_to_json
+from rplang.store import Store, StoredMapping
 
 EXPORT_SCHEMA = "rplang.calibration/1"
 
@@ -211,3 +212,15 @@ def reref_lines(store: Store, name: str, measure: Callable[[Any], float]) -> lis
     old = f"{m.s_ref:.2f}" if m.s_ref is not None else "none"
     store.save_reference(m.id, s_ref, store.last_clock())
     return [f"{name}: s_ref {s_ref:.2f} (was {old})"]
+
+
+def plot_mapping(store: Store, name: str, file: str) -> Path:
+    """The stored tuples and the current estimate of ``name`` as a PNG."""
+    from rplang.plot import plot_stored
+
+    m = _mapping(store, name)
+    tuples = [[x, s, n, source] for x, s, _t, source, n in m.tuples]
+    try:
+        return plot_stored(m.spec, tuples, file, f"{store.path.name}: mapping {name}, {len(tuples)} tuples")
+    except OSError as error:
+        raise UsageError(f"cannot write '{file}': {error.strerror or error}") from None

@@ -15,10 +15,11 @@ import sys
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from rplang import __version__
-from rplang.errors import EX_OK, EX_SOFTWARE, RpError, UsageError, format_diagnostic
+from rplang.errors import EX_OK, EX_SOFTWARE, ConfigError, RpError, UsageError, format_diagnostic
+from rplang.report import SCHEMA
 
 if TYPE_CHECKING:
     from rplang.backends.base import Backend
@@ -62,6 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", default=None, help="backend name (default: sim, the simulator)")
     run.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
     run.add_argument("--report", default=None, metavar="FILE", help="write the report as JSON (docs/report.md)")
+    run.add_argument("--plot", default=None, metavar="DIR", help="write PNG plots of the learning into DIR")
     quiet = run.add_mutually_exclusive_group()
     quiet.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar: errors only")
     quiet.add_argument("--json", action="store_true", help="the report as JSON on standard output, no summary")
@@ -81,6 +83,13 @@ def _parser() -> argparse.ArgumentParser:
         metavar="N",
         help="statements allowed per execution before it is stopped (default 1,000,000)",
     )
+    plot = sub.add_parser(
+        "plot",
+        help="plot a report",
+        description="Write PNG plots of a run's report (rp run --report FILE.json): estimates, hits, cycle times.",
+    )
+    plot.add_argument("report", metavar="REPORT.json")
+    plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
     _calib_parser(sub)
     return parser
 
@@ -96,6 +105,7 @@ def _calib_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     show = commands.add_parser("show", help="a mapping's tuples and its current estimate")
     show.add_argument("target", metavar="TARGET")
     show.add_argument("mapping", metavar="MAPPING")
+    show.add_argument("--plot", default=None, metavar="FILE", help="also draw the tuples and the estimate as a PNG")
     export = commands.add_parser("export", help="the stored tuples as CSV or JSON")
     export.add_argument("target", metavar="TARGET")
     export.add_argument("-o", "--output", default=None, metavar="FILE", help="write here (default: standard output)")
@@ -128,6 +138,8 @@ def _calib(args: argparse.Namespace) -> int:
             lines = calib.list_lines(store)
         elif command == "show":
             lines = calib.show_lines(store, args.mapping)
+            if args.plot:
+                lines.append(f"{calib.plot_mapping(store, args.mapping, args.plot)}: the tuples and the estimate")
         elif command == "export":
             kind = args.format or ("json" if args.output and args.output.endswith(".json") else "csv")
             text = calib.export_text(store, kind)
@@ -239,6 +251,8 @@ def _run(args: argparse.Namespace) -> int:
             where = _store_line(store, before) if store is not None else "  calibration: in memory only (--no-store)"
         if args.report:
             _write_report(report, args.report)
+        if args.plot:
+            plotted = _plot(report.to_json(), args.plot)
     except RpError as error:
         _report(error, sources)
         return error.exit_code
@@ -251,6 +265,8 @@ def _run(args: argparse.Namespace) -> int:
         for line in format_summary(report, Path(args.file).name):
             print(line)
         print(where)
+        if args.plot:
+            print(f"  plots: {len(plotted)} PNGs in {args.plot}")
     if report.failed:
         first = report.failed[0]
         if first.failure is not None:
@@ -280,6 +296,29 @@ def _progress(args: argparse.Namespace) -> Iterator[tuple[Callable[[str], None],
             bar.advance(task)
 
         yield (lambda line: bar.console.print(line, markup=False, highlight=False)), tick
+
+
+def _plot(data: dict[str, Any], folder: str) -> list[Path]:
+    from rplang.plot import plot_report
+
+    try:
+        return plot_report(data, folder)
+    except OSError as error:
+        raise UsageError(f"cannot write the plots into '{folder}': {error.strerror or error}") from None
+
+
+def _plot_command(args: argparse.Namespace) -> int:
+    try:
+        data = json.loads(Path(args.report).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UsageError(f"cannot read '{args.report}': no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ConfigError(f"{args.report}: not a JSON report ({error})") from None
+    if not isinstance(data, dict) or data.get("schema") != SCHEMA or "calibrations" not in data:
+        raise ConfigError(f"{args.report}: not an rp run report (schema {SCHEMA}); write one with rp run --report")
+    for path in _plot(data, args.output):
+        print(path)
+    return EX_OK
 
 
 def _warn(message: str) -> None:
@@ -324,6 +363,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run(args)
         if args.command == "calib":
             return _calib(args)
+        if args.command == "plot":
+            return _plot_command(args)
         _parser().print_help()
         return EX_OK
     except RpError as error:

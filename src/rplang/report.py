@@ -101,6 +101,8 @@ class Report:
     executions: list[ExecutionRecord] = field(default_factory=list)
     halted: str | None = None  # "file:line" of a HALT, if one stopped the run
     tuples: dict[str, int] = field(default_factory=dict)
+    # Per mapping, for plots: its spec (JSON), s_ref, S as [x, s, execution, source] and the true curve (if known).
+    calibrations: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def failed(self) -> list[ExecutionRecord]:
@@ -151,6 +153,7 @@ class Report:
                 "mappings": {name: asdict(self.summary(name)) for name in self.tuples},
             },
             "executions": [e.to_json() for e in self.executions],
+            "calibrations": self.calibrations,
         }
 
     def write_json(self, path: str | Path) -> None:

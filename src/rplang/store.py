@@ -28,7 +28,6 @@ stores in place, a newer one is refused.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import hashlib
 import json
 import os
@@ -39,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rplang.engine.spec import LinearCombination, MappingSpec
+from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
 from rplang.errors import ConfigError
 from rplang.geometry import Pose
 
@@ -132,22 +131,6 @@ def _why_changed(old: dict[str, Any], spec: MappingSpec, old_frame: Pose, frame:
     if (old.get("kind"), old.get("axis")) != (spec.kind, spec.axis):
         changes.append("DIMENSION")
     return ", ".join(changes) or "its reference"
-
-
-def spec_to_json(spec: MappingSpec) -> dict[str, Any]:
-    data = dataclasses.asdict(spec)
-    data["sensors"] = [[n, k] for n, k in spec.sensors.terms]
-    data["extras"] = {}
-    return data
-
-
-def spec_from_json(data: dict[str, Any]) -> MappingSpec:
-    fields = dict(data)
-    fields["sensors"] = LinearCombination(tuple((str(n), float(k)) for n, k in fields["sensors"]))
-    fields["range"] = tuple(fields["range"])
-    fields["initial_table"] = tuple(tuple(p) for p in fields.get("initial_table", ()))
-    known = {f.name for f in dataclasses.fields(MappingSpec)}
-    return MappingSpec(**{k: v for k, v in fields.items() if k in known})
 
 
 class Store:

@@ -62,7 +62,7 @@ class ScriptedBackend:
         self._sensors = dict(sensors)
         self._actions = dict(actions)
         self._cursor: dict[str, int] = {}
-        for attribute in ("seed", "cell", "truth"):
+        for attribute in ("seed", "cell", "truth", "true_curve"):
             if hasattr(inner, attribute):
                 setattr(self, attribute, getattr(inner, attribute))
 

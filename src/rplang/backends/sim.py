@@ -38,13 +38,21 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from rplang.backends.base import ActionInfo, ActionValue, BackendError, SensorInfo
-from rplang.backends.cell import Cell, Characteristic, DistanceSensor, ForceSensor, WorldObject, load_cell
+from rplang.backends.cell import (
+    Cell,
+    Characteristic,
+    DistanceSensor,
+    Distribution,
+    ForceSensor,
+    WorldObject,
+    load_cell,
+)
 from rplang.backends.characteristics import gp2d12
 from rplang.geometry import Matrix, Pose, matmul, rotation_z, transpose
 
@@ -194,6 +202,58 @@ class SimBackend:
             delta = (body.position[0] - nominal.x, body.position[1] - nominal.y, body.position[2] - nominal.z)
             return sum(r[i][k] * delta[i] for i in range(3))
         return body.yaw * r[2][k]  # objects lie flat: their rotation is a yaw about world z
+
+    def true_curve(
+        self,
+        frame: Pose,
+        kind: str,
+        axis: str,
+        terms: Sequence[tuple[str, float]],
+        span: tuple[float, float],
+        points: int = 49,
+    ) -> list[tuple[float, float]]:
+        """The change function of this cell's sensors, noise-free: (offset, s - s_ref) over ``span``.
+
+        For plots and oracles. The first object is placed at each offset of the
+        mapping's dimension (a translation along the world axis nearest the
+        frame's, or a yaw); offsets where a sensor faults are left out.
+        """
+        r = frame.rotation()
+        k = "XYZ".index(axis)
+        if kind == "ROTATION":
+            if abs(r[2][k]) < 0.99:
+                return []  # objects lie flat: only a yaw can be simulated
+            key, sign = "a", r[2][k]
+        else:
+            world = max(range(3), key=lambda i: abs(r[i][k]))
+            key, sign = "xyz"[world], r[world][k]
+        quiet = replace(
+            self.cell,
+            sensors={n: replace(s, noise=0.0, spike_rate=0.0) if isinstance(s, DistanceSensor) else s
+                     for n, s in self.cell.sensors.items()},
+        )  # fmt: skip
+        name, body = next(iter(quiet.objects.items()))
+
+        def signal(offset: float) -> float | None:
+            placed = replace(body, offsets={key: Distribution("normal", offset * sign, 0.0)})
+            twin = SimBackend(replace(quiet, objects={name: placed}), seed=self.seed, units=self.units)
+            twin.reset(1)
+            try:
+                return sum(c * twin.read(n) for n, c in terms)
+            except BackendError:
+                return None
+
+        reference = signal(0.0)
+        if reference is None:
+            return []
+        low, high = span
+        curve = []
+        for i in range(points):
+            x = low + (high - low) * i / (points - 1)
+            s = signal(x)
+            if s is not None:
+                curve.append((x, s - reference))
+        return curve
 
     # ---- the robot
     def pose(self) -> Pose:

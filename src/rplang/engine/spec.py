@@ -23,6 +23,7 @@ the language can point at it. :data:`ROWS` is the schema the checker uses.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -329,3 +330,21 @@ def build_spec(name: str, rows: Mapping[str, Sequence[Value]]) -> MappingSpec:
     if fields.get("forget", 1.0) < 1.0 and fields.get("estimator", DEFAULT_ESTIMATOR) == "linear":
         raise SpecError("FORGET weighs tuples, which the paper's linear interpolation cannot: use ESTIMATOR isotonic")
     return MappingSpec(name=name, **fields)
+
+
+def spec_to_json(spec: MappingSpec) -> dict[str, Any]:
+    """The spec as plain JSON values (stores, exports and reports keep it so)."""
+    data = dataclasses.asdict(spec)
+    data["sensors"] = [[n, k] for n, k in spec.sensors.terms]
+    data["extras"] = {}
+    return data
+
+
+def spec_from_json(data: Mapping[str, Any]) -> MappingSpec:
+    """The inverse of :func:`spec_to_json`; keys a newer rplang added are ignored."""
+    fields = dict(data)
+    fields["sensors"] = LinearCombination(tuple((str(n), float(k)) for n, k in fields["sensors"]))
+    fields["range"] = tuple(fields["range"])
+    fields["initial_table"] = tuple(tuple(p) for p in fields.get("initial_table", ()))
+    known = {f.name for f in dataclasses.fields(MappingSpec)}
+    return MappingSpec(**{k: v for k, v in fields.items() if k in known})
