@@ -239,3 +239,25 @@ def test_plots_of_a_run(tmp_path: Path) -> None:
     bad.write_text('{"schema": "something else"}')
     refused = rp("plot", str(bad))
     assert refused.returncode == 65 and "not an rp run report" in refused.stderr
+
+
+def test_trace_shows_statements_readings_and_decisions(tmp_path: Path) -> None:
+    import json
+
+    lines = tmp_path / "t.jsonl"
+    program = str(ROOT / "programs" / "pickup_rod.rp")
+    result = rp("run", program, "-n", "2", "--seed", "1", "--no-store", "--trace", "--trace-file", str(lines))
+    assert result.returncode == 0, result.stderr
+    text = result.stderr
+    assert "── execution 1 ──" in text and "── execution 2 ──" in text
+    assert "pickup_rod.rp:36: offsetest = getCorrection(Distance);    @ {x: 400" in text
+    assert "    read Sensor1 = " in text and "    PTP to {x: " in text
+    assert "Distance: signal " in text and "→ x_est" in text
+    assert "Rotation: signal " in text
+    events = [json.loads(line) for line in lines.read_text().splitlines()]
+    kinds = {e["event"] for e in events}
+    assert {"execution", "statement", "reading", "motion", "action", "engine"} <= kinds
+    decisions = {e["decision"] for e in events if e["event"] == "engine"}
+    assert {"reference", "estimate", "update", "correction", "at_reference"} <= decisions
+    statement = next(e for e in events if e["event"] == "statement")
+    assert statement["file"].endswith("pickup_rod.rp") and statement["line"] == 36 and len(statement["pose"]) == 6

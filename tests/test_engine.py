@@ -308,3 +308,14 @@ def test_the_inverse_slope_is_never_zero(kind: str) -> None:
     for s in (-30.0, 0.0, 6.0, 8.0, 11.0, 40.0):
         slope = est.inverse_slope(s)
         assert math.isfinite(slope) and abs(slope) > 1e-6
+
+
+def test_case2_at_reference_agrees_with_the_get_correction_that_ended_the_session() -> None:
+    cal = Calibration(spec(MODIFIES=(True,), SNR=(10.0,)))
+    cal.start_execution(1)
+    step, done = cal.step(9.1, time=0.0)  # within SNR: getCorrection returns HERE
+    assert (step, done) == (0.0, True)
+    assert cal.settle(10.4, time=0.0)  # a noisier second reading at the same place does not reopen it
+    assert not cal.settle(30.0, time=0.0)  # ... once; afterwards a reading is judged again
+    step, done = cal.step(30.0, time=0.0)
+    assert not done and step != 0.0

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rplang import backends
 from rplang.backends.base import Backend
@@ -26,6 +26,9 @@ from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter
 from rplang.parser import parse
 from rplang.report import ExecutionRecord, Report
 from rplang.store import Store
+
+if TYPE_CHECKING:
+    from rplang.trace import Tracer
 
 
 @dataclass
@@ -79,6 +82,7 @@ def run(
     store: Store | None = None,
     warn: Callable[[str], None] | None = None,
     on_execution: Callable[[ExecutionRecord], None] | None = None,
+    tracer: Tracer | None = None,
 ) -> Report:
     """Run a loaded program ``executions`` times on its backend.
 
@@ -88,8 +92,14 @@ def run(
     executions are numbered on from the store's last one, and each execution
     is committed as it ends; ``warn`` receives the store's warnings (an
     archived mapping). ``on_execution`` is called after each execution.
+    A ``tracer`` (rplang.trace) sees every statement, reading, motion and
+    engine decision.
     """
-    backend = loaded.backend
+    backend: Backend = loaded.backend
+    if tracer is not None:
+        from rplang.trace import TracingBackend
+
+        backend = TracingBackend(backend, tracer)
     seed = getattr(backend, "seed", None)
     cell = getattr(getattr(backend, "cell", None), "file", None)
     engine, first = None, 1
@@ -98,6 +108,9 @@ def run(
         engine = EngineBinding(backend, {}, store, run_id, warn)
         first = store.last_execution() + 1
     interpreter = Interpreter(loaded.program, backend, loaded.builtins, out=out, max_steps=max_steps, engine=engine)
+    if tracer is not None:
+        interpreter.tracer = tracer
+        interpreter.engine.trace = tracer.emit
     report = interpreter.run(executions, stop_on_error=stop_on_error, seed=seed, first=first, on_execution=on_execution)
     report.cell = cell
     calibrations = interpreter.engine.calibrations

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from rplang.backends.base import Backend, BackendError
 from rplang.engine.calibration import Calibration, CalibrationError
@@ -83,6 +83,7 @@ class EngineBinding:
         self.calibrations: dict[str, Calibration] = {}
         self.store, self.run = store, run
         self.warn = warn or (lambda message: None)
+        self.trace: Callable[[dict[str, Any]], None] | None = None  # rp run --trace: the engine's decisions
         self._stored: dict[str, int] = {}  # mapping name -> its id in the store
         self._committed: dict[str, int] = {}  # mapping name -> tuples of S already in the store
         # The calibration clock continues across runs: a backend whose clock restarts at 0 (the simulator)
@@ -123,6 +124,8 @@ class EngineBinding:
 
     def _set_reference(self, cal: Calibration, s_ref: float) -> None:
         cal.set_reference(s_ref, self.time())
+        if self.trace is not None:
+            self._trace(cal, "reference", s_ref=s_ref)
         if self.store is not None and cal.spec.name in self._stored:
             self.store.save_reference(self._stored[cal.spec.name], s_ref, self.time())
 
@@ -166,12 +169,26 @@ class EngineBinding:
             cal.stats.x_true = truth(frame, spec.kind, spec.axis) if truth is not None else None
         signal = self.signal(cal)
         if not spec.modifies:
-            return frame.moved(frame, spec.kind, spec.axis, cal.locate(signal))
+            x_est = cal.locate(signal)
+            if self.trace is not None:
+                dead = cal.in_dead_band(signal)
+                clamped = not dead and x_est != cal.estimate.inverse(signal)
+                self._trace(cal, "estimate", signal=signal, x_est=x_est, dead_band=dead, clamped=clamped)
+            return frame.moved(frame, spec.kind, spec.axis, x_est)
+        before = len(cal.data)
         try:
-            step, _ = cal.step(signal, self.time())
+            step, done = cal.step(signal, self.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
+        if self.trace is not None:
+            added, motion = len(cal.data) - before, cal.stats.corrections
+            self._trace(cal, "correction", signal=signal, step=step, done=done, motion=motion, tuples_added=added)
         return self.backend.pose().moved(frame, spec.kind, spec.axis, step)
+
+    def _trace(self, cal: Calibration, decision: str, **details: Any) -> None:
+        assert self.trace is not None
+        spec = cal.spec
+        self.trace({"event": "engine", "mapping": spec.name, "decision": decision, "unit": spec.unit, **details})
 
     def update(self, mapping: MappingValue, pose: Pose) -> None:
         cal = self.calibration(mapping)
@@ -181,20 +198,30 @@ class EngineBinding:
                 f"{mapping.name} learns from its corrective motions by itself"
             )
         frame = self.frame(cal)
-        s_ref = cal.s_ref
+        s_ref, before, x = cal.s_ref, len(cal.data), pose.offset_along(frame, cal.spec.kind, cal.spec.axis)
         try:
-            cal.update(pose.offset_along(frame, cal.spec.kind, cal.spec.axis), self.time())
+            cal.update(x, self.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
+        if self.trace is not None and cal.last_signal is not None:
+            signal = cal.last_signal
+            self._trace(
+                cal, "update", x=x, signal=signal, hit=cal.stats.hit, tolerance=cal.tolerance(signal),
+                tuples_added=len(cal.data) - before,
+            )  # fmt: skip
         if cal.s_ref != s_ref and cal.s_ref is not None and self.store is not None:  # REFERENCE TRACK moved it
             self.store.save_reference(self._stored[cal.spec.name], cal.s_ref, self.time())
 
     def at_reference(self, mapping: MappingValue) -> bool:
         cal = self.calibration(mapping)
+        signal = self.signal(cal)
         try:
-            return cal.settle(self.signal(cal), self.time())
+            at = cal.settle(signal, self.time())
         except CalibrationError as error:
             raise BuiltinError(str(error)) from None
+        if self.trace is not None:
+            self._trace(cal, "at_reference", signal=signal, at=at)
+        return at
 
     def reference(self, mapping: MappingValue) -> None:
         """The program says the object is at the reference: read s_ref now, averaged."""

@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from rplang.engine.spec import MappingSpec
     from rplang.report import ExecutionRecord, Report
     from rplang.store import Store
+    from rplang.trace import Tracer
 
 
 CELL_HELP = "the simulator's cell file (default: <program>.cell.toml beside the program, else the paper's cell)"
@@ -64,6 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
     run.add_argument("--report", default=None, metavar="FILE", help="write the report as JSON (docs/report.md)")
     run.add_argument("--plot", default=None, metavar="DIR", help="write PNG plots of the learning into DIR")
+    run.add_argument(
+        "--trace", action="store_true", help="print every statement, pose, reading and engine decision (to stderr)"
+    )
+    run.add_argument("--trace-file", default=None, metavar="FILE", help="write the trace as JSON lines to FILE")
     quiet = run.add_mutually_exclusive_group()
     quiet.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar: errors only")
     quiet.add_argument("--json", action="store_true", help="the report as JSON on standard output, no summary")
@@ -242,11 +247,11 @@ def _run(args: argparse.Namespace) -> int:
         backend = _backend(args.backend, args.file, args.cell, args.seed)
         loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
         kwargs = {"max_steps": args.max_steps} if args.max_steps else {}
-        with _open_store(args) as store, _progress(args) as (out, tick):
+        with _open_store(args) as store, _progress(args) as (out, tick), _tracer(args, sources) as tracer:
             before = store.last_execution() if store is not None else 0
             report = run(
                 loaded, args.executions, stop_on_error=args.stop_on_error, store=store, warn=_warn,
-                out=out, on_execution=tick, **kwargs,
+                out=out, on_execution=tick, tracer=tracer, **kwargs,
             )  # fmt: skip
             where = _store_line(store, before) if store is not None else "  calibration: in memory only (--no-store)"
         if args.report:
@@ -283,7 +288,7 @@ def _progress(args: argparse.Namespace) -> Iterator[tuple[Callable[[str], None],
     With --json, standard output is the report's, so PRINT goes to standard error.
     """
     out: Callable[[str], None] = (lambda line: print(line, file=sys.stderr)) if args.json else print
-    if args.quiet or args.json or args.executions < 2 or not sys.stdout.isatty():
+    if args.quiet or args.json or args.trace or args.executions < 2 or not sys.stdout.isatty():
         yield out, lambda record: None
         return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -296,6 +301,24 @@ def _progress(args: argparse.Namespace) -> Iterator[tuple[Callable[[str], None],
             bar.advance(task)
 
         yield (lambda line: bar.console.print(line, markup=False, highlight=False)), tick
+
+
+@contextlib.contextmanager
+def _tracer(args: argparse.Namespace, sources: dict[str, str]) -> Iterator[Tracer | None]:
+    """--trace (text on stderr, beside the program's output) and --trace-file (JSON lines)."""
+    if not args.trace and not args.trace_file:
+        yield None
+        return
+    from rplang.trace import Tracer
+
+    with contextlib.ExitStack() as files:
+        jsonl = None
+        if args.trace_file:
+            try:
+                jsonl = files.enter_context(open(args.trace_file, "w", encoding="utf-8"))
+            except OSError as error:
+                raise UsageError(f"cannot write the trace to '{args.trace_file}': {error.strerror or error}") from None
+        yield Tracer(sys.stderr if args.trace else None, jsonl, sources)
 
 
 def _plot(data: dict[str, Any], folder: str) -> list[Path]:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rplang import ast
 from rplang.backends.base import Backend, BackendError
@@ -29,6 +29,9 @@ from rplang.checker import Program
 from rplang.errors import RpError, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.report import ExecutionRecord, MappingRecord, Report
+
+if TYPE_CHECKING:
+    from rplang.trace import Tracer
 from rplang.values import MappingValue, Value, numbers_equal, show, type_name
 
 DEFAULT_MAX_STEPS = 1_000_000
@@ -66,6 +69,7 @@ class Interpreter:
         self.max_steps = max_steps
         self.globals: dict[str, Value] = dict(program.taught_poses)
         self.engine = engine if engine is not None else EngineBinding(backend, {})
+        self.tracer: Tracer | None = None  # rp run --trace: every statement, with the pose
         self.steps = 0
         self.moves = 0
         self.depth = 0
@@ -145,6 +149,8 @@ class Interpreter:
 
     def _execution(self, number: int, report: Report, stop_on_error: bool) -> ExecutionRecord:
         program = self.program
+        if self.tracer is not None:
+            self.tracer.start(number)
         self._backend(None, self.backend.reset, number)
         self.engine.start_execution(number)
         self.steps = self.moves = self.depth = 0
@@ -228,6 +234,8 @@ class Interpreter:
             self.steps += 1
             if self.steps > self.max_steps:
                 self._out_of_steps(stmt)
+            if self.tracer is not None:
+                self.tracer.statement(stmt.span.file, stmt.span.line, self.backend.pose())
             self._exec[type(stmt)](stmt, env)
 
     def _out_of_steps(self, stmt: ast.Stmt) -> None:

@@ -31,11 +31,11 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import pytest
 
+from rplang.backends.base import ActionValue, Backend, BackendError, DelegatingBackend
+
 if TYPE_CHECKING:
     from rplang.api import Loaded
-    from rplang.backends.base import ActionInfo, ActionValue, Backend, SensorInfo
     from rplang.errors import RpError
-    from rplang.geometry import Pose
     from rplang.report import Report
     from rplang.store import Store
 
@@ -44,7 +44,7 @@ SensorScript = float | Sequence[float | None] | Callable[[Any], float | None] | 
 ActionScript = str | Callable[..., Any]
 
 
-class ScriptedBackend:
+class ScriptedBackend(DelegatingBackend):
     """A backend with some sensors and actions replaced by a test's scripts; the rest is the real one's."""
 
     def __init__(
@@ -57,38 +57,14 @@ class ScriptedBackend:
         for name in actions:
             if name not in known_actions:
                 raise ValueError(f"cannot script action '{name}': the backend has {', '.join(known_actions)}")
-        self.inner = inner
-        self.name = inner.name
+        super().__init__(inner)
         self._sensors = dict(sensors)
         self._actions = dict(actions)
         self._cursor: dict[str, int] = {}
-        for attribute in ("seed", "cell", "truth", "true_curve"):
-            if hasattr(inner, attribute):
-                setattr(self, attribute, getattr(inner, attribute))
-
-    def sensors(self) -> Mapping[str, SensorInfo]:
-        return self.inner.sensors()
-
-    def actions(self) -> Mapping[str, ActionInfo]:
-        return self.inner.actions()
-
-    def poses(self) -> Mapping[str, Pose]:
-        return self.inner.poses()
-
-    def reset(self, execution: int) -> None:
-        self.inner.reset(execution)
-
-    def pose(self) -> Pose:
-        return self.inner.pose()
-
-    def move(self, target: Pose, kind: str) -> None:
-        self.inner.move(target, kind)
 
     def read(self, sensor: str) -> float:
         if sensor not in self._sensors:
             return self.inner.read(sensor)
-        from rplang.backends.base import BackendError
-
         script = self._sensors[sensor]
         value: float | None
         if callable(script):
@@ -103,28 +79,14 @@ class ScriptedBackend:
             raise BackendError(f"{sensor}: a fault (scripted by the test)")
         return float(value)
 
-    def measure_reference(self, sensors: Sequence[str], samples: int) -> dict[str, float]:
-        return self.inner.measure_reference(sensors, samples)  # the reference is the real cell's
-
     def act(self, action: str, args: Sequence[ActionValue]) -> ActionValue:
         script = self._actions.get(action)
         if script is None:
             return self.inner.act(action, args)
         if isinstance(script, str):
-            from rplang.backends.base import BackendError
-
             raise BackendError(f"{action}: {script} (scripted by the test)")
         result: ActionValue = script(*args)
         return result
-
-    def wait(self, seconds: float) -> None:
-        self.inner.wait(seconds)
-
-    def time(self) -> float:
-        return self.inner.time()
-
-    def stop(self) -> None:
-        self.inner.stop()
 
 
 class RpTester:

@@ -100,3 +100,56 @@ class Backend(Protocol):
     def stop(self) -> None:
         """Stop all motion now (called on every error before the process exits)."""
         ...
+
+
+class DelegatingBackend:
+    """A backend that forwards everything to ``inner``: subclass it to change one thing (scripts, tracing).
+
+    The optional extras a backend may have (``seed``, ``cell``, ``truth``,
+    ``true_curve``) are passed on as attributes.
+    """
+
+    EXTRAS = ("seed", "cell", "truth", "true_curve")
+
+    def __init__(self, inner: Backend) -> None:
+        self.inner = inner
+        self.name = inner.name
+        for attribute in self.EXTRAS:
+            if hasattr(inner, attribute):
+                setattr(self, attribute, getattr(inner, attribute))
+
+    def sensors(self) -> Mapping[str, SensorInfo]:
+        return self.inner.sensors()
+
+    def actions(self) -> Mapping[str, ActionInfo]:
+        return self.inner.actions()
+
+    def poses(self) -> Mapping[str, Pose]:
+        return self.inner.poses()
+
+    def reset(self, execution: int) -> None:
+        self.inner.reset(execution)
+
+    def pose(self) -> Pose:
+        return self.inner.pose()
+
+    def move(self, target: Pose, kind: str) -> None:
+        self.inner.move(target, kind)
+
+    def read(self, sensor: str) -> float:
+        return self.inner.read(sensor)
+
+    def measure_reference(self, sensors: Sequence[str], samples: int) -> dict[str, float]:
+        return self.inner.measure_reference(sensors, samples)
+
+    def act(self, action: str, args: Sequence[ActionValue]) -> ActionValue:
+        return self.inner.act(action, args)
+
+    def wait(self, seconds: float) -> None:
+        self.inner.wait(seconds)
+
+    def time(self) -> float:
+        return self.inner.time()
+
+    def stop(self) -> None:
+        self.inner.stop()

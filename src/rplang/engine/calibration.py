@@ -79,6 +79,7 @@ class Calibration:
         self._last_estimate: float | None = None
         self.session: CorrectionSession | None = None
         self._drift = 0.0  # REFERENCE TRACK: the smoothed residual of updates
+        self._settled = False  # Case 2: a session just ended at the reference (atReference answers TRUE)
 
     @property
     def tuples(self) -> list[DataTuple]:
@@ -111,6 +112,12 @@ class Calibration:
         self.stats = ExecutionStats()
         self._last_signal = self._last_estimate = None
         self.session = None
+        self._settled = False
+
+    @property
+    def last_signal(self) -> float | None:
+        """The signal the last Case 1 estimate was made for (what update pairs with its offset)."""
+        return self._last_signal
 
     def in_dead_band(self, signal: float) -> bool:
         return abs(signal) <= self.spec.snr
@@ -185,6 +192,7 @@ class Calibration:
         Returns ``(step, done)``: move by ``step`` (mm or deg) along the
         dimension; ``done`` when the signal is within SNR (step is then 0).
         """
+        self._settled = False
         session = self._session()
         before = session.correction
         if self.stats.signal is None and math.isfinite(signal):
@@ -202,7 +210,15 @@ class Calibration:
         return target - before, False
 
     def settle(self, signal: float, time: float) -> bool:
-        """atReference: True when within SNR; closes an open Case 2 session."""
+        """atReference: True when within SNR; closes an open Case 2 session.
+
+        Right after getCorrection has declared the reference reached (and
+        returned HERE), the answer is that decision: a second noisy reading at
+        the same place must not reopen what the session closed.
+        """
+        if self._settled:
+            self._settled = False
+            return True
         if self.session is not None:
             try:
                 done = self.session.observe(signal)
@@ -224,6 +240,7 @@ class Calibration:
         session, self.session = self.session, None
         if session is None:
             return
+        self._settled = True
         self.stats.record_hit(session.motions <= 1)
         for x, s in session.tuples():
             self.add(x, s, time, "secant")

@@ -1,0 +1,133 @@
+"""Tracing a run: every statement, pose, reading, motion and engine decision, as text or JSON lines.
+
+``rp run --trace`` prints, for each executed statement, its file:line, its
+text and the pose the robot stands at, then indented what happened: the
+readings taken, the motions, the engine's decisions (signal, estimate, dead
+band, clamp, secant step, hit, tuples added). ``--trace-file FILE`` writes
+the same events as JSON lines, one object per event, for tools::
+
+    {"event": "statement", "execution": 1, "file": "pickup_rod.rp", "line": 35, "text": "...", "pose": [...]}
+    {"event": "reading", "execution": 1, "sensor": "Sensor1", "value": 183.0}
+    {"event": "motion", "execution": 1, "kind": "PTP", "target": [...]}
+    {"event": "engine", "execution": 1, "mapping": "Distance", "decision": "estimate", ...}
+
+The tracer sees the backend through :class:`TracingBackend` and the engine
+through the binding's ``trace`` hook; the interpreter reports statements.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from rplang.backends.base import ActionValue, Backend, DelegatingBackend
+from rplang.geometry import Pose
+
+Event = dict[str, Any]
+
+
+class Tracer:
+    """Receives events; writes them as text (``text``) and/or JSON lines (``jsonl``)."""
+
+    def __init__(
+        self, text: IO[str] | None = None, jsonl: IO[str] | None = None, sources: dict[str, str] | None = None
+    ) -> None:
+        self.text, self.jsonl = text, jsonl
+        self.execution = 0
+        self._lines = {file: source.splitlines() for file, source in (sources or {}).items()}
+
+    def source_line(self, file: str, line: int) -> str:
+        lines = self._lines.get(file)
+        if lines is None:
+            try:
+                lines = self._lines[file] = Path(file).read_text(encoding="utf-8").splitlines()
+            except (OSError, UnicodeDecodeError):
+                lines = self._lines[file] = []
+        return lines[line - 1].strip() if 0 < line <= len(lines) else ""
+
+    def emit(self, event: Event) -> None:
+        event = {"event": event.pop("event"), "execution": self.execution, **event}
+        if self.jsonl is not None:
+            self.jsonl.write(json.dumps(event, allow_nan=False, default=_plain) + "\n")
+        if self.text is not None:
+            self.text.write(_format(event) + "\n")
+
+    def statement(self, file: str, line: int, pose: Pose) -> None:
+        text = self.source_line(file, line)
+        self.emit({"event": "statement", "file": file, "line": line, "text": text, "pose": list(pose.values())})
+
+    def start(self, execution: int) -> None:
+        self.execution = execution
+        self.emit({"event": "execution"})
+
+
+class TracingBackend(DelegatingBackend):
+    """The backend, with every reading, motion and action reported to the tracer."""
+
+    def __init__(self, inner: Backend, tracer: Tracer) -> None:
+        super().__init__(inner)
+        self.tracer = tracer
+
+    def read(self, sensor: str) -> float:
+        value = self.inner.read(sensor)
+        self.tracer.emit({"event": "reading", "sensor": sensor, "value": value, "time": self.inner.time()})
+        return value
+
+    def move(self, target: Pose, kind: str) -> None:
+        self.inner.move(target, kind)
+        self.tracer.emit({"event": "motion", "kind": kind, "target": list(target.values()), "time": self.inner.time()})
+
+    def act(self, action: str, args: Sequence[ActionValue]) -> ActionValue:
+        result = self.inner.act(action, args)
+        self.tracer.emit({"event": "action", "action": action, "result": result})
+        return result
+
+
+def _plain(value: object) -> object:
+    return list(value.values()) if isinstance(value, Pose) else str(value)
+
+
+def _pose(values: Sequence[float]) -> str:
+    return str(Pose(*values))
+
+
+def _number(value: object) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+_ENGINE: dict[str, Callable[[Event], str]] = {
+    "estimate": lambda e: (
+        f"signal {_number(e['signal'])} → x_est {_number(e['x_est'])} {e['unit']}"
+        + (" (dead band: no change recognised)" if e["dead_band"] else "")
+        + (" (clamped to RANGE)" if e["clamped"] else "")
+    ),
+    "update": lambda e: (
+        f"update at {_number(e['x'])} {e['unit']} for signal {_number(e['signal'])}: "
+        + ("hit" if e["hit"] else f"miss (tolerance {_number(e['tolerance'])})")
+        + f", {e['tuples_added']} tuple{'s' if e['tuples_added'] != 1 else ''} added"
+    ),
+    "correction": lambda e: (
+        f"signal {_number(e['signal'])}: at the reference, {e['tuples_added']} tuples added"
+        if e["done"]
+        else f"signal {_number(e['signal'])}: step {_number(e['step'])} {e['unit']} (motion {e['motion']})"
+    ),
+    "at_reference": lambda e: f"signal {_number(e['signal'])}: {'at' if e['at'] else 'not at'} the reference",
+    "reference": lambda e: f"s_ref measured: {_number(e['s_ref'])}",
+}
+
+
+_EVENTS: dict[str, Callable[[Event], str]] = {
+    "execution": lambda e: f"── execution {e['execution']} ──",
+    "statement": lambda e: f"{e['file']}:{e['line']}: {e['text']}    @ {_pose(e['pose'])}",
+    "reading": lambda e: f"    read {e['sensor']} = {_number(e['value'])}",
+    "motion": lambda e: f"    {e['kind']} to {_pose(e['target'])}  (t = {e['time']:.2f} s)",
+    "action": lambda e: f"    {e['action']}()",
+    "engine": lambda e: f"    {e['mapping']}: {_ENGINE[e['decision']](e)}",
+}
+
+
+def _format(event: Event) -> str:
+    show = _EVENTS.get(event["event"])
+    return show(event) if show is not None else f"    {event['event']}: {event}"
