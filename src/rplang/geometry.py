@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import ClassVar
 
 Matrix = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
@@ -53,14 +54,32 @@ def _rot(axis: int, deg: float) -> Matrix:
 
 
 def matmul(p: Matrix, q: Matrix) -> Matrix:
-    """The product of two 3x3 matrices."""
-    rows = tuple(tuple(sum(p[i][k] * q[k][j] for k in range(3)) for j in range(3)) for i in range(3))
-    return rows  # type: ignore[return-value]
+    """The product of two 3x3 matrices (written out: this runs on every motion and reading)."""
+    (p0, p1, p2), (p3, p4, p5), (p6, p7, p8) = p
+    (q0, q1, q2), (q3, q4, q5), (q6, q7, q8) = q
+    return (
+        (p0 * q0 + p1 * q3 + p2 * q6, p0 * q1 + p1 * q4 + p2 * q7, p0 * q2 + p1 * q5 + p2 * q8),
+        (p3 * q0 + p4 * q3 + p5 * q6, p3 * q1 + p4 * q4 + p5 * q7, p3 * q2 + p4 * q5 + p5 * q8),
+        (p6 * q0 + p7 * q3 + p8 * q6, p6 * q1 + p7 * q4 + p8 * q7, p6 * q2 + p7 * q5 + p8 * q8),
+    )
 
 
 def transpose(p: Matrix) -> Matrix:
     """The transpose (for a rotation: its inverse)."""
-    return tuple(tuple(p[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
+    (p0, p1, p2), (p3, p4, p5), (p6, p7, p8) = p
+    return ((p0, p3, p6), (p1, p4, p7), (p2, p5, p8))
+
+
+@lru_cache(maxsize=4096)
+def abc_rotation(a: float, b: float, c: float) -> Matrix:
+    """R = Rz(a) Ry(b) Rx(c) for KUKA's A, B, C in degrees, in closed form (and cached: poses repeat)."""
+    ra, rb, rc = math.radians(a), math.radians(b), math.radians(c)
+    ca, sa, cb, sb, cc, sc = math.cos(ra), math.sin(ra), math.cos(rb), math.sin(rb), math.cos(rc), math.sin(rc)
+    return (
+        (ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc),
+        (sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc),
+        (-sb, cb * sc, cb * cc),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,7 +141,7 @@ class Pose:
         return math.dist((self.x, self.y, self.z), (other.x, other.y, other.z))
 
     def rotation(self) -> Matrix:
-        return matmul(matmul(_rot(2, self.a), _rot(1, self.b)), _rot(0, self.c))
+        return abc_rotation(self.a, self.b, self.c)
 
     @staticmethod
     def from_rotation(x: float, y: float, z: float, r: Matrix, near: Pose | None = None) -> Pose:

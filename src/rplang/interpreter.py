@@ -108,6 +108,7 @@ class Interpreter:
         stop_on_error: bool = False,
         seed: int | None = None,
         first: int = 1,
+        keep: int | None = None,
         on_execution: Callable[[ExecutionRecord], None] | None = None,
     ) -> Report:
         """Run the entry program ``executions`` times; stop the backend on any error.
@@ -119,7 +120,7 @@ class Interpreter:
         each is committed to the engine's store before ``on_execution`` sees it.
         """
         program = self.program
-        report = Report(program.file, program.entry.name, self.backend.name, seed=seed)
+        report = Report(program.file, program.entry.name, self.backend.name, seed=seed, keep=keep)
         old_limit = sys.getrecursionlimit()
         sys.setrecursionlimit(max(old_limit, _PYTHON_RECURSION_LIMIT))
         try:
@@ -128,7 +129,7 @@ class Interpreter:
                 self._backend(None, self.engine.calibration, MappingValue(spec))
             for number in range(first, first + executions):
                 record = self._execution(number, report, stop_on_error)
-                report.executions.append(record)
+                report.add(record)
                 if on_execution is not None:
                     on_execution(record)
                 if report.halted:

@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections import deque
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,8 @@ from rplang.errors import RpError
 SCHEMA = "rplang.report/1"
 WINDOW = 20
 TARGET = 0.95
+CYCLE_TIMES = 10  # the first and last executions whose cycle times the summary averages
+MAX_FAILED = 100
 
 
 @dataclass
@@ -90,8 +93,46 @@ class MappingSummary:
 
 
 @dataclass
+class _Tally:
+    """One mapping's rates, kept as the executions come (so a report need not keep them all)."""
+
+    case: int = 1
+    judged: int = 0
+    hits: int = 0
+    recent: deque[bool] = field(default_factory=lambda: deque(maxlen=WINDOW))
+    reached_at: int | None = None
+    recognised: int = 0
+    recognised_hits: int = 0
+    used: int = 0
+    corrections: int = 0
+    searches: int = 0
+
+    def add(self, number: int, record: MappingRecord) -> None:
+        self.case = record.case
+        self.used += 1
+        self.corrections += record.corrections
+        self.searches += record.searched
+        if record.hit is None:
+            return
+        self.judged += 1
+        self.hits += record.hit
+        self.recent.append(record.hit)
+        if self.reached_at is None and len(self.recent) == WINDOW and sum(self.recent) >= math.ceil(TARGET * WINDOW):
+            self.reached_at = number
+        if record.corrections > 0:
+            self.recognised += 1
+            self.recognised_hits += record.hit
+
+
+@dataclass
 class Report:
-    """The result of a run."""
+    """The result of a run.
+
+    ``executions`` holds every execution's record, or only the newest ``keep``
+    of them (a long run's memory then stays flat); the rates are tallied as
+    executions are added, so they cover the whole run either way. The first
+    :data:`MAX_FAILED` failed executions are kept in ``failed``.
+    """
 
     program: str
     entry: str
@@ -103,37 +144,54 @@ class Report:
     tuples: dict[str, int] = field(default_factory=dict)
     # Per mapping, for plots: its spec (JSON), s_ref, S as [x, s, execution, source] and the true curve (if known).
     calibrations: dict[str, dict[str, Any]] = field(default_factory=dict)
+    keep: int | None = None
+    count: int = 0  # executions run
+    failures: int = 0  # executions failed
+    failed: list[ExecutionRecord] = field(default_factory=list)
+    _tallies: dict[str, _Tally] = field(default_factory=dict, repr=False)
+    _first_times: list[float] = field(default_factory=list, repr=False)
+    _last_times: deque[float] = field(default_factory=lambda: deque(maxlen=CYCLE_TIMES), repr=False)
 
-    @property
-    def failed(self) -> list[ExecutionRecord]:
-        return [e for e in self.executions if e.error is not None]
+    def add(self, record: ExecutionRecord) -> None:
+        """Record one execution: tally its rates, keep it (or the newest ``keep``)."""
+        self.count += 1
+        self.executions.append(record)
+        if self.keep is not None and len(self.executions) > 2 * self.keep:
+            del self.executions[: len(self.executions) - self.keep]
+        for name, m in record.mappings.items():
+            self._tallies.setdefault(name, _Tally()).add(record.number, m)
+        if record.error is not None:
+            self.failures += 1
+            if len(self.failed) < MAX_FAILED:
+                self.failed.append(record)
+        else:
+            if len(self._first_times) < CYCLE_TIMES:
+                self._first_times.append(record.cycle_time)
+            self._last_times.append(record.cycle_time)
 
     def hit_rate(self, mapping: str) -> float | None:
         return self.summary(mapping).hit_rate
 
     def summary(self, mapping: str) -> MappingSummary:
-        records = [e.mappings[mapping] for e in self.executions if mapping in e.mappings]
-        numbers = [e.number for e in self.executions if mapping in e.mappings]
-        judged = [(n, r.hit) for n, r in zip(numbers, records, strict=True) if r.hit is not None]
-        hits = [bool(h) for _, h in judged]
-        case = records[0].case if records else 1
-        recognised = [r.hit for r in records if r.hit is not None and r.corrections > 0]
+        tally = self._tallies.get(mapping, _Tally())
+        case = tally.case
+        recognised = tally.recognised_hits / tally.recognised if tally.recognised else None
+        corrections = tally.corrections / tally.used if tally.used else None
         return MappingSummary(
             case=case,
-            executions=len(hits),
-            hit_rate=_mean(hits),
-            last=_mean(hits[-WINDOW:]),
-            reached_at=_reached(judged),
-            recognised_rate=_mean([bool(h) for h in recognised]) if case == 2 else None,
-            corrections=_mean([r.corrections for r in records]) if case == 2 else None,
-            searches=sum(r.searched for r in records),
+            executions=tally.judged,
+            hit_rate=tally.hits / tally.judged if tally.judged else None,
+            last=_mean(tally.recent),
+            reached_at=tally.reached_at,
+            recognised_rate=recognised if case == 2 else None,
+            corrections=corrections if case == 2 else None,
+            searches=tally.searches,
             tuples=self.tuples.get(mapping, 0),
         )
 
-    def cycle_times(self, first: int = 10) -> tuple[float | None, float | None]:
-        """Mean cycle time of the first and the last ``first`` executions (s)."""
-        times = [e.cycle_time for e in self.executions if e.error is None]
-        return _mean(times[:first]), _mean(times[-first:])
+    def cycle_times(self) -> tuple[float | None, float | None]:
+        """Mean cycle time of the first and the last 10 executions that did not fail (s)."""
+        return _mean(self._first_times), _mean(self._last_times)
 
     def to_json(self) -> dict[str, Any]:
         first, last = self.cycle_times()
@@ -146,8 +204,8 @@ class Report:
             "cell": self.cell,
             "halted": self.halted,
             "summary": {
-                "executions": len(self.executions),
-                "failed": len(self.failed),
+                "executions": self.count,
+                "failed": self.failures,
                 "cycle_time_first_10": first,
                 "cycle_time_last_10": last,
                 "mappings": {name: asdict(self.summary(name)) for name in self.tuples},
@@ -160,25 +218,14 @@ class Report:
         Path(path).write_text(json.dumps(self.to_json(), indent=1, allow_nan=False) + "\n", encoding="utf-8")
 
 
-def _mean(values: Sequence[float]) -> float | None:
-    return sum(values) / len(values) if values else None
-
-
-def _reached(judged: Sequence[tuple[int, bool | None]]) -> int | None:
-    need = math.ceil(TARGET * WINDOW)
-    window = 0
-    for i, (number, hit) in enumerate(judged):
-        window += bool(hit)
-        if i >= WINDOW:
-            window -= bool(judged[i - WINDOW][1])
-        if i >= WINDOW - 1 and window >= need:
-            return number
-    return None
+def _mean(values: Iterable[float]) -> float | None:
+    items = list(values)
+    return sum(items) / len(items) if items else None
 
 
 def format_summary(report: Report, name: str) -> list[str]:
     """The run's summary as lines of a table."""
-    done = len(report.executions)
+    done = report.count
     where = f" (cell {_shown_path(report.cell)}, seed {report.seed})" if report.cell else ""
     plural = "s" if done != 1 else ""
     lines = [f"{name}: {done} execution{plural} of {report.entry} on the {report.backend} backend{where}"]
@@ -198,7 +245,7 @@ def format_summary(report: Report, name: str) -> list[str]:
     if first is not None and last is not None:
         lines.append(f"  cycle time: {first:.2f} s mean over the first 10 executions, {last:.2f} s over the last 10")
     if report.failed:
-        lines.append(f"  {len(report.failed)} execution{'s' if len(report.failed) != 1 else ''} failed; the first:")
+        lines.append(f"  {report.failures} execution{'s' if report.failures != 1 else ''} failed; the first:")
         lines.append(f"    execution {report.failed[0].number}: {report.failed[0].error}")
     if report.halted:
         lines.append(f"  halted by HALT at {report.halted}")
