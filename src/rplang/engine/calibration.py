@@ -32,6 +32,8 @@ from rplang.engine.spec import MappingSpec
 __all__ = ["Calibration", "CalibrationError", "DataTuple", "ExecutionStats"]
 
 
+#: With FORGET λ, tuples older than this weight (λ^n < 1e-6: 454 tuples at λ = 0.97) are left out of the fit.
+FORGOTTEN = 1e-6
 #: REFERENCE TRACK: updates the residual is smoothed over, tuples needed before it starts, and the share
 #: of the SNR the smoothed residual must exceed to move s_ref.
 TRACK_MEMORY = 16.0
@@ -91,11 +93,15 @@ class Calibration:
         """f_est over the tuples the drift rows let it see, refitted lazily after S changed."""
         spec = self.spec
         if self._estimate is None or self._fitted_version != self.data.version or spec.age is not None:
-            view = self.data.view(spec.window, spec.age, self.now)
-            weights = None
             factor = spec.forget_factor
+            window = spec.window
+            if factor < 1.0:  # tuples weighing less than FORGOTTEN change nothing: a refit then costs O(1), not O(|S|)
+                memory = math.ceil(math.log(FORGOTTEN) / math.log(factor))
+                window = memory if window is None else min(window, memory)
+            view = self.data.view(window, spec.age, self.now)
+            weights = None
             if factor < 1.0 and len(view):  # the newest tuple weighs 1, one n tuples older λ^n
-                weights = np.maximum(factor ** np.arange(len(view) - 1, -1, -1, dtype=float), 1e-12)
+                weights = factor ** np.arange(len(view) - 1, -1, -1, dtype=float)
             self._estimate = fit(spec.estimator, view.x, view.s, spec.initial_slope, weights)
             self._fitted_version = self.data.version
         return self._estimate
