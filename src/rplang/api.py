@@ -83,6 +83,7 @@ def run(
     warn: Callable[[str], None] | None = None,
     on_execution: Callable[[ExecutionRecord], None] | None = None,
     tracer: Tracer | None = None,
+    keep: int | None = None,
 ) -> Report:
     """Run a loaded program ``executions`` times on its backend.
 
@@ -93,7 +94,8 @@ def run(
     is committed as it ends; ``warn`` receives the store's warnings (an
     archived mapping). ``on_execution`` is called after each execution.
     A ``tracer`` (rplang.trace) sees every statement, reading, motion and
-    engine decision.
+    engine decision. ``keep`` bounds the execution records the report holds
+    (its rates always cover the whole run).
     """
     backend: Backend = loaded.backend
     if tracer is not None:
@@ -111,10 +113,12 @@ def run(
     if tracer is not None:
         interpreter.tracer = tracer
         interpreter.engine.trace = tracer.emit
-    report = interpreter.run(executions, stop_on_error=stop_on_error, seed=seed, first=first, on_execution=on_execution)
+    report = interpreter.run(
+        executions, stop_on_error=stop_on_error, seed=seed, first=first, on_execution=on_execution, keep=keep
+    )
     report.cell = cell
     calibrations = interpreter.engine.calibrations
-    report.calibrations = {name: _calibration_json(interpreter, cal) for name, cal in calibrations.items()}
+    report.details = lambda: {name: _calibration_json(interpreter, cal) for name, cal in calibrations.items()}
     return report
 
 

@@ -70,7 +70,7 @@ def transpose(p: Matrix) -> Matrix:
     return ((p0, p3, p6), (p1, p4, p7), (p2, p5, p8))
 
 
-@lru_cache(maxsize=4096)
+@lru_cache(maxsize=256)
 def abc_rotation(a: float, b: float, c: float) -> Matrix:
     """R = Rz(a) Ry(b) Rx(c) for KUKA's A, B, C in degrees, in closed form (and cached: poses repeat)."""
     ra, rb, rc = math.radians(a), math.radians(b), math.radians(c)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import math
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -142,8 +142,9 @@ class Report:
     executions: list[ExecutionRecord] = field(default_factory=list)
     halted: str | None = None  # "file:line" of a HALT, if one stopped the run
     tuples: dict[str, int] = field(default_factory=dict)
-    # Per mapping, for plots: its spec (JSON), s_ref, S as [x, s, execution, source] and the true curve (if known).
-    calibrations: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # Per mapping, for plots: its spec (JSON), s_ref, S as [x, s, execution, source] and the true curve (if known);
+    # made on demand (it is S again, as Python objects), by `details` if given.
+    details: Callable[[], dict[str, dict[str, Any]]] | None = field(default=None, repr=False)
     keep: int | None = None
     count: int = 0  # executions run
     failures: int = 0  # executions failed
@@ -168,6 +169,10 @@ class Report:
             if len(self._first_times) < CYCLE_TIMES:
                 self._first_times.append(record.cycle_time)
             self._last_times.append(record.cycle_time)
+
+    def calibrations(self) -> dict[str, dict[str, Any]]:
+        """Each mapping's spec, s_ref, S and true curve (for plots), made now."""
+        return self.details() if self.details is not None else {}
 
     def hit_rate(self, mapping: str) -> float | None:
         return self.summary(mapping).hit_rate
@@ -211,7 +216,7 @@ class Report:
                 "mappings": {name: asdict(self.summary(name)) for name in self.tuples},
             },
             "executions": [e.to_json() for e in self.executions],
-            "calibrations": self.calibrations,
+            "calibrations": self.calibrations(),
         }
 
     def write_json(self, path: str | Path) -> None:

@@ -1,0 +1,105 @@
+"""Throughput and memory: simulated executions of programs/pickup_rod.rp per second, and memory over a long run.
+
+Prints, measured in one run:
+
+* executions per second, single process, calibration store off (target
+  ≥ 2,000 on the reference machine), the median of three rounds after a
+  warm-up, for the project default and for the paper's ``ESTIMATOR linear``
+  (whose refit grows with |S|);
+* peak traced memory (``tracemalloc``) of runs of increasing length with the
+  store off and on, beside the bytes S itself holds: memory must not grow
+  with executions beyond S (the report keeps only its newest records, as the
+  CLI does without --report/--plot/--json).
+
+Usage: ``python benchmarks/throughput.py [--quick]``. Nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import gc
+import statistics
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from rplang.api import Loaded, load, run  # noqa: E402
+from rplang.backends.sim import SimBackend  # noqa: E402
+from rplang.report import Report  # noqa: E402
+from rplang.store import Store  # noqa: E402
+
+PROGRAM = ROOT / "programs" / "pickup_rod.rp"
+KEEP = 100  # records a long run keeps
+
+
+def loaded(estimator: str | None = None, seed: int = 1) -> Loaded:
+    result = load(PROGRAM, backend=SimBackend(seed=seed))
+    if estimator is not None:
+        program = result.program
+        mappings = {k: dataclasses.replace(v, estimator=estimator) for k, v in program.mappings.items()}
+        result = dataclasses.replace(result, program=dataclasses.replace(program, mappings=mappings))
+    return result
+
+
+def rate(executions: int, estimator: str | None) -> float:
+    run(loaded(estimator), 50, out=lambda _: None, keep=KEEP)  # warm-up: imports, caches
+    rounds = []
+    for seed in (1, 2, 3):
+        program = loaded(estimator, seed)
+        t0 = time.perf_counter()
+        run(program, executions, out=lambda _: None, keep=KEEP)
+        rounds.append(executions / (time.perf_counter() - t0))
+    return statistics.median(rounds)
+
+
+def memory(executions: int, store: bool) -> tuple[float, int]:
+    """Peak traced MiB of a run of ``executions``, and the bytes its S holds."""
+    gc.collect()
+    with tempfile.TemporaryDirectory() as folder:
+        program = loaded()
+        opened = Store(Path(folder) / "s.sqlite") if store else None
+        tracemalloc.start()
+        try:
+            report: Report = run(program, executions, out=lambda _: None, store=opened, keep=KEEP)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+            if opened is not None:
+                opened.close()
+    s_bytes = sum(29 * _capacity(n) for n in report.tuples.values())  # S's columns as allocated (they double)
+    return peak / 2**20, s_bytes
+
+
+def _capacity(n: int, start: int = 16) -> int:
+    capacity = start
+    while capacity < n:
+        capacity *= 2
+    return capacity
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer and shorter runs (CI)")
+    args = parser.parse_args()
+    n = 500 if args.quick else 3000
+    print(f"Throughput: programs/pickup_rod.rp on the simulator, store off, median of 3 rounds of {n:,}")
+    for label, estimator in (("default (isotonic, FORGET 0.97)", None), ("paper (ESTIMATOR linear)", "linear")):
+        print(f"  {label:<34} {rate(n, estimator):>8,.0f} executions/s   (target >= 2,000)")
+    lengths = [1_000, 3_000] if args.quick else [1_000, 10_000, 100_000]
+    print("\nPeak traced memory (tracemalloc; it slows the run) against S as allocated (29 B a tuple, doubling)")
+    print(f"  {'executions':>10} {'store':>6} {'peak MiB':>9} {'S MiB':>7} {'peak - S':>9}")
+    for store in (False, True):
+        for length in lengths:
+            peak, s_bytes = memory(length, store)
+            s_mib = s_bytes / 2**20
+            print(f"  {length:>10,} {'on' if store else 'off':>6} {peak:>9.1f} {s_mib:>7.2f} {peak - s_mib:>9.1f}")
+
+
+if __name__ == "__main__":
+    main()
