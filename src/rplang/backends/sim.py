@@ -60,28 +60,35 @@ from rplang.geometry import Matrix, Pose, matmul, rotation_z, transpose
 CONTACT_MM = 1.0
 #: Deeper than this into an object is a collision (mm).
 COLLISION_MM = 5.0
-_BLOCK = 512
+_BLOCK = 64  # an execution reads a sensor a few dozen times at most
 
 # Random streams, by purpose.
-_PLACEMENT, _NOISE, _SPREAD, _TIMING = range(4)
+_PLACEMENT, _NOISE, _SPREAD = range(3)
 
 
 class _Stream:
-    """Standard normals and uniforms drawn from a generator in blocks."""
+    """Standard normals and uniforms in blocks from a generator made on first use (seeding one costs ~15 µs,
+    and a stream is made per sensor and execution)."""
 
-    def __init__(self, rng: np.random.Generator) -> None:
-        self.rng = rng
+    def __init__(self, key: Sequence[int]) -> None:
+        self.key = key
+        self._rng: np.random.Generator | None = None
         self._normal: list[float] = []
         self._uniform: list[float] = []
 
+    def _generator(self) -> np.random.Generator:
+        if self._rng is None:
+            self._rng = np.random.default_rng(self.key)
+        return self._rng
+
     def normal(self) -> float:
         if not self._normal:
-            self._normal = self.rng.standard_normal(_BLOCK).tolist()
+            self._normal = self._generator().standard_normal(_BLOCK).tolist()
         return self._normal.pop()
 
     def uniform(self) -> float:
         if not self._uniform:
-            self._uniform = self.rng.random(_BLOCK).tolist()
+            self._uniform = self._generator().random(_BLOCK).tolist()
         return self._uniform.pop()
 
 
@@ -150,8 +157,9 @@ class SimBackend:
         before it but S, so 50 + 50 executions in two runs are the same as 100 in one."""
         n = self._execution
         for i, s in enumerate(self.cell.sensors.values()):
-            self._noise[s.name] = _Stream(self._rng(_NOISE, i, n))
-            self._timers[s.name] = _Clocked(s.update_period, _Stream(self._rng(_TIMING, i, n)), self._clock)
+            stream = _Stream((self.seed, _NOISE, i, n))  # a sensor's noise and its update phases
+            self._noise[s.name] = stream
+            self._timers[s.name] = _Clocked(s.update_period, stream, self._clock)
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
