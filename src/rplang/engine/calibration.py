@@ -212,7 +212,8 @@ class Calibration:
         except SessionError as error:
             self.session = None
             raise CalibrationError(str(error)) from None
-        self.stats.corrections += 1
+        if target != before:  # not a pause to read again
+            self.stats.corrections += 1
         return target - before, False
 
     def settle(self, signal: float, time: float) -> bool:

@@ -191,9 +191,9 @@ def _isotonic_knots(
 ) -> tuple[FloatArray, FloatArray]:
     from scipy.optimize import isotonic_regression
 
-    xs = np.append(x, 0.0)
-    ss = np.append(s, 0.0)
-    w = np.append(weights, REFERENCE_WEIGHT)
+    xs = np.concatenate((x, _ROOT))
+    ss = np.concatenate((s, _ROOT))
+    w = np.concatenate((weights, _ROOT_WEIGHT))
     # The direction: the sign of the least-squares slope through the root, else the initial slope's.
     trend = float(np.dot(w * xs, ss))
     increasing = trend > 0 if trend != 0 else initial_slope > 0
@@ -201,17 +201,22 @@ def _isotonic_knots(
     xs, ss, w = xs[order], ss[order], w[order]
     fitted = isotonic_regression(ss, weights=w, increasing=increasing).x
     # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
-    starts = np.flatnonzero(np.r_[True, np.abs(np.diff(fitted)) > KNOT_RESOLUTION])
+    starts = np.flatnonzero(np.concatenate((_TRUE, np.abs(np.diff(fitted)) > KNOT_RESOLUTION)))
     wsum = np.add.reduceat(w, starts)
     xk = np.add.reduceat(w * xs, starts) / wsum
     sk = fitted[starts]
-    keep = np.r_[True, np.diff(xk) > KNOT_RESOLUTION]  # blocks at one offset (ties in x) pool
+    keep = np.concatenate((_TRUE, np.diff(xk) > KNOT_RESOLUTION))  # blocks at one offset (ties in x) pool
     if not keep.all():
         groups = np.cumsum(keep) - 1
         wg = np.bincount(groups, weights=wsum)
         xk = np.bincount(groups, weights=wsum * xk) / wg
         sk = np.bincount(groups, weights=wsum * sk) / wg
     return xk, sk
+
+
+_ROOT = np.zeros(1)
+_ROOT_WEIGHT = np.full(1, REFERENCE_WEIGHT)
+_TRUE = np.ones(1, dtype=bool)
 
 
 def _segment(ts: FloatArray, t: float) -> int:

@@ -22,9 +22,11 @@ noise needs and the paper does not have:
   and take Illinois (modified regula falsi) steps, which stay inside it and
   are still superlinear; a bracket that collapses while the signal is still
   outside the SNR was built on a misread (a spike) and is dropped;
-* every correction is clamped to RANGE; more than MAXCORRECTIONS motions, a
-  non-finite reading or a stalled step raise :class:`SessionError`, and a
-  session that ends in an error yields no tuple.
+* every correction is clamped to RANGE; a step that cannot move (a RANGE
+  limit) first stays put to read again — one spike can fake a slope that
+  points out of RANGE — and only then, like more than MAXCORRECTIONS motions
+  or a non-finite reading, raises :class:`SessionError`; a session that ends
+  in an error yields no tuple.
 
 Several readings at one correction (say getCorrection's and atReference's)
 are averaged. The session is a small stateful object because one evaluation
@@ -70,6 +72,7 @@ class CorrectionSession:
     readings: list[_Reading] = field(default_factory=list)
     done: bool = False
     _bracket: tuple[tuple[float, float], tuple[float, float]] | None = None
+    _held: bool = False  # the last step stayed put to read again
 
     @property
     def motions(self) -> int:
@@ -111,10 +114,16 @@ class CorrectionSession:
             current = self.readings[-1]
             c = min(high, max(low, current.correction - current.signal * self.estimate.inverse_slope(current.signal)))
         if abs(c - self.correction) < 1e-9:
+            if not self._held:
+                # One reading (a spike) can fake a slope that points out of RANGE: stay, read again here (the
+                # readings at one correction are averaged), and only then give up.
+                self._held = True
+                return self.correction
             raise SessionError(
                 f"{self.name}: the correction is stuck at {c:g} (the RANGE limit?) while the signal "
                 f"is still {self.readings[-1].signal:g} away from the reference"
             )
+        self._held = False
         self.readings.append(_Reading(c))
         return c
 
