@@ -4,9 +4,10 @@ Prints, measured side by side in one run:
 
 * the time to parse and check a generated 1,000-line program (target: under
   100 ms on the reference machine), and the lines per second;
-* the whole-process time of ``rp check programs/pickup_rod.rp`` against
-  ``python -c pass`` (target: within 0.3 s of it), as medians of
-  interleaved runs.
+* the whole-process time of ``rp check programs/pickup_rod.rp`` (target:
+  within 0.3 s of ``python -c pass``) and of ``rp run … -n 1`` (which
+  imports numpy and SciPy for its first fit), against ``python -c pass``, as
+  medians of interleaved runs.
 
 Usage: ``python benchmarks/parse.py [--quick]``. Nothing is asserted: the
 figures go into benchmarks/README.md.
@@ -72,17 +73,32 @@ def time_parse_check(source: str, repeats: int) -> float:
     return statistics.median(samples)
 
 
-def time_processes(repeats: int) -> tuple[float, float]:
-    rp = [sys.executable, "-m", "rplang", "check", str(ROOT / "programs" / "pickup_rod.rp")]
-    bare = [sys.executable, "-c", "pass"]
-    subprocess.run(rp, check=True, capture_output=True)  # warm the disk cache and lark's table cache
-    rp_times, bare_times = [], []
+def time_processes(repeats: int) -> dict[str, float]:
+    """Median whole-process times (s) of python -c pass, rp check and rp run -n 1, interleaved."""
+    program = str(ROOT / "programs" / "pickup_rod.rp")
+    commands = {
+        "python -c pass": [sys.executable, "-c", "pass"],
+        "rp check programs/pickup_rod.rp": [sys.executable, "-m", "rplang", "check", program],
+        "rp run programs/pickup_rod.rp -n 1 --no-store": [
+            sys.executable,
+            "-m",
+            "rplang",
+            "run",
+            program,
+            "-n",
+            "1",
+            "--no-store",
+        ],
+    }
+    for command in commands.values():
+        subprocess.run(command, check=True, capture_output=True)  # warm the disk cache and lark's table cache
+    times: dict[str, list[float]] = {name: [] for name in commands}
     for _ in range(repeats):
-        for command, bucket in ((bare, bare_times), (rp, rp_times)):
+        for name, command in commands.items():
             start = time.perf_counter()
             subprocess.run(command, check=True, capture_output=True)
-            bucket.append(time.perf_counter() - start)
-    return statistics.median(rp_times), statistics.median(bare_times)
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(bucket) for name, bucket in times.items()}
 
 
 def main() -> None:
@@ -99,11 +115,12 @@ def main() -> None:
         f"({lines / seconds:,.0f} lines/s; target < 100 ms)"
     )
 
-    rp_s, bare_s = time_processes(repeats)
-    print(
-        f"rp check programs/pickup_rod.rp: {rp_s * 1000:.0f} ms; python -c pass: {bare_s * 1000:.0f} ms; "
-        f"difference {1000 * (rp_s - bare_s):.0f} ms (target < 300 ms), ratio {rp_s / bare_s:.1f}x"
-    )
+    medians = time_processes(repeats)
+    bare = medians.pop("python -c pass")
+    print(f"start-up, whole processes (median of {repeats}): python -c pass {bare * 1000:.0f} ms")
+    for name, seconds in medians.items():
+        target = " (target < 300 ms)" if "check" in name else ""
+        print(f"  {name}: {seconds * 1000:.0f} ms, {1000 * (seconds - bare):.0f} ms more{target}")
 
 
 if __name__ == "__main__":
