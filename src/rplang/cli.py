@@ -59,7 +59,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("file", metavar="FILE", help="the .rp program")
     run.add_argument("-n", "--executions", type=_positive, default=1, metavar="N", help="executions to run (default 1)")
-    run.add_argument("--seed", type=int, default=None, help="random seed for the backend")
+    run.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0): same seed, same run")
     run.add_argument("--entry", default=None, metavar="NAME", help="the PROGRAM to run (default: the first)")
     run.add_argument("--backend", default=None, help="backend name (default: sim, the simulator)")
     run.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
@@ -251,7 +251,7 @@ def _run(args: argparse.Namespace) -> int:
             before = store.last_execution() if store is not None else 0
             report = run(
                 loaded, args.executions, stop_on_error=args.stop_on_error, store=store, warn=_warn,
-                out=out, on_execution=tick, tracer=tracer, **kwargs,
+                out=out, on_execution=tick, tracer=tracer, keep=_keep(args), **kwargs,
             )  # fmt: skip
             where = _store_line(store, before) if store is not None else "  calibration: in memory only (--no-store)"
         if args.report:
@@ -342,6 +342,11 @@ def _plot_command(args: argparse.Namespace) -> int:
     for path in _plot(data, args.output):
         print(path)
     return EX_OK
+
+
+def _keep(args: argparse.Namespace) -> int | None:
+    """Every execution's record when a report, plots or JSON need them; else only the newest (flat memory)."""
+    return None if (args.report or args.plot or args.json) else 100
 
 
 def _warn(message: str) -> None:
