@@ -153,11 +153,11 @@ class SimBackend:
         return np.random.default_rng([self.seed, purpose, index, execution])
 
     def _streams(self) -> None:
-        """Noise and update phases drawn afresh from (seed, sensor, execution): an execution depends on nothing
-        before it but S, so 50 + 50 executions in two runs are the same as 100 in one."""
-        n = self._execution
-        for i, s in enumerate(self.cell.sensors.values()):
-            stream = _Stream((self.seed, _NOISE, i, n))  # a sensor's noise and its update phases
+        """Noise and update phases drawn afresh from (seed, execution): an execution depends on nothing before
+        it but S, so 50 + 50 executions in two runs are the same as 100 in one. One stream serves every sensor
+        of the execution (seeding a generator costs more than an execution's draws)."""
+        stream = _Stream((self.seed, _NOISE, self._execution))
+        for s in self.cell.sensors.values():
             self._noise[s.name] = stream
             self._timers[s.name] = _Clocked(s.update_period, stream, self._clock)
 
