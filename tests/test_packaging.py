@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.skipif(not (ROOT / "pyproject.toml").is_file(), reason="needs the source checkout")
-def test_wheel_contains_the_grammar(tmp_path: Path) -> None:
+def test_wheel_contains_the_grammar_the_paper_cell_and_the_plugin(tmp_path: Path) -> None:
     pytest.importorskip("hatchling")
     pip = [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation"]
     subprocess.run(
@@ -24,8 +24,12 @@ def test_wheel_contains_the_grammar(tmp_path: Path) -> None:
     (wheel,) = tmp_path.glob("rplang-*.whl")
     with zipfile.ZipFile(wheel) as archive:
         shipped = archive.read("rplang/grammar/rp.lark").decode()
+        cell = archive.read("rplang/cells/paper.cell.toml").decode()
+        entry_points = next(archive.read(n).decode() for n in archive.namelist() if n.endswith("entry_points.txt"))
         names = archive.namelist()
     assert shipped == (ROOT / "grammar" / "rp.lark").read_text()
+    assert cell == (ROOT / "programs" / "pickup_rod.cell.toml").read_text()
+    assert "[pytest11]" in entry_points and "rplang = rplang.testing" in entry_points
     assert "rplang/py.typed" in names
 
 
