@@ -19,7 +19,6 @@ from rplang import backends
 from rplang.backends.base import Backend
 from rplang.builtins import Builtin, EngineBinding, registry
 from rplang.checker import Program, check
-from rplang.engine.calibration import Calibration
 from rplang.engine.spec import spec_to_json
 from rplang.errors import ProgramError, Span, UsageError
 from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter
@@ -28,6 +27,7 @@ from rplang.report import ExecutionRecord, Report
 from rplang.store import Store
 
 if TYPE_CHECKING:
+    from rplang.engine.calibration import Calibration
     from rplang.trace import Tracer
 
 

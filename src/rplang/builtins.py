@@ -19,11 +19,12 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 from rplang.backends.base import Backend, BackendError
-from rplang.engine.calibration import Calibration, CalibrationError
+from rplang.engine.errors import CalibrationError
 from rplang.geometry import Pose
 from rplang.values import ANY, BOOL, MAPPING, NONE, NUMBER, POSE, STRING, MappingValue, Value
 
 if TYPE_CHECKING:
+    from rplang.engine.calibration import Calibration
     from rplang.store import Store
 
 #: Readings averaged to measure a reference signal s_ref.
@@ -97,6 +98,8 @@ class EngineBinding:
     def calibration(self, mapping: MappingValue) -> Calibration:
         cal = self.calibrations.get(mapping.name)
         if cal is None:
+            from rplang.engine.calibration import Calibration  # numpy and the fit: only when a program runs
+
             cal = self.calibrations[mapping.name] = Calibration(mapping.spec)
             if self.store is not None:
                 self._restore(cal)

@@ -10,16 +10,17 @@ counts.
 
 from __future__ import annotations
 
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
-import numpy as np
-import numpy.typing as npt
+if TYPE_CHECKING:  # numpy only where arrays are used: the simulator reads one value at a time
+    import numpy as np
+    import numpy.typing as npt
 
 #: The GP2D12's valid range (cm).
 GP2D12_RANGE_CM = (10.0, 80.0)
 
 
-Distances = TypeVar("Distances", float, npt.NDArray[np.float64])
+Distances = TypeVar("Distances", float, "npt.NDArray[np.float64]")
 
 
 def gp2d12(d_cm: Distances) -> Distances:
@@ -29,6 +30,8 @@ def gp2d12(d_cm: Distances) -> Distances:
 
 def adc_counts(volts: npt.ArrayLike, bits: int = 10, reference: float = 5.0) -> npt.NDArray[np.float64]:
     """An ideal ADC's reading of ``volts`` (rounded, clipped to 0 … 2^bits − 1)."""
+    import numpy as np
+
     top = 2**bits - 1
     counts: npt.NDArray[np.float64] = np.clip(np.rint(np.asarray(volts, dtype=float) / reference * top), 0, top)
     return counts

@@ -40,8 +40,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from rplang.backends.base import ActionInfo, ActionValue, BackendError, SensorInfo
 from rplang.backends.cell import (
@@ -55,6 +54,9 @@ from rplang.backends.cell import (
 )
 from rplang.backends.characteristics import gp2d12
 from rplang.geometry import Matrix, Pose, matmul, rotation_z, transpose
+
+if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, not to check a program
+    import numpy as np
 
 #: Above the top face by at most this, the tool touches it (mm).
 CONTACT_MM = 1.0
@@ -78,6 +80,8 @@ class _Stream:
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
+            import numpy as np
+
             self._rng = np.random.default_rng(self.key)
         return self._rng
 
@@ -104,18 +108,33 @@ class _Body:
 
 
 class _Clocked:
-    """A sensor's update schedule: readings are taken at update instants."""
+    """A sensor's update schedule: readings are taken at update instants.
 
-    def __init__(self, period: tuple[float, float], timing: _Stream, now: float = 0.0) -> None:
+    The first update's phase is drawn on the first reading, for every sensor
+    sharing the stream at once and in their order, so that nothing is drawn
+    (and numpy not even imported) to merely check a program.
+    """
+
+    def __init__(self, period: tuple[float, float], timing: _Stream, now: float, peers: list[_Clocked]) -> None:
         self.mean, self.spread = period
         self.timing = timing
-        self.next = now + self._period() * timing.uniform()
+        self.start = now
+        self.next: float | None = None
+        self.peers = peers  # the clocks sharing the stream, in sensor order (this one among them)
+        peers.append(self)
 
     def _period(self) -> float:
         return self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0)
 
+    def _phase(self) -> None:
+        self.next = self.start + self._period() * self.timing.uniform()
+
     def wait(self, now: float) -> float:
         """The time of the first update after ``now``."""
+        if self.next is None:
+            for clock in self.peers:
+                clock._phase()
+        assert self.next is not None
         if self.next <= now:
             self.next = now + self._period() * self.timing.uniform()  # phase after a long pause
         at = self.next
@@ -138,11 +157,7 @@ class SimBackend:
         self._pose = self.cell.home
         self._execution = 0
         self.stopped = False
-        self._unit: dict[str, tuple[float, float]] = {}  # each distance sensor's own (gain, offset V)
-        for i, s in enumerate(self.cell.sensors.values()):
-            if isinstance(s, DistanceSensor):
-                u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
-                self._unit[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
+        self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._noise: dict[str, _Stream] = {}
         self._timers: dict[str, _Clocked] = {}
         self._streams()
@@ -150,16 +165,32 @@ class SimBackend:
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
+        import numpy as np
+
         return np.random.default_rng([self.seed, purpose, index, execution])
+
+    @property
+    def _unit(self) -> dict[str, tuple[float, float]]:
+        """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` on first use."""
+        if self._units is None:
+            import numpy as np
+
+            self._units = {}
+            for i, s in enumerate(self.cell.sensors.values()):
+                if isinstance(s, DistanceSensor):
+                    u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
+                    self._units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
+        return self._units
 
     def _streams(self) -> None:
         """Noise and update phases drawn afresh from (seed, execution): an execution depends on nothing before
         it but S, so 50 + 50 executions in two runs are the same as 100 in one. One stream serves every sensor
         of the execution (seeding a generator costs more than an execution's draws)."""
         stream = _Stream((self.seed, _NOISE, self._execution))
+        peers: list[_Clocked] = []
         for s in self.cell.sensors.values():
             self._noise[s.name] = stream
-            self._timers[s.name] = _Clocked(s.update_period, stream, self._clock)
+            self._timers[s.name] = _Clocked(s.update_period, stream, self._clock, peers)
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
@@ -183,11 +214,11 @@ class SimBackend:
         self._place(nominal=False)
 
     def _place(self, nominal: bool) -> None:
-        rng = self._rng(_PLACEMENT, self._execution)
+        rng = None if nominal else self._rng(_PLACEMENT, self._execution)
         self._bodies = {}
         for name, spec in self.cell.objects.items():
             offset = {k: 0.0 for k in ("x", "y", "z", "a")}
-            if not nominal:
+            if rng is not None:
                 for k, dist in spec.offsets.items():
                     offset[k] = float(
                         rng.uniform(dist.a, dist.b) if dist.kind == "uniform" else rng.normal(dist.a, dist.b)

@@ -26,6 +26,7 @@ import numpy as np
 
 from rplang.engine.changefn import Estimate, fit
 from rplang.engine.dataset import DataSet, DataTuple
+from rplang.engine.errors import CalibrationError
 from rplang.engine.secant import CorrectionSession, SessionError
 from rplang.engine.spec import MappingSpec
 
@@ -39,10 +40,6 @@ FORGOTTEN = 1e-6
 TRACK_MEMORY = 16.0
 TRACK_AFTER = 40
 TRACK_THRESHOLD = 0.35
-
-
-class CalibrationError(Exception):
-    """The engine cannot do what was asked (update before getCorrection, no convergence, ...)."""
 
 
 @dataclass(slots=True)
