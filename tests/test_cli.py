@@ -261,3 +261,12 @@ def test_trace_shows_statements_readings_and_decisions(tmp_path: Path) -> None:
     assert {"reference", "estimate", "update", "correction", "at_reference"} <= decisions
     statement = next(e for e in events if e["event"] == "statement")
     assert statement["file"].endswith("pickup_rod.rp") and statement["line"] == 36 and len(statement["pose"]) == 6
+
+
+def test_a_long_failing_run_counts_all_its_executions(tmp_path: Path) -> None:
+    far = tmp_path / "far.rp"
+    far.write_text("PROGRAM reach() {\n  MOVE HERE + {x: 5000};\n}\n")
+    result = rp("run", str(far), "-n", "250", "--no-store")  # more executions than the summary keeps records of
+    assert result.returncode == 70
+    assert "rp: execution 1 of 250 failed:" in result.stderr
+    assert "250 executions failed" in result.stdout

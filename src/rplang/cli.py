@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from rplang import __version__
-from rplang.errors import EX_OK, EX_SOFTWARE, ConfigError, RpError, UsageError, format_diagnostic
+from rplang.errors import EX_OK, EX_SOFTWARE, ConfigError, RpError, UsageError, format_error
 from rplang.report import SCHEMA
 
 if TYPE_CHECKING:
@@ -194,22 +194,10 @@ def _positive(text: str) -> int:
 
 
 def _report(error: RpError, sources: dict[str, str]) -> None:
-    for item in error.diagnostics():
-        source = _source(item.span.file, sources) if item.span else None
-        print(format_diagnostic(item, source), file=sys.stderr)
+    print(format_error(error, sources), file=sys.stderr)
     count = len(error.diagnostics())
     if count > 1:
         print(f"{count} errors", file=sys.stderr)
-
-
-def _source(file: str, sources: dict[str, str]) -> str | None:
-    """The text of ``file`` for a caret: the program's, or another file's (a cell file) read now."""
-    if file not in sources:
-        try:
-            sources[file] = Path(file).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
-            return None
-    return sources[file]
 
 
 def _backend(name: str | None, program: str, cell: str | None, seed: int | None = None) -> Backend:
@@ -275,7 +263,7 @@ def _run(args: argparse.Namespace) -> int:
     if report.failed:
         first = report.failed[0]
         if first.failure is not None:
-            print(f"rp: execution {first.number} of {len(report.executions)} failed:", file=sys.stderr)
+            print(f"rp: execution {first.number} of {report.count} failed:", file=sys.stderr)
             _report(first.failure, sources)
         return EX_SOFTWARE
     return EX_OK

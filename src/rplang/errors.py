@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 EX_OK = 0
 EX_USAGE = 64
@@ -126,3 +127,26 @@ def format_diagnostic(error: RpError, source: str | None = None) -> str:
     width = max(1, min(width, max(1, len(text) - span.column + 1)))
     caret = " " * (span.column - 1) + "^" * width
     return f"{head}\n {number} | {text}\n {gutter} | {caret}"
+
+
+def format_error(error: RpError, sources: dict[str, str] | None = None) -> str:
+    """Every diagnostic of ``error``, formatted with its line and caret.
+
+    ``sources`` maps file names to their text; a file not in it (a cell file,
+    a routine in another file) is read now, and remembered there.
+    """
+    known = sources if sources is not None else {}
+    parts = []
+    for item in error.diagnostics():
+        source = _source(item.span.file, known) if item.span else None
+        parts.append(format_diagnostic(item, source))
+    return "\n".join(parts)
+
+
+def _source(file: str, sources: dict[str, str]) -> str | None:
+    if file not in sources:
+        try:
+            sources[file] = Path(file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+    return sources[file]

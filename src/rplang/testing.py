@@ -161,7 +161,7 @@ class RpTester:
         report = _guard(lambda: run(loaded, executions, out=sink, store=store), loaded)
         failure = report.failed[0].failure if report.failed else None
         if errors == "fail" and failure is not None:
-            head = f"execution {report.failed[0].number} of {len(report.executions)} failed:"
+            head = f"execution {report.failed[0].number} of {report.count} failed:"
             pytest.fail(f"{head}\n{_describe(failure, loaded)}", pytrace=False)
         return report
 
@@ -178,21 +178,9 @@ def _guard(action: Callable[[], T], loaded: Loaded | None = None) -> T:
 
 
 def _describe(error: RpError, loaded: Loaded | None) -> str:
-    from rplang.errors import format_diagnostic
+    from rplang.errors import format_error
 
-    parts = []
-    for item in error.diagnostics():
-        source = None
-        if item.span is not None:
-            if loaded is not None and item.span.file == loaded.program.file:
-                source = loaded.source
-            else:
-                try:
-                    source = Path(item.span.file).read_text(encoding="utf-8")
-                except (OSError, UnicodeDecodeError):
-                    source = None
-        parts.append(format_diagnostic(item, source))
-    return "\n".join(parts)
+    return format_error(error, {loaded.program.file: loaded.source} if loaded is not None else None)
 
 
 @pytest.fixture
