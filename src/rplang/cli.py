@@ -24,7 +24,7 @@ from rplang.report import SCHEMA
 if TYPE_CHECKING:
     from rplang.backends.base import Backend
     from rplang.engine.spec import MappingSpec
-    from rplang.report import ExecutionRecord, Report
+    from rplang.report import ExecutionRecord
     from rplang.store import Store
     from rplang.trace import Tracer
 
@@ -242,15 +242,17 @@ def _run(args: argparse.Namespace) -> int:
                 out=out, on_execution=tick, tracer=tracer, keep=_keep(args), **kwargs,
             )  # fmt: skip
             where = _store_line(store, before) if store is not None else "  calibration: in memory only (--no-store)"
+        # The JSON form samples the true curves and copies S: made once, for all that need it.
+        data = report.to_json() if (args.report or args.plot or args.json) else None
         if args.report:
-            _write_report(report, args.report)
+            _write_report(data, args.report)
         if args.plot:
-            plotted = _plot(report.to_json(), args.plot)
+            plotted = _plot(data, args.plot)
     except RpError as error:
         _report(error, sources)
         return error.exit_code
     if args.json:
-        json.dump(report.to_json(), sys.stdout, indent=1, allow_nan=False)
+        json.dump(data, sys.stdout, indent=1, allow_nan=False)
         print()
     elif not args.quiet:
         from rplang.report import format_summary
@@ -309,9 +311,10 @@ def _tracer(args: argparse.Namespace, sources: dict[str, str]) -> Iterator[Trace
         yield Tracer(sys.stderr if args.trace else None, jsonl, sources)
 
 
-def _plot(data: dict[str, Any], folder: str) -> list[Path]:
+def _plot(data: dict[str, Any] | None, folder: str) -> list[Path]:
     from rplang.plot import plot_report
 
+    assert data is not None
     try:
         return plot_report(data, folder)
     except OSError as error:
@@ -362,9 +365,12 @@ def _store_line(store: Store, before: int) -> str:
     return f"{where} (continued after execution {before})" if before else f"{where} (new calibration)"
 
 
-def _write_report(report: Report, path: str) -> None:
+def _write_report(data: dict[str, Any] | None, path: str) -> None:
+    from rplang.report import write_json
+
+    assert data is not None
     try:
-        report.write_json(path)
+        write_json(data, path)
     except OSError as error:
         raise UsageError(f"cannot write the report to '{path}': {error.strerror or error}") from None
 

@@ -220,7 +220,12 @@ class Report:
         }
 
     def write_json(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_json(), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        write_json(self.to_json(), path)
+
+
+def write_json(data: dict[str, Any], path: str | Path) -> None:
+    """A report's JSON form (``Report.to_json()``) to ``path``."""
+    Path(path).write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
 
 
 def _mean(values: Iterable[float]) -> float | None:
