@@ -25,6 +25,7 @@ from rplang.values import ANY, BOOL, MAPPING, NONE, NUMBER, POSE, STRING, Mappin
 
 if TYPE_CHECKING:
     from rplang.engine.calibration import Calibration
+    from rplang.engine.spec import MappingSpec
     from rplang.store import Store
 
 #: Readings averaged to measure a reference signal s_ref.
@@ -66,6 +67,12 @@ class Builtin:
 
 
 # ---- the engine, bound to a backend ------------------------------------------------
+
+
+def reference_signal(backend: Backend, spec: MappingSpec) -> float:
+    """s_ref of a mapping: the backend presents the object at the reference; its signal, averaged."""
+    readings = backend.measure_reference(spec.sensors.sensors, REFERENCE_SAMPLES)
+    return sum(k * readings[name] for name, k in spec.sensors.terms)
 
 
 class EngineBinding:
@@ -121,9 +128,7 @@ class EngineBinding:
 
     def measure_reference(self, cal: Calibration) -> None:
         """s_ref: the signal with the object at the reference, averaged."""
-        readings = self.backend.measure_reference(cal.spec.sensors.sensors, REFERENCE_SAMPLES)
-        s_ref = sum(k * readings[name] for name, k in cal.spec.sensors.terms)
-        self._set_reference(cal, s_ref)
+        self._set_reference(cal, reference_signal(self.backend, cal.spec))
 
     def _set_reference(self, cal: Calibration, s_ref: float) -> None:
         cal.set_reference(s_ref, self.time())

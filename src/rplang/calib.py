@@ -23,10 +23,9 @@ import json
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from rplang.engine.changefn import fit
-from rplang.engine.spec import spec_from_json, spec_to_json
+from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
 from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
 from rplang.store import Store, StoredMapping
@@ -205,7 +204,7 @@ def reset_lines(store: Store, name: str) -> list[str]:
     return [f"{name}: archived in {store.path}; the next run calibrates it afresh"]
 
 
-def reref_lines(store: Store, name: str, measure: Callable[[Any], float]) -> list[str]:
+def reref_lines(store: Store, name: str, measure: Callable[[MappingSpec], float]) -> list[str]:
     """Measure s_ref anew with ``measure(spec)`` (the CLI binds it to a backend)."""
     m = _mapping(store, name)
     s_ref = measure(m.spec)

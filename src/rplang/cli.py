@@ -23,7 +23,6 @@ from rplang.report import SCHEMA
 
 if TYPE_CHECKING:
     from rplang.backends.base import Backend
-    from rplang.engine.spec import MappingSpec
     from rplang.report import ExecutionRecord
     from rplang.store import Store
     from rplang.trace import Tracer
@@ -168,17 +167,12 @@ def _calib(args: argparse.Namespace) -> int:
 def _reref(args: argparse.Namespace) -> int:
     from rplang import calib
     from rplang.api import load
-    from rplang.builtins import REFERENCE_SAMPLES
+    from rplang.builtins import reference_signal
 
     backend = _backend(args.backend, args.target, args.cell, args.seed)
-    loaded = load(args.target, backend=backend)  # checks the program, and that its sensors exist
-
-    def measure(spec: MappingSpec) -> float:
-        readings = loaded.backend.measure_reference(spec.sensors.sensors, REFERENCE_SAMPLES)
-        return sum(k * readings[name] for name, k in spec.sensors.terms)
-
+    load(args.target, backend=backend)  # checks the program, and that its sensors exist
     with calib.open_store(args.store or args.target) as store:
-        for line in calib.reref_lines(store, args.mapping, measure):
+        for line in calib.reref_lines(store, args.mapping, lambda spec: reference_signal(backend, spec)):
             print(line)
     return EX_OK
 

@@ -29,10 +29,10 @@ from rplang.checker import Program
 from rplang.errors import RpError, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.report import ExecutionRecord, MappingRecord, Report
+from rplang.values import MappingValue, Value, numbers_equal, show, type_name
 
 if TYPE_CHECKING:
     from rplang.trace import Tracer
-from rplang.values import MappingValue, Value, numbers_equal, show, type_name
 
 DEFAULT_MAX_STEPS = 1_000_000
 MAX_CALL_DEPTH = 200
