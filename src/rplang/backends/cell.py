@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from rplang.backends.characteristics import GP2D12_VALID_MM
 from rplang.errors import ConfigError, Span
 from rplang.geometry import Pose
 from rplang.resources import data_path
@@ -437,13 +438,13 @@ def _characteristic(r: _Reader, node: object, path: str) -> Characteristic:
     if isinstance(node, str):
         if node != "gp2d12":
             raise r.fail(path, '"gp2d12", or a table {linear = ...} or {table = ...}', node)
-        return Characteristic("gp2d12", (100.0, 800.0))
+        return Characteristic("gp2d12", GP2D12_VALID_MM)
     t = r.table(node, path, (), ("gp2d12", "linear", "table", "valid"))
     kinds = [k for k in CHARACTERISTICS if k in t]
     if len(kinds) != 1:
         raise r.fail(path, "exactly one of gp2d12, linear, table", show=False)
     kind = kinds[0]
-    default_valid = [100.0, 800.0] if kind == "gp2d12" else None
+    default_valid = list(GP2D12_VALID_MM) if kind == "gp2d12" else None
     if "valid" not in t and default_valid is None:
         raise ConfigError(f"{r.file}: {path}.valid: missing (required for a {kind} characteristic)")
     valid = r.interval(t.get("valid", default_valid), f"{path}.valid", "mm")

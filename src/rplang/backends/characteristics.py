@@ -16,8 +16,8 @@ if TYPE_CHECKING:  # numpy only where arrays are used: the simulator reads one v
     import numpy as np
     import numpy.typing as npt
 
-#: The GP2D12's valid range (cm).
-GP2D12_RANGE_CM = (10.0, 80.0)
+#: The GP2D12's valid range (mm): 10-80 cm.
+GP2D12_VALID_MM = (100.0, 800.0)
 
 
 Distances = TypeVar("Distances", float, "npt.NDArray[np.float64]")

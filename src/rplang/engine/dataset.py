@@ -79,12 +79,6 @@ class DataSet:
             raise IndexError(i)
         return DataTuple(*self.row(i % self._n))
 
-    @property
-    def nbytes(self) -> int:
-        """Bytes held per stored tuple times |S| (excluding unused capacity)."""
-        per_tuple = sum(a.itemsize for a in (self._x, self._s, self._t, self._execution, self._source))
-        return per_tuple * self._n
-
     def append(self, x: float, s: float, time: float, source: str, execution: int) -> None:
         """Record one tuple. ``x`` and ``s`` must be finite."""
         if not (np.isfinite(x) and np.isfinite(s)):
