@@ -237,6 +237,7 @@ class MappingRow:
     values: tuple[RowValue, ...]
     span: Span
     key_span: Span
+    groups: tuple[int, ...] = ()  # where each value group after a comma starts (an n-D mapping's rows)
 
 
 @dataclass(frozen=True, slots=True)

@@ -46,7 +46,7 @@ class _CorrectionReading:
     """Case 2: a mapping's newest reading, where it was taken, and which of getCorrection/atReference used it."""
 
     pose: Pose
-    signal: float
+    signal: Any  # float; an n-D mapping's: one per sensor expression
     number: int
     askers: set[str]
 
@@ -120,6 +120,22 @@ def reference_failed(name: str, why: str) -> str:
     )
 
 
+def reference_given(name: str) -> str:
+    """What to say when reference(name) meets a REFERENCE row that gives s_ref as a number."""
+    return (
+        f"reference({name}): the REFERENCE row of {name} gives s_ref as a number; "
+        "remove the number to measure s_ref here, or this call to keep the number"
+    )
+
+
+def reference_unread(name: str, error: BackendError) -> str:
+    """What to say when reference(name) cannot read the sensors."""
+    return (
+        f"reference({name}) could not read the sensors: {error}. Call it where the sensors see the object at "
+        "its reference"
+    )
+
+
 def _world_delta(start: Pose, end: Pose) -> list[float]:
     """The displacement from ``start`` to ``end`` in the world (mm), for the trace."""
     return [end.x - start.x, end.y - start.y, end.z - start.z]
@@ -169,6 +185,9 @@ class Calibrations:
         self._correction_reading: dict[str, _CorrectionReading] = {}  # Case 2: each mapping's newest reading
         self._readings_taken = 0
         self.execution: int | None = None  # the execution running (start_execution)
+        from rplang.ndcalibrations import NdCalibrations  # it builds on this module
+
+        self.nd = NdCalibrations(self)  # the n-D mappings (issue 17): every call on one goes there
         # The calibration clock continues across runs: a backend whose clock restarts at 0 (the simulator)
         # is set to the store's last time where it can be (then times add up as in one run, bit for bit), else
         # shifted past it; one on wall-clock time is neither.
@@ -182,12 +201,22 @@ class Calibrations:
         """The calibration clock (s): the backend's, continued across runs with a store."""
         return self.backend.time() + self.time_offset
 
+    @property
+    def truth_backend(self) -> GroundTruth | None:
+        """The backend, where it knows the objects' true offsets (reports only)."""
+        return self._truth
+
     def calibration(self, mapping: MappingValue) -> Calibration:
         """The mapping's calibration, made (and restored from the store) on first use, s_ref obtained.
 
         s_ref is, in this order: the REFERENCE row's number; the store's; else measured now, at the
         mapping's first use, with the backend presenting the object at its reference.
         """
+        if mapping.spec.is_nd:
+            raise CalibrationUseError(
+                f"{mapping.name} is an n-D mapping with {len(mapping.spec.signals)} signals: signal() is for "
+                "1-D mappings (getCorrection, update and atReference take n-D ones)"
+            )
         cal = self._made(mapping)
         if cal.s_ref is None:
             self.measure_reference(cal)
@@ -268,14 +297,17 @@ class Calibrations:
         self.execution = number  # a calibration made later in this execution starts it too
         for cal in self.calibrations.values():
             cal.start_execution(number)
+        self.nd.start_execution(number)
 
     def records(self) -> dict[str, ExecutionStats]:
         """What the execution that just ended did with each mapping (the engine's own records, not copies)."""
-        return {name: cal.stats for name, cal in self.calibrations.items()}
+        records = {name: cal.stats for name, cal in self.calibrations.items()}
+        return records | {name: cal.stats for name, cal in self.nd.calibrations.items()}
 
     def sizes(self) -> dict[str, int]:
         """|S| of each mapping."""
-        return {name: len(cal.data) for name, cal in self.calibrations.items()}
+        sizes = {name: len(cal.data) for name, cal in self.calibrations.items()}
+        return sizes | {name: len(cal.data) for name, cal in self.nd.calibrations.items()}
 
     def raw(self, cal: Calibration, samples: int) -> float:
         """The mapping's sensor combination, read now ``samples`` times and averaged (:func:`trimmed_mean`)."""
@@ -301,14 +333,19 @@ class Calibrations:
         Returns the signal and the reading's number (the session sees each
         reading once).
         """
+        signal, number = self.shared_reading(cal.spec.name, asker, lambda: self.signal(cal))
+        return float(signal), number
+
+    def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]:
+        """:meth:`correction_signal` for mapping ``name`` whose signal ``read`` reads (an n-D one: a vector)."""
         pose = self.backend.pose()
-        last = self._correction_reading.get(cal.spec.name)
+        last = self._correction_reading.get(name)
         if last is not None and last.pose == pose and asker not in last.askers:
             last.askers.add(asker)
             return last.signal, last.number
         self._readings_taken += 1
-        signal = self.signal(cal)
-        self._correction_reading[cal.spec.name] = _CorrectionReading(pose, signal, self._readings_taken, {asker})
+        signal = read()
+        self._correction_reading[name] = _CorrectionReading(pose, signal, self._readings_taken, {asker})
         return signal, self._readings_taken
 
     def frame(self, cal: Calibration) -> Pose:
@@ -321,6 +358,8 @@ class Calibrations:
 
     def get_correction(self, mapping: MappingValue) -> Pose:
         """Case 1: p_ref moved by x_est. Case 2: HERE moved by the session's next step."""
+        if mapping.spec.is_nd:
+            return self.nd.get_correction(mapping)
         cal = self.calibration(mapping)
         spec, frame, axes = cal.spec, self.frame(cal), self.axes(cal)
         if cal.stats.signal is None and self._truth is not None:  # the execution's first look: the truth, for reports
@@ -359,6 +398,8 @@ class Calibrations:
 
     def update(self, mapping: MappingValue, pose: Pose) -> None:
         """Case 1: the program found the object at ``pose``; the tuple (x_change, s_act) joins S."""
+        if mapping.spec.is_nd:
+            return self.nd.update(mapping, pose)
         cal = self.calibration(mapping)
         if cal.spec.modifies:
             raise CalibrationUseError(
@@ -383,6 +424,8 @@ class Calibrations:
 
     def at_reference(self, mapping: MappingValue) -> bool:
         """Case 2: is the signal within SNR of s_ref? Closes an open correction sequence."""
+        if mapping.spec.is_nd:
+            return self.nd.at_reference(mapping)
         cal = self.calibration(mapping)
         signal, reading = self.correction_signal(cal, "atReference") if cal.spec.modifies else (self.signal(cal), None)
         before = len(cal.data)
@@ -396,17 +439,13 @@ class Calibrations:
 
     def reference(self, mapping: MappingValue) -> None:
         """The program says the object is at the reference: read s_ref now, averaged (nothing measured before)."""
+        if mapping.spec.is_nd:
+            return self.nd.reference(mapping)
         cal = self._made(mapping)
         if mapping.spec.reference_signal is not None:
-            raise CalibrationUseError(
-                f"reference({mapping.name}): the REFERENCE row of {mapping.name} gives s_ref as a number; "
-                "remove the number to measure s_ref here, or this call to keep the number"
-            )
+            raise CalibrationUseError(reference_given(mapping.name))
         try:
             s_ref = self.raw(cal, REFERENCE_SAMPLES)
         except BackendError as error:
-            raise CalibrationUseError(
-                f"reference({mapping.name}) could not read the sensors: {error}. Call it where the sensors see "
-                "the object at its reference"
-            ) from None
+            raise CalibrationUseError(reference_unread(mapping.name, error)) from None
         self._set_reference(cal, s_ref, how="read here")

@@ -15,6 +15,7 @@ from typing import Any, Protocol
 
 from rplang import ast
 from rplang.engine.spec import (
+    COMMA,
     ROWS,
     LinearCombination,
     MappingSpec,
@@ -79,7 +80,7 @@ def check_mapping(decl: ast.Mapping, names: Names) -> MappingSpec | None:
             ok = False
             continue
         except SpecError as error:
-            index = error.index
+            index = _syntax_index(values_or_none(row, names), error.index)
             span = row.values[index].span if index is not None and index < len(row.values) else row.span
             names.error(f"{row.key}: {error.message}", span)
             ok = False
@@ -109,16 +110,31 @@ def _check_row_names(row: ast.MappingRow, values: tuple[RowNeutral, ...], names:
             hint = "" if kind else suggest(name, names.poses())
             names.error(f"POSITION must name a POSE{found}{hint}", row.values[0].span)
     if row.key == "SENSORS":
-        combo = values[0]
-        used = (
-            combo.sensors
-            if isinstance(combo, LinearCombination)
-            else ((combo.name,) if isinstance(combo, Symbol) else ())
-        )
         sensors = names.sensors()
-        for name in used:
-            if name not in sensors:
-                names.missing(f"SENSORS: the cell has no sensor '{name}'{suggest(name, sensors)}", row.values[0].span)
+        for combo, syntax in zip((v for v in values if v != COMMA), row.values, strict=False):
+            used = (
+                combo.sensors
+                if isinstance(combo, LinearCombination)
+                else ((combo.name,) if isinstance(combo, Symbol) else ())
+            )
+            for name in used:
+                if name not in sensors:
+                    names.missing(f"SENSORS: the cell has no sensor '{name}'{suggest(name, sensors)}", syntax.span)
+
+
+def values_or_none(row: ast.MappingRow, names: Names) -> tuple[RowNeutral, ...] | None:
+    """The row's neutral values, or None where they do not convert."""
+    try:
+        return row_values(row, names)
+    except RowValueError:
+        return None
+
+
+def _syntax_index(values: tuple[RowNeutral, ...] | None, index: int | None) -> int | None:
+    """The index among a row's written values of its neutral value ``index`` (the commas taken out)."""
+    if values is None or index is None:
+        return index
+    return index - sum(1 for v in values[:index] if v == COMMA)
 
 
 # ---- a row's syntax as the engine's neutral values --------------------------------------
@@ -131,15 +147,21 @@ def row_values(row: ast.MappingRow, names: Names) -> tuple[RowNeutral, ...]:
     ``INITIAL SLOPE -10`` parses as the expression ``SLOPE - 10`` (a row is a list of expressions):
     outside SENSORS, a name followed by ``- value`` or ``+ value`` is the name and a signed value.
     """
-    items: list[ast.RowValue] = []
-    for value in row.values:
-        while isinstance(value, ast.Binary) and signed_after_name(row.key, value):
-            items.extend(_split_sign(value))
-            value = items.pop()
-        items.append(value)
-    if row.key in _NAMES_THINGS:
-        return tuple(neutral(item) for item in items)
-    return tuple(_resolved(neutral(item), names) for item in items)
+    result: list[RowNeutral] = []
+    for start, end in zip((0, *row.groups), (*row.groups, len(row.values)), strict=True):
+        items: list[ast.RowValue] = []
+        for value in row.values[start:end]:
+            while isinstance(value, ast.Binary) and signed_after_name(row.key, value):
+                items.extend(_split_sign(value))
+                value = items.pop()
+            items.append(value)
+        if start:
+            result.append(COMMA)
+        if row.key in _NAMES_THINGS:
+            result.extend(neutral(item) for item in items)
+        else:
+            result.extend(_resolved(neutral(item), names) for item in items)
+    return tuple(result)
 
 
 #: Rows whose names are a pose's or sensors' (a CONST there is an error to report, not a value to use).

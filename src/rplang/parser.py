@@ -143,6 +143,10 @@ def _unescape(body: str) -> str:
     return "".join(out)
 
 
+#: The comma between a mapping row's value groups (an n-D mapping's DIMENSION TRANSLATION X, ROTATION Z).
+_ROW_COMMA = object()
+
+
 def _values(children: list[Any]) -> list[Any]:
     """Children without placeholders, punctuation and keywords."""
     return [c for c in children if c is not None and not (isinstance(c, Token) and c.type in _SYNTAX)]
@@ -201,8 +205,13 @@ class _ToAst:
         return ast.Mapping(str(name), tuple(rows), self._span(children), self._tok(name))
 
     def mapping_row(self, children: list[Any]) -> ast.MappingRow:
-        key, *values = _values(children)
-        return ast.MappingRow(str(key).upper(), tuple(values), self._span(children), self._tok(key))
+        key, *items = _values(children)
+        values = [v for v in items if v is not _ROW_COMMA]
+        groups = tuple(i - n for n, i in enumerate(j for j, v in enumerate(items) if v is _ROW_COMMA))
+        return ast.MappingRow(str(key).upper(), tuple(values), self._span(children), self._tok(key), groups)
+
+    def row_comma(self, children: list[Any]) -> object:
+        return _ROW_COMMA
 
     def row_list(self, children: list[Any]) -> ast.RowList:
         return ast.RowList(tuple(_values(children)), self._span(children))

@@ -169,6 +169,13 @@ _ENGINE: dict[str, Callable[[Event], str]] = {
 }
 
 
+def _nd_decision(e: Event) -> str:
+    """An n-D mapping's decision (rplang.ndcalibrations): its values, vectors in parentheses."""
+    skip = ("event", "execution", "mapping", "decision", "unit")
+    shown = (f"{k} {_vector(v) if isinstance(v, list) else _number(v)}" for k, v in e.items() if k not in skip)
+    return f"{e['decision']}: " + ", ".join(shown) + f" ({', '.join(e['unit'])})"
+
+
 _EVENTS: dict[str, Callable[[Event], str]] = {
     "execution": lambda e: f"── execution {e['execution']} ──",
     "statement": lambda e: f"{e['file']}:{e['line']}: {e['text']}    @ {_pose(e['pose'])}",
@@ -180,7 +187,7 @@ _EVENTS: dict[str, Callable[[Event], str]] = {
         + (f"stopped early at {_pose(e['stop'])}" if e["stopped_early"] else "warning: reached it, condition unmet")
         + f"  (t = {e['time']:.2f} s)"
     ),
-    "engine": lambda e: f"    {e['mapping']}: {_ENGINE[e['decision']](e)}",
+    "engine": lambda e: f"    {e['mapping']}: {_ENGINE.get(e['decision'], _nd_decision)(e)}",
 }
 
 

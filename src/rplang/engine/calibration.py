@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from rplang.engine.casetwo import Case2
 from rplang.engine.changefn import Estimate, LinearEstimate, fit
 from rplang.engine.dataset import DataSet
 from rplang.engine.errors import CalibrationError
@@ -49,7 +50,7 @@ TRACK_THRESHOLD = 0.35
 REPEATABILITY = 0.1
 
 
-class Calibration:
+class Calibration(Case2):
     """S, s_ref and the correction logic of one mapping."""
 
     def __init__(self, spec: MappingSpec) -> None:
@@ -229,45 +230,8 @@ class Calibration:
             self.stats.corrections += 1
         return target - before, False
 
-    def settle(self, signal: float, time: float, reading: int | None = None) -> bool:
-        """atReference: True when within SNR; closes an open Case 2 session.
-
-        Right after getCorrection has declared the reference reached (and
-        returned HERE), the answer is that decision: a second noisy reading at
-        the same place must not reopen what the session closed.
-        """
-        if self._settled:
-            self._settled = False
-            return True
-        if self.session is not None:
-            try:
-                done = self._observe(self.session, signal, reading)
-            except SessionError as error:
-                self.session = None
-                raise CalibrationError(str(error)) from None
-            if done:
-                self._close(time)
-            return done
-        return self.in_dead_band(signal)
-
-    def _observe(self, session: CorrectionSession, signal: float, reading: int | None) -> bool:
-        """The session sees the reading (once: the readings at one correction are averaged)."""
-        if reading is not None and reading == self._observed:
-            return session.done
-        self._observed = reading
-        return session.observe(signal)
-
     def _session(self) -> CorrectionSession:
         if self.session is None:
             spec = self.spec
             self.session = CorrectionSession(self.estimate, spec.snr, spec.range, spec.max_corrections, spec.name)
         return self.session
-
-    def _close(self, time: float) -> None:
-        session, self.session = self.session, None
-        if session is None:
-            return
-        self._settled = True
-        self.stats.record_hit(session.motions <= 1)
-        for x, s in session.tuples():
-            self.add(x, s, time, "secant")

@@ -26,6 +26,17 @@ class DataTuple(NamedTuple):
     execution: int  # 0 for the INITIAL TABLE
 
 
+class NdTuple(NamedTuple):
+    """One element of an n-D mapping's S: offsets ``x`` (mm or deg, one per dimension), signals ``s`` relative
+    to s_ref (one per sensor expression), when and how it was gathered (as :class:`DataTuple`)."""
+
+    x: tuple[float, ...]
+    s: tuple[float, ...]
+    time: float
+    source: str
+    execution: int
+
+
 @dataclass(slots=True)
 class ExecutionStats:
     """What one execution did with one mapping: the engine fills it, the report keeps it."""
@@ -41,6 +52,11 @@ class ExecutionStats:
     x_true: float | None = None  # the true offset, where the backend knows it (reports only)
     signal: float | None = None  # the first signal of the execution (relative to s_ref)
     tuples_added: int = 0
+    # An n-D mapping: the first estimate, the truth and the first signal, one value per dimension (signal);
+    # x_est, x_true and signal then hold the first dimension's.
+    x_est_all: tuple[float, ...] | None = None
+    x_true_all: tuple[float, ...] | None = None
+    signal_all: tuple[float, ...] | None = None
 
     @property
     def searched(self) -> bool:
@@ -55,8 +71,11 @@ class ExecutionStats:
 
     def to_json(self) -> dict[str, Any]:
         """The report's form (schema rplang.report/2): ``searched`` as a truth value."""
-        return {
+        data: dict[str, Any] = {
             "case": self.case, "hit": self.hit, "corrections": self.corrections, "searched": self.searched,
             "updates": self.updates, "within_tolerance": self.within_tolerance, "readings": self.readings,
             "x_est": self.x_est, "x_true": self.x_true, "signal": self.signal, "tuples_added": self.tuples_added,
         }  # fmt: skip
+        if self.x_est_all is not None or self.x_true_all is not None:  # an n-D mapping's (1-D reports unchanged)
+            data.update(x_est_all=self.x_est_all, x_true_all=self.x_true_all, signal_all=self.signal_all)
+        return data

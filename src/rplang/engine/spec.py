@@ -14,7 +14,24 @@ a syntax tree:
 * a bare name is a :class:`Symbol`;
 * a linear expression of names (``Sensor1 - Sensor2``, ``0.5 * S``) is a
   :class:`LinearCombination`;
-* ``[a, b]`` is a ``list``, ``(a, b)`` a ``tuple``.
+* ``[a, b]`` is a ``list``, ``(a, b)`` a ``tuple``;
+* the comma between a row's value groups is :data:`COMMA`.
+
+An *n-D mapping* (issue 17, the paper's closing remark of §4.1: "combine
+multiple sensors to obtain an n-dimensional signal ... the Broyden method")
+lists several degrees of freedom and as many sensor expressions or more,
+one group each, separated by commas::
+
+    DIMENSION TRANSLATION X, TRANSLATION Y, ROTATION Z;
+    SENSORS   Sensor1, Sensor2, Sensor3;
+    SNR       5;                          -- one value for all, or one per sensor expression
+    RANGE     [-30, 30], [-30, 30], [-10, 10];  -- one for all, or one per dimension
+
+Its spec keeps the first group in the 1-D fields (kind, axis, sensors, snr,
+range) and every group in :attr:`MappingSpec.dimensions`, ``signals``,
+``snrs`` and ``ranges`` (broadcast to full length); a 1-D mapping leaves
+those empty, so its JSON, its store fingerprint and its decisions are the
+ones they were before n-D mappings existed.
 
 :func:`validate_row` checks one row and returns the fields it sets; it raises
 :class:`SpecError` whose ``index`` says which value of the row is wrong, so
@@ -66,7 +83,14 @@ class LinearCombination:
 
 Value = float | bool | str | Symbol | LinearCombination | list[Any] | tuple[Any, ...]
 
-ESTIMATORS = ("linear", "isotonic", "pchip", "hybrid")
+#: The comma between a row's value groups, as the language hands it over (no name can be written ",").
+COMMA = Symbol(",")
+#: The rows that take one value group per dimension or sensor expression (an n-D mapping).
+GROUPED_ROWS = ("DIMENSION", "SENSORS", "SNR", "RANGE")
+#: The estimators of an n-D mapping (:mod:`rplang.engine.ndchangefn`); its ESTIMATOR row names one of them.
+ND_ESTIMATORS = ("local", "rbf")
+
+ESTIMATORS = ("linear", "isotonic", "pchip", "hybrid", *ND_ESTIMATORS)
 #: Chosen by measurement: benchmarks/engine.py, the synthetic learning study.
 DEFAULT_ESTIMATOR = "isotonic"
 REFERENCE_MODES = ("fixed", "track")
@@ -107,6 +131,22 @@ class MappingSpec:
     reference_signal: float | None = None  # s_ref given in the REFERENCE row (signal units); None: measured
     frame: str = DEFAULT_FRAME  # "tool" or "world": the frame the DIMENSION's axis is meant in
     extras: Mapping[str, Any] = field(default_factory=dict)
+    # An n-D mapping: every (kind, axis), sensor expression, SNR (signal units) and RANGE (mm or deg); () for 1-D.
+    dimensions: tuple[tuple[str, str], ...] = ()
+    signals: tuple[LinearCombination, ...] = ()
+    snrs: tuple[float, ...] = ()
+    ranges: tuple[tuple[float, float], ...] = ()
+    initial_slopes: tuple[float, ...] = ()  # INITIAL SLOPE [k1, k2, ...]: the initial Jacobian's diagonal
+
+    @property
+    def is_nd(self) -> bool:
+        """Does the mapping span several dimensions or sensor expressions (the Broyden engine)?"""
+        return bool(self.dimensions)
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        """Each dimension's unit (mm or deg)."""
+        return tuple("mm" if kind == "TRANSLATION" else "deg" for kind, _ in self.dimensions or ((self.kind, ""),))
 
     @property
     def forget_factor(self) -> float:
@@ -166,6 +206,38 @@ def _show(value: Value) -> str:
 def _count(values: Sequence[Value], n: int, what: str) -> None:
     if len(values) != n:
         raise SpecError(f"expected {what}", n if len(values) > n else None)
+
+
+def _groups(values: Sequence[Value]) -> list[tuple[int, Sequence[Value]]]:
+    """The row's value groups between commas, each with the index of its first value."""
+    groups: list[tuple[int, Sequence[Value]]] = []
+    start = 0
+    for i, value in enumerate([*values, COMMA]):
+        if value == COMMA:
+            groups.append((start, values[start:i]))
+            start = i + 1
+    return groups
+
+
+def _grouped(
+    parse: Callable[[Sequence[Value]], dict[str, Any]], first: Sequence[str], every: str
+) -> Callable[[Sequence[Value]], dict[str, Any]]:
+    """A row of one value group per dimension: the first group's fields, and ``every`` group's (if several)."""
+
+    def parse_groups(values: Sequence[Value]) -> dict[str, Any]:
+        fields: list[dict[str, Any]] = []
+        for start, group in _groups(values):
+            try:
+                fields.append(parse(group))
+            except SpecError as error:
+                index = None if error.index is None else start + error.index
+                raise SpecError(error.message, index) from None
+        value = {k: fields[0][k] for k in first}
+        several = tuple(f[first[0]] if len(first) == 1 else tuple(f[k] for k in first) for f in fields)
+        value[every] = several if len(fields) > 1 else ()
+        return value
+
+    return parse_groups
 
 
 def _position(values: Sequence[Value]) -> dict[str, Any]:
@@ -238,6 +310,11 @@ def _initial(values: Sequence[Value]) -> dict[str, Any]:
     if len(values) != 2 or not isinstance(values[0], Symbol):
         raise SpecError(f"expected {expected}", 0 if values else None)
     how = values[0].name.upper()
+    if how == "SLOPE" and isinstance(values[1], list):  # an n-D mapping's: one per dimension
+        slopes = tuple(_number(v, "a non-zero slope", 1) for v in values[1])
+        if not slopes or 0 in slopes:
+            raise SpecError("expected a list of non-zero slopes, one per dimension", 1)
+        return {"initial_slope": slopes[0], "initial_slopes": slopes}
     if how == "SLOPE":
         slope = _number(values[1], "a non-zero slope", 1)
         if slope == 0:
@@ -314,13 +391,31 @@ class RowSchema:
 
 ROWS: dict[str, RowSchema] = {
     "POSITION": RowSchema(_position, True, "reference pose p_ref; also the task frame"),
-    "DIMENSION": RowSchema(_dimension, True, "TRANSLATION X|Y|Z or ROTATION X|Y|Z of the task frame"),
-    "SENSORS": RowSchema(_sensors, True, "one sensor or a linear combination of sensors"),
-    "SNR": RowSchema(_snr, True, "a change is recognised when |s - s_ref| > SNR"),
+    "DIMENSION": RowSchema(
+        _grouped(_dimension, ("kind", "axis"), "dimensions"),
+        True,
+        "TRANSLATION X|Y|Z or ROTATION X|Y|Z of the task frame; several, comma-separated: an n-D mapping",
+    ),
+    "SENSORS": RowSchema(
+        _grouped(_sensors, ("sensors",), "signals"),
+        True,
+        "one sensor or a linear combination of sensors; n-D: one per dimension or more, comma-separated",
+    ),
+    "SNR": RowSchema(
+        _grouped(_snr, ("snr",), "snrs"), True, "a change is recognised when |s - s_ref| > SNR; n-D: one or one each"
+    ),
     "MODIFIES": RowSchema(_modifies, True, "does a robot motion alter the signal?"),
-    "RANGE": RowSchema(_range, True, "every correction is clamped to [low, high] (mm or deg)"),
-    "ESTIMATOR": RowSchema(_estimator, False, "linear (the paper), isotonic (the default), pchip or hybrid"),
-    "INITIAL": RowSchema(_initial, False, "SLOPE k (default 1, the bisecting line) or TABLE [(x, s), ...]"),
+    "RANGE": RowSchema(
+        _grouped(_range, ("range",), "ranges"),
+        True,
+        "every correction is clamped to [low, high] (mm or deg); n-D: one or one per dimension",
+    ),
+    "ESTIMATOR": RowSchema(
+        _estimator, False, "linear (the paper), isotonic (the default), pchip or hybrid; n-D: local or rbf"
+    ),
+    "INITIAL": RowSchema(
+        _initial, False, "SLOPE k (default 1, the bisecting line; n-D: [k1, k2, ...]) or TABLE [(x, s), ...]"
+    ),
     "TOLERANCE": RowSchema(_positive("tolerance", False), False, "estimate error rated within tolerance (mm or deg)"),
     "SAMPLES": RowSchema(_positive("samples", True), False, "readings per signal (a trimmed mean from 3 on)"),
     "MAXCORRECTIONS": RowSchema(_positive("max_corrections", True), False, "corrective motions allowed (default 20)"),
@@ -339,6 +434,11 @@ def validate_row(key: str, values: Sequence[Value]) -> dict[str, Any]:
     schema = ROWS.get(key.upper())
     if schema is None:
         raise SpecError(f"unknown mapping row '{key}'")
+    if key.upper() not in GROUPED_ROWS and COMMA in values:
+        raise SpecError(
+            f"expected one value group: commas separate the groups of an n-D mapping's {', '.join(GROUPED_ROWS)}",
+            list(values).index(COMMA),
+        )
     return schema.parse(values)
 
 
@@ -371,7 +471,42 @@ def _consistent(spec: MappingSpec) -> MappingSpec:
     """The rules between rows."""
     if spec.forget is not None and spec.forget < 1.0 and spec.estimator == "linear":
         raise SpecError("FORGET weighs tuples, which the paper's linear interpolation cannot: use ESTIMATOR isotonic")
+    if spec.dimensions or spec.signals or spec.snrs or spec.ranges or spec.initial_slopes:
+        return _consistent_nd(spec)
+    if spec.estimator in ND_ESTIMATORS:
+        raise SpecError(f"{spec.name}: ESTIMATOR {spec.estimator} is for n-D mappings; one dimension takes one of "
+                        + ", ".join(e for e in ESTIMATORS if e not in ND_ESTIMATORS))  # fmt: skip
     return spec
+
+
+def _consistent_nd(spec: MappingSpec) -> MappingSpec:
+    """An n-D mapping's groups: shapes that agree, broadcast to full length."""
+    dimensions = spec.dimensions or ((spec.kind, spec.axis),)
+    signals = spec.signals or (spec.sensors,)
+    n, m, name = len(dimensions), len(signals), spec.name
+    if len(set(dimensions)) < n:
+        raise SpecError(f"{name}: DIMENSION names a degree of freedom twice")
+    if m < n:
+        raise SpecError(
+            f"{name}: {n} dimensions but {m} sensor expression{'s' if m > 1 else ''} "
+            "(an n-D mapping needs at least one sensor expression per dimension)"
+        )
+    snrs = spec.snrs or (spec.snr,)
+    if len(snrs) not in (1, m):
+        raise SpecError(f"{name}: {len(snrs)} SNR values for {m} sensor expressions (give one, or one each)")
+    ranges = spec.ranges or (spec.range,)
+    if len(ranges) not in (1, n):
+        raise SpecError(f"{name}: {len(ranges)} RANGE intervals for {n} dimensions (give one, or one each)")
+    if spec.estimator not in (DEFAULT_ESTIMATOR, *ND_ESTIMATORS):
+        raise SpecError(f"{name}: an n-D mapping's ESTIMATOR is one of {', '.join(ND_ESTIMATORS)}")
+    if spec.initial_table:
+        raise SpecError(f"{name}: INITIAL TABLE is not yet supported for an n-D mapping (INITIAL SLOPE is)")
+    if len(spec.initial_slopes) not in (0, n):
+        raise SpecError(f"{name}: INITIAL SLOPE lists {len(spec.initial_slopes)} slopes for {n} dimensions")
+    return dataclasses.replace(
+        spec, dimensions=dimensions, signals=signals,
+        snrs=snrs * (m if len(snrs) == 1 else 1), ranges=ranges * (n if len(ranges) == 1 else 1),
+    )  # fmt: skip
 
 
 def spec_to_json(spec: MappingSpec) -> dict[str, Any]:
@@ -379,6 +514,11 @@ def spec_to_json(spec: MappingSpec) -> dict[str, Any]:
     data = dataclasses.asdict(spec)
     data["sensors"] = [[n, k] for n, k in spec.sensors.terms]
     data["extras"] = {}
+    if spec.is_nd:
+        data["signals"] = [[[n, k] for n, k in signal.terms] for signal in spec.signals]
+    else:  # a 1-D mapping's JSON as before n-D mappings existed
+        for key in ("dimensions", "signals", "snrs", "ranges", "initial_slopes"):
+            del data[key]
     return data
 
 
@@ -388,5 +528,12 @@ def spec_from_json(data: Mapping[str, Any]) -> MappingSpec:
     fields["sensors"] = LinearCombination(tuple((str(n), float(k)) for n, k in fields["sensors"]))
     fields["range"] = tuple(fields["range"])
     fields["initial_table"] = tuple(tuple(p) for p in fields.get("initial_table", ()))
+    fields["dimensions"] = tuple(tuple(d) for d in fields.get("dimensions", ()))
+    fields["signals"] = tuple(
+        LinearCombination(tuple((str(n), float(k)) for n, k in signal)) for signal in fields.get("signals", ())
+    )
+    fields["snrs"] = tuple(fields.get("snrs", ()))
+    fields["ranges"] = tuple(tuple(r) for r in fields.get("ranges", ()))
+    fields["initial_slopes"] = tuple(fields.get("initial_slopes", ()))
     known = {f.name for f in dataclasses.fields(MappingSpec)}
     return MappingSpec(**{k: v for k, v in fields.items() if k in known})
