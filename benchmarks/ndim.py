@@ -9,15 +9,15 @@ this seed's sensors, sampled noise-free by the simulator on a 5×5×5 grid, neve
 
 Printed per configuration, mean ± standard deviation over seeds:
 
-* ``right first`` / ``last 20`` — executions in which every signal was at its reference after at
-  most one corrective motion per mapping (docs/report.md's Case 2 hit; for three 1-D mappings:
-  all three hit);
-* ``est. within`` / ``last 20`` — executions whose first estimate of the part's offsets was within
-  TOLERANCE_MM, TOLERANCE_MM, TOLERANCE_DEG of the truth in all three offsets;
-* ``reliable from`` — the median execution at which 19 of the last 20 were right first
-  (rolling-20 ≥ 95 %; "> M" when a seed never gets there);
-* ``motions/exec`` — corrective motions per execution, overall and in the last 20, every mapping's
-  summed; ``failed`` — executions that ended in an error.
+* ``estimate within tolerance`` — the issue's hit: executions whose first estimate of the part's
+  offsets was within TOLERANCE_MM, TOLERANCE_MM, TOLERANCE_DEG of the truth in all three offsets;
+* ``right first time`` — executions in which every signal was at its reference after at most one
+  corrective motion per mapping (docs/report.md's Case 2 hit; for three 1-D mappings: all three hit,
+  so up to three motions);
+* each with hits overall, in the last 20, and ``95% from``: the median execution at which 19 of the
+  last 20 were hits (rolling-20 ≥ 95 %; "> M" when the median seed never gets there);
+* ``corrective motions`` per execution, overall and in the last 20, every mapping's summed;
+  ``failed`` — executions that ended in an error.
 
 Usage: ``python benchmarks/ndim.py [--seeds N] [--executions N] [--quick]``. Nothing is asserted; the
 figures go into docs/engine.md and docs/tasks.md.
@@ -138,21 +138,23 @@ def reliable_from(hits: list[bool], window: int = 20, need: int = 19) -> int | N
     return None
 
 
+def _reached(hits: list[list[bool]], executions: int) -> str:
+    """The median over seeds of the execution at which rolling-20 first reached 95 %."""
+    median = statistics.median(reliable_from(h) or executions + 1 for h in hits)
+    return f"> {executions}" if median > executions else f"{median:g}"
+
+
 def row(config: str, reports: list[Report], executions: int) -> str:
     firsts = [[right_first(e) for e in r.executions] for r in reports]
     withins = [[within(e) for e in r.executions] for r in reports]
     motions = [[sum(m.corrections for m in e.mappings.values()) for e in r.executions] for r in reports]
-    at = [reliable_from(h) or executions + 1 for h in firsts]
-    median = statistics.median(at)
-    reached = f"> {executions}" if median > executions else f"{median:g}"
     return (
-        f"  {config:<12} {mean_sd([statistics.fmean(h) for h in firsts], pct):>15}"
-        f" {mean_sd([statistics.fmean(h[-20:]) for h in firsts], pct):>15}"
-        f" {mean_sd([statistics.fmean(h) for h in withins], pct):>15}"
-        f" {mean_sd([statistics.fmean(h[-20:]) for h in withins], pct):>15}"
-        f" {reached:>13}"
-        f" {mean_sd([statistics.fmean(m) for m in motions], num):>13}"
-        f" {mean_sd([statistics.fmean(m[-20:]) for m in motions], num):>13}"
+        f"  {config:<12} {mean_sd([statistics.fmean(h) for h in withins], pct):>14}"
+        f" {mean_sd([statistics.fmean(h[-20:]) for h in withins], pct):>14} {_reached(withins, executions):>8}"
+        f" {mean_sd([statistics.fmean(h) for h in firsts], pct):>14}"
+        f" {mean_sd([statistics.fmean(h[-20:]) for h in firsts], pct):>14} {_reached(firsts, executions):>8}"
+        f" {mean_sd([statistics.fmean(m) for m in motions], num):>12}"
+        f" {mean_sd([statistics.fmean(m[-20:]) for m in motions], num):>12}"
         f" {sum(r.failures for r in reports):>6}"
     )
 
@@ -167,8 +169,12 @@ def main() -> None:
     print(f"The plate on its table (programs/locate_part*.rp): {executions} executions × {seeds} seeds")
     print(f"tolerance of an estimate: {TOLERANCE_MM:g} mm, {TOLERANCE_MM:g} mm, {TOLERANCE_DEG:g} deg\n")
     print(
-        f"  {'configuration':<12} {'right first':>15} {'last 20':>15} {'est. within':>15} {'last 20':>15}"
-        f" {'reliable from':>13} {'motions/exec':>13} {'last 20':>13} {'failed':>6}"
+        f"  {'':<12} {'estimate within tolerance':^39} {'right first time (<= 1 motion)':^39} "
+        f"{'corrective motions':^25}"
+    )
+    print(
+        f"  {'configuration':<12} {'hits':>14} {'last 20':>14} {'95% from':>8} {'hits':>14} {'last 20':>14}"
+        f" {'95% from':>8} {'per exec':>12} {'last 20':>12} {'failed':>6}"
     )
     for config in PROGRAMS:
         reports = [run(config, seed, executions) for seed in range(1, seeds + 1)]

@@ -93,6 +93,9 @@ def plot_report(data: Mapping[str, Any], out: str | Path) -> list[Path]:
         program += " (run interrupted)"
     for name, calib in data.get("calibrations", {}).items():
         spec = spec_from_json(calib["spec"])
+        if spec.is_nd:  # a curve is drawn over one dimension: an n-D mapping gets its hits plot only
+            written.append(_save(plt, _hits_figure(plt, executions, name, spec, program), folder / f"{name}-hits.png"))
+            continue
         snapshots = sorted({first, min(first + 10, last), last})
         fig, ax = plt.subplots(figsize=(8, 5.5), dpi=110)
         plot_estimate(ax, spec, calib["tuples"], calib.get("true_curve"), snapshots)

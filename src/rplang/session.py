@@ -158,7 +158,15 @@ class Session:
 
     def _details(self) -> dict[str, dict[str, Any]]:
         """Per mapping, for plots: its spec, s_ref, S and the true curve where the backend knows it."""
-        return {name: self._calibration_json(cal) for name, cal in self.calibrations.calibrations.items()}
+        details = {name: self._calibration_json(cal) for name, cal in self.calibrations.calibrations.items()}
+        for name, nd in self.calibrations.nd.calibrations.items():  # an n-D mapping's tuples: vectors
+            details[name] = {
+                "spec": spec_to_json(nd.spec),
+                "s_ref": None if nd.s_ref is None else nd.s_ref.tolist(),
+                "tuples": [[list(t.x), list(t.s), t.execution, t.source] for t in nd.data],
+                "true_curve": None,
+            }
+        return details
 
     def _calibration_json(self, cal: Calibration) -> dict[str, Any]:
         spec = cal.spec

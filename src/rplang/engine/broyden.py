@@ -25,7 +25,8 @@ c ← c - B⁺·s, solved in the least-squares sense with each signal weighted b
   move (all at a RANGE limit) first stays put to read again — one spike can
   fake a direction out of RANGE — and only then raises
   :class:`~rplang.engine.secant.SessionError`, as do more than
-  MAXCORRECTIONS motions and a non-finite reading;
+  MAXCORRECTIONS motions and a non-finite reading (a dimension held at its
+  limit while the others jitter in the noise ends so: the error names RANGE);
 * a wrong initial B (a sign flipped, a sensor that sees another dimension)
   is what the update repairs: the first motion measures Δs along Δc and B
   then predicts that direction right. A B that stays singular (no sensor
@@ -139,8 +140,13 @@ class BroydenSession:
         """Once done: one (offset (n,), signal (m,)) tuple per motion (the paper's stack)."""
         if not self.done:
             return []
-        final = self.correction
-        return [(r.correction - final, r.signal) for r in self.readings[:-1]]
+        last = self.readings[-1]
+        jacobian = self.jacobian if self.jacobian is not None else self.estimate.jacobian(last.signal)
+        # "Within SNR" is not "at the reference": the session stops at the first reading inside the noise,
+        # on the side it came from. Where the reference lies is the last correction minus the offset its
+        # residual signal still shows, by B; without that, every tuple's offset leans towards the start.
+        reference = last.correction - solve(jacobian, last.signal, self.snr)
+        return [(r.correction - reference, r.signal) for r in self.readings[:-1]]
 
     # ---- the step
     def _step(self) -> FloatArray:
