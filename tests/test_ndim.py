@@ -236,7 +236,7 @@ def test_a_singular_initial_jacobian_recovers_or_fails_naming_the_mapping() -> N
 
 def test_a_step_beyond_range_is_clamped_and_a_range_too_narrow_fails_clearly() -> None:
     truth = np.diag([2.0, 2.0, 6.0])
-    with pytest.raises(SessionError, match="Part: the signals did not reach the reference .* is RANGE wide enough"):
+    with pytest.raises(SessionError, match=r"Part: the signals did not reach the reference .* is RANGE wide enough"):
         _session(truth, np.array([15.0, 0.0, 0.0]), initial_jacobian(3, 3, 1.0), 0.2, seed=3, limit=5.0)
     with pytest.raises(SessionError, match=r"Part: the correction is stuck at \(-5, 0, 0\)"):  # no noise: no motion
         _session(truth, np.array([15.0, 0.0, 0.0]), initial_jacobian(3, 3, 1.0), 0.0, seed=3, limit=5.0)
