@@ -292,13 +292,27 @@ def test_the_three_1d_variant_runs_on_the_same_cell(rp: RpTester) -> None:
     assert set(report.tuples) == {"PartX", "PartY", "PartTurn"}
 
 
-def test_with_a_store_an_nd_mapping_is_refused_with_one_message(tmp_path: Path) -> None:
+def test_an_nd_mapping_is_kept_in_the_store_and_a_second_run_continues_it(tmp_path: Path) -> None:
     program = tmp_path / "locate_part.rp"
     program.write_text((PROGRAMS / "locate_part.rp").read_text())
     (tmp_path / "locate_part.cell.toml").write_text(CELL.read_text())
-    result = rp_cli("run", str(program), "-n", "2")
-    assert result.returncode != 0
-    assert "n-D mapping, which the calibration store cannot keep yet" in result.stderr
-    assert "--no-store" in result.stderr and "Traceback" not in result.stderr
-    traced = rp_cli("run", str(program), "-n", "2", "--no-store", "--trace")
+    first = rp_cli("run", str(program), "-n", "15", "--seed", "2")
+    assert first.returncode == 0, first.stderr
+    from rplang.store import Store
+
+    with Store(tmp_path / "locate_part.calib.sqlite", read_only=True) as store:
+        part = store.find("Part")
+        assert part is not None and part.spec.is_nd and part.s_refs is not None and len(part.s_refs) == 3
+        kept = list(part.nd_tuples)
+    assert len(kept) >= 10 and all(len(t.x) == 3 and len(t.s) == 3 for t in kept)
+    second = rp_cli("run", str(program), "-n", "5", "--seed", "2")
+    assert second.returncode == 0 and "continued after execution 15" in second.stdout
+    with Store(tmp_path / "locate_part.calib.sqlite", read_only=True) as store:
+        part = store.find("Part")
+        assert part is not None and part.nd_tuples[: len(kept)] == kept and len(part.nd_tuples) > len(kept)
+    shown = rp_cli("calib", "show", str(program), "Part")
+    assert shown.returncode == 0 and "TRANSLATION X, TRANSLATION Y, ROTATION Z" in shown.stdout
+    exported = rp_cli("calib", "export", str(program), "--format", "json")
+    assert len(json.loads(exported.stdout)["mappings"][0]["nd_tuples"]) == len(part.nd_tuples)
+    traced = rp_cli("run", str(program), "-n", "1", "--no-store", "--trace")
     assert traced.returncode == 0 and "Part: n-D correction: signal (" in traced.stderr

@@ -21,11 +21,11 @@ import csv
 import io
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from rplang.engine.changefn import fit
-from rplang.engine.record import DataTuple
+from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
 from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
@@ -72,9 +72,10 @@ def list_lines(store: Store) -> list[str]:
     for m in mappings:
         case = 2 if m.spec.modifies else 1
         s_ref = f"{m.s_ref:.1f}" if m.s_ref is not None else "-"
-        last = str(max(t.execution for t in m.tuples)) if m.tuples else "-"
+        tuples: Sequence[DataTuple | NdTuple] = m.nd_tuples if m.spec.is_nd else m.tuples
+        last = str(max(t.execution for t in tuples)) if tuples else "-"
         begun = f"{age(now - m.created)} ago"  # when this mapping's calibration started (a reset starts anew)
-        lines.append(f"  {m.name:<12} {case:>4} {len(m.tuples):>7} {s_ref:>9} {last:>22} {begun:>18}")
+        lines.append(f"  {m.name:<12} {case:>4} {len(tuples):>7} {s_ref:>9} {last:>22} {begun:>18}")
     archived = store.archived_count()
     if archived:
         lines.append(f"  ({archived} archived mapping{'s' if archived != 1 else ''} kept in the file)")
@@ -89,8 +90,25 @@ def age(seconds: float) -> str:
     return f"{max(0.0, seconds):.0f} s"
 
 
+def _show_nd(m: StoredMapping) -> list[str]:
+    """An n-D mapping: its dimensions, sensor expressions, s_ref and tuples (vectors); no curve to tabulate."""
+    spec = m.spec
+    dims = ", ".join(f"{k} {a}" for k, a in spec.dimensions)
+    lines = [f"{m.name}: {dims} of {spec.position}" + (" (FRAME WORLD)" if spec.frame == "world" else "")]
+    lines.append(f"  SENSORS {', '.join(map(str, spec.signals))}; SNR {', '.join(f'{v:g}' for v in spec.snrs)}")
+    s_ref = ", ".join(f"{v:g}" for v in m.s_refs) if m.s_refs is not None else "-"
+    lines.append(f"  s_ref ({s_ref}); {len(m.nd_tuples)} tuples; units {', '.join(spec.units)}")
+    lines.append(f"  {'x':>30} {'s':>30} {'source':>8} {'execution':>10}")
+    for t in m.nd_tuples:
+        x, s = (", ".join(f"{v:.2f}" for v in vector) for vector in (t.x, t.s))
+        lines.append(f"  {'(' + x + ')':>30} {'(' + s + ')':>30} {t.source:>8} {t.execution:>10}")
+    return lines
+
+
 def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:
     m = _mapping(store, name)
+    if m.spec.is_nd:
+        return _show_nd(m)
     spec, unit = m.spec, m.spec.unit
     what = f"{spec.kind} {spec.axis} of {spec.position}" + (" (FRAME WORLD)" if spec.frame == "world" else "")
     lines = [f"{m.name}: {what}, SENSORS {spec.sensors}, ESTIMATOR {spec.estimator}"]
@@ -126,6 +144,7 @@ def export_text(store: Store, kind: str) -> str:
                     "s_ref": m.s_ref,
                     "s_ref_time": m.s_ref_time,
                     "tuples": [t._asdict() for t in m.tuples],
+                    **({"s_refs": m.s_refs, "nd_tuples": [t._asdict() for t in m.nd_tuples]} if m.spec.is_nd else {}),
                 }
                 for m in mappings
             ],
@@ -137,6 +156,9 @@ def export_text(store: Store, kind: str) -> str:
     for m in mappings:
         for x, s, t, src, n in m.tuples:
             writer.writerow([m.name, _decimal(x), _decimal(s), _decimal(t), src, n])
+        for v in m.nd_tuples:  # an n-D mapping's: x and s as lists, one value per dimension / sensor expression
+            xs, ss = (json.dumps([float(_decimal(c)) for c in vector]) for vector in (v.x, v.s))
+            writer.writerow([m.name, xs, ss, _decimal(v.time), v.source, v.execution])
     return out.getvalue()
 
 
@@ -168,6 +190,8 @@ def _import_json(store: Store, file: str, text: str, only: str | None, now: floa
             if only is not None and entry["name"] != only:
                 continue
             spec = spec_from_json(entry["spec"])
+            if spec.is_nd:
+                raise ConfigError(f"{file}: {spec.name} is an n-D mapping, which rp calib import cannot take yet")
             stored, warning = store.open_mapping(spec, Pose(*entry["frame"]))
             if warning:
                 lines.append(f"warning: {warning}")
@@ -204,6 +228,8 @@ def _import_csv(store: Store, file: str, text: str, only: str | None, now: float
     lines = []
     for name, rows in per_mapping.items():
         stored = _mapping(store, name)
+        if stored.spec.is_nd:
+            raise ConfigError(f"{file}: {name} is an n-D mapping, which rp calib import cannot take yet")
         store.add_tuples(stored.id, rows)
         lines.append(f"{name}: {len(rows)} tuples imported into {store.path}")
     return lines or [f"{file}: no tuples to import"]
@@ -218,6 +244,8 @@ def reset_lines(store: Store, name: str) -> list[str]:
 def reref_lines(store: Store, name: str, measure: Callable[[MappingSpec], float]) -> list[str]:
     """Measure s_ref anew with ``measure(spec)`` (the CLI binds it to a backend)."""
     m = _mapping(store, name)
+    if m.spec.is_nd:
+        raise UsageError(f"{name} is an n-D mapping: rp calib reref cannot measure it yet (run the program)")
     s_ref = measure(m.spec)
     old = f"{m.s_ref:.2f}" if m.s_ref is not None else "none"
     store.save_reference(m.id, s_ref, store.last_clock())
@@ -229,6 +257,8 @@ def plot_mapping(store: Store, name: str, file: str) -> Path:
     from rplang.plot import plot_stored
 
     m = _mapping(store, name)
+    if m.spec.is_nd:
+        raise UsageError(f"{name} is an n-D mapping: rp calib show --plot draws 1-D change functions only")
     tuples = [tuple_json(t) for t in m.tuples]
     try:
         return plot_stored(m.spec, tuples, file, f"{store.path.name}: mapping {name}, {len(tuples)} tuples")

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from rplang.backends.base import Backend, BackendError, GroundTruth, ResumesClock
 from rplang.engine.errors import CalibrationError
-from rplang.engine.record import DataTuple, ExecutionStats
+from rplang.engine.record import DataTuple, ExecutionStats, NdTuple
 from rplang.geometry import Pose
 from rplang.values import MappingValue
 
@@ -68,6 +68,10 @@ class StoredCalibration(Protocol):
     def tuples(self) -> Sequence[DataTuple]: ...
     @property
     def track_drift(self) -> float: ...
+    @property
+    def nd_tuples(self) -> Sequence[NdTuple]: ...
+    @property
+    def s_refs(self) -> Sequence[float] | None: ...
 
 
 class CalibrationStore(Protocol):
@@ -77,6 +81,7 @@ class CalibrationStore(Protocol):
         self, spec: MappingSpec, frame: Pose, sensors: Mapping[str, Mapping[str, str]] | None = None
     ) -> tuple[StoredCalibration, str | None]: ...
     def save_reference(self, mapping_id: int, s_ref: float, when: float) -> None: ...
+    def save_references(self, mapping_id: int, s_ref: Sequence[float], when: float) -> None: ...
     def commit_execution(
         self,
         run: int,
@@ -85,6 +90,7 @@ class CalibrationStore(Protocol):
         tuples: Iterable[tuple[int, DataTuple]],
         error: str | None = None,
         track_drift: Iterable[tuple[int, float]] = (),
+        nd_tuples: Iterable[tuple[int, NdTuple]] = (),
     ) -> None: ...
     def last_clock(self) -> float: ...
 
@@ -240,7 +246,7 @@ class Calibrations:
 
     def _restore(self, cal: Calibration) -> None:
         assert self.store is not None
-        stored, warning = self.store.open_mapping(cal.spec, self.frame(cal), self._described(cal.spec))
+        stored, warning = self.store.open_mapping(cal.spec, self.frame(cal), self.described(cal.spec))
         if warning:
             self.warn(warning)
         cal.data.extend(stored.tuples)
@@ -250,10 +256,18 @@ class Calibrations:
         self._stored[cal.spec.name] = stored.id
         self._committed[cal.spec.name] = len(cal.data)
 
-    def _described(self, spec: MappingSpec) -> dict[str, dict[str, str]] | None:
+    def stored_as(self, name: str, mapping_id: int, committed: int) -> None:
+        """Mapping ``name`` is ``mapping_id`` in the store, which holds its first ``committed`` tuples."""
+        self._stored[name], self._committed[name] = mapping_id, committed
+
+    def stored_id(self, name: str) -> int | None:
+        return self._stored.get(name)
+
+    def described(self, spec: MappingSpec) -> dict[str, dict[str, str]] | None:
         """The backend's description of each sensor the mapping reads; None if it describes none of them."""
         infos = self.backend.sensors()
-        described = {n: infos[n].description() for n in spec.sensors.sensors if n in infos}
+        names = [n for signal in spec.signals for n in signal.sensors] if spec.is_nd else spec.sensors.sensors
+        described = {n: infos[n].description() for n in names if n in infos}
         return described if any(any(d.values()) for d in described.values()) else None
 
     def measure_reference(self, cal: Calibration) -> None:
@@ -290,7 +304,12 @@ class Calibrations:
             rows.extend((self._stored[name], t) for t in cal.data.since(start))
             self._committed[name] = len(cal.data)
         drift = [(self._stored[n], cal.track_drift) for n, cal in self.calibrations.items() if n in self._stored]
-        self.store.commit_execution(self.run, number, self.time(), rows, error, drift)
+        nd_rows: list[tuple[int, NdTuple]] = []
+        for name, nd in self.nd.calibrations.items():
+            start = self._committed.get(name, len(nd.data))
+            nd_rows.extend((self._stored[name], t) for t in nd.data[start:])
+            self._committed[name] = len(nd.data)
+        self.store.commit_execution(self.run, number, self.time(), rows, error, drift, nd_rows)
 
     def start_execution(self, number: int) -> None:
         self._correction_reading.clear()

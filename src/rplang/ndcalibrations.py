@@ -14,10 +14,8 @@ decisions — the 1-D binding's steps, a vector wide:
   about a frame's fixed axes commute, so the order does not matter;
 * ``update(M, HERE)`` measures the offset along every dimension.
 
-Not yet: keeping an n-D mapping in the calibration store (its tuples are
-vectors, its s_ref one per sensor expression). A run with a store refuses an
-n-D mapping with one message that says so; ``rp run --no-store`` learns in
-memory.
+With a store, S and s_ref are restored and committed as for a 1-D mapping
+(the store keeps n-D tuples in a table of their own, schema 4).
 """
 
 from __future__ import annotations
@@ -77,20 +75,35 @@ class NdCalibrations:
         make = self.make or NdCalibration
         cal = self.calibrations.get(mapping.name)
         if cal is None:
-            if self.owner.store is not None:
-                raise CalibrationUseError(
-                    f"{mapping.name} is an n-D mapping, which the calibration store cannot keep yet (issue 17): "
-                    "run with --no-store to learn it in memory"
-                )
             assert mapping.frame is not None, "the checker makes sure POSITION names a pose"
             self.owner.frames[mapping.name] = mapping.frame
             cal = self.calibrations[mapping.name] = make(mapping.spec)
             if self.owner.execution is not None:
                 cal.start_execution(self.owner.execution)
+            if self.owner.store is not None:
+                self._restore(cal, mapping.frame)
             given = mapping.spec.reference_signal
-            if given is not None:
+            if given is not None and (cal.s_ref is None or not (cal.s_ref == given).all()):  # the row wins
                 cal.set_reference(np.full(cal.m, given), self.owner.time())
+                self._save_reference(cal)
         return cal
+
+    def _restore(self, cal: NdCalibration, frame: Pose) -> None:
+        """S and s_ref from the store (as the 1-D binding restores them); the mapping's id for commits."""
+        owner = self.owner
+        assert owner.store is not None
+        stored, warning = owner.store.open_mapping(cal.spec, frame, owner.described(cal.spec))
+        if warning:
+            owner.warn(warning)
+        cal.data.extend(stored.nd_tuples)
+        if stored.s_refs is not None:
+            cal.set_reference(np.array(stored.s_refs), stored.s_ref_time or 0.0)
+        owner.stored_as(cal.spec.name, stored.id, len(cal.data))
+
+    def _save_reference(self, cal: NdCalibration) -> None:
+        owner, name = self.owner, cal.spec.name
+        if owner.store is not None and cal.s_ref is not None and owner.stored_id(name) is not None:
+            owner.store.save_references(owner.stored_id(name) or 0, cal.s_ref.tolist(), owner.time())
 
     def measure_reference(self, cal: NdCalibration) -> None:
         spec, owner = cal.spec, self.owner
@@ -101,6 +114,7 @@ class NdCalibrations:
             raise CalibrationUseError(reference_failed(spec.name, str(error))) from None
         s_ref = [sum(k * readings[name] for name, k in signal.terms) for signal in spec.signals]
         cal.set_reference(np.array(s_ref), owner.time())
+        self._save_reference(cal)
         self._trace(cal, "n-D reference", s_ref=s_ref, how="presented", frame=spec.frame)
 
     def raw(self, cal: NdCalibration, samples: int) -> Any:
@@ -196,6 +210,7 @@ class NdCalibrations:
         except BackendError as error:
             raise CalibrationUseError(reference_unread(mapping.name, error)) from None
         cal.set_reference(s_ref, self.owner.time())
+        self._save_reference(cal)
         self._trace(cal, "n-D reference", s_ref=s_ref.tolist(), how="read here")
 
     def start_execution(self, number: int) -> None:

@@ -38,6 +38,7 @@ stores in place, a newer one is refused.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import functools
 import hashlib
@@ -50,7 +51,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ParamSpec, TypeVar
 
-from rplang.engine.record import DataTuple
+from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import DEFAULT_FRAME, MappingSpec, spec_to_json
 from rplang.errors import RpError
 from rplang.geometry import Pose
@@ -65,6 +66,7 @@ from rplang.store_schema import (
     open_read_only,
     read_mapping,
     read_sensors,
+    read_vector,
     statements,
     validate,
 )
@@ -94,6 +96,10 @@ class StoredMapping:
     created: float = 0.0  # Unix time the mapping was first stored
     track_drift: float = 0.0  # REFERENCE TRACK: the smoothed residual at the last committed execution
     sensors: SensorDescriptions | None = None  # each sensor it reads, as the backend described it
+    nd_tuples: list[NdTuple] = dataclasses.field(
+        default_factory=list
+    )  # an n-D mapping's tuples (its ``tuples`` are none)
+    s_refs: tuple[float, ...] | None = None  # an n-D mapping's s_ref, one per sensor expression
 
 
 def fingerprint(spec: MappingSpec, frame: Pose) -> str:
@@ -103,6 +109,9 @@ def fingerprint(spec: MappingSpec, frame: Pose) -> str:
         "position": [spec.position, [round(v, 6) for v in frame.values()]],
         "dimension": [spec.kind, spec.axis],
     }
+    if spec.is_nd:  # added only for an n-D mapping, so 1-D mappings keep their key
+        key["signals"] = [[[n, k] for n, k in signal.terms] for signal in spec.signals]
+        key["dimensions"] = [list(d) for d in spec.dimensions]
     if spec.frame != DEFAULT_FRAME:  # added only when set, so the stores of tool-frame mappings keep their key
         key["frame"] = spec.frame
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
@@ -287,7 +296,7 @@ class Store:
         """The calibration clock at the end of the last committed execution, or at the newest tuple or s_ref."""
         row = self._db.execute(
             "SELECT MAX(t) FROM (SELECT MAX(clock) AS t FROM executions UNION ALL SELECT MAX(time) FROM tuples "
-            "UNION ALL SELECT MAX(s_ref_time) FROM mappings)"
+            "UNION ALL SELECT MAX(time) FROM nd_tuples UNION ALL SELECT MAX(s_ref_time) FROM mappings)"
         ).fetchone()
         return float(row[0]) if row[0] is not None else 0.0
 
@@ -300,13 +309,18 @@ class Store:
         tuples: Iterable[tuple[int, DataTuple]],
         error: str | None = None,
         track_drift: Iterable[tuple[int, float]] = (),
+        nd_tuples: Iterable[tuple[int, NdTuple]] = (),
     ) -> None:
-        """One execution, atomically: its new tuples (each with its mapping's id), the mappings'
-        REFERENCE TRACK residuals (mapping id, residual) and its row."""
+        """One execution, atomically: its new tuples (each with its mapping's id), n-D tuples alike, the
+        mappings' REFERENCE TRACK residuals (mapping id, residual) and its row."""
         with self._transaction():
             self._db.executemany(
                 "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
                 ((mapping, *t) for mapping, t in tuples),
+            )
+            self._db.executemany(
+                "INSERT INTO nd_tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
+                ((m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution) for m, t in nd_tuples),
             )
             self._db.executemany(
                 "UPDATE mappings SET track_drift = ? WHERE id = ?", [(drift, id_) for id_, drift in track_drift]
@@ -346,7 +360,28 @@ class Store:
         tuples = list(map(DataTuple._make, rows))
         spec_, pose = read_mapping(spec, frame)
         described = read_sensors(sensors)
-        return StoredMapping(mapping_id, name, spec_, pose, s_ref, s_ref_time, tuples, created, float(drift), described)
+        stored = StoredMapping(
+            mapping_id, name, spec_, pose, s_ref, s_ref_time, tuples, created, float(drift), described
+        )
+        if spec_.is_nd:
+            self._load_nd(stored)
+        return stored
+
+    def _load_nd(self, stored: StoredMapping) -> None:
+        """An n-D mapping's tuples and s_ref, each vector checked for its length (a damaged one is refused)."""
+        n, m = len(stored.spec.dimensions), len(stored.spec.signals)
+        where = f"mapping {stored.id}"
+        try:
+            (s_refs,) = self._db.execute("SELECT s_refs FROM mappings WHERE id = ?", (stored.id,)).fetchone()
+            stored.s_refs = None if s_refs is None else read_vector(s_refs, m)
+            query = "SELECT rowid, x, s, CAST(time AS REAL), source, execution FROM nd_tuples WHERE mapping = ?"
+            for rowid, x, s, when, source, execution in self._db.execute(query + " ORDER BY rowid", (stored.id,)):
+                where = f"nd_tuples row {rowid}"
+                stored.nd_tuples.append(NdTuple(read_vector(x, n), read_vector(s, m), when, source, execution))
+        except (ValueError, TypeError) as error:
+            raise StoreError(
+                f"{self.path}: the calibration store is damaged ({where}: {error}); it was left untouched"
+            ) from None
 
     @_guarded
     def open_mapping(
@@ -400,6 +435,15 @@ class Store:
     def save_reference(self, mapping_id: int, s_ref: float, when: float) -> None:
         with self._transaction():
             self._db.execute("UPDATE mappings SET s_ref = ?, s_ref_time = ? WHERE id = ?", (s_ref, when, mapping_id))
+
+    @_guarded
+    def save_references(self, mapping_id: int, s_ref: Sequence[float], when: float) -> None:
+        """An n-D mapping's s_ref, one value per sensor expression (the first also in ``s_ref``)."""
+        with self._transaction():
+            self._db.execute(
+                "UPDATE mappings SET s_ref = ?, s_refs = ?, s_ref_time = ? WHERE id = ?",
+                (s_ref[0], _json(list(s_ref)), when, mapping_id),
+            )
 
     @_guarded
     def add_tuples(self, mapping_id: int, tuples: Sequence[DataTuple]) -> None:

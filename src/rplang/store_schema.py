@@ -19,7 +19,7 @@ from rplang.engine.spec import AXES, ESTIMATORS, FRAMES, KINDS, REFERENCE_MODES,
 from rplang.errors import ConfigError, RpError
 from rplang.geometry import Pose
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 BUSY_TIMEOUT_S = 10.0
 _SQLITE_HEADER = b"SQLite format 3\x00"
 
@@ -75,8 +75,24 @@ _SCHEMA_3 = """
 ALTER TABLE mappings ADD COLUMN sensors TEXT;
 """
 
+# Version 4: the n-D mappings of issue 17. Their tuples are vectors (x: one offset per dimension, s: one signal
+# per sensor expression), kept as JSON lists in a table of their own; their s_ref is one value per sensor
+# expression (JSON), NULL for every 1-D mapping. A store of version 3 gains both and reads as before.
+_SCHEMA_4 = """
+CREATE TABLE nd_tuples (
+    mapping INTEGER NOT NULL REFERENCES mappings(id),
+    x TEXT NOT NULL,                   -- JSON list: mm or deg, one per dimension
+    s TEXT NOT NULL,                   -- JSON list: signal units relative to s_ref, one per sensor expression
+    time REAL NOT NULL,
+    source TEXT NOT NULL,
+    execution INTEGER NOT NULL
+);
+CREATE INDEX nd_tuples_by_mapping ON nd_tuples(mapping);
+ALTER TABLE mappings ADD COLUMN s_refs TEXT;
+"""
+
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
-MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3}
+MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4}
 
 #: Columns whose every value must have one of these SQLite types (typeof): what the code reads back as numbers.
 _TYPES = {
@@ -99,6 +115,13 @@ _TYPES = {
     ("executions", "number"): ("integer",),
     ("executions", "clock"): ("real", "integer"),
     ("meta", "value"): ("text", "integer"),
+    ("mappings", "s_refs"): ("text", "null"),
+    ("nd_tuples", "mapping"): ("integer",),
+    ("nd_tuples", "x"): ("text",),
+    ("nd_tuples", "s"): ("text",),
+    ("nd_tuples", "time"): ("real", "integer"),
+    ("nd_tuples", "source"): ("text",),
+    ("nd_tuples", "execution"): ("integer",),
 }
 
 
@@ -231,6 +254,16 @@ def _validate(db: sqlite3.Connection, path: Path) -> None:
             ) from None
 
 
+def read_vector(text: str, length: int) -> tuple[float, ...]:
+    """A stored JSON list of ``length`` finite numbers (an n-D tuple's x or s, an n-D s_ref)."""
+    values = json.loads(text)
+    if not isinstance(values, list) or len(values) != length:
+        raise ValueError(f"expected a list of {length} numbers")
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+        raise ValueError("expected finite numbers")
+    return tuple(float(v) for v in values)
+
+
 def read_mapping(spec: str, frame: str) -> tuple[MappingSpec, Pose]:
     """A stored mapping's specification and reference pose, from their JSON columns."""
     values = [float(v) for v in json.loads(frame)]
@@ -268,6 +301,18 @@ def _checked(spec: MappingSpec) -> MappingSpec:
         raise ValueError("a number of the specification is not finite, or its RANGE is not [low, high]")
     if not spec.range[0] < spec.range[1]:
         raise ValueError("a number of the specification is not finite, or its RANGE is empty")
+    if spec.is_nd:
+        for kind, axis in spec.dimensions:
+            if kind not in KINDS or axis not in AXES:
+                raise ValueError(f"the dimension {kind!r} {axis!r} is not one of the TRANSLATION/ROTATION X/Y/Z")
+        numbers = [*spec.snrs, *(v for r in spec.ranges for v in r), *spec.initial_slopes]
+        numbers += [k for signal in spec.signals for _, k in signal.terms]
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in numbers) or not all(
+            len(r) == 2 and r[0] < r[1] for r in spec.ranges
+        ):
+            raise ValueError("a number of the n-D specification is not finite, or a RANGE is empty")
+        if (len(spec.snrs), len(spec.ranges)) != (len(spec.signals), len(spec.dimensions)):
+            raise ValueError("the n-D specification's SNRs or RANGEs do not match its sensors and dimensions")
     counts = [spec.samples, spec.max_corrections] + ([spec.window] if spec.window is not None else [])
     if not all(isinstance(n, int) and n >= 1 for n in counts):
         raise ValueError("SAMPLES, MAX CORRECTIONS and WINDOW must be whole numbers of at least 1")
