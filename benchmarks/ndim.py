@@ -4,7 +4,8 @@ Runs ``programs/locate_part.rp`` (one mapping over x, y and the turn about z) an
 ``programs/locate_part_1d.rp`` (three mappings, one per offset, the same sensor expressions,
 SNRs, ranges and initial slopes) on ``programs/locate_part.cell.toml`` for N seeds × M
 executions; every seed has its own sensor units and its own parts, and every configuration
-meets the same ones. ``oracle`` is the 3-D program whose f_est is the true change function of
+meets the same ones. ``3-D, rbf`` is the 3-D program with ``ESTIMATOR rbf`` (scattered-data
+interpolation of the inverse, :mod:`rplang.engine.ndchangefn`); ``oracle`` is the 3-D program whose f_est is the true change function of
 this seed's sensors, sampled noise-free by the simulator on a 5×5×5 grid, never changed.
 
 Printed per configuration, mean ± standard deviation over seeds:
@@ -40,7 +41,7 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from learning import mean_sd, num, pct  # noqa: E402
-from rplang.api import load  # noqa: E402
+from rplang.api import load_source  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.backends.sim.cell import Cell, load_cell  # noqa: E402
 from rplang.backends.sim.model import DistanceSensor, Distribution  # noqa: E402
@@ -51,6 +52,7 @@ from rplang.session import Session  # noqa: E402
 
 PROGRAMS = {
     "3-D mapping": ROOT / "programs" / "locate_part.rp",
+    "3-D, rbf": ROOT / "programs" / "locate_part.rp",  # the program with ESTIMATOR rbf
     "three 1-D": ROOT / "programs" / "locate_part_1d.rp",
     "oracle 3-D": ROOT / "programs" / "locate_part.rp",
 }
@@ -95,7 +97,11 @@ def true_tuples(cell: Cell, seed: int, spec: MappingSpec) -> list[tuple[list[flo
 def run(config: str, seed: int, executions: int) -> Report:
     program = PROGRAMS[config]
     cell = load_cell(program.with_suffix(".cell.toml"))
-    loaded = load(program, backend=SimBackend(cell))
+    text = program.read_text()
+    if config == "3-D, rbf":
+        text = text.replace("  SAMPLES   4;", "  SAMPLES   4; ESTIMATOR rbf;")
+        assert "ESTIMATOR rbf" in text, "programs/locate_part.rp's SAMPLES row moved"
+    loaded = load_source(text, str(program), backend=SimBackend(cell))
     backend = SimBackend(cell, seed=seed, units=seed)
     session = Session(loaded.program, backend, loaded.builtins, out=lambda _: None)
     if config.startswith("oracle"):
