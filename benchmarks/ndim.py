@@ -5,8 +5,9 @@ Runs ``programs/locate_part.rp`` (one mapping over x, y and the turn about z) an
 SNRs, ranges and initial slopes) on ``programs/locate_part.cell.toml`` for N seeds × M
 executions; every seed has its own sensor units and its own parts, and every configuration
 meets the same ones. ``3-D, rbf`` is the 3-D program with ``ESTIMATOR rbf`` (scattered-data
-interpolation of the inverse, :mod:`rplang.engine.ndchangefn`); ``oracle`` is the 3-D program whose f_est is the true change function of
-this seed's sensors, sampled noise-free by the simulator on a 5×5×5 grid, never changed.
+interpolation of the inverse, :mod:`rplang.engine.ndchangefn`); ``oracle`` is the 3-D program
+whose f_est is the true change function of this seed's sensors, sampled noise-free by the
+simulator on a 5×5×5 grid, never changed.
 
 Printed per configuration, mean ± standard deviation over seeds:
 
