@@ -96,6 +96,7 @@ def test_an_nd_mapping_checks_and_its_groups_become_the_spec(tmp_path: Path) -> 
         ({"range": "[-30, 30], [-8, 8]"}, "Part: 2 RANGE intervals for 3 dimensions", 9),
         ({"dimension": "TRANSLATION X, TRANSLATION X, ROTATION Z"}, "DIMENSION names a degree of freedom twice", 9),
         ({"dimension": "TRANSLATION X, TRANSLATION W, ROTATION Z"}, "DIMENSION: expected the axis X, Y or Z", 40),
+        ({"snr": "4; REFERENCE 300"}, "Part: REFERENCE gives one s_ref, an n-D mapping has one per sensor", 9),
     ],
 )
 def test_an_nd_mapping_of_wrong_shapes_gets_one_clear_message(

@@ -30,7 +30,6 @@ from rplang.calibrations import (
     REFERENCE_SAMPLES,
     CalibrationUseError,
     reference_failed,
-    reference_given,
     reference_unread,
     task_axes,
     trimmed_mean,
@@ -62,14 +61,15 @@ class NdCalibrations:
         self.make: Callable[[MappingSpec], NdCalibration] | None = None
 
     def calibration(self, mapping: MappingValue) -> NdCalibration:
-        """The mapping's calibration, made on first use, s_ref given (REFERENCE row) or measured now."""
+        """The mapping's calibration, made (and restored from the store) on first use, s_ref measured now if
+        neither the store nor reference(M) gave it (an n-D mapping's REFERENCE row cannot: the checker says so)."""
         cal = self._made(mapping)
         if cal.s_ref is None:
             self.measure_reference(cal)
         return cal
 
     def _made(self, mapping: MappingValue) -> NdCalibration:
-        """The mapping's calibration, made on first use; s_ref only if the REFERENCE row gives it."""
+        """The mapping's calibration, made and restored on first use; s_ref only if the store has it."""
         from rplang.engine.ndcalibration import NdCalibration  # numpy: only when a program runs
 
         make = self.make or NdCalibration
@@ -82,10 +82,6 @@ class NdCalibrations:
                 cal.start_execution(self.owner.execution)
             if self.owner.store is not None:
                 self._restore(cal, mapping.frame)
-            given = mapping.spec.reference_signal
-            if given is not None and (cal.s_ref is None or not (cal.s_ref == given).all()):  # the row wins
-                cal.set_reference(np.full(cal.m, given), self.owner.time())
-                self._save_reference(cal)
         return cal
 
     def _restore(self, cal: NdCalibration, frame: Pose) -> None:
@@ -202,8 +198,6 @@ class NdCalibrations:
 
     def reference(self, mapping: MappingValue) -> None:
         """The program says the object is at the reference: read s_ref (m,) now, averaged."""
-        if mapping.spec.reference_signal is not None:
-            raise CalibrationUseError(reference_given(mapping.name))
         cal = self._made(mapping)
         try:
             s_ref = self.raw(cal, REFERENCE_SAMPLES)

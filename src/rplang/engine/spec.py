@@ -501,6 +501,11 @@ def _consistent_nd(spec: MappingSpec) -> MappingSpec:
         raise SpecError(f"{name}: an n-D mapping's ESTIMATOR is one of {', '.join(ND_ESTIMATORS)}")
     if spec.initial_table:
         raise SpecError(f"{name}: INITIAL TABLE is not yet supported for an n-D mapping (INITIAL SLOPE is)")
+    if spec.reference_signal is not None:
+        raise SpecError(
+            f"{name}: REFERENCE gives one s_ref, an n-D mapping has one per sensor expression: let it be measured, "
+            "or call reference(M) where the object is at its reference"
+        )
     if len(spec.initial_slopes) not in (0, n):
         raise SpecError(f"{name}: INITIAL SLOPE lists {len(spec.initial_slopes)} slopes for {n} dimensions")
     return dataclasses.replace(
