@@ -317,3 +317,24 @@ def test_an_nd_mapping_is_kept_in_the_store_and_a_second_run_continues_it(tmp_pa
     assert len(json.loads(exported.stdout)["mappings"][0]["nd_tuples"]) == len(part.nd_tuples)
     traced = rp_cli("run", str(program), "-n", "1", "--no-store", "--trace")
     assert traced.returncode == 0 and "Part: n-D correction: signal (" in traced.stderr
+
+
+def test_a_failed_case_2_session_adds_no_tuple_and_the_next_one_starts_afresh() -> None:
+    from rplang.engine.errors import CalibrationError
+
+    cal = NdCalibration(build_spec("Part", _nd_rows(MAXCORRECTIONS=(3.0,))))  # type: ignore[arg-type]
+    cal.start_execution(1)
+    with pytest.raises(CalibrationError, match=r"Part: the correction is stuck at \(-30, -30, -8\)"):
+        for reading in range(10):  # a signal that never comes back (the object slipped): to the RANGE limit
+            cal.step(np.array([50.0, 50.0, 50.0]), float(reading), reading)
+    assert cal.data == [] and cal.session is None and cal.stats.corrections == 1
+    cal.start_execution(2)
+    with pytest.raises(CalibrationError, match="Part: the signals did not reach the reference after 3"):
+        for reading in range(10):  # a signal that moves but never comes back: MAXCORRECTIONS
+            cal.step(np.array([50.0, 50.0, 50.0 + 10 * reading]), float(reading), 10 + reading)
+    assert cal.data == [] and cal.session is None
+    cal.start_execution(3)
+    step, done = cal.step(np.array([8.0, -12.0, 6.0]), 20.0, 100)
+    assert not done and np.allclose(step, [-8.0, 12.0, -6.0])  # f_est's first step: the initial line's inverse
+    step, done = cal.step(np.array([0.5, 0.5, 0.5]), 21.0, 101)
+    assert done and len(cal.data) == 1 and cal.stats.hit
