@@ -239,10 +239,27 @@ def test_rp_calib_list_and_export_write_nothing_beside_the_store(good: bytes, tm
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.sqlite"]
 
 
+#: What schema 4 (issue 17's n-D mappings) added, taken away again: a store of version 3.
+UNDO_4 = ("DROP INDEX nd_tuples_by_mapping", "DROP TABLE nd_tuples", "ALTER TABLE mappings DROP COLUMN s_refs")
+
+
+def test_a_version_3_store_is_migrated_and_keeps_its_tuples(good: bytes, tmp_path: Path) -> None:
+    path = tmp_path / "s.sqlite"
+    path.write_bytes(good)
+    _sql(*UNDO_4, "PRAGMA user_version = 3")(path)
+    with Store(path) as store:
+        before = {m.name: m.tuples for m in store.active()}
+        assert store.last_execution() == 4
+        paper(store, 1)
+        assert store.last_execution() == 5 and store.archived_count() == 0
+        assert all(m.tuples[: len(before[m.name])] == before[m.name] for m in store.active())
+
+
 def test_a_version_1_store_is_migrated(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
     _sql(
+        *UNDO_4,
         "ALTER TABLE mappings DROP COLUMN track_drift",
         "ALTER TABLE mappings DROP COLUMN sensors",
         "PRAGMA user_version = 1",
@@ -256,7 +273,7 @@ def test_a_version_1_store_is_migrated(good: bytes, tmp_path: Path) -> None:
 def test_a_version_2_store_adopts_the_sensors_description_without_archiving(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
-    _sql("ALTER TABLE mappings DROP COLUMN sensors", "PRAGMA user_version = 2")(path)
+    _sql(*UNDO_4, "ALTER TABLE mappings DROP COLUMN sensors", "PRAGMA user_version = 2")(path)
     with Store(path) as store:
         before = {m.name: len(m.tuples) for m in store.active()}
         paper(store, 1)
