@@ -51,6 +51,7 @@ sys.path.insert(0, str(ROOT / "src"))
 from rplang.api import Loaded, load  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.backends.sim.cell import Cell, DistanceSensor, default_cell_path, load_cell  # noqa: E402
+from rplang.calibrations import task_axes  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
 from rplang.engine.spec import MappingSpec  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
@@ -81,10 +82,14 @@ def with_noise(cell: Cell, sigma: float, **changes: float) -> Cell:
     return dataclasses.replace(cell, sensors=sensors)
 
 
-def true_table(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
-    """The change function of this seed's sensors, sampled without noise by the simulator."""
+def true_table(cell: Cell, seed: int, spec: MappingSpec, position: Pose) -> tuple[tuple[float, float], ...]:
+    """The change function of this seed's sensors, sampled without noise by the simulator.
+
+    ``position`` is the mapping's POSITION; the offsets are along its task axes (FRAME WORLD: the world's).
+    """
     backend = SimBackend(cell, seed=seed, units=seed)
-    return tuple(backend.true_curve(frame, spec.kind, spec.axis, spec.sensors.terms, spec.range))
+    axes = task_axes(spec, position)
+    return tuple(backend.true_curve(axes, spec.kind, spec.axis, spec.sensors.terms, spec.range, position=position))
 
 
 def config_spec(name: str, spec: MappingSpec) -> MappingSpec:

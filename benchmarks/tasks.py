@@ -33,7 +33,6 @@ from learning import Frozen, mean_sd, num, pct, true_table  # noqa: E402
 from rplang.api import load  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.backends.sim.cell import Cell, load_cell  # noqa: E402
-from rplang.calibrations import task_axes  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
 from rplang.engine.spec import MappingSpec  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
@@ -64,7 +63,7 @@ def run_task(program: Path, config: str, seed: int, executions: int) -> Report:
 
 
 def _truth(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
-    return true_table(cell, seed, spec, task_axes(spec, frame))
+    return true_table(cell, seed, spec, frame)
 
 
 def table(task: str, results: dict[str, list[Report]]) -> list[str]:

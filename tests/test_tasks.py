@@ -6,8 +6,17 @@ of docs/tasks.md are over 20 seeds (benchmarks/tasks.py); these runs check one s
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
+import pytest
+
+from rplang.api import load
+from rplang.backends.sim import SimBackend
+from rplang.backends.sim.cell import load_cell
+from rplang.geometry import Pose
+from rplang.session import Session
+from rplang.sweep.oracle import oracle
 from rplang.testing import RpTester
 
 PROGRAMS = Path(__file__).resolve().parents[1] / "programs"
@@ -79,3 +88,29 @@ def test_the_peg_search_probes_the_side_the_torque_points_to_first(rp: RpTester)
                 first_side_right += probes % 2 == 1  # odd probes are on the side the torque chose
     assert searched >= 15
     assert first_side_right >= 0.8 * searched
+
+
+def test_the_oracle_curve_of_tool_mounted_sensors_read_through_frame_world(rp: RpTester, tmp_path: Path) -> None:
+    # pocket_centre's sensors ride on the tool, which points down: the tool's x is the world's -x, so the same
+    # mapping meant in FRAME WORLD has the mirrored change function. The oracle (run.calibration = "oracle")
+    # must sample it with the tool at the POSITION as it is oriented there, moved along the world's x.
+    program = PROGRAMS / "pocket_centre.rp"
+    cell = load_cell(program.with_suffix(".cell.toml"))
+    tool_frame = load(program, backend=SimBackend(cell)).program.mappings["Centre"]
+    world_frame = dataclasses.replace(tool_frame, frame="world")
+    p_in = Pose(600, 0, 180, 0, 180, 0)
+    make = oracle(SimBackend(cell, seed=3, units=3))
+    in_tool = dict(make(tool_frame, p_in).spec.initial_table)
+    in_world = dict(make(world_frame, p_in).spec.initial_table)
+    assert len(in_tool) == len(in_world) > 40
+    assert in_tool[-30.0] < -100  # the curve falls steeply: a mirror is not the curve itself
+    for x, s in in_world.items():
+        assert s == pytest.approx(in_tool[-x], abs=1.0)
+    # The oracle, frozen on that curve, centres the tool in one motion in every execution.
+    world_program = tmp_path / "pocket_world.rp"
+    world_program.write_text(program.read_text().replace("MODIFIES  TRUE;", "MODIFIES  TRUE; FRAME WORLD;"))
+    loaded = load(world_program, backend=SimBackend(cell))
+    backend = SimBackend(cell, seed=3, units=3)
+    report = Session(loaded.program, backend, loaded.builtins, out=lambda _: None, calibration=oracle(backend)).run(20)
+    assert not report.failed
+    assert report.summary("Centre").hit_rate == 1.0

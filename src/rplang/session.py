@@ -166,7 +166,7 @@ class Session:
         curve = None
         if isinstance(self.backend, GroundTruth) and frame is not None:
             axes = task_axes(spec, frame)
-            curve = self.backend.true_curve(axes, spec.kind, spec.axis, spec.sensors.terms, spec.range)
+            curve = self.backend.true_curve(axes, spec.kind, spec.axis, spec.sensors.terms, spec.range, position=frame)
         return {
             "spec": spec_to_json(spec),
             "s_ref": cal.s_ref,

@@ -180,8 +180,14 @@ class GroundTruth(Protocol):
         terms: Sequence[tuple[str, float]],
         span: tuple[float, float],
         points: int = 49,
+        position: Pose | None = None,
     ) -> list[tuple[float, float]]:
-        """The noise-free change function (offset, s - s_ref) over ``span``; empty if unknown."""
+        """The noise-free change function (offset, s - s_ref) over ``span``; empty if unknown.
+
+        ``frame`` holds the axes the offset is meant along (a mapping's task axes: its POSITION, or the
+        world's axes at it for FRAME WORLD); ``position`` is the tool's pose at the reference, the mapping's
+        POSITION (default ``frame``): where a sensor on the tool looks from, oriented as the tool is.
+        """
         ...
 
 
@@ -229,10 +235,11 @@ class DelegatingBackend:
         terms: Sequence[tuple[str, float]],
         span: tuple[float, float],
         points: int = 49,
+        position: Pose | None = None,
     ) -> list[tuple[float, float]]:
         if self._truth is None:
             return []
-        return self._truth.true_curve(frame, kind, axis, terms, span, points)
+        return self._truth.true_curve(frame, kind, axis, terms, span, points, position)
 
     def resume_clock(self, seconds: float) -> bool:
         return self._clock.resume_clock(seconds) if self._clock is not None else False

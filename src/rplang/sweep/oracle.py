@@ -5,7 +5,8 @@
   is measured against it.
 * **oracle** — f_est is the run's true change function, sampled noise-free
   from the backend (:class:`~rplang.backends.base.GroundTruth`) over the
-  mapping's RANGE, and frozen: the floor that noise leaves.
+  mapping's RANGE along its task axes (FRAME WORLD: the world's), the tool
+  at the POSITION, and frozen: the floor that noise leaves.
 
 Both are Calibration factories for :class:`~rplang.session.Session`'s
 ``calibration`` option, the seam a study uses instead of changing a
@@ -18,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from rplang.backends.base import Backend, GroundTruth
+from rplang.calibrations import task_axes
 from rplang.engine.calibration import Calibration
 from rplang.engine.spec import MappingSpec
 from rplang.errors import ConfigError
@@ -43,7 +45,8 @@ def oracle(backend: Backend) -> Callable[[MappingSpec, Pose], Calibration]:
     truth = backend
 
     def make(spec: MappingSpec, frame: Pose) -> Calibration:
-        curve = truth.true_curve(frame, spec.kind, spec.axis, spec.sensors.terms, spec.range)
+        axes = task_axes(spec, frame)  # FRAME WORLD: the world's axes; the tool still at (and as) the POSITION
+        curve = truth.true_curve(axes, spec.kind, spec.axis, spec.sensors.terms, spec.range, position=frame)
         return FrozenCalibration(replace(spec, initial_table=tuple(curve)))
 
     return make

@@ -248,13 +248,19 @@ class SimBackend:
         terms: Sequence[tuple[str, float]],
         span: tuple[float, float],
         points: int = 49,
+        position: Pose | None = None,
     ) -> list[tuple[float, float]]:
         """The change function of this cell's sensors, noise-free: (offset, s - s_ref) over ``span``.
 
         For plots and oracles. The first object is placed at each offset of the
         mapping's dimension (a translation along the world axis nearest the
-        frame's, or a yaw); offsets where a sensor faults are left out.
+        frame's, or a yaw); offsets where a sensor faults are left out. Sensors
+        that all ride on the tool see the tool moved by the offset instead: from
+        ``position`` (the mapping's POSITION, default ``frame``), oriented as
+        the tool is there, along ``frame``'s axis — for FRAME WORLD ``frame``
+        has the world's axes, not the tool's orientation.
         """
+        tool = frame if position is None else position
         r = frame.rotation()
         k = "XYZ".index(axis)
         nearest = max(range(3), key=lambda i: abs(r[i][k]))  # the world axis nearest the frame's
@@ -276,7 +282,7 @@ class SimBackend:
             twin = SimBackend(replace(quiet, objects={**others, name: placed}), seed=self.seed, units=self.units)
             twin.reset(1)
             # a tool-mounted sensor looks from the mapping's POSITION, or from the tool at the offset
-            twin._pose = frame.moved(frame, kind, axis, offset) if on_tool else frame
+            twin._pose = tool.moved(frame, kind, axis, offset) if on_tool else tool
             try:
                 return sum(c * twin.read(n) for n, c in terms)
             except BackendError:
