@@ -1,8 +1,9 @@
 """Issue 11 item 7: a changed cell is never mixed in silently.
 
-The backend describes each sensor (kind, characteristic, unit, mount); the store keeps that description with
-every mapping that reads it and, when it changes between runs, archives the mapping's data with a warning,
-as for a changed POSITION. What only changes how well a sensor is read (noise, its update period) keeps it.
+The backend describes each sensor (kind, characteristic, unit, mount, serial: which unit); the store keeps
+that description with every mapping that reads it and, when it changes between runs, archives the mapping's
+data with a warning, as for a changed POSITION. What only changes how well a sensor is read (noise, its update
+period) keeps it.
 """
 
 from __future__ import annotations
@@ -41,7 +42,9 @@ def test_the_simulator_describes_each_sensor() -> None:
     assert s1.characteristic.startswith("gp2d12, valid 100-800 mm")
     assert s1.mount == "world [220, 0, 140] looking [1, 0, 0]"
     assert (force.kind, force.unit, force.characteristic) == ("force", "N", "contact 20 N")
-    assert SensorInfo("x").description() == {"kind": "", "characteristic": "", "unit": "", "mount": ""}
+    assert s1.serial == "cell.units 0"  # its gain and offset are drawn from cell.units
+    assert force.serial == ""  # every force sensor of a cell is alike
+    assert SensorInfo("x").description() == {"kind": "", "characteristic": "", "unit": "", "mount": "", "serial": ""}
 
 
 @pytest.mark.parametrize(
@@ -51,6 +54,7 @@ def test_the_simulator_describes_each_sensor() -> None:
          "the sensor Sensor1's characteristic (gp2d12, valid 100-800 mm; 10-bit ADC at 5 V -> linear 3 V"),
         ("mount = [220, 0, 140]", "mount = [230, 0, 140]", "the sensor Sensor1's mount (world [220, 0, 140]"),
         ("adc_bits = 10 ", "adc_bits = 12 ", "the sensor Sensor1's characteristic"),
+        ("units = 0 ", "units = 3 ", "the sensor Sensor1's serial (cell.units 0 -> cell.units 3)"),
     ],
 )  # fmt: skip
 def test_a_changed_sensor_archives_its_mappings_data_with_a_warning(
@@ -84,6 +88,15 @@ def test_noise_and_timing_are_not_a_new_sensor(tmp_path: Path) -> None:
             "update_period = [38.3, 9.6]", "update_period = [30, 5]"
         )
         assert executions(store, quieter) == []
+        assert store.archived_count() == 0
+
+
+def test_other_units_of_sensors_alike_are_not_a_new_sensor(tmp_path: Path) -> None:
+    # Without a gain or offset spread every unit is the same: cell.units changes nothing they read.
+    alike = PAPER.replace("gain_spread = 0.12", "gain_spread = 0").replace("offset_spread = 0.15", "offset_spread = 0")
+    with Store(tmp_path / "s.sqlite") as store:
+        executions(store, alike)
+        assert executions(store, alike.replace("units = 0 ", "units = 3 ", 1)) == []
         assert store.archived_count() == 0
 
 

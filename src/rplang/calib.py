@@ -96,7 +96,7 @@ def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:
     lines = [f"{m.name}: {what}, SENSORS {spec.sensors}, ESTIMATOR {spec.estimator}"]
     lines.append(f"  s_ref {m.s_ref if m.s_ref is not None else '-'}; {len(m.tuples)} tuples")
     for sensor, d in sorted((m.sensors or {}).items()):  # what the data was learnt with
-        described = "; ".join(v for v in (d.get("kind"), d.get("characteristic"), d.get("mount")) if v)
+        described = "; ".join(v for v in (d.get("kind"), d.get("characteristic"), d.get("mount"), d.get("serial")) if v)
         lines.append(f"  sensor {sensor}: {described} ({d.get('unit') or 'no unit'})")
     lines.append(f"  {'x (' + unit + ')':>12} {'s':>10} {'source':>8} {'execution':>10}")
     for t in m.tuples:

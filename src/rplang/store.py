@@ -76,7 +76,7 @@ _LOCK_POLL_S = 0.05
 P = ParamSpec("P")
 R = TypeVar("R")
 
-#: Each sensor a mapping reads, by name: its kind, characteristic, unit and mount (SensorInfo.description).
+#: Each sensor a mapping reads, by name: its kind, characteristic, unit, mount and serial (SensorInfo.description).
 SensorDescriptions = Mapping[str, Mapping[str, str]]
 
 
@@ -129,7 +129,7 @@ def _sensor_change(old: SensorDescriptions | None, new: SensorDescriptions | Non
         return None
     for name in sorted(set(old) & set(new)):
         before, after = old[name], new[name]
-        for field in ("kind", "characteristic", "unit", "mount"):
+        for field in ("kind", "characteristic", "unit", "mount", "serial"):
             was, now = before.get(field, ""), after.get(field, "")
             if was and now and was != now:
                 return f"the sensor {name}'s {field} ({was} -> {now})"
@@ -354,7 +354,7 @@ class Store:
     ) -> tuple[StoredMapping, str | None]:
         """The active mapping for ``spec`` (created if new); a warning if its old data had to be archived.
 
-        ``sensors`` describes the sensors it reads (kind, characteristic, unit, mount); when a stored
+        ``sensors`` describes the sensors it reads (kind, characteristic, unit, mount, serial); when a stored
         description differs, the data was learnt with another sensor and is archived, as for a new POSITION.
         """
         warning = None

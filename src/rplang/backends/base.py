@@ -41,10 +41,10 @@ class BackendError(Exception):
 class SensorInfo:
     """A sensor as programs see it: ``name()`` returns a reading in ``unit``.
 
-    ``kind``, ``characteristic`` and ``mount`` describe the physical sensor (a backend that knows them says
-    so; empty where it does not). The store keeps that description with every mapping that reads the
-    sensor, and archives the mapping's data when it changes: data learnt with one sensor never calibrates
-    another silently.
+    ``kind``, ``characteristic`` and ``mount`` describe the physical sensor, ``serial`` which unit of it is
+    fitted (a serial number; the simulator's: its cell's ``units`` number), each empty where the backend
+    cannot tell. The store keeps that description with every mapping that reads the sensor, and archives
+    the mapping's data when it changes: data learnt with one sensor never calibrates another silently.
     """
 
     name: str
@@ -53,10 +53,17 @@ class SensorInfo:
     kind: str = ""  # "distance", "force", …
     characteristic: str = ""  # the signal's curve, in words and numbers
     mount: str = ""  # where it sits and looks
+    serial: str = ""  # which unit: another unit of the same type has its own gain and offset
 
     def description(self) -> dict[str, str]:
-        """What the store compares between runs: kind, characteristic, unit, mount."""
-        return {"kind": self.kind, "characteristic": self.characteristic, "unit": self.unit, "mount": self.mount}
+        """What the store compares between runs: kind, characteristic, unit, mount, serial."""
+        return {
+            "kind": self.kind,
+            "characteristic": self.characteristic,
+            "unit": self.unit,
+            "mount": self.mount,
+            "serial": self.serial,
+        }
 
 
 @dataclass(frozen=True, slots=True)

@@ -194,7 +194,7 @@ class SimBackend:
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
-        return {s.name: describe_sensor(s) for s in self.cell.sensors.values()}
+        return {s.name: describe_sensor(s, self.units) for s in self.cell.sensors.values()}
 
     def actions(self) -> Mapping[str, ActionInfo]:
         return {a.name: ActionInfo(a.name, 0, "none", a.doc) for a in self.cell.actions.values()}

@@ -114,11 +114,12 @@ def force_reading(spec: ForceSensor, tool: Pose, bodies: Iterable[Body]) -> floa
     return force[i] if spec.axis[0] == "F" else torque[i]
 
 
-def describe_sensor(spec: DistanceSensor | ForceSensor) -> SensorInfo:
+def describe_sensor(spec: DistanceSensor | ForceSensor, units: int = 0) -> SensorInfo:
     """The sensor as the store keeps it with a mapping: what changes its signal, in plain words and numbers.
 
-    Not its noise, spikes, update period or drift (they change how well it is read, not what it reads), nor
-    its unit's gain and offset (drawn from ``cell.units``).
+    Not its noise, spikes, update period or drift (they change how well it is read, not what it reads). A
+    distance sensor whose units differ (a gain or offset spread) is told apart by ``units``, the cell's
+    ``units`` number its gain and offset are drawn from: its serial.
     """
     if isinstance(spec, ForceSensor):
         model = f"contact {spec.contact:g} N" if spec.contact is not None else f"spring {spec.stiffness:g} N/mm"
@@ -130,7 +131,8 @@ def describe_sensor(spec: DistanceSensor | ForceSensor) -> SensorInfo:
         curve += f"; beam {spec.beam.angle:g} deg x {spec.beam.rays} rays ({spec.beam.reading})"
     curve += f"; {spec.adc_bits}-bit ADC at {spec.adc_reference:g} V"
     mount = f"{spec.frame} {_vector(spec.mount)} looking {_vector(spec.direction)}"
-    return SensorInfo(spec.name, "counts", "distance sensor", "distance", curve, mount)
+    serial = f"cell.units {units}" if spec.gain_spread or spec.offset_spread else ""  # all units alike: no serial
+    return SensorInfo(spec.name, "counts", "distance sensor", "distance", curve, mount, serial)
 
 
 def _characteristic(ch: Characteristic) -> str:
