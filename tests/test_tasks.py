@@ -1,7 +1,10 @@
 """The three tasks of issue 11 (programs/box_height, pocket_centre, peg_in_hole), each on its own cell.
 
-Each is run as a user would (the ``rp`` fixture, the cell beside the program) and must learn: the goals
-of docs/tasks.md are over 20 seeds (benchmarks/tasks.py); these runs check one seed each, with margins.
+Each is run as a user would (the ``rp`` fixture, the cell beside the program) and must learn, by the paper's
+rates (docs/report.md): a Case 1 hit is an update at the estimate's pose, a Case 2 hit a correction in one
+motion. The goals of docs/tasks.md (last 20 >= 95 % for Case 1, >= 90 % for Case 2) are over 20 seeds
+(benchmarks/tasks.py: every seed at 100 % for box_height, the worst at 90 % for peg_in_hole, 80 % for
+pocket_centre); these runs check one seed each against the goal, with one miss in the last 20 allowed.
 """
 
 from __future__ import annotations
@@ -26,10 +29,11 @@ def test_the_carton_height_is_learnt_from_a_falling_laser_curve(rp: RpTester) ->
     report = rp.run(PROGRAMS / "box_height.rp", executions=60, seed=4)
     height = report.summary("Height")
     assert not report.failed
-    # The program always updates where its guarded descent met the carton, never at the estimate itself, so
-    # under the paper's hit (update at the estimate's pose) every execution is a search; what it learns shows
-    # in the estimate falling within the descent's band (TOLERANCE): docs/tasks.md.
-    assert height.within_tolerance_rate is not None and height.within_tolerance_rate >= 0.9
+    # The cup goes to the estimate's pick pose; a carton felt there is the paper's hit (the update at x_est).
+    assert height.last is not None and height.last >= 0.95
+    assert height.hit_rate is not None and height.hit_rate >= 0.9  # the first executions learn the units' gain
+    hits = [e.mappings["Height"] for e in report.executions if e.mappings["Height"].hit]
+    assert hits and all(abs((m.x_true or 0) - (m.x_est or 0)) < 4 for m in hits)  # within the bellows' give
     data = report.calibrations()["Height"]["tuples"]
     higher = sorted(data, key=lambda t: t[0])
     assert higher[0][1] > higher[-1][1]  # the signal falls as the carton rises: a decreasing curve
@@ -46,6 +50,9 @@ def test_the_carton_is_found_by_the_guarded_descent_even_when_the_estimate_is_of
     found = [e.mappings["Height"] for e in report.executions]
     far = [m for m in found if abs(m.x_true or 0) > 15]
     assert far and all(m.searched for m in far)
+    # ...and a carton the estimate's pose meets within the bellows' give is a hit, not a search
+    near = [m for m in found if abs(m.x_true or 0) < 2]
+    assert all(m.hit and not m.searched for m in near)
 
 
 def test_the_tool_is_centred_in_the_pocket_by_sensors_on_the_tool(rp: RpTester) -> None:
@@ -61,13 +68,16 @@ def test_the_peg_goes_in_and_a_miss_is_found_by_the_torque_led_search(rp: RpTest
     report = rp.run(PROGRAMS / "peg_in_hole.rp", executions=60, seed=4)
     hole = report.summary("HoleX")
     assert not report.failed
-    # The hole's centre is found by touching its walls (the tuple), never at the estimate: the paper's hit
-    # does not apply (docs/tasks.md); the estimate within TOLERANCE does.
-    assert hole.within_tolerance_rate is not None and hole.within_tolerance_rate >= 0.9
+    # In at the estimate is the paper's hit (the update at x_est); on the rim, the search and the centring.
+    assert hole.last is not None and hole.last >= 0.95
     # the first executions start from the bisecting line, 30 % too flat: some land on the rim and search
     assert hole.searches >= 1
-    searched = [e for e in report.executions if e.mappings["HoleX"].searched]
-    assert all(e.moves > 6 for e in searched)  # the search's steps are motions of their own
+    for e in report.executions:
+        m = e.mappings["HoleX"]
+        assert m.hit != m.searched
+        assert (e.moves > 6) == m.searched  # the search's steps and the centring are motions of their own
+        if m.hit:  # the peg went in at the estimate: within the hole's play (3 mm) of its centre, and the
+            assert abs((m.x_true or 0) - (m.x_est or 0)) < 3.5  # a graze of its edge the spring contact lets by
 
 
 def test_the_peg_search_probes_the_side_the_torque_points_to_first(rp: RpTester) -> None:
@@ -82,7 +92,7 @@ def test_the_peg_search_probes_the_side_the_torque_points_to_first(rp: RpTester)
             m = e.mappings["HoleX"]
             assert m.x_true is not None
             if abs(m.x_true) > 4:  # off by more than the hole's play: the peg landed on the rim
-                probes = (e.moves - 9) // 3  # each probe: up, across, down (9: the motions without a search)
+                probes = (e.moves - 9) // 3  # each probe: up, across, down (9: the 6 without a search, 3 to centre)
                 assert m.searched and 1 <= probes <= 24
                 searched += 1
                 first_side_right += probes % 2 == 1  # odd probes are on the side the torque chose
