@@ -132,6 +132,30 @@ def show_value(value: object) -> str:
 
 
 TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
+_HEADER = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]")
+
+
+def key_span(file: str, table: str, key: str) -> Span | None:
+    """Where ``key`` of ``[table]`` is set in ``file`` (else the table's header), for a message; None if the file
+    cannot be read or holds neither (the key came from a ``cell.base``, or the tables were made, not read)."""
+    try:
+        lines = Path(file).read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None
+    setting = re.compile(rf"^(\s*){re.escape(key)}\s*=")
+    header, current = None, None
+    for number, line in enumerate(lines, 1):
+        match = _HEADER.match(line)
+        if match:
+            current = match.group(1).replace('"', "").replace(" ", "")
+            if current == table and header is None:
+                header = Span(file, number, line.index("[") + 1, number, len(line) + 1)
+            continue
+        found = setting.match(line)
+        if current == table and found:
+            column = len(found.group(1)) + 1
+            return Span(file, number, column, number, column + len(key))
+    return header
 
 
 def read_text(path: str | Path, what: str) -> str:

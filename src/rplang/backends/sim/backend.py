@@ -58,6 +58,7 @@ from rplang.backends.sim.cell import (
 )
 from rplang.backends.sim.characteristics import output_volts
 from rplang.backends.sim.sensing import describe_sensor
+from rplang.backends.tomlfile import key_span
 from rplang.geometry import Pose, matmul, transpose
 
 if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, not to check a program
@@ -483,8 +484,10 @@ class SimBackend:
         return float(level)
 
     def _look(self, spec: DistanceSensor) -> str:
-        """Where a sensor's fault sends the user: the picture of its rays in the cell."""
-        return f" (see `rp view {self.cell.file}` for where {spec.name} looks)"
+        """Where a sensor's fault sends the user: the picture of its rays in the cell, and the line that aims it."""
+        aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
+        line = f"; its direction is set at {aimed}" if aimed is not None else ""
+        return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
 
     def _distance(self, spec: DistanceSensor) -> float | None:
         return sensing.distance(spec, self._pose, self._solids())

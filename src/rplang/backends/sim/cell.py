@@ -46,6 +46,7 @@ from rplang.backends.sim.model import (
     Support,
     WorldObject,
 )
+from rplang.backends.sim.sight import check_sight
 from rplang.backends.tomlfile import (
     Interval,
     Reader,
@@ -177,7 +178,7 @@ def _validate(data: dict[str, Any], file: str) -> Cell:
     conveyor = r.table(top["conveyor"], "conveyor", ("height",)) if "conveyor" in top else None
     supports = r.each(top.get("supports", {}), "supports", lambda n, v, p: _support(r, n, v, p))
     objects = r.each(top["objects"], "objects", lambda n, v, p: _object(r, n, v, p, supports))
-    return Cell(
+    cell = Cell(
         file=file,
         name=r.string(meta.get("name", Path(file).stem), "cell.name"),
         workspace=read_workspace(r, top["workspace"]),
@@ -192,6 +193,8 @@ def _validate(data: dict[str, Any], file: str) -> Cell:
         units=r.integer(meta.get("units", 0), "cell.units", 0, 2**31 - 1),
         supports=supports,
     )
+    check_sight(cell)  # a distance sensor pointing nowhere
+    return cell
 
 
 def _motion(r: Reader, node: object) -> Motion:
