@@ -208,3 +208,25 @@ def test_a_bad_cell_is_one_message_and_exit_65(tmp_path: Path, capsys: pytest.Ca
     assert main(["view", str(bad), "-o", str(tmp_path / "x.png")]) == 65
     err = capsys.readouterr().err
     assert "bad.cell.toml" in err and "Traceback" not in err and not (tmp_path / "x.png").exists()
+
+
+def test_zoom_frames_the_task_and_shows_beams_inside_a_pocket(tmp_path: Path) -> None:
+    # pocket_centre: two sensors on the tool, at the tool point 40 mm down in the pocket, look at its walls.
+    scene = scene_for(str(PROGRAMS / "pocket_centre.rp"))
+    (x0, y0, _z0), (x1, y1, z1) = scene.task_box()
+    ws = scene.workspace
+    assert x1 - x0 < (ws[0][1] - ws[0][0]) / 2 and y1 - y0 < (ws[1][1] - ws[1][0]) / 2  # not the workspace
+    assert x0 < 600 - 130 and x1 > 600 + 130 and z1 > 320  # the fixture (260 mm wide) and the pose above it
+    walls = [r for r in scene.rays if r.sensor in ("WallA", "WallB")]
+    assert walls and all(r.hit and r.valid for r in walls)
+    zoomed = _colours(write(scene, str(tmp_path / "zoomed.png"), zoom=True))
+    assert len(zoomed) > 200 and (44, 160, 44) in zoomed  # the beams' green, drawn over the solids when zoomed
+    assert main(["view", str(PROGRAMS / "pocket_centre.rp"), "--zoom", "-o", str(tmp_path / "cli.png")]) == 0
+
+
+@pytest.mark.parametrize("task", ["box_height", "pocket_centre", "peg_in_hole"])
+def test_docs_tasks_embeds_a_small_picture_of_each_task_cell(task: str) -> None:
+    png = ROOT / "docs" / "img" / f"cell-{task}.png"  # made by docs/img/make_cells.py
+    assert f"(img/cell-{task}.png)" in (ROOT / "docs" / "tasks.md").read_text(encoding="utf-8")
+    assert 40_000 < png.stat().st_size < 200_000
+    assert len(_colours(png)) > 200

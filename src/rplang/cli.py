@@ -125,6 +125,9 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
     view.add_argument("--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K")
     view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
+    view.add_argument(
+        "--zoom", action="store_true", help="PNG: frame the task (objects, beams, poses), not the whole workspace"
+    )
     return parser
 
 
@@ -540,7 +543,7 @@ def _main(argv: Sequence[str] | None) -> int:
         if args.command == "view":
             from rplang.view import scene_for, write
 
-            print(write(scene_for(args.file, args.cell, args.execution, args.seed), args.output))
+            print(write(scene_for(args.file, args.cell, args.execution, args.seed), args.output, args.zoom))
             return EX_OK
         _parser().print_help()
         return EX_OK

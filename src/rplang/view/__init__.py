@@ -41,8 +41,9 @@ def blind_sensors(file: str, cell: str | None = None) -> list[str]:
     ]
 
 
-def write(scene: Scene, out: str) -> Path:
-    """Draw ``scene`` into ``out`` (``.png`` or ``.html``); the path written."""
+def write(scene: Scene, out: str, zoom: bool = False) -> Path:
+    """Draw ``scene`` into ``out`` (``.png`` or ``.html``); the path written. ``zoom`` frames the PNG's views
+    on the task (its objects, beams and poses) rather than the whole workspace."""
     path = Path(out)
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
@@ -51,7 +52,7 @@ def write(scene: Scene, out: str) -> Path:
         if suffix == ".png":
             from rplang.view.png import draw_png
 
-            draw_png(scene, path)
+            draw_png(scene, path, zoom)
         else:
             from rplang.view.html import draw_html
 

@@ -77,6 +77,17 @@ class Scene:
     path: list[Step] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
+    def task_box(self, margin: float = 60.0) -> tuple[Vector, Vector]:
+        """A box around the task: the objects, the rays, the poses and the path (not the supports, home or the
+        workspace), grown by ``margin`` mm: what ``rp view --zoom`` frames."""
+        points: list[Vector] = [p for m in self.meshes if m.role != "support" for p in m.points]
+        points += [p for r in self.rays for p in (r.origin, r.end)]
+        points += [f.origin for f in self.frames if f.role in ("taught", "position")]
+        points += [p for s in self.path for p in (s.start, s.end)]
+        low = tuple(min(p[i] for p in points) - margin for i in range(3))
+        high = tuple(max(p[i] for p in points) + margin for i in range(3))
+        return (low[0], low[1], low[2]), (high[0], high[1], high[2])
+
     def misses(self) -> list[str]:
         """The sensors none of whose rays meets a solid in range (a fault if read)."""
         seen = {r.sensor for r in self.rays if r.hit and r.valid}
