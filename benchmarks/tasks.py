@@ -8,8 +8,8 @@ Runs each task of ``programs/`` (its program on its own cell) for N seeds × M e
 
 Every seed has its own sensor units (gain and offset) and its own parts; both configurations meet the
 same ones. Printed per mapping (rates as defined in docs/report.md), mean ± standard deviation over
-seeds: hits overall and in the last 20 (Case 2: a hit is a correction done in one motion) and the worst
-seed's last 20, the robot's
+seeds: hits overall and in the last 20 (Case 1: an update at the estimate's pose; Case 2: a correction done
+in one motion) and the worst seed's last 20, the robot's
 motions per execution (every MOVE, search steps and guarded descents included), corrective motions per
 execution (Case 2) or searches per execution (Case 1), and failed executions.
 
