@@ -15,6 +15,7 @@ import pytest
 
 from rplang.backends.base import BackendError
 from rplang.backends.sim import SimBackend, load_cell
+from rplang.backends.sim.sight import reach_boxes
 from rplang.errors import ConfigError
 from rplang.geometry import Pose
 
@@ -85,3 +86,18 @@ def test_a_sensor_that_may_see_a_carried_object_is_left_to_its_first_reading(tmp
         backend.read("Laser")
     assert "no object in view" in str(info.value)
     assert f"its direction is set at {path}:{line_of(path, 'direction =')}:1" in str(info.value)
+
+
+def test_the_bounds_hold_every_placement_the_simulator_draws() -> None:
+    # The check is only as conservative as its boxes: every solid of every execution lies inside its own.
+    for path in [*sorted((ROOT / "programs").glob("*.cell.toml")), ROOT / "tests" / "cells" / "workbench.cell.toml"]:
+        cell = load_cell(path)
+        boxes = reach_boxes(cell)
+        assert len(boxes) == len(cell.supports) + len(cell.objects) + 1  # and the tool's reach for a carried one
+        backend = SimBackend(cell, seed=7)
+        for execution in range(1, 101):
+            objects, supports = backend.placed(execution)
+            for body, box in zip([*supports.values(), *objects.values()], boxes, strict=False):
+                centre = body.centre()
+                for i in range(3):
+                    assert box[i][0] <= centre[i] - body.reach and centre[i] + body.reach <= box[i][1], (path, body)

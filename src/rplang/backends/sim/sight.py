@@ -9,8 +9,9 @@ The check is conservative — it never refuses a sensor that might see something
 
 * every solid is bounded by an axis-aligned box holding every place its offsets may put it: its bounding
   sphere about its nominal centre, grown by its own and its support's translation offsets (a uniform
-  offset's bounds, a normal one's mean ± 6 σ); a support that may turn takes its objects round with it, so
-  they are bounded by the sphere about the support's top centre that holds them;
+  offset's bounds, a normal one's mean ± 6 σ; an object's are along its support's axes, so they grow the
+  box by their length along every axis); a support that may turn takes its objects round with it, so they
+  are bounded by the sphere about the support's top centre that holds them;
 * an object the gripper holds can be anywhere the tool can go: the workspace box, grown by the largest
   object's diameter;
 * a ray is the stretch of it within the sensor's valid range (a nearer hit is a fault, not a reading),
@@ -64,8 +65,12 @@ def reach_boxes(cell: Cell) -> list[Box]:
         centre, radius = body.centre(), body.reach
         if support is not None and any(k in support.spec.offsets for k in "abc"):  # it turns them round
             centre, radius = support.position, math.dist(centre, support.position) + body.reach
-        box = _grown(_around(centre, radius), spec.offsets)
-        boxes.append(_grown(box, support.spec.offsets) if support is not None else box)
+        if support is None:
+            boxes.append(_grown(_around(centre, radius), spec.offsets))
+        else:  # its offsets are along the support's axes, which may be turned: as far along any world axis
+            moves = [_bounds(spec.offsets[k]) for k in "xyz" if k in spec.offsets]
+            shift = math.sqrt(sum(max(-low, high) ** 2 for low, high in moves))
+            boxes.append(_grown(_around(centre, radius + shift), support.spec.offsets))
         largest = max(largest, 2.0 * body.reach)
     if objects:  # held: anywhere the tool goes
         boxes.append(_workspace(cell, largest))
@@ -100,16 +105,18 @@ def _grown(box: Box, offsets: Mapping[str, Distribution]) -> Box:
     """The box moved by every translation the offsets may draw."""
     grown = []
     for (low, high), key in zip(box, "xyz", strict=True):
-        dist = offsets.get(key)
-        if dist is None:
-            grown.append((low, high))
-            continue
-        if dist.kind == "uniform":
-            least, most = dist.a, dist.b
-        else:
-            least, most = dist.a - _SIGMAS * dist.b, dist.a + _SIGMAS * dist.b
-        grown.append((low + min(least, 0.0), high + max(most, 0.0)))
+        least, most = _bounds(offsets[key]) if key in offsets else (0.0, 0.0)
+        grown.append((low + least, high + most))
     return (grown[0], grown[1], grown[2])
+
+
+def _bounds(dist: Distribution) -> tuple[float, float]:
+    """The least and the most an offset may draw, with 0 (the nominal place) between them."""
+    if dist.kind == "uniform":
+        least, most = dist.a, dist.b
+    else:
+        least, most = dist.a - _SIGMAS * dist.b, dist.a + _SIGMAS * dist.b
+    return min(least, 0.0), max(most, 0.0)
 
 
 def _workspace(cell: Cell, margin: float) -> Box:
