@@ -8,8 +8,8 @@ Runs each task of ``programs/`` (its program on its own cell) for N seeds × M e
 
 Every seed has its own sensor units (gain and offset) and its own parts; both configurations meet the
 same ones. Printed per mapping (rates as defined in docs/report.md), mean ± standard deviation over
-seeds: hits overall and in the last 20 (Case 2: a hit is a correction done in one motion) and the worst
-seed's last 20, the robot's
+seeds: hits overall and in the last 20 (Case 1: an update at the estimate's pose; Case 2: a correction done
+in one motion) and the worst seed's last 20, the robot's
 motions per execution (every MOVE, search steps and guarded descents included), corrective motions per
 execution (Case 2) or searches per execution (Case 1), and failed executions.
 
@@ -33,7 +33,6 @@ from learning import Frozen, mean_sd, num, pct, true_table  # noqa: E402
 from rplang.api import load  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.backends.sim.cell import Cell, load_cell  # noqa: E402
-from rplang.calibrations import task_axes  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
 from rplang.engine.spec import MappingSpec  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
@@ -64,7 +63,7 @@ def run_task(program: Path, config: str, seed: int, executions: int) -> Report:
 
 
 def _truth(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
-    return true_table(cell, seed, spec, task_axes(spec, frame))
+    return true_table(cell, seed, spec, frame)
 
 
 def table(task: str, results: dict[str, list[Report]]) -> list[str]:

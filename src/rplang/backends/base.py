@@ -41,10 +41,10 @@ class BackendError(Exception):
 class SensorInfo:
     """A sensor as programs see it: ``name()`` returns a reading in ``unit``.
 
-    ``kind``, ``characteristic`` and ``mount`` describe the physical sensor (a backend that knows them says
-    so; empty where it does not). The store keeps that description with every mapping that reads the
-    sensor, and archives the mapping's data when it changes: data learnt with one sensor never calibrates
-    another silently.
+    ``kind``, ``characteristic`` and ``mount`` describe the physical sensor, ``serial`` which unit of it is
+    fitted (a serial number; the simulator's: its cell's ``units`` number), each empty where the backend
+    cannot tell. The store keeps that description with every mapping that reads the sensor, and archives
+    the mapping's data when it changes: data learnt with one sensor never calibrates another silently.
     """
 
     name: str
@@ -53,10 +53,17 @@ class SensorInfo:
     kind: str = ""  # "distance", "force", …
     characteristic: str = ""  # the signal's curve, in words and numbers
     mount: str = ""  # where it sits and looks
+    serial: str = ""  # which unit: another unit of the same type has its own gain and offset
 
     def description(self) -> dict[str, str]:
-        """What the store compares between runs: kind, characteristic, unit, mount."""
-        return {"kind": self.kind, "characteristic": self.characteristic, "unit": self.unit, "mount": self.mount}
+        """What the store compares between runs: kind, characteristic, unit, mount, serial."""
+        return {
+            "kind": self.kind,
+            "characteristic": self.characteristic,
+            "unit": self.unit,
+            "mount": self.mount,
+            "serial": self.serial,
+        }
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,8 +187,14 @@ class GroundTruth(Protocol):
         terms: Sequence[tuple[str, float]],
         span: tuple[float, float],
         points: int = 49,
+        position: Pose | None = None,
     ) -> list[tuple[float, float]]:
-        """The noise-free change function (offset, s - s_ref) over ``span``; empty if unknown."""
+        """The noise-free change function (offset, s - s_ref) over ``span``; empty if unknown.
+
+        ``frame`` holds the axes the offset is meant along (a mapping's task axes: its POSITION, or the
+        world's axes at it for FRAME WORLD); ``position`` is the tool's pose at the reference, the mapping's
+        POSITION (default ``frame``): where a sensor on the tool looks from, oriented as the tool is.
+        """
         ...
 
 
@@ -229,10 +242,11 @@ class DelegatingBackend:
         terms: Sequence[tuple[str, float]],
         span: tuple[float, float],
         points: int = 49,
+        position: Pose | None = None,
     ) -> list[tuple[float, float]]:
         if self._truth is None:
             return []
-        return self._truth.true_curve(frame, kind, axis, terms, span, points)
+        return self._truth.true_curve(frame, kind, axis, terms, span, points, position)
 
     def resume_clock(self, seconds: float) -> bool:
         return self._clock.resume_clock(seconds) if self._clock is not None else False
