@@ -94,7 +94,29 @@ class Binary:
     op_span: Span
 
 
-Expr: TypeAlias = Number | String | Bool | Here | Var | Call | PoseLiteral | Component | Unary | Binary
+@dataclass(frozen=True, slots=True)
+class ListLiteral:
+    """``[a, b, c]``: a list value; in a mapping row, the parser makes it a :class:`RowList`.
+
+    An item may be a :class:`RowTuple` only in a mapping row: the checker refuses one elsewhere.
+    """
+
+    items: tuple[Expr | RowTuple, ...]
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Index:
+    """``items[i]``: the i-th item of a list, counted from 1."""
+
+    target: Expr
+    index: Expr
+    span: Span
+
+
+Expr: TypeAlias = (
+    Number | String | Bool | Here | Var | Call | PoseLiteral | Component | Unary | Binary | ListLiteral | Index
+)
 
 # ---- statements --------------------------------------------------------------
 
@@ -179,8 +201,48 @@ class Halt:
     span: Span
 
 
-Stmt: TypeAlias = Assign | Move | If | DoWhile | While | For | CallStmt | Return | Wait | Print | Halt
-LOOPS = (DoWhile, While, For)
+@dataclass(frozen=True, slots=True)
+class ForIn:
+    """``FOR item IN items { … }``: the body once per item of a list, in order."""
+
+    var: str
+    items: Expr
+    body: tuple[Stmt, ...]
+    span: Span
+    var_span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Try:
+    """``TRY { body } ON ERROR [KIND] { handler }``: a runtime error of the kind in ``body`` runs ``handler``."""
+
+    body: tuple[Stmt, ...]
+    kind: str | None  # upper-cased error kind, or None for every kind
+    handler: tuple[Stmt, ...]
+    span: Span
+    kind_span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Retry:
+    """``RETRY [limit];`` in a handler: run the TRY block again, at most ``limit`` times (default 3)."""
+
+    limit: Expr | None
+    span: Span
+
+
+@dataclass(frozen=True, slots=True)
+class Raise:
+    """``RAISE "message";``: a runtime error of kind USER."""
+
+    message: Expr
+    span: Span
+
+
+Stmt: TypeAlias = (
+    Assign | Move | If | DoWhile | While | For | CallStmt | Return | Wait | Print | Halt | ForIn | Try | Retry | Raise
+)
+LOOPS = (DoWhile, While, For, ForIn)
 
 # ---- declarations --------------------------------------------------------------
 
@@ -247,6 +309,15 @@ class Mapping:
     name_span: Span
 
 
+@dataclass(frozen=True, slots=True)
+class Import:
+    """``IMPORT "lib/search.rp";``: the path as written, relative to the importing file."""
+
+    path: str
+    span: Span
+    path_span: Span
+
+
 Decl: TypeAlias = Routine | Const | Mapping
 
 
@@ -256,6 +327,7 @@ class Module:
 
     file: str
     decls: tuple[Decl, ...]
+    imports: tuple[Import, ...] = ()
 
     def programs(self) -> list[Routine]:
         return [d for d in self.decls if isinstance(d, Routine) and d.kind == "PROGRAM"]

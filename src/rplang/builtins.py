@@ -22,10 +22,14 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from rplang import messages
-from rplang.backends.base import Backend, BackendError
+from rplang.backends.base import ActionValue, Backend, BackendError
 from rplang.calibrations import Calibrations
+from rplang.errors import RpRuntimeError
 from rplang.geometry import Pose
-from rplang.values import ANY, BOOL, MAPPING, NONE, NUMBER, POSE, STRING, MappingValue, Value, show
+from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, MappingValue, Value, show
+
+#: The most items a list may hold (``append`` refuses more).
+MAX_LIST_LENGTH = 1_000_000
 
 
 class BuiltinError(Exception):
@@ -41,6 +45,31 @@ class Runtime(Protocol):
     def guard_outcome(self) -> bool | None:
         """Did the last guarded motion (MOVE … UNTIL) stop early? None: none ran yet. Asking handles it."""
         ...
+
+    def handled_error(self) -> RpRuntimeError | None:
+        """The error the innermost running ON ERROR handler handles; None outside a handler."""
+        ...
+
+
+def _handled(rt: Runtime, name: str) -> RpRuntimeError:
+    error = rt.handled_error()
+    if error is None:
+        raise BuiltinError(f"{name}(): no error is being handled here (it belongs in an ON ERROR block)")
+    return error
+
+
+def _append(rt: Runtime, args: Sequence[Value]) -> Value:
+    items = args[0]
+    assert isinstance(items, tuple)
+    if len(items) >= MAX_LIST_LENGTH:
+        raise BuiltinError(f"append: a list holds at most {MAX_LIST_LENGTH:,} items")
+    return (*items, args[1])
+
+
+def _len(rt: Runtime, args: Sequence[Value]) -> Value:
+    items = args[0]
+    assert isinstance(items, tuple)
+    return float(len(items))
 
 
 def _stopped_early(rt: Runtime, args: Sequence[Value]) -> Value:
@@ -64,6 +93,7 @@ class Builtin:
     doc: str = ""
     optional: int = 0  # how many trailing params may be left out
     sensor: bool = False  # one of the sensors the backend declares (a mapping's SENSORS may name it)
+    action: bool = False  # one of the actions the backend declares (its failure is an ACTION error)
 
     @property
     def min_args(self) -> int:
@@ -135,6 +165,22 @@ STANDARD: tuple[Builtin, ...] = (
         lambda rt, a: _pose(a[0]).distance_to(_pose(a[1])),
         "distance between two poses (mm)",
     ),
+    Builtin("len", (LIST,), NUMBER, _len, "the number of items of a list"),
+    Builtin("append", (LIST, ANY), LIST, _append, "a new list: the list's items, then the value"),
+    Builtin(
+        "errorMessage",
+        (),
+        STRING,
+        lambda rt, a: _handled(rt, "errorMessage").message,
+        "in an ON ERROR block: the message of the error being handled",
+    ),
+    Builtin(
+        "errorKind",
+        (),
+        STRING,
+        lambda rt, a: _handled(rt, "errorKind").error_kind,
+        "in an ON ERROR block: the kind of the error being handled (SENSOR, ACTION, MOTION, …)",
+    ),
     Builtin("time", (), NUMBER, lambda rt, a: rt.backend.time(), "the cell's clock (s)"),
     Builtin(
         "stoppedEarly",
@@ -189,8 +235,13 @@ def _sensor(name: str) -> Impl:
 
 def _action(name: str) -> Impl:
     def call(rt: Runtime, args: Sequence[Value]) -> Value:
-        result = rt.backend.act(name, [a for a in args if not isinstance(a, MappingValue)])
-        return result
+        values: list[ActionValue] = []
+        for a in args:
+            if isinstance(a, tuple):
+                raise BuiltinError(f"{name}: an action takes numbers, truth values, strings and poses, not a list")
+            if not isinstance(a, MappingValue):
+                values.append(a)
+        return rt.backend.act(name, values)
 
     return call
 
@@ -209,6 +260,7 @@ def registry(backend: Backend) -> dict[str, Builtin]:
             _RESULT_TYPES.get(action.returns, ANY),
             _action(action.name),
             action.doc,
+            action=True,
         )
     return table
 

@@ -33,12 +33,12 @@ from typing import Any
 from rplang import ast, messages
 from rplang.builtins import Builtin
 from rplang.engine.spec import MappingSpec
-from rplang.errors import CheckError, ErrorList, NameNotFound, Span
+from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
-from rplang.values import ANY, BOOL, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
+from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
 
 _ARITHMETIC = {"+", "-", "*", "/"}
 _ORDERING = {"<", "<=", ">", ">="}
@@ -242,6 +242,8 @@ class _Scope:
             ast.Component: self._component,
             ast.Unary: self._unary,
             ast.Binary: self.binary,
+            ast.ListLiteral: self._list,
+            ast.Index: self._index,
         }
 
     def local_names(self) -> set[str]:
@@ -290,6 +292,21 @@ class _Scope:
             seen.add(f.name)
             self.expect(f.value, NUMBER, f"component {f.name}")
         return POSE
+
+    def _list(self, node: ast.ListLiteral) -> StaticType:
+        for item in node.items:
+            if isinstance(item, ast.RowTuple):
+                self.c.error("a tuple (a, b) belongs in a mapping row; a list's items are values", item.span)
+            else:
+                self.type_of(item)
+        return LIST
+
+    def _index(self, node: ast.Index) -> StaticType:
+        self.expect(node.target, LIST, "'[…]'")
+        self.expect(node.index, NUMBER, "a list index")
+        if isinstance(node.index, ast.Number) and (node.index.value != int(node.index.value) or node.index.value < 1):
+            self.c.error(f"a list index is a whole number from 1, got {node.index.value:g}", node.index.span)
+        return ANY
 
     def _component(self, node: ast.Component) -> StaticType:
         self.expect(node.target, POSE, f"'.{node.name}'")
@@ -427,7 +444,12 @@ class _RoutineChecker(_Scope):
             ast.Wait: lambda node: self.expect(node.seconds, NUMBER, "WAIT"),
             ast.Print: self._print,
             ast.Halt: lambda node: None,
+            ast.ForIn: self._for_in,
+            ast.Try: self._try,
+            ast.Retry: self._retry,
+            ast.Raise: lambda node: self.expect(node.message, STRING, "RAISE"),
         }
+        self.handlers = 0  # how many ON ERROR blocks enclose the statement being checked
 
     def local_names(self) -> set[str]:
         return self.locals
@@ -484,6 +506,37 @@ class _RoutineChecker(_Scope):
                 self.c.error(messages.STEP_ZERO, node.step.span)
         self.block(node.body)
 
+    def _for_in(self, node: ast.ForIn) -> None:
+        self.expect(node.items, LIST, "FOR … IN")
+        self.block(node.body)
+
+    def _try(self, node: ast.Try) -> None:
+        self.block(node.body)
+        if node.kind is not None and node.kind not in ERROR_KINDS:
+            self.c.error(
+                f"no error kind '{node.kind}'{suggest(node.kind, ERROR_KINDS)}; the kinds are {', '.join(ERROR_KINDS)}",
+                node.kind_span,
+            )
+        self.handlers += 1
+        try:
+            self.block(node.handler)
+        finally:
+            self.handlers -= 1
+
+    def _retry(self, node: ast.Retry) -> None:
+        if not self.handlers:
+            self.c.error("RETRY outside an ON ERROR block: it runs a TRY block again, from its handler", node.span)
+        if node.limit is not None:
+            self.expect(node.limit, NUMBER, "RETRY")
+            value = node.limit.value if isinstance(node.limit, ast.Number) else None
+            if value is not None and (value < 0 or value != int(value)):
+                self.c.error(f"RETRY needs a whole number of times, 0 or more, got {value:g}", node.limit.span)
+
+    def call(self, node: ast.Call, value_needed: bool) -> StaticType:
+        if node.name in _HANDLER_ONLY and not self.handlers and node.name not in self.locals:
+            self.c.error(f"{node.name}() reads the error being handled: it belongs in an ON ERROR block", node.span)
+        return super().call(node, value_needed)
+
     def _print(self, node: ast.Print) -> None:
         for v in node.values:
             self.type_of(v)
@@ -529,7 +582,7 @@ def _assigned(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
     for stmt in body:
         if isinstance(stmt, ast.Assign):
             yield stmt.name, stmt.name_span
-        elif isinstance(stmt, ast.For):
+        elif isinstance(stmt, ast.For | ast.ForIn):
             yield stmt.var, stmt.var_span
         yield from _assigned(_NESTED.get(type(stmt), _no_blocks)(stmt))
 
@@ -544,4 +597,9 @@ _NESTED: dict[type, Callable[[Any], tuple[ast.Stmt, ...]]] = {
     ast.DoWhile: lambda s: s.body,
     ast.While: lambda s: s.body,
     ast.For: lambda s: s.body,
+    ast.ForIn: lambda s: s.body,
+    ast.Try: lambda s: s.body + s.handler,
 }
+
+#: Built-ins that read the error an ON ERROR block handles.
+_HANDLER_ONLY = ("errorMessage", "errorKind")

@@ -111,10 +111,34 @@ class ConfigError(RpError):
     exit_code = EX_DATAERR
 
 
+#: The kinds of runtime error a program can name in ``TRY … ON ERROR KIND``, and what each stands for.
+ERROR_KINDS: dict[str, str] = {
+    "SENSOR": "a sensor gave no valid reading (a fault)",
+    "ACTION": "an action of the cell failed (a grasp that found nothing to hold)",
+    "MOTION": "the cell refused a motion (outside the workspace, a collision): the robot did not move",
+    "CALIBRATION": "a calibration call failed (no reference, a correction out of range): no tuple was added",
+    "USER": "the program's own RAISE",
+    "PROGRAM": "any other runtime error of the program (division by zero, a list index out of range)",
+}
+
+
 class RpRuntimeError(RpError):
-    """The program failed while it ran (exit 70); the robot has been stopped."""
+    """The program failed while it ran (exit 70); the robot has been stopped.
+
+    ``error_kind`` is one of :data:`ERROR_KINDS`: what ``TRY … ON ERROR KIND`` matches.
+    """
 
     exit_code = EX_SOFTWARE
+    error_kind = "PROGRAM"
+
+    def __init__(self, message: str, span: Span | None = None, error_kind: str | None = None) -> None:
+        super().__init__(message, span)
+        if error_kind is not None:
+            self.error_kind = error_kind
+
+
+class LimitReached(RpRuntimeError):
+    """A safety limit of the run (steps, call depth, string budget): no TRY handles it."""
 
 
 class ErrorList(ProgramError):

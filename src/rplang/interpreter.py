@@ -20,6 +20,24 @@ Safety nets, each ending with a clear error and never a Python traceback:
   the checker's), so no infinity ever reaches a motion, a WAIT or a report;
 * every failure tells the backend to stop before the error leaves
   :meth:`Interpreter.execute`.
+
+Error recovery: a runtime error carries its kind (``SENSOR``, ``ACTION``,
+``MOTION``, ``CALIBRATION``, ``USER``, ``PROGRAM``; see
+:data:`~rplang.errors.ERROR_KINDS`), named where the call into the backend,
+the calibrations or a built-in failed (:func:`call_out`). ``TRY { body }
+ON ERROR [KIND] { handler }`` runs the handler for an error of that kind
+(every kind without one); the backend is not stopped, and the robot is where
+the failed call left it: a refused motion did not move, a failed
+calibration call added no tuple. In the handler ``errorMessage()`` and
+``errorKind()`` read the error; ``RETRY [n];`` (a signal, as RETURN is)
+runs the body again, at most ``n`` times (default
+:data:`DEFAULT_RETRIES`) per run of the TRY statement, after which the
+error propagates with a note saying so. The safety limits above are
+:class:`~rplang.errors.LimitReached`: no handler catches them.
+
+Lists are tuples (immutable): ``items[i]`` counts from 1 and is
+bounds-checked, ``FOR item IN items`` walks one, ``append`` makes a new
+one of at most :data:`~rplang.builtins.MAX_LIST_LENGTH` items.
 """
 
 from __future__ import annotations
@@ -36,7 +54,7 @@ from rplang.backends.base import Backend, BackendError, GuardsMotions, guards_un
 from rplang.builtins import Builtin, BuiltinError
 from rplang.calibrations import Calibrations, CalibrationUseError
 from rplang.checker import Program
-from rplang.errors import CallSite, RpRuntimeError, Span
+from rplang.errors import CallSite, LimitReached, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, AngleError, Pose
 from rplang.values import MappingValue, Value, numbers_equal, show, type_name
 
@@ -46,6 +64,8 @@ MAX_STRING_LENGTH = 1_000_000
 #: The characters an execution may build by concatenation in all (so at most ~100 MB-400 MB live).
 MAX_STRING_TOTAL = 100_000_000
 MAX_CALL_DEPTH = 200
+#: How often ``RETRY;`` without a limit runs a TRY block again.
+DEFAULT_RETRIES = 3
 _PYTHON_RECURSION_LIMIT = 20_000
 
 
@@ -56,6 +76,12 @@ class NestedTooDeeply(RpRuntimeError):
 class _ReturnSignal(Exception):
     def __init__(self, value: Value) -> None:
         self.value = value
+
+
+class _RetrySignal(Exception):
+    def __init__(self, limit: int, span: Span) -> None:
+        self.limit = limit
+        self.span = span
 
 
 class _HaltSignal(Exception):
@@ -101,6 +127,7 @@ class Interpreter:
         self.stopped_early: bool | None = None  # did the last guarded motion stop early? (None: none ran)
         self.warnings: list[str] = []  # this execution's, e.g. "file:line: the guarded motion reached …"
         self._unmet: str | None = None  # the last guarded motion's unmet UNTIL, until stoppedEarly() asks
+        self.handling: list[RpRuntimeError] = []  # the errors the running ON ERROR handlers handle, innermost last
         self._exec: dict[type, Callable[[Any, dict[str, Value]], None]] = {
             ast.Assign: self._assign,
             ast.Move: self._move,
@@ -113,6 +140,10 @@ class Interpreter:
             ast.Wait: self._wait,
             ast.Print: self._print,
             ast.Halt: self._halt,
+            ast.ForIn: self._for_in,
+            ast.Try: self._try,
+            ast.Retry: self._retry,
+            ast.Raise: self._raise,
         }
         self._eval: dict[type, Callable[[Any, dict[str, Value]], Value]] = {
             ast.Number: self._literal,
@@ -125,6 +156,8 @@ class Interpreter:
             ast.Component: self._component,
             ast.Unary: self._unary,
             ast.Binary: self._binary,
+            ast.ListLiteral: self._list,
+            ast.Index: self._index,
         }
 
     # ---- running
@@ -146,7 +179,7 @@ class Interpreter:
         """
         entry = self.program.entry
         self.steps = self.moves = self.depth = self.string_chars = 0
-        self.loops, self.calls, self.routines = [], [], []
+        self.loops, self.calls, self.routines, self.handling = [], [], [], []
         self.stopped_early = self._unmet = None
         self.warnings = []
         with self._guarded():
@@ -182,7 +215,7 @@ class Interpreter:
     # ---- routines
     def _invoke(self, routine: ast.Routine, args: Sequence[Value], span: Span) -> Value:
         if self.depth >= MAX_CALL_DEPTH:
-            raise RpRuntimeError(
+            raise LimitReached(
                 f"calls nested {MAX_CALL_DEPTH} deep when calling '{routine.name}': "
                 "does a recursive FUNCTION or PROCEDURE lack a base case?",
                 span,
@@ -224,7 +257,7 @@ class Interpreter:
         what = {ast.DoWhile: "DO … WHILE loop", ast.While: "WHILE loop", ast.For: "FOR loop"}.get(
             type(where), "program"
         )
-        raise RpRuntimeError(
+        raise LimitReached(
             f"step budget of {self.max_steps:,} statements exhausted in this {what}: "
             "does it ever end? (raise the budget with --max-steps)",
             where.span,
@@ -238,7 +271,7 @@ class Interpreter:
         if not isinstance(target, Pose):
             raise RpRuntimeError(messages.needs("MOVE", "pose", type_name(target)), node.target.span)
         if node.until is None:
-            call_out(node.span, self.backend.move, target, node.kind)
+            call_out(node.span, self.backend.move, target, node.kind, kind="MOTION")
         else:
             self._guarded_move(node, node.until, target, env)
         self.moves += 1
@@ -249,7 +282,7 @@ class Interpreter:
             raise RpRuntimeError(guards_unsupported(self.backend.name), node.span)
         condition = functools.partial(self._truth, until, env, "UNTIL")  # evaluated by the backend, along the path
         self._flush_unmet()
-        self.stopped_early = call_out(node.span, self.backend.move_until, target, node.kind, condition)
+        self.stopped_early = call_out(node.span, self.backend.move_until, target, node.kind, condition, kind="MOTION")
         if not self.stopped_early:
             where = f"{node.span.file}:{node.span.line}"
             self._unmet = f"{where}: the guarded motion reached its target without meeting its UNTIL condition"
@@ -315,6 +348,61 @@ class Interpreter:
         finally:
             self.loops.pop()
 
+    def _for_in(self, node: ast.ForIn, env: dict[str, Value]) -> None:
+        items = self.eval(node.items, env)
+        if not isinstance(items, tuple):
+            raise RpRuntimeError(messages.needs("FOR … IN", "list", type_name(items)), node.items.span)
+        self.loops.append(node)
+        try:
+            for item in items:
+                env[node.var] = item
+                self.block(node.body, env)
+                self._tick(node)
+        finally:
+            self.loops.pop()
+
+    def _try(self, node: ast.Try, env: dict[str, Value]) -> None:
+        retries = 0
+        while True:
+            try:
+                self.block(node.body, env)
+                return
+            except LimitReached:
+                raise
+            except RpRuntimeError as error:
+                if node.kind is not None and error.error_kind != node.kind:
+                    raise
+                caught = error
+            self.handling.append(caught)
+            try:
+                self.block(node.handler, env)
+                return
+            except _RetrySignal as retry:
+                if retries >= retry.limit:
+                    where = f"{retry.span.line}:{retry.span.column}"
+                    times = "once" if retries == 1 else f"{retries} times"
+                    caught.notes = (
+                        *caught.notes,
+                        f"the TRY block was run again {times}, the limit of the RETRY at {where}",
+                    )
+                    raise caught from None
+                retries += 1
+            finally:
+                self.handling.pop()
+
+    def _retry(self, node: ast.Retry, env: dict[str, Value]) -> None:
+        limit = float(DEFAULT_RETRIES) if node.limit is None else self._number(node.limit, env, "RETRY")
+        if limit < 0 or limit != int(limit):
+            raise RpRuntimeError(f"RETRY needs a whole number of times, 0 or more, got {show(limit)}", node.span)
+        raise _RetrySignal(int(min(limit, self.max_steps)), node.span)
+
+    def _raise(self, node: ast.Raise, env: dict[str, Value]) -> None:
+        raise RpRuntimeError(show(self.eval(node.message, env)), node.span, "USER")
+
+    def handled_error(self) -> RpRuntimeError | None:
+        """The error the innermost running ON ERROR handler handles (errorMessage(), errorKind())."""
+        return self.handling[-1] if self.handling else None
+
     def _call_stmt(self, node: ast.CallStmt, env: dict[str, Value]) -> None:
         self._call(node.call, env)
 
@@ -377,10 +465,25 @@ class Interpreter:
                 raise RpRuntimeError(
                     messages.argument_type(i + 1, node.name, want, type_name(value)), node.args[i].span
                 )
-        result: Value = call_out(node.span, builtin.impl, self, args)
+        kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "PROGRAM"
+        result: Value = call_out(node.span, builtin.impl, self, args, kind=kind)
         if isinstance(result, float) and not math.isfinite(result):  # a backend's reading, distance() of far poses
             raise RpRuntimeError(f"{node.name}(…) gave {show(result)}, not a finite number", node.span)
         return result
+
+    def _list(self, node: ast.ListLiteral, env: dict[str, Value]) -> Value:
+        return tuple(self.eval(item, env) for item in node.items if not isinstance(item, ast.RowTuple))
+
+    def _index(self, node: ast.Index, env: dict[str, Value]) -> Value:
+        items = self.eval(node.target, env)
+        if not isinstance(items, tuple):
+            raise RpRuntimeError(messages.needs("'[…]'", "list", type_name(items)), node.target.span)
+        i = self._number(node.index, env, "a list index")
+        if i != int(i):
+            raise RpRuntimeError(f"a list index is a whole number, got {show(i)}", node.index.span)
+        if not 1 <= i <= len(items):
+            raise RpRuntimeError(messages.out_of_range(show(i), len(items)), node.index.span)
+        return items[int(i) - 1]
 
     def _pose_literal(self, node: ast.PoseLiteral, env: dict[str, Value]) -> Value:
         parts = {f.name: self._number(f.value, env, f"component {f.name}") for f in node.fields}
@@ -423,13 +526,13 @@ class Interpreter:
         """``left + right``, within the string length and the execution's allocation budget."""
         length = len(left) + len(right)
         if length > MAX_STRING_LENGTH:
-            raise RpRuntimeError(
+            raise LimitReached(
                 f"the string would be {length:,} characters long: at most {MAX_STRING_LENGTH:,} are allowed",
                 node.op_span,
             )
         self.string_chars += length
         if self.string_chars > MAX_STRING_TOTAL:
-            raise RpRuntimeError(
+            raise LimitReached(
                 f"this execution has built {MAX_STRING_TOTAL:,} characters of strings, all it may: "
                 "does a loop grow a string without end?",
                 node.op_span,
@@ -437,12 +540,20 @@ class Interpreter:
         return left + right
 
 
-def call_out(span: Span | None, action: Callable[..., Any], *args: Any) -> Any:
-    """Call into the backend, the calibrations or a built-in; their failures become runtime errors at ``span``."""
+def call_out(span: Span | None, action: Callable[..., Any], *args: Any, kind: str = "PROGRAM") -> Any:
+    """Call into the backend, the calibrations or a built-in; their failures become runtime errors at ``span``.
+
+    The error's kind: CALIBRATION for the calibrations', PROGRAM for a built-in's misuse, ``kind`` for the
+    backend's (what the call asked of the cell: a reading, an action or a motion).
+    """
     try:
         return action(*args)
-    except (BackendError, BuiltinError, CalibrationUseError) as error:
-        raise RpRuntimeError(str(error), span) from None
+    except BackendError as error:
+        raise RpRuntimeError(str(error), span, kind) from None
+    except CalibrationUseError as error:
+        raise RpRuntimeError(str(error), span, "CALIBRATION") from None
+    except BuiltinError as error:
+        raise RpRuntimeError(str(error), span, "PROGRAM") from None
 
 
 def _is_number(value: Value) -> bool:
@@ -489,6 +600,9 @@ def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
             return left.close_to(right)
         if op == "!=":
             return not left.close_to(right)
+    elif op in ("==", "!=") and isinstance(left, tuple) and isinstance(right, tuple):
+        same = len(left) == len(right) and all(_apply("==", a, b, node) for a, b in zip(left, right, strict=True))
+        return same if op == "==" else not same
     elif op in ("==", "!="):
         same = type_name(left) == type_name(right) and left == right
         return same if op == "==" else not same

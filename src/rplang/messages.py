@@ -43,3 +43,12 @@ LARGEST_NUMBER = "±1.8e308"
 def not_finite(what: str) -> str:
     """``1e+308 * 10 is beyond the range of numbers (±1.8e308)``: a number literal or a result out of range."""
     return f"{what} is beyond the range of numbers ({LARGEST_NUMBER})"
+
+
+def out_of_range(index: str, length: int) -> str:
+    """``index 4 is beyond the list's 3 items (indexes run from 1 to 3)``."""
+    if length == 0:
+        return f"index {index} of an empty list: it has no items"
+    return (
+        f"index {index} is beyond the list's {length} item{'s' if length != 1 else ''} (indexes run from 1 to {length})"
+    )

@@ -112,7 +112,7 @@ def parse(text: str, file: str = "<string>") -> ast.Module:
 
 #: Token types that carry no value: punctuation here, keywords added when the parser is built.
 _SYNTAX: set[str] = {
-    "SEMICOLON", "LBRACE", "RBRACE", "LPAR", "RPAR", "LSQB", "RSQB", "COMMA", "COLON", "DOT", "EQUAL",
+    "SEMICOLON", "LBRACE", "RBRACE", "LPAR", "RPAR", "LSQB", "INDEX_LSQB", "RSQB", "COMMA", "COLON", "DOT", "EQUAL",
 }  # fmt: skip
 
 
@@ -148,6 +148,15 @@ def _values(children: list[Any]) -> list[Any]:
     return [c for c in children if c is not None and not (isinstance(c, Token) and c.type in _SYNTAX)]
 
 
+def _row(value: Any) -> Any:
+    """A mapping row's value: its list literals, at any depth, as row lists."""
+    if isinstance(value, ast.ListLiteral):
+        return ast.RowList(tuple(map(_row, value.items)), value.span)
+    if isinstance(value, ast.RowTuple):
+        return ast.RowTuple(tuple(map(_row, value.items)), value.span)
+    return value
+
+
 def _body(value: Any) -> tuple[ast.Stmt, ...]:
     return value.statements if isinstance(value, _Block) else (value,)
 
@@ -167,7 +176,12 @@ class _ToAst:
 
     # -- declarations
     def start(self, children: list[Any]) -> ast.Module:
-        return ast.Module(_FILE.get(), tuple(children))
+        imports = tuple(c for c in children if isinstance(c, ast.Import))
+        return ast.Module(_FILE.get(), tuple(c for c in children if not isinstance(c, ast.Import)), imports)
+
+    def import_decl(self, children: list[Any]) -> ast.Import:
+        path = next(c for c in children if isinstance(c, Token) and c.type == "STRING")
+        return ast.Import(_unescape(str(path)[1:-1]), self._span(children), self._tok(path))
 
     def _routine(self, kind: str, children: list[Any]) -> ast.Routine:
         name, *rest = _values(children)
@@ -202,10 +216,7 @@ class _ToAst:
 
     def mapping_row(self, children: list[Any]) -> ast.MappingRow:
         key, *values = _values(children)
-        return ast.MappingRow(str(key).upper(), tuple(values), self._span(children), self._tok(key))
-
-    def row_list(self, children: list[Any]) -> ast.RowList:
-        return ast.RowList(tuple(_values(children)), self._span(children))
+        return ast.MappingRow(str(key).upper(), tuple(map(_row, values)), self._span(children), self._tok(key))
 
     def row_tuple(self, children: list[Any]) -> ast.RowTuple:
         return ast.RowTuple(tuple(_values(children)), self._span(children))
@@ -247,6 +258,29 @@ class _ToAst:
     def while_stmt(self, children: list[Any]) -> ast.While:
         condition, body = _values(children)
         return ast.While(condition, body.statements, self._span(children))
+
+    def for_in(self, children: list[Any]) -> ast.ForIn:
+        var, items, body = _values(children)
+        return ast.ForIn(str(var), items, body.statements, self._span(children), self._tok(var))
+
+    def try_stmt(self, children: list[Any]) -> ast.Try:
+        values = _values(children)
+        body, handler = values[0], values[-1]
+        kind = values[1] if len(values) == 3 else None
+        return ast.Try(
+            body.statements,
+            None if kind is None else str(kind).upper(),
+            handler.statements,
+            self._span(children),
+            None if kind is None else self._tok(kind),
+        )
+
+    def retry_stmt(self, children: list[Any]) -> ast.Retry:
+        values = _values(children)
+        return ast.Retry(values[0] if values else None, self._span(children))
+
+    def raise_stmt(self, children: list[Any]) -> ast.Raise:
+        return ast.Raise(_values(children)[0], self._span(children))
 
     def for_stmt(self, children: list[Any]) -> ast.For:
         values = _values(children)
@@ -341,6 +375,13 @@ class _ToAst:
     def call(self, children: list[Any]) -> ast.Call:
         name, *args = _values(children)
         return ast.Call(str(name), tuple(args), self._span(children), self._tok(name))
+
+    def list_literal(self, children: list[Any]) -> ast.ListLiteral:
+        return ast.ListLiteral(tuple(_values(children)), self._span(children))
+
+    def index(self, children: list[Any]) -> ast.Index:
+        target, position = _values(children)
+        return ast.Index(target, position, self._span(children))
 
     def pose_literal(self, children: list[Any]) -> ast.PoseLiteral:
         return ast.PoseLiteral(tuple(_values(children)), self._span(children))

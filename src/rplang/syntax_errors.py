@@ -33,9 +33,9 @@ from rplang.units import UNITS
 
 _PUNCTUATION = {
     "SEMICOLON": "';'", "LBRACE": "'{'", "RBRACE": "'}'", "LPAR": "'('", "RPAR": "')'", "LSQB": "'['",
-    "RSQB": "']'", "COMMA": "','", "COLON": "':'", "DOT": "'.'", "EQUAL": "'='", "PLUS": "'+'", "MINUS": "'-'",
-    "STAR": "'*'", "SLASH": "'/'", "COMP_OP": "a comparison", "NAME": "a name", "NUMBER": "a number",
-    "STRING": "a string", "UNIT": "a unit", "$END": "the end of the file",
+    "INDEX_LSQB": "'['", "RSQB": "']'", "COMMA": "','", "COLON": "':'", "DOT": "'.'", "EQUAL": "'='",
+    "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'", "SLASH": "'/'", "COMP_OP": "a comparison", "NAME": "a name",
+    "NUMBER": "a number", "STRING": "a string", "UNIT": "a unit", "$END": "the end of the file",
 }  # fmt: skip
 _EXPRESSION_START = {"NAME", "NUMBER", "LPAR", "MINUS"}
 _STATEMENT_START = {"MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRINT", "HALT"}

@@ -1,8 +1,10 @@
 """Runtime values of the language and their names for messages.
 
 Numbers are ``float`` (in mm, deg or s where a unit was written), truth
-values ``bool``, strings ``str``, poses :class:`~rplang.geometry.Pose`, and a
-mapping is a :class:`MappingValue`. ``bool`` is kept apart from numbers on
+values ``bool``, strings ``str``, poses :class:`~rplang.geometry.Pose`, a
+mapping is a :class:`MappingValue`, and a list is a ``tuple`` of values:
+immutable, so assigning one never shares changes (``append`` makes a new
+list). ``bool`` is kept apart from numbers on
 purpose: ``TRUE + 1`` is a type error, not 2.
 """
 
@@ -28,7 +30,7 @@ class MappingValue:
         return self.spec.name
 
 
-Value = float | bool | str | Pose | MappingValue | None
+Value = float | bool | str | Pose | MappingValue | tuple["Value", ...] | None
 
 
 class StaticType(StrEnum):
@@ -42,12 +44,13 @@ class StaticType(StrEnum):
     STRING = "string"
     POSE = "pose"
     MAPPING = "mapping"
+    LIST = "list"
     NONE = "none"
     ANY = "any"
 
 
 NUMBER, BOOL, STRING, POSE = StaticType.NUMBER, StaticType.BOOL, StaticType.STRING, StaticType.POSE
-MAPPING, NONE, ANY = StaticType.MAPPING, StaticType.NONE, StaticType.ANY
+MAPPING, NONE, ANY, LIST = StaticType.MAPPING, StaticType.NONE, StaticType.ANY, StaticType.LIST
 
 
 def type_name(value: Value) -> StaticType:
@@ -61,6 +64,8 @@ def type_name(value: Value) -> StaticType:
         return POSE
     if isinstance(value, MappingValue):
         return MAPPING
+    if isinstance(value, tuple):
+        return LIST
     return NONE
 
 
@@ -76,6 +81,8 @@ def show(value: Value) -> str:
         return f"MAPPING {value.name}"
     if value is None:
         return "NONE"
+    if isinstance(value, tuple):
+        return "[" + ", ".join(map(show, value)) + "]"
     return str(value)
 
 
