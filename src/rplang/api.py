@@ -22,6 +22,7 @@ from rplang.builtins import Builtin, registry
 from rplang.checker import Program, check
 from rplang.errors import ProgramError, Span
 from rplang.interpreter import DEFAULT_MAX_STEPS
+from rplang.modules import link
 from rplang.parser import parse
 from rplang.report import ExecutionRecord, Report
 from rplang.session import Session
@@ -53,7 +54,7 @@ def load_source(
     backend = backend if backend is not None else backends.create()
     builtins = registry(backend)
     try:
-        program = check(parse(source, file), builtins, backend.poses(), entry)
+        program = check(link(parse(source, file)), builtins, backend.poses(), entry)
     except RecursionError:
         raise ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2)) from None
     return Loaded(program, backend, builtins, source)

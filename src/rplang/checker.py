@@ -104,6 +104,7 @@ class _Checker:
         self.routines: dict[str, ast.Routine] = {}
         self.constants: list[ast.Const] = []
         self.mappings: dict[str, MappingSpec] = {}
+        self.order: dict[str, int] = {}  # each declared name's place among the (linked) declarations
         self.budget = Budget()  # the comparisons all did-you-mean searches of this check may spend
         self._callables: Suggester | None = None
         self._global_names: NameIndex | None = None
@@ -177,12 +178,11 @@ class _Checker:
                     what = "a taught pose of the cell" if previous.kind == Kind.TAUGHT else "a built-in"
                     self.error(f"'{decl.name}' is already {what}; choose another name", decl.name_span)
                 else:
-                    self.error(
-                        f"duplicate declaration of '{decl.name}' (first declared at "
-                        f"{previous.span.line}:{previous.span.column})",
-                        decl.name_span,
-                    )
+                    first = previous.span
+                    where = f"{first.line}:{first.column}" if first.file == decl.name_span.file else str(first)
+                    self.error(f"duplicate declaration of '{decl.name}' (first declared at {where})", decl.name_span)
                 continue
+            self.order[decl.name] = len(self.order)
             type_ = {Kind.POSE: POSE, Kind.MAPPING: MAPPING, Kind.FUNCTION: ANY}.get(kind, NONE)
             self.globals[decl.name] = _Global(kind, type_, decl.name_span)
             if isinstance(decl, ast.Routine):
@@ -410,8 +410,7 @@ class _ConstScope(_Scope):
         if (
             g is not None
             and g.kind in (Kind.CONST, Kind.POSE)
-            and g.span is not None
-            and ((g.span.line, g.span.column) >= (self.decl.name_span.line, self.decl.name_span.column))
+            and self.c.order[node.name] >= self.c.order[self.decl.name]
         ):
             self.c.error(f"'{node.name}' is used before its declaration", node.span)
             return ANY

@@ -177,7 +177,7 @@ def _expected_words(expected: frozenset[str]) -> str:
     rest = set(expected)
     if rest >= _EXPRESSION_START:
         words.append("an expression")
-        rest -= _EXPRESSION_START | {"STRING", "TRUE", "FALSE", "HERE", "LBRACE", "NOT"}
+        rest -= _EXPRESSION_START | {"STRING", "TRUE", "FALSE", "HERE", "LBRACE", "LSQB", "NOT"}
     if {"MOVE", "IF"} <= rest:
         words.append("a statement")
         rest -= _STATEMENT_START | {"NAME"}
