@@ -38,6 +38,7 @@ from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
+from rplang.units import DIMENSIONS, UNIT_OF, component_dimension, dimension_name
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
 
 _ARITHMETIC = {"+", "-", "*", "/"}
@@ -105,16 +106,20 @@ class _Checker:
         self.constants: list[ast.Const] = []
         self.mappings: dict[str, MappingSpec] = {}
         self.order: dict[str, int] = {}  # each declared name's place among the (linked) declarations
+        self.const_dims: dict[str, str] = {}  # the dimension of each CONST that has one (units.DIMENSIONS)
+        self.quiet = False  # while a routine's local types are inferred: no errors, no suggestions
         self.budget = Budget()  # the comparisons all did-you-mean searches of this check may spend
         self._callables: Suggester | None = None
         self._global_names: NameIndex | None = None
 
     def error(self, message: str, span: Span | None) -> None:
-        self.errors.append(CheckError(message, span))
+        if not self.quiet:
+            self.errors.append(CheckError(message, span))
 
     def missing(self, message: str, span: Span | None) -> None:
         """A name that neither the program nor the backend declares."""
-        self.errors.append(NameNotFound(message, span))
+        if not self.quiet:
+            self.errors.append(NameNotFound(message, span))
 
     # what rplang.mapping_checks asks of the program
     def kind_of(self, name: str) -> str | None:
@@ -215,6 +220,9 @@ class _Checker:
             self.error(f"POSE '{decl.name}' needs a pose such as {{x: 600, z: 150}}, got a {type_}", decl.value.span)
         elif decl.kind == "CONST":
             self.globals[decl.name] = _Global(Kind.CONST, type_, decl.name_span)
+            dim = scope.dim(decl.value)
+            if dim is not None:
+                self.const_dims[decl.name] = dim
         self.constants.append(decl)
 
 
@@ -231,6 +239,7 @@ class _Scope:
     def __init__(self, checker: _Checker) -> None:
         self.c = checker
         self._names: Suggester | None = None
+        self.dims: dict[int, str] = {}  # id(expression) -> its dimension, where it has one (units.DIMENSIONS)
         self._types: dict[type, Callable[[Any], StaticType]] = {
             ast.Number: self._number,
             ast.String: lambda node: STRING,
@@ -249,6 +258,20 @@ class _Scope:
     def local_names(self) -> set[str]:
         return set()
 
+    def local(self, node: ast.Var) -> StaticType:
+        """A local variable's static type (and its dimension, recorded)."""
+        return ANY
+
+    def dim(self, node: ast.Expr) -> str | None:
+        """The dimension of a typed expression: "length", "angle", "time", or None (bare, or not known)."""
+        return self.dims.get(id(node))
+
+    def _set_dim(self, node: ast.Expr, dim: str | None) -> None:
+        if dim is not None:
+            self.dims[id(node)] = dim
+        else:  # a pass of the local inference may have given it one
+            self.dims.pop(id(node), None)
+
     def suggest_name(self, name: str) -> str:
         """Did-you-mean among this scope's locals and the globals (indexed once per scope)."""
         if self._names is None:
@@ -257,15 +280,18 @@ class _Scope:
 
     def lookup_var(self, node: ast.Var) -> StaticType:
         if node.name in self.local_names():
-            return ANY
+            return self.local(node)
         g = self.c.globals.get(node.name)
         if g is None:
+            if self.c.quiet:
+                return ANY
             self.c.missing(f"undefined name '{node.name}'{self.suggest_name(node.name)}", node.span)
             return ANY
         if g.kind in (*_ROUTINES, Kind.BUILTIN):
             what = "built-in" if g.kind == Kind.BUILTIN else g.kind.lower()
             self.c.error(f"'{node.name}' is a {what}: call it as {node.name}(...)", node.span)
             return ANY
+        self._set_dim(node, self.c.const_dims.get(node.name))
         return g.type
 
     def type_of(self, node: ast.Expr) -> StaticType:
@@ -274,6 +300,8 @@ class _Scope:
     def _number(self, node: ast.Number) -> StaticType:
         if not math.isfinite(node.value):  # 1e309, or 1e306 m in mm: float() gave infinity
             self.c.error(messages.not_finite("this number"), node.span)
+        if node.unit is not None:
+            self._set_dim(node, DIMENSIONS[node.unit])
         return NUMBER
 
     def _no_component(self, name: str, span: Span) -> None:
@@ -291,7 +319,21 @@ class _Scope:
                 self.c.error(f"component '{f.name}' given twice", f.span)
             seen.add(f.name)
             self.expect(f.value, NUMBER, f"component {f.name}")
+            if f.name in COMPONENTS:
+                self._component_dim(f)
         return POSE
+
+    def _component_dim(self, f: ast.Field) -> None:
+        """``{x: 30 deg}``: a component's value in the other dimension (or a duration) is refused."""
+        want, got = component_dimension(f.name), self.dim(f.value)
+        if got is None or got == want:
+            return
+        hint = f"write it in {UNIT_OF[want]}"
+        if got in ("length", "angle"):
+            others = ", ".join(c for c in COMPONENTS if component_dimension(c) == got)
+            hint += f", or did you mean {dimension_name(got)} component ({others})?"
+        message = f"component {f.name} is {dimension_name(want)} ({UNIT_OF[want]}), but {_is(f.value, got)}: {hint}"
+        self.c.error(message, f.value.span)
 
     def _list(self, node: ast.ListLiteral) -> StaticType:
         for item in node.items:
@@ -312,6 +354,8 @@ class _Scope:
         self.expect(node.target, POSE, f"'.{node.name}'")
         if node.name not in COMPONENTS:
             self._no_component(node.name, node.name_span)
+        else:
+            self._set_dim(node, component_dimension(node.name))
         return NUMBER
 
     def _unary(self, node: ast.Unary) -> StaticType:
@@ -321,6 +365,7 @@ class _Scope:
         t = self.type_of(node.operand)
         if t not in (NUMBER, POSE, ANY):
             self.c.error(messages.cannot_negate(t), node.span)
+        self._set_dim(node, self.dim(node.operand))
         return t
 
     def binary(self, node: ast.Binary) -> StaticType:
@@ -329,6 +374,7 @@ class _Scope:
             self.expect(node.right, BOOL, node.op)
             return BOOL
         left, right = self.type_of(node.left), self.type_of(node.right)
+        self._binary_dim(node)
         if ANY in (left, right):
             return ANY if node.op in _ARITHMETIC else BOOL
         if node.op in _ARITHMETIC:
@@ -336,6 +382,10 @@ class _Scope:
                 return NUMBER
             if left == right == POSE and node.op in ("+", "-"):
                 return POSE
+            if {left, right} == {POSE, NUMBER} and node.op in ("+", "-"):
+                pose, number = (node.left, node.right) if left == POSE else (node.right, node.left)
+                self.c.error(_pose_and_number(node.op, pose, number, self.dim(number)), number.span)
+                return ANY
             if node.op == "+" and STRING in (left, right):
                 return STRING
             self.c.error(messages.cannot_apply(node.op, left, right), node.op_span)
@@ -348,6 +398,23 @@ class _Scope:
             self.c.error(f"'{node.op}' compares a {left} with a {right}: they are never equal", node.op_span)
         return BOOL
 
+    def _binary_dim(self, node: ast.Binary) -> None:
+        """The dimension of ``a op b``; adding or comparing a length and an angle (or a duration) is an error."""
+        a, b = self.dim(node.left), self.dim(node.right)
+        if node.op == "*":
+            self._set_dim(node, a if b is None else b if a is None else None)
+        elif node.op == "/":
+            self._set_dim(node, a if b is None else None)
+        elif a is not None and b is not None and a != b:
+            if node.op in ("+", "-"):
+                verb, prep = ("add", "to") if node.op == "+" else ("subtract", "from")
+                message = f"cannot {verb} {_quantity(node.right, b)} {prep} {_quantity(node.left, a)}"
+            else:
+                message = f"'{node.op}' compares {_quantity(node.left, a)} with {_quantity(node.right, b)}"
+            self.c.error(message, node.right.span)
+        elif node.op in ("+", "-"):
+            self._set_dim(node, a or b)
+
     def expect(self, node: ast.Expr, wanted: StaticType, what: str) -> None:
         t = self.type_of(node)
         if t not in (wanted, ANY):
@@ -356,7 +423,12 @@ class _Scope:
     def call(self, node: ast.Call, value_needed: bool) -> StaticType:
         g = self.c.globals.get(node.name)
         args = [self.type_of(a) for a in node.args]
+        if g is not None and g.kind == Kind.BUILTIN:
+            same = self.dim(node.args[0]) if node.name in _SAME_DIM and node.args else None
+            self._set_dim(node, _CALL_DIMS.get(node.name) or same)
         if g is None or g.kind not in (*_CALLABLE, Kind.PROGRAM):
+            if self.c.quiet:
+                return ANY
             if g is None:  # perhaps a sensor or action of another cell
                 self.c.missing(
                     f"undefined procedure or function '{node.name}'{self.c.suggest_callable(node.name)}",
@@ -440,7 +512,7 @@ class _RoutineChecker(_Scope):
             ast.For: self._for,
             ast.CallStmt: lambda node: self.call(node.call, value_needed=False),
             ast.Return: self._return,
-            ast.Wait: lambda node: self.expect(node.seconds, NUMBER, "WAIT"),
+            ast.Wait: self._wait,
             ast.Print: self._print,
             ast.Halt: lambda node: None,
             ast.ForIn: self._for_in,
@@ -449,6 +521,8 @@ class _RoutineChecker(_Scope):
             ast.Raise: lambda node: self.expect(node.message, STRING, "RAISE"),
         }
         self.handlers = 0  # how many ON ERROR blocks enclose the statement being checked
+        self.local_types: dict[str, StaticType] = {}  # locals whose every assignment has this one type
+        self.local_dims: dict[str, str] = {}  # locals whose every assignment has this one dimension
 
     def local_names(self) -> set[str]:
         return self.locals
@@ -462,7 +536,62 @@ class _RoutineChecker(_Scope):
             self._declare_local(p.name, p.span, "parameter")
         for name, span in _assigned(self.routine.body):
             self._declare_local(name, span, "variable")
+        self._infer()
         self.block(self.routine.body)
+
+    def _assigned_types(
+        self, assigns: list[tuple[str, ast.Expr | StaticType]]
+    ) -> Iterator[tuple[str, StaticType, str | None]]:
+        for name, value in assigns:
+            if isinstance(value, StaticType):
+                yield name, value, None
+            else:
+                yield name, self.type_of(value), self.dim(value)
+
+    def local(self, node: ast.Var) -> StaticType:
+        self._set_dim(node, self.local_dims.get(node.name))
+        return self.local_types.get(node.name, ANY)
+
+    def _infer(self) -> None:
+        """The static type and dimension of each local that every assignment gives the same one.
+
+        Optimistic, then checked: a first pass takes the types the assignments give with nothing known (a
+        value that reads a local not yet known gives no information), and each later pass keeps only the
+        locals whose every assignment still gives their type assuming the others': the greatest consistent
+        set, so a loop's ``k = k + 1`` keeps k a number. Parameters and FOR … IN items stay unknown.
+        """
+        assigns = [a for a in _assignments(self.routine.body) if a[0] in self.locals]
+        params = {p.name for p in self.routine.params}
+        if not assigns:
+            return
+        self.c.quiet = True
+        try:
+            types: dict[str, set[StaticType]] = {}
+            dims: dict[str, set[str | None]] = {}
+            for name, t, d in self._assigned_types(assigns):
+                types.setdefault(name, set()).add(t)
+                dims.setdefault(name, set()).add(d)
+            known = {n: t - {ANY} for n, t in types.items()}
+            self.local_types = {n: t.pop() for n, t in known.items() if len(t) == 1}
+            measured = {n: {x for x in d if x is not None} for n, d in dims.items()}
+            self.local_dims = {n: d.pop() for n, d in measured.items() if len(d) == 1}
+            for name in params:
+                self.local_types.pop(name, None)
+                self.local_dims.pop(name, None)
+            for _ in range(len(assigns) + 1):
+                changed = False
+                for name, t, d in self._assigned_types(assigns):
+                    if name in self.local_types and t != self.local_types[name]:
+                        del self.local_types[name]
+                        changed = True
+                    if name in self.local_dims and d != self.local_dims[name]:
+                        del self.local_dims[name]
+                        changed = True
+                if not changed:
+                    break
+        finally:
+            self.c.quiet = False
+            self.dims.clear()
 
     def _declare_local(self, name: str, span: Span, what: str) -> None:
         g = self.c.globals.get(name)
@@ -504,6 +633,13 @@ class _RoutineChecker(_Scope):
             if isinstance(node.step, ast.Number) and node.step.value == 0:
                 self.c.error(messages.STEP_ZERO, node.step.span)
         self.block(node.body)
+
+    def _wait(self, node: ast.Wait) -> None:
+        self.expect(node.seconds, NUMBER, "WAIT")
+        got = self.dim(node.seconds)
+        if got is not None and got != "time":
+            hint = f": did you mean {node.seconds.value:g} s?" if isinstance(node.seconds, ast.Number) else ""
+            self.c.error(f"WAIT needs a duration (s, ms), but {_is(node.seconds, got)}{hint}", node.seconds.span)
 
     def _for_in(self, node: ast.ForIn) -> None:
         self.expect(node.items, LIST, "FOR … IN")
@@ -586,6 +722,19 @@ def _assigned(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
         yield from _assigned(_NESTED.get(type(stmt), _no_blocks)(stmt))
 
 
+def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | StaticType]]:
+    """Every assignment of a block, nested blocks included: (name, value), or the type a loop gives its variable
+    (a FOR counter is a number; a FOR … IN item is not known)."""
+    for stmt in body:
+        if isinstance(stmt, ast.Assign):
+            yield stmt.name, stmt.value
+        elif isinstance(stmt, ast.For):
+            yield stmt.var, NUMBER
+        elif isinstance(stmt, ast.ForIn):
+            yield stmt.var, ANY
+        yield from _assignments(_NESTED.get(type(stmt), _no_blocks)(stmt))
+
+
 def _no_blocks(stmt: Any) -> tuple[ast.Stmt, ...]:
     return ()
 
@@ -599,6 +748,40 @@ _NESTED: dict[type, Callable[[Any], tuple[ast.Stmt, ...]]] = {
     ast.ForIn: lambda s: s.body,
     ast.Try: lambda s: s.body + s.handler,
 }
+
+#: Built-ins whose result has a dimension of its own, and those whose result has their first argument's.
+_CALL_DIMS = {"distance": "length", "atan2": "angle", "time": "time"}
+_SAME_DIM = ("abs", "min", "max", "round", "floor")
+
+
+def _show_number(node: ast.Expr) -> str:
+    """A literal as the checker shows it (``30 deg``, in its base unit), else ""."""
+    if isinstance(node, ast.Number):
+        return f"{node.value:g}" + (f" {node.unit}" if node.unit else "")
+    return ""
+
+
+def _quantity(node: ast.Expr, dim: str) -> str:
+    """``an angle (30 deg)``, or ``a length`` for an expression that is not a literal."""
+    shown = _show_number(node)
+    return f"{dimension_name(dim)} ({shown})" if shown else dimension_name(dim)
+
+
+def _is(node: ast.Expr, dim: str) -> str:
+    """``30 deg is an angle``, or ``this is a length``."""
+    return f"{_show_number(node) or 'this'} is {dimension_name(dim)}"
+
+
+def _pose_and_number(op: str, pose: ast.Expr, number: ast.Expr, dim: str | None) -> str:
+    """``p + 20``: which component the number was meant for cannot be known; say how to write it."""
+    example = "c" if dim == "angle" else "z"
+    shown = _show_number(number) or "…"
+    verb = "add" if op == "+" else "subtract"
+    return (
+        f"cannot {verb} a number {'to' if op == '+' else 'from'} a pose: "
+        f"name the component, as in {op} {{{example}: {shown}}}"
+    )
+
 
 #: Built-ins that read the error an ON ERROR block handles.
 _HANDLER_ONLY = ("errorMessage", "errorKind")

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 KEYWORDS = frozenset(
     ("PROGRAM", "PROCEDURE", "FUNCTION", "CONST", "POSE", "MAPPING", "MOVE", "LIN", "PTP", "IF", "THEN", "ELSE", "DO",
      "WHILE", "FOR", "TO", "STEP", "RETURN", "WAIT", "PRINT", "HALT", "NOT", "TRUE", "FALSE", "HERE", "AND", "OR",
-     "UNTIL")
+     "UNTIL", "IMPORT", "TRY", "ON", "ERROR", "RETRY", "RAISE", "IN")
 )  # fmt: skip
 #: Units a number may carry (lower case; written in any case).
 UNITS = frozenset({"mm", "cm", "m", "deg", "rad", "ms", "s"})
