@@ -7,8 +7,9 @@ and in front of them:
   starts on its own line, and per continuation line of a statement;
 * keywords in upper case, units in lower case (both are case-insensitive);
 * one space between words and around binary operators and ``=``, none
-  inside ``( )``, ``[ ]`` and pose literals, none before ``, ; .`` or a
-  call's ``(``;
+  inside ``( )``, ``[ ]`` and pose literals, none before ``, ; .``, a
+  call's ``(`` or an index's ``[`` (which must touch its list);
+* ``ON ERROR`` on a line of its own at its TRY's indentation, as an ELSE;
 * the values of MAPPING rows aligned, and the ``=`` of consecutive one-line
   CONST (or POSE) declarations;
 * trailing comments of consecutive lines aligned (a comment line continuing
@@ -73,8 +74,9 @@ class _Structure:
     owner: list[int] = field(default_factory=list)  # innermost declaration/statement/row of each token (-1: none)
     braceless: list[int] = field(default_factory=list)  # braceless bodies on lines of their own holding each token
     row_keys: dict[int, int] = field(default_factory=dict)  # mapping row key -> its mapping's number
-    upper: set[int] = field(default_factory=set)  # names written in upper case (mapping row keys)
+    upper: set[int] = field(default_factory=set)  # names written in upper case (mapping row keys, error kinds)
     one_line_consts: dict[int, str] = field(default_factory=dict)  # name of a one-line CONST/POSE -> its kind
+    index_brackets: set[int] = field(default_factory=set)  # '[' of an index (items[i]): it touches its list
 
 
 class _Layout:
@@ -124,6 +126,8 @@ class _Layout:
                 s.pose_braces.add(self.at[(node.span.line, node.span.column)])
             elif isinstance(node, ast.Binary):
                 s.binary.add(self.at[(node.op_span.line, node.op_span.column)])
+            elif isinstance(node, ast.Index):
+                s.index_brackets.add(self._after(self.ending[(node.target.span.end_line, node.target.span.end_column)]))
             elif isinstance(node, ast.Mapping):
                 mapping_number += 1
                 for row in node.rows:
@@ -141,6 +145,10 @@ class _Layout:
                 self._if(node, s)
             elif isinstance(node, ast.DoWhile):
                 self._do(node, s)
+            elif isinstance(node, ast.Try):
+                s.loop_ends.add(self._on_error(node))
+                if node.kind_span is not None:  # error kinds are case-insensitive: written as ERROR_KINDS spells them
+                    s.upper.add(self.at[(node.kind_span.line, node.kind_span.column)])
         s.binary -= signs
         return s
 
@@ -178,6 +186,14 @@ class _Layout:
         else:
             start = self._after(do)
         s.loop_ends.add(self._next_code(start, "WHILE"))
+
+    def _on_error(self, node: ast.Try) -> int:
+        """The ON of ``TRY { … } ON ERROR``: at the TRY's own depth, like an ELSE."""
+        start = self.at[(node.span.line, node.span.column)]
+        i = start + 1
+        while not (self.tokens[i].text.upper() == "ON" and self.depth[i] == self.depth[start]):
+            i += 1
+        return i
 
     # -- lines
     def _lines(self) -> list[list[int]]:
@@ -254,7 +270,7 @@ class _Layout:
         unary_a = a.text == "-" and a_index not in s.binary
         if b.text in _NO_SPACE_BEFORE or a.text in ("(", "[", ".") or unary_a:
             return ""
-        if b.text == "(" and a.kind == "name":
+        if (b.text == "(" and a.kind == "name") or b_index in s.index_brackets:
             return ""
         if a.text == "{" and a_index in s.pose_braces:
             return ""
@@ -305,7 +321,7 @@ class _Layout:
 _OWNERS = (
     ast.Routine, ast.Const, ast.Mapping, ast.MappingRow,
     ast.Assign, ast.Move, ast.If, ast.DoWhile, ast.While, ast.For, ast.CallStmt, ast.Return, ast.Wait, ast.Print,
-    ast.Halt,
+    ast.Halt, ast.ForIn, ast.Try, ast.Retry, ast.Raise, ast.Import,
 )  # fmt: skip
 
 
