@@ -21,7 +21,10 @@ No physics is integrated; the world is geometry and a clock.
   switch-like contact, or a spring contact on any face of a solid.
 * **The vacuum gripper** holds an object only when the tool is on its top
   within the grasp tolerance and not over its cavity; otherwise the grasp
-  fails with a clear error at the call.
+  fails with a clear error at the call. A grip action's
+  ``first_grasp_fails`` share of executions (drawn from (seed, execution),
+  a stream of its own) also fail their first grip, placed right or not: a
+  seal that a second attempt makes (what a program's TRY … RETRY is for).
 * **Time**: a motion takes its length over the speed (or its angle over the
   rotation speed, whichever is longer) plus the settling time; a sensor read
   waits for the sensor's next update; actions take their duration. Every
@@ -66,7 +69,7 @@ if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, no
 _BLOCK = 64  # an execution reads a sensor a few dozen times at most
 
 # Random streams, by purpose.
-_PLACEMENT, _NOISE, _SPREAD, _REFERENCE = range(4)
+_PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
 
 
 class _Stream:
@@ -153,6 +156,7 @@ class SimBackend:
         self._clock = 0.0
         self._pose = self.cell.home
         self._execution = 0
+        self._gripped = False  # has this execution tried a grip yet?
         self.stopped = False
         self._path: tuple[Pose, Pose, float, float] | None = None  # a guarded motion's (start, target, t0, s)
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
@@ -206,6 +210,7 @@ class SimBackend:
     def reset(self, execution: int) -> None:
         """Execution ``execution``: a new rod (its offsets drawn from (seed, execution)), the robot at home."""
         self._execution = execution
+        self._gripped = False
         self._pose = self.cell.home
         self._streams()
         self._place(nominal=False)
@@ -402,6 +407,9 @@ class SimBackend:
             for held in self._bodies.values():
                 held.release()
             return None
+        first, self._gripped = not self._gripped, True
+        if first and spec.first_grasp_fails and self._rng(_GRASP, 0, self._execution).random() < spec.first_grasp_fails:
+            raise BackendError(f"{action}: the grasp failed: the cup did not seal (the cell's first_grasp_fails)")
         body, why = self._graspable()
         if body is None:
             raise BackendError(f"{action}: the grasp failed: {why}")

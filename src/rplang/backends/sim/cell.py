@@ -345,12 +345,19 @@ def _characteristic(r: Reader, node: object, path: str) -> Characteristic:
 
 
 def _action(r: Reader, name: str, node: object, path: str) -> Action:
-    t = r.table(node, path, ("does",), ("duration", "doc"))
+    t = r.table(node, path, ("does",), ("duration", "doc", "first_grasp_fails"))
+    does = r.string(t["does"], f"{path}.does", GRIPPER_ACTIONS)
+    fails = r.number(t.get("first_grasp_fails", 0.0), f"{path}.first_grasp_fails", "", minimum=0.0)
+    if fails > 1:
+        raise r.fail(f"{path}.first_grasp_fails", "a share from 0 to 1", fails)
+    if fails and does != "grip":
+        raise r.fail(f"{path}.first_grasp_fails", 'nothing: only a "grip" action grasps', fails)
     return Action(
         name,
-        r.string(t["does"], f"{path}.does", GRIPPER_ACTIONS),
+        does,
         r.number(t.get("duration", 0.0), f"{path}.duration", "s", minimum=0.0),
         r.string(t.get("doc", ""), f"{path}.doc"),
+        fails,
     )
 
 

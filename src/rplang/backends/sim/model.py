@@ -103,6 +103,7 @@ class Action:
     does: str  # "grip" or "release"
     duration: float  # s
     doc: str = ""
+    first_grasp_fails: float = 0.0  # share of executions whose first grip fails although the cup is placed right
 
 
 @dataclass(frozen=True)
