@@ -27,7 +27,8 @@ from rplang.backends.fake import PAPER_SENSORS, FakeBackend
 from rplang.errors import EX_DATAERR, EX_OK, EX_SOFTWARE, RpError
 
 CORPUS = Path(__file__).parent / "programs"
-CASES = sorted(CORPUS.rglob("*.rp"))
+#: Every program of the corpus but the libraries its cases import (``lib/`` folders).
+CASES = sorted(p for p in CORPUS.rglob("*.rp") if "lib" not in p.relative_to(CORPUS).parts)
 _DIRECTIVE = re.compile(
     r"//\s*(expect runtime error|expect error|expect|executions|sensor|reference)\b\s*([^:]*):\s?(.*)$"
 )

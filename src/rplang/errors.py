@@ -118,7 +118,7 @@ ERROR_KINDS: dict[str, str] = {
     "MOTION": "the cell refused a motion (outside the workspace, a collision): the robot did not move",
     "CALIBRATION": "a calibration call failed (no reference, a correction out of range): no tuple was added",
     "USER": "the program's own RAISE",
-    "PROGRAM": "any other runtime error of the program (division by zero, a list index out of range)",
+    "RUNTIME": "any other runtime error of the program (division by zero, a list index out of range)",
 }
 
 
@@ -129,7 +129,7 @@ class RpRuntimeError(RpError):
     """
 
     exit_code = EX_SOFTWARE
-    error_kind = "PROGRAM"
+    error_kind = "RUNTIME"
 
     def __init__(self, message: str, span: Span | None = None, error_kind: str | None = None) -> None:
         super().__init__(message, span)

@@ -22,7 +22,7 @@ Safety nets, each ending with a clear error and never a Python traceback:
   :meth:`Interpreter.execute`.
 
 Error recovery: a runtime error carries its kind (``SENSOR``, ``ACTION``,
-``MOTION``, ``CALIBRATION``, ``USER``, ``PROGRAM``; see
+``MOTION``, ``CALIBRATION``, ``USER``, ``RUNTIME``; see
 :data:`~rplang.errors.ERROR_KINDS`), named where the call into the backend,
 the calibrations or a built-in failed (:func:`call_out`). ``TRY { body }
 ON ERROR [KIND] { handler }`` runs the handler for an error of that kind
@@ -465,7 +465,7 @@ class Interpreter:
                 raise RpRuntimeError(
                     messages.argument_type(i + 1, node.name, want, type_name(value)), node.args[i].span
                 )
-        kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "PROGRAM"
+        kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "RUNTIME"
         result: Value = call_out(node.span, builtin.impl, self, args, kind=kind)
         if isinstance(result, float) and not math.isfinite(result):  # a backend's reading, distance() of far poses
             raise RpRuntimeError(f"{node.name}(…) gave {show(result)}, not a finite number", node.span)
@@ -540,10 +540,10 @@ class Interpreter:
         return left + right
 
 
-def call_out(span: Span | None, action: Callable[..., Any], *args: Any, kind: str = "PROGRAM") -> Any:
+def call_out(span: Span | None, action: Callable[..., Any], *args: Any, kind: str = "RUNTIME") -> Any:
     """Call into the backend, the calibrations or a built-in; their failures become runtime errors at ``span``.
 
-    The error's kind: CALIBRATION for the calibrations', PROGRAM for a built-in's misuse, ``kind`` for the
+    The error's kind: CALIBRATION for the calibrations', RUNTIME for a built-in's misuse, ``kind`` for the
     backend's (what the call asked of the cell: a reading, an action or a motion).
     """
     try:
@@ -553,7 +553,7 @@ def call_out(span: Span | None, action: Callable[..., Any], *args: Any, kind: st
     except CalibrationUseError as error:
         raise RpRuntimeError(str(error), span, "CALIBRATION") from None
     except BuiltinError as error:
-        raise RpRuntimeError(str(error), span, "PROGRAM") from None
+        raise RpRuntimeError(str(error), span, "RUNTIME") from None
 
 
 def _is_number(value: Value) -> bool:
