@@ -74,3 +74,48 @@ def test_a_cell_that_is_wrong_is_an_error_of_its_own_and_the_program_still_parse
     assert index.module is not None and index.errors == []
     with pytest.raises(RpError):
         load_cell_beside(str(program))
+
+
+def test_an_imported_library_gives_names_hover_definition_and_its_errors_at_the_import(tmp_path: Path) -> None:
+    pytest.importorskip("lsprotocol")
+    from lsprotocol import types as lsp
+
+    from rplang.lsp.features import Document, completion, definition, diagnostics, hover
+
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "search.rp").write_text("CONST pitch = 20 mm;\nPROCEDURE probe(n) {\n  MOVE n;\n}\n")
+    program = tmp_path / "main.rp"
+    text = 'IMPORT "lib/search.rp";\nPROGRAM p() {\n  probe(pitch);\n  FOR q IN [1] { PRINT q; }\n}\n'
+    program.write_text(text)
+    index = analyse(text, str(program))
+    assert index.errors == []
+    probe = index.globals["probe"]
+    assert probe.kind == "PROCEDURE" and probe.span is not None and probe.span.file.endswith("search.rp")
+    assert [s.line for s in index.references(probe)] == [3]  # only this file's occurrences are the document's
+    assert index.locals["p"]["q"].kind == "VARIABLE"
+    doc = Document(program.as_uri(), index)
+    shown = hover(doc, lsp.Position(2, 10))  # on 'pitch'
+    assert shown is not None and "CONST pitch = 20 mm" in str(shown.contents) and "imported from" in str(shown.contents)
+    found = definition(doc, lsp.Position(0, 10))  # on the IMPORT's path
+    assert found is not None and found.uri == (tmp_path / "lib" / "search.rp").resolve().as_uri()
+    labels = {i.label for i in completion(doc, index.tokens, lsp.Position(3, 0)).items}
+    assert {"probe", "pitch", "TRY", "RETRY", "IN", "len", "append"} <= labels  # imported names, new words
+    # A mistake inside the library shows at the IMPORT that brings it, with the library's position.
+    broken = 'IMPORT "lib/search.rp";\nPROGRAM p() {\n  probe(1);\n  MOVE HERE + {x: 30 deg};\n}\n'
+    (tmp_path / "lib" / "search.rp").write_text("PROCEDURE probe(n) {\n  WAIT 5 mm;\n}\n")
+    found_errors = diagnostics(Document(program.as_uri(), analyse(broken, str(program))))
+    assert [(d.range.start.line, d.range.start.character) for d in found_errors] == [(0, 7), (3, 18)]
+    assert "search.rp:2:8: WAIT needs a duration" in found_errors[0].message
+
+
+def test_the_kinds_of_error_complete_after_on_error() -> None:
+    pytest.importorskip("lsprotocol")
+    from lsprotocol import types as lsp
+
+    from rplang.lexis import tokenize
+    from rplang.lsp.features import Document, completion
+
+    text = "PROGRAM p() {\n  TRY { HALT; } ON ERROR \n}\n"
+    doc = Document("file:///t.rp", analyse(text, "t.rp"))
+    items = completion(doc, tokenize(text), lsp.Position(1, 25))
+    assert [i.label for i in items.items] == ["SENSOR", "ACTION", "MOTION", "CALIBRATION", "USER", "RUNTIME"]

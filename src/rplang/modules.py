@@ -41,8 +41,14 @@ def import_path(importer: str, path: str) -> str:
     return os.path.normpath(os.path.join(folder, path))
 
 
-def link(module: ast.Module, read: Callable[[str], str] = read_source) -> ast.Module:
-    """``module`` with the declarations of every file it imports (not their PROGRAMs) before its own."""
+def link(
+    module: ast.Module, read: Callable[[str], str] = read_source, origins: dict[str, ast.Import] | None = None
+) -> ast.Module:
+    """``module`` with the declarations of every file it imports (not their PROGRAMs) before its own.
+
+    ``origins`` (if given) receives, for each imported file, the importing file's own IMPORT that led to it
+    (where an editor shows a library's errors).
+    """
     if not module.imports:
         return module
     from rplang.parser import parse  # the parser imports lark: only a program with imports needs it here
@@ -68,6 +74,8 @@ def link(module: ast.Module, read: Callable[[str], str] = read_source) -> ast.Mo
                 raise ProgramError(
                     f"cannot import '{imp.path}': {_reason(error.message, file)}", imp.path_span
                 ) from None
+            if origins is not None:
+                origins[file] = active[1][1] if len(active) > 1 and active[1][1] is not None else imp
             imported = parse(text, file)
             done.add(key)
             active.append((key, imp))

@@ -17,9 +17,10 @@ from lsprotocol import types as lsp
 
 from rplang import ast
 from rplang.engine.spec import ROWS
-from rplang.errors import RpError, Span
+from rplang.errors import ERROR_KINDS, RpError, Span
 from rplang.lexis import KEYWORDS, Token
 from rplang.lsp.index import USER_KINDS, Index, Occurrence, Symbol, cell_table, comment_above, decl_of, source_of
+from rplang.modules import import_path
 from rplang.values import MAPPING
 from rplang.walk import walk
 
@@ -56,7 +57,7 @@ class Document:
     def __init__(self, uri: str, index: Index, units: Units = utf16_units) -> None:
         self.uri, self.index, self.units = uri, index, units
         self.lines = index.text.split("\n")  # as the parser counts lines: not splitlines(), which also splits at \f
-        self._cell_texts = index.cell.texts if index.cell is not None else {}
+        self._cell_texts = {**(index.cell.texts if index.cell is not None else {}), **index.sources}
 
     def position(self, lines: list[str], line: int, column: int) -> lsp.Position:
         text = lines[line - 1] if 0 < line <= len(lines) else ""
@@ -114,7 +115,10 @@ def diagnostics(doc: Document) -> list[lsp.Diagnostic]:
 
 def _diagnostic(doc: Document, error: RpError) -> lsp.Diagnostic:
     span = error.span
-    if span is None or span.file != doc.index.file:
+    origin = doc.index.origins.get(span.file) if span is not None else None
+    if origin is not None:  # in a file this one imports: at the IMPORT that brings it
+        where, message = doc.range(origin.path_span), str(error)
+    elif span is None or span.file != doc.index.file:
         where = lsp.Range(lsp.Position(0, 0), lsp.Position(0, 0))
         message = str(error)
     else:
@@ -147,7 +151,7 @@ def _describe(index: Index, symbol: Symbol) -> str:
     decl = decl_of(index, symbol)
     if decl is None:
         return f"`{symbol.name}`: {kind}"
-    doc = comment_above(index, decl.span.line)
+    doc = comment_above(index, decl.span.line) if decl.span.file == index.file else [f"imported from {decl.span.file}"]
     notes = ("\n\n" + "\n".join(doc)) if doc else ""
     if isinstance(decl, ast.Routine):
         params = ", ".join(p.name for p in decl.params)
@@ -222,7 +226,12 @@ def completion(doc: Document, current: list[Token], position: lsp.Position) -> l
     ):
         before = before[1:]  # the word being typed
     index = doc.index
-    items = _row_items(index, before) or _argument_items(index, before) or _general_items(index, before, line)
+    items = (
+        _error_kinds(before)
+        or _row_items(index, before)
+        or _argument_items(index, before)
+        or _general_items(index, before, line)
+    )
     return lsp.CompletionList(is_incomplete=False, items=items)
 
 
@@ -243,6 +252,15 @@ def _enclosing(before: list[Token]) -> int | None:
                 return n
             depth -= 1
     return None
+
+
+def _error_kinds(before: list[Token]) -> list[lsp.CompletionItem]:
+    """After ``ON ERROR``: the kinds of error a handler can name."""
+    if len(before) < 2 or [t.text.upper() for t in before[1::-1]] != ["ON", "ERROR"]:
+        return []
+    return [
+        lsp.CompletionItem(label=k, kind=lsp.CompletionItemKind.EnumMember, detail=d) for k, d in ERROR_KINDS.items()
+    ]
 
 
 def _row_items(index: Index, before: list[Token]) -> list[lsp.CompletionItem]:
@@ -319,6 +337,14 @@ def _symbols(index: Index, kinds: tuple[str, ...]) -> list[lsp.CompletionItem]:
 
 
 def definition(doc: Document, position: lsp.Position) -> lsp.Location | None:
+    line, column = doc.from_lsp(position)
+    module = doc.index.module
+    for imp in module.imports if module is not None else ():  # an IMPORT's path: the file it names
+        span = imp.path_span
+        if span.line == line and span.column <= column <= span.end_column:
+            start = lsp.Position(0, 0)
+            uri = Path(import_path(doc.index.file, imp.path)).resolve().as_uri()
+            return lsp.Location(uri=uri, range=lsp.Range(start, start))
     symbol = doc.at(position)
     return doc.location(symbol.span) if symbol is not None and symbol.span is not None else None
 

@@ -26,7 +26,9 @@ from rplang.builtins import Builtin, registry
 from rplang.checker import Program, check
 from rplang.errors import ConfigError, ProgramError, RpError, Span
 from rplang.lexis import Token, tokenize
+from rplang.modules import link
 from rplang.parser import parse
+from rplang.source import read_source
 from rplang.walk import walk
 
 #: Kinds of names the user declares (rename works on these only).
@@ -74,6 +76,9 @@ class Index:
     text: str
     tokens: list[Token]
     module: ast.Module | None = None
+    linked: ast.Module | None = None  # the module with the declarations it imports (rplang.modules)
+    sources: dict[str, str] = field(default_factory=dict)  # file -> text of each imported file
+    origins: dict[str, ast.Import] = field(default_factory=dict)  # imported file -> this file's IMPORT leading to it
     program: Program | None = None
     errors: list[RpError] = field(default_factory=list)
     cell_error: ConfigError | None = None
@@ -129,15 +134,33 @@ def analyse(text: str, file: str, cell: Cell | None = None) -> Index:
         index.errors = [ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2))]
     if cell is not None:
         index.builtins = registry(cell.backend)
-    if index.module is not None and cell is not None:
+    if index.module is not None:
+        index.linked = _link(index, index.module)
+    if index.linked is not None and cell is not None:
         try:
-            index.program = check(index.module, index.builtins, cell.backend.poses())
+            index.program = check(index.linked, index.builtins, cell.backend.poses())
         except ProgramError as error:
             index.errors = list(error.diagnostics())
         except RecursionError:
             index.errors = [ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2))]
     _Resolver(index).run()
     return index
+
+
+def _link(index: Index, module: ast.Module) -> ast.Module | None:
+    """The module with its imports (their texts kept for the editor); an import's error is the index's."""
+
+    def read(file: str) -> str:
+        index.sources[file] = read_source(file)
+        return index.sources[file]
+
+    try:
+        return link(module, read, index.origins)
+    except ProgramError as error:
+        index.errors = list(error.diagnostics())
+    except RecursionError:
+        index.errors = [ProgramError("the program is nested too deeply to check", Span(index.file, 1, 1, 1, 2))]
+    return None
 
 
 # ---- the cell beside the program ------------------------------------------------------------
@@ -251,10 +274,11 @@ class _Resolver:
         module = index.module
         if module is None:
             return
-        for decl in module.decls:
+        for decl in (index.linked or module).decls:  # an imported declaration first, as the checker takes them
             # As in the checker, the first declaration of a name wins.
             index.globals.setdefault(decl.name, Symbol(decl.name, _kind(decl), decl.name_span))
-            self._use(decl.name_span, index.globals.get(decl.name))
+            if decl.name_span.file == index.file:
+                self._use(decl.name_span, index.globals.get(decl.name))
         for decl in module.decls:
             if isinstance(decl, ast.Routine):
                 self._routine(decl)
@@ -303,16 +327,17 @@ def _kind(decl: ast.Decl) -> str:
 def _assigned(node: object) -> tuple[str | None, Span | None]:
     if isinstance(node, ast.Assign):
         return node.name, node.name_span
-    if isinstance(node, ast.For):
+    if isinstance(node, ast.For | ast.ForIn):
         return node.var, node.var_span
     return None, None
 
 
 def decl_of(index: Index, symbol: Symbol) -> ast.Decl | None:
     """The declaration of a symbol the file declares."""
-    if index.module is None:
+    module = index.linked or index.module
+    if module is None:
         return None
-    return next((d for d in index.module.decls if d.name == symbol.name and d.name_span == symbol.span), None)
+    return next((d for d in module.decls if d.name == symbol.name and d.name_span == symbol.span), None)
 
 
 def comment_above(index: Index, line: int) -> list[str]:
@@ -328,8 +353,8 @@ def comment_above(index: Index, line: int) -> list[str]:
 
 
 def source_of(index: Index, span: Span) -> str:
-    """The text a span covers."""
-    lines = index.text.split("\n")
+    """The text a span covers (in this file or one it imports)."""
+    lines = (index.text if span.file == index.file else index.sources.get(span.file, "")).split("\n")
     if span.line == span.end_line:
         return lines[span.line - 1][span.column - 1 : span.end_column - 1]
     parts = [lines[span.line - 1][span.column - 1 :], *lines[span.line : span.end_line - 1]]
