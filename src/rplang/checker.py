@@ -346,7 +346,7 @@ class _Scope:
     def _index(self, node: ast.Index) -> StaticType:
         self.expect(node.target, LIST, "'[…]'")
         self.expect(node.index, NUMBER, "a list index")
-        if isinstance(node.index, ast.Number) and (node.index.value != int(node.index.value) or node.index.value < 1):
+        if isinstance(node.index, ast.Number) and (not node.index.value.is_integer() or node.index.value < 1):
             self.c.error(f"a list index is a whole number from 1, got {node.index.value:g}", node.index.span)
         return ANY
 
@@ -664,7 +664,7 @@ class _RoutineChecker(_Scope):
         if node.limit is not None:
             self.expect(node.limit, NUMBER, "RETRY")
             value = node.limit.value if isinstance(node.limit, ast.Number) else None
-            if value is not None and (value < 0 or value != int(value)):
+            if value is not None and (value < 0 or not value.is_integer()):
                 self.c.error(f"RETRY needs a whole number of times, 0 or more, got {value:g}", node.limit.span)
 
     def call(self, node: ast.Call, value_needed: bool) -> StaticType:

@@ -392,7 +392,7 @@ class Interpreter:
 
     def _retry(self, node: ast.Retry, env: dict[str, Value]) -> None:
         limit = float(DEFAULT_RETRIES) if node.limit is None else self._number(node.limit, env, "RETRY")
-        if limit < 0 or limit != int(limit):
+        if limit < 0 or not limit.is_integer():
             raise RpRuntimeError(f"RETRY needs a whole number of times, 0 or more, got {show(limit)}", node.span)
         raise _RetrySignal(int(min(limit, self.max_steps)), node.span)
 
@@ -479,7 +479,7 @@ class Interpreter:
         if not isinstance(items, tuple):
             raise RpRuntimeError(messages.needs("'[…]'", "list", type_name(items)), node.target.span)
         i = self._number(node.index, env, "a list index")
-        if i != int(i):
+        if not i.is_integer():
             raise RpRuntimeError(f"a list index is a whole number, got {show(i)}", node.index.span)
         if not 1 <= i <= len(items):
             raise RpRuntimeError(messages.out_of_range(show(i), len(items)), node.index.span)

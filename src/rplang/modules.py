@@ -68,6 +68,8 @@ def link(
                 continue
             if len(active) > MAX_IMPORT_DEPTH:
                 raise ProgramError(f"imports nested more than {MAX_IMPORT_DEPTH} files deep", imp.path_span)
+            if os.path.exists(file) and not os.path.isfile(file) and not os.path.isdir(file):
+                raise ProgramError(f"cannot import '{imp.path}': not a regular file (looked for {file})", imp.path_span)
             try:
                 text = read(file)
             except UsageError as error:  # no such file, a folder: the mistake is the IMPORT's

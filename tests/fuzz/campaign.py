@@ -61,6 +61,8 @@ WORDS = (
     "TRANSLATION", "ROTATION", "X", "Y", "Z", "linear", "Sensor1", "Sensor2", "ForceZ", "vacuumOn", "vacuumOff",
     "getCorrection", "update", "atReference", "reference", "signal", "sqrt", "round", "floor", "sin", "tan",
     "distance", "time", "x", "y", "z", "a", "b", "c", "p", "main", "Distance", "mm", "cm", "m", "deg", "s", "ms",
+    "IMPORT", "TRY", "ON", "ERROR", "RETRY", "RAISE", "IN", "len", "append", "errorMessage", "errorKind", "SENSOR",
+    "ACTION", "MOTION", "USER", "RUNTIME", '"lib/search.rp"',
 )  # fmt: skip
 NAMES = tuple(w for w in WORDS if not w.isupper())
 PUNCTUATION = (*'(){}[];:,.+-*/<>=!"', "==", "!=", "<=", ">=", "//", "/*", "*/", "\n", " ", "\t")
