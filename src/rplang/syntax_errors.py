@@ -38,13 +38,16 @@ _PUNCTUATION = {
     "NUMBER": "a number", "STRING": "a string", "UNIT": "a unit", "$END": "the end of the file",
 }  # fmt: skip
 _EXPRESSION_START = {"NAME", "NUMBER", "LPAR", "MINUS"}
-_STATEMENT_START = {"MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRINT", "HALT"}
+_STATEMENT_START = {"MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRINT", "HALT", "TRY", "RETRY", "RAISE"}
 _DECLARATION_START = {"PROGRAM", "PROCEDURE", "FUNCTION", "CONST", "POSE", "MAPPING"}
 _STATEMENT_NAMES = {
     "MOVE": "the MOVE statement",
     "WAIT": "the WAIT statement",
     "PRINT": "the PRINT statement",
     "RETURN": "the RETURN statement",
+    "RETRY": "the RETRY statement",
+    "RAISE": "the RAISE statement",
+    "IMPORT": "the IMPORT",
     "HALT": "HALT",
     "CONST": "the CONST declaration",
     "POSE": "the POSE declaration",
@@ -253,7 +256,7 @@ def _is_keyword(value: Any) -> bool:
 
 
 #: The keywords a statement starts with: a name near one of them, where a statement begins, is a misspelling.
-STATEMENT_KEYWORDS = ("MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRINT", "HALT")
+STATEMENT_KEYWORDS = ("MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRINT", "HALT", "TRY", "RETRY", "RAISE")
 
 
 def _statement_head(s: Situation) -> tuple[str, Span] | None:
@@ -316,6 +319,16 @@ def _unclosed_at_end(s: Situation) -> tuple[str, Span | None]:
     brace = _unclosed_brace(s.stack)
     assert brace is not None
     return "unclosed '{': expected '}' before the end of the file", token_span(s.file, brace)
+
+
+def _spaced_after_value(s: Situation) -> bool:
+    """The failing token follows a name, a call, an index or a list on its line, after a space."""
+    last = s.last
+    if not isinstance(last, ast.Var | ast.Call | ast.Index | ast.ListLiteral | ast.Component):
+        return False
+    line = s.text.split("\n")[s.line - 1] if s.line <= s.text.count("\n") + 1 else ""
+    gap = line[last.span.end_column - 1 : s.column - 1] if last.span.end_line == s.line else ""
+    return gap != "" and gap.isspace()
 
 
 def _tok(s: Situation) -> Token:
@@ -399,6 +412,30 @@ MISTAKES: tuple[Mistake, ...] = (
         ("PROGRAM p() {\n  x == 1;\n}",),
         lambda s: s.kind == "EQUAL" and isinstance(s.last, Token) and s.last.type == "EQUAL",
         lambda s: ("a comparison ('==') is not a statement; to assign, write a single '='", s.at),
+    ),
+    Mistake(
+        "space before an index",
+        ("PROGRAM p() {\n  PRINT items [1];\n}", "PROGRAM p() { x = f(2) [1]; }"),
+        lambda s: s.kind == "LSQB" and _spaced_after_value(s),
+        lambda s: ("an index's '[' touches what it indexes (items[1]): a '[' after a space starts a list", s.at),
+    ),
+    Mistake(
+        "IMPORT after a declaration",
+        ('PROGRAM p() { }\nIMPORT "lib.rp";',),
+        lambda s: s.kind == "IMPORT",
+        lambda s: ("IMPORT comes before the file's declarations: move it to the top of the file", s.at),
+    ),
+    Mistake(
+        "IMPORT without a quoted path",
+        ("IMPORT lib;", "IMPORT std.search;"),
+        lambda s: s.expected == {"STRING"} and isinstance(s.last, Token) and s.last.type == "IMPORT",
+        lambda s: ('IMPORT takes the file\'s path in quotes, relative to this file: IMPORT "lib/search.rp";', s.at),
+    ),
+    Mistake(
+        "TRY without ON ERROR",
+        ("PROGRAM p() {\n  TRY { HALT; }\n}", "PROGRAM p() { TRY { } ON { } }"),
+        lambda s: bool(s.expected) and s.expected <= {"ON", "ERROR"},
+        lambda s: (f"expected ON ERROR after the TRY block, found {_describe_token(_tok(s))}", s.at),
     ),
     Mistake(
         "missing ';'",
