@@ -106,6 +106,7 @@ class _Checker:
         self.constants: list[ast.Const] = []
         self.mappings: dict[str, MappingSpec] = {}
         self.order: dict[str, int] = {}  # each declared name's place among the (linked) declarations
+        self.place: dict[int, int] = {}  # id(declaration) -> its place among them, a duplicate's too
         self.const_dims: dict[str, str] = {}  # the dimension of each CONST that has one (units.DIMENSIONS)
         self.quiet = False  # while a routine's local types are inferred: no errors, no suggestions
         self.budget = Budget()  # the comparisons all did-you-mean searches of this check may spend
@@ -175,7 +176,8 @@ class _Checker:
         return Program(self.module, chosen, self.routines, self.constants, self.mappings, self.taught)
 
     def _declare(self) -> None:
-        for decl in self.module.decls:
+        for place, decl in enumerate(self.module.decls):
+            self.place[id(decl)] = place
             kind = Kind(decl.kind) if isinstance(decl, ast.Routine | ast.Const) else Kind.MAPPING
             previous = self.globals.get(decl.name)
             if previous is not None:
@@ -187,7 +189,7 @@ class _Checker:
                     where = f"{first.line}:{first.column}" if first.file == decl.name_span.file else str(first)
                     self.error(f"duplicate declaration of '{decl.name}' (first declared at {where})", decl.name_span)
                 continue
-            self.order[decl.name] = len(self.order)
+            self.order[decl.name] = place
             type_ = {Kind.POSE: POSE, Kind.MAPPING: MAPPING, Kind.FUNCTION: ANY}.get(kind, NONE)
             self.globals[decl.name] = _Global(kind, type_, decl.name_span)
             if isinstance(decl, ast.Routine):
@@ -482,7 +484,7 @@ class _ConstScope(_Scope):
         if (
             g is not None
             and g.kind in (Kind.CONST, Kind.POSE)
-            and self.c.order[node.name] >= self.c.order[self.decl.name]
+            and self.c.order.get(node.name, -1) >= self.c.place[id(self.decl)]
         ):
             self.c.error(f"'{node.name}' is used before its declaration", node.span)
             return ANY
