@@ -41,7 +41,7 @@ def pickup_rod(engine: Calibrations, backend: Backend, poses: dict[str, Pose], m
     if backend.read("ForceZ") < FORCE_CONTACT:
         search_rod(backend, poses["p_pickup"])
     engine.update(m["Distance"], backend.pose())
-    backend.act("vacuumOn", [])
+    grasp_rod(backend)
     backend.move(backend.pose() + Pose(z=20.0), "LIN")
     backend.move(poses["pref"], "PTP")
     while True:
@@ -51,6 +51,20 @@ def pickup_rod(engine: Calibrations, backend: Backend, poses: dict[str, Pose], m
             break
     backend.move(poses["pdropoff"], "PTP")
     backend.act("vacuumOff", [])
+
+
+def grasp_rod(backend: Backend) -> None:
+    """PROCEDURE graspRod's TRY: a failed grasp backs off, comes down again and is tried once more."""
+    at = backend.pose()
+    for retries in range(2):
+        try:
+            backend.act("vacuumOn", [])
+            return
+        except BackendError:
+            if retries == 1:
+                raise
+            backend.move(at + Pose(z=20.0), "LIN")
+            backend.move(at, "LIN")
 
 
 def search_rod(backend: Backend, p_pickup: Pose) -> None:
