@@ -14,7 +14,7 @@ from rplang.backends.base import BackendError
 from rplang.backends.sim import SimBackend
 from rplang.backends.sim.cell import default_cell_path, load_cell, parse_cell
 from rplang.backends.sim.characteristics import gp2d12
-from rplang.errors import ConfigError
+from rplang.errors import ConfigError, RpError
 from rplang.geometry import Pose
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -233,6 +233,23 @@ def test_the_paper_program_learns_on_the_simulator() -> None:
     assert all(m["x_true"] is not None for m in distance)
     late = [abs(m["x_est"] - m["x_true"]) for m in distance[-20:]]
     assert sum(late) / len(late) < 15  # mm
+
+
+def test_a_table_of_taught_poses_is_a_list_in_programs(tmp_path: Path) -> None:
+    table = "pallet = [{ x = 500, z = 300, b = 180 }, { x = 550, z = 300, b = 180 }]\n"
+    cell = tmp_path / "task.cell.toml"
+    cell.write_text(PAPER_CELL.replace("[sensors.Sensor1]", f"[poses]\n{table}\n[sensors.Sensor1]"))
+    program = tmp_path / "task.rp"
+    program.write_text("PROGRAM task() {\n  FOR p IN pallet { MOVE p; PRINT HERE.x; }\n  PRINT len(pallet);\n}\n")
+    output: list[str] = []
+    report = run(load(program, backend=SimBackend(load_cell(cell))), 1, out=output.append)
+    assert output == ["500", "550", "2"] and not report.failed
+    program.write_text("PROGRAM task() {\n  MOVE pallet;\n}\n")  # the checker knows it is a list
+    with pytest.raises(RpError, match="MOVE needs a pose, got a list"):
+        load(program, backend=SimBackend(load_cell(cell)))
+    cell.write_text(PAPER_CELL.replace("[sensors.Sensor1]", "[poses]\npallet = []\n\n[sensors.Sensor1]"))
+    with pytest.raises(ConfigError, match=r"poses\.pallet"):
+        load_cell(cell)
 
 
 def test_taught_poses_of_the_cell_are_names_in_programs(tmp_path: Path) -> None:

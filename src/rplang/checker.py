@@ -31,6 +31,7 @@ from enum import StrEnum
 from typing import Any
 
 from rplang import ast, messages
+from rplang.backends.base import Taught
 from rplang.builtins import Builtin
 from rplang.engine.spec import MappingSpec
 from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, Span
@@ -71,7 +72,7 @@ class Program:
     routines: dict[str, ast.Routine]
     constants: list[ast.Const]  # in declaration order
     mappings: dict[str, MappingSpec]
-    taught_poses: dict[str, Pose] = field(default_factory=dict)
+    taught_poses: dict[str, Taught] = field(default_factory=dict)  # a table of poses is a list
 
     @property
     def file(self) -> str:
@@ -88,7 +89,7 @@ class _Global:
 def check(
     module: ast.Module,
     builtins: Mapping[str, Builtin],
-    taught_poses: Mapping[str, Pose] | None = None,
+    taught_poses: Mapping[str, Taught] | None = None,
     entry: str | None = None,
 ) -> Program:
     """Check ``module``; raise :class:`ErrorList` with every error found."""
@@ -96,7 +97,7 @@ def check(
 
 
 class _Checker:
-    def __init__(self, module: ast.Module, builtins: Mapping[str, Builtin], taught: dict[str, Pose]) -> None:
+    def __init__(self, module: ast.Module, builtins: Mapping[str, Builtin], taught: dict[str, Taught]) -> None:
         self.module = module
         self.builtins = builtins
         self.taught = taught
@@ -128,7 +129,7 @@ class _Checker:
         return g.kind if g is not None else None
 
     def poses(self) -> list[str]:
-        return [n for n, g in self.globals.items() if g.kind in (Kind.POSE, Kind.TAUGHT)]
+        return [n for n, g in self.globals.items() if g.kind in (Kind.POSE, Kind.TAUGHT) and g.type == POSE]
 
     def sensors(self) -> list[str]:
         return [n for n, b in self.builtins.items() if b.sensor]
@@ -156,8 +157,8 @@ class _Checker:
     def run(self, entry: str | None) -> Program:
         for name, b in self.builtins.items():
             self.globals[name] = _Global(Kind.BUILTIN, StaticType(b.returns), None)
-        for name in self.taught:
-            self.globals[name] = _Global(Kind.TAUGHT, POSE, None)
+        for name, taught in self.taught.items():
+            self.globals[name] = _Global(Kind.TAUGHT, POSE if isinstance(taught, Pose) else LIST, None)
         self._declare()
         for decl in self.module.decls:
             if isinstance(decl, ast.Const):

@@ -104,8 +104,9 @@ def _check_row_names(row: ast.MappingRow, values: tuple[RowNeutral, ...], names:
     if row.key == "POSITION" and isinstance(values[0], Symbol):
         name = values[0].name
         kind = names.kind_of(name)
-        if kind not in ("POSE", "TAUGHT"):
-            found = f", but '{name}' is a {kind}" if kind else ""
+        table = kind == "TAUGHT" and name not in names.poses()  # a list of taught poses
+        if kind not in ("POSE", "TAUGHT") or table:
+            found = f", but '{name}' is a {'list of taught poses' if table else kind}" if kind else ""
             hint = "" if kind else suggest(name, names.poses())
             names.error(f"POSITION must name a POSE{found}{hint}", row.values[0].span)
     if row.key == "SENSORS":

@@ -33,6 +33,10 @@ def valid_seed(seed: int) -> int:
     return seed
 
 
+#: A taught pose of the cell, or a table of them (a pallet's places), which a program reads as a list.
+Taught = Pose | tuple[Pose, ...]
+
+
 class BackendError(Exception):
     """The cell refused or failed (a sensor fault, a workspace violation, a failed grasp)."""
 
@@ -83,8 +87,8 @@ class Backend(Protocol):
         """The actions programs may call, by name."""
         ...
 
-    def poses(self) -> Mapping[str, Pose]:
-        """Taught poses the program may refer to by name (may be empty)."""
+    def poses(self) -> Mapping[str, Taught]:
+        """Taught poses (or tables of them) the program may refer to by name (may be empty)."""
         ...
 
     def reset(self, execution: int) -> None:
@@ -243,7 +247,7 @@ class DelegatingBackend:
     def actions(self) -> Mapping[str, ActionInfo]:
         return self.inner.actions()
 
-    def poses(self) -> Mapping[str, Pose]:
+    def poses(self) -> Mapping[str, Taught]:
         return self.inner.poses()
 
     def reset(self, execution: int) -> None:

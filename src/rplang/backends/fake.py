@@ -49,7 +49,7 @@ class FakeBackend:
         actions: Mapping[str, ActionInfo] | None = None,
         *,
         reference: Mapping[str, float] | None = None,
-        poses: Mapping[str, Pose] | None = None,
+        poses: Mapping[str, Pose | tuple[Pose, ...]] | None = None,
         home: Pose | None = None,
         action_results: Mapping[str, Callable[..., ActionValue]] | None = None,
         seed: int | None = None,
@@ -77,7 +77,7 @@ class FakeBackend:
     def actions(self) -> Mapping[str, ActionInfo]:
         return self._actions
 
-    def poses(self) -> Mapping[str, Pose]:
+    def poses(self) -> Mapping[str, Pose | tuple[Pose, ...]]:
         return self._poses
 
     # -- commands

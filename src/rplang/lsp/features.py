@@ -18,6 +18,7 @@ from lsprotocol import types as lsp
 from rplang import ast
 from rplang.engine.spec import ROWS
 from rplang.errors import ERROR_KINDS, RpError, Span
+from rplang.geometry import Pose
 from rplang.lexis import KEYWORDS, Token
 from rplang.lsp.index import USER_KINDS, Index, Occurrence, Symbol, cell_table, comment_above, decl_of, source_of
 from rplang.modules import import_path
@@ -167,8 +168,13 @@ def _from_cell(index: Index, symbol: Symbol) -> str:
     what = {"SENSOR": "sensor", "ACTION": "action", "TAUGHT": "taught pose"}[symbol.kind]
     head = f"{what} `{symbol.name}` of the cell"
     if symbol.kind == "TAUGHT" and cell is not None:
-        pose = cell.backend.poses()[symbol.name]
-        head += f": {{x: {pose.x:g}, y: {pose.y:g}, z: {pose.z:g}, a: {pose.a:g}, b: {pose.b:g}, c: {pose.c:g}}}"
+        taught = cell.backend.poses()[symbol.name]
+        shown = [taught] if isinstance(taught, Pose) else list(taught)
+        head += (
+            ": "
+            + ("a list of " if not isinstance(taught, Pose) else "")
+            + ", ".join(f"{{x: {p.x:g}, y: {p.y:g}, z: {p.z:g}, a: {p.a:g}, b: {p.b:g}, c: {p.c:g}}}" for p in shown)
+        )
     elif symbol.kind == "SENSOR" and cell is not None:
         info = cell.backend.sensors()[symbol.name]
         head += f": reads {info.unit}" + (f" ({info.doc})" if info.doc else "")

@@ -112,9 +112,10 @@ def build(
     scene.frames.append(pose_frame("home", cell.home, "home"))
     for name, (pose, role) in (frames or {}).items():
         scene.frames.append(pose_frame(name, pose, role))
-    for name, pose in cell.poses.items():
+    for name, taught in cell.poses.items():
         if not frames or name not in frames:
-            scene.frames.append(pose_frame(name, pose, "taught"))
+            for label, pose in _each_pose(name, taught):
+                scene.frames.append(pose_frame(label, pose, "taught"))
     return scene
 
 
@@ -198,3 +199,10 @@ def _extent(shape: Shape, i: int, at: tuple[float, float]) -> tuple[float, float
     if i == 2:
         return (-size, 0.0)
     return (at[i] - size / 2, at[i] + size / 2)
+
+
+def _each_pose(name: str, taught: Pose | tuple[Pose, ...]) -> list[tuple[str, Pose]]:
+    """A taught pose as itself; a table of them as ``name[1]``, ``name[2]``, … (as a program indexes it)."""
+    if isinstance(taught, Pose):
+        return [(name, taught)]
+    return [(f"{name}[{i}]", pose) for i, pose in enumerate(taught, 1)]

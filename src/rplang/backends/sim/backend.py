@@ -203,7 +203,7 @@ class SimBackend:
     def actions(self) -> Mapping[str, ActionInfo]:
         return {a.name: ActionInfo(a.name, 0, "none", a.doc) for a in self.cell.actions.values()}
 
-    def poses(self) -> Mapping[str, Pose]:
+    def poses(self) -> Mapping[str, Pose | tuple[Pose, ...]]:
         return self.cell.poses
 
     # ---- the world

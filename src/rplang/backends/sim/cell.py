@@ -57,6 +57,7 @@ from rplang.backends.tomlfile import (
     show_value,
 )
 from rplang.errors import ConfigError
+from rplang.geometry import Pose
 from rplang.resources import data_path
 
 CHARACTERISTICS = ("gp2d12", "linear", "table")
@@ -183,7 +184,7 @@ def _validate(data: dict[str, Any], file: str) -> Cell:
         workspace=read_workspace(r, top["workspace"]),
         motion=_motion(r, top["motion"]),
         home=r.pose(robot["home"], "robot.home"),
-        poses=r.each(top.get("poses", {}), "poses", lambda _n, v, p: r.pose(v, p)),
+        poses=r.each(top.get("poses", {}), "poses", lambda _n, v, p: _taught(r, v, p)),
         sensors=r.each(top["sensors"], "sensors", lambda n, v, p: _sensor(r, n, v, p)),
         actions=r.each(top.get("actions", {}), "actions", lambda n, v, p: _action(r, n, v, p)),
         conveyor_height=r.number(conveyor["height"], "conveyor.height", "mm") if conveyor is not None else None,
@@ -342,6 +343,15 @@ def _characteristic(r: Reader, node: object, path: str) -> Characteristic:
     if t["gp2d12"] is not True:
         raise r.fail(f"{path}.gp2d12", "true", t["gp2d12"])
     return Characteristic(kind, valid)
+
+
+def _taught(r: Reader, node: object, path: str) -> Pose | tuple[Pose, ...]:
+    """A taught pose, or a table of them (``pallet = [{x = 500}, {x = 550}]``), which programs read as a list."""
+    if isinstance(node, list):
+        if not node:
+            raise r.fail(path, "a pose table, or a list of one or more of them", node)
+        return tuple(r.pose(item, f"{path}[{i}]") for i, item in enumerate(node))
+    return r.pose(node, path)
 
 
 def _action(r: Reader, name: str, node: object, path: str) -> Action:

@@ -171,7 +171,7 @@ class Cell:
     workspace: Workspace
     motion: Motion
     home: Pose
-    poses: Mapping[str, Pose]
+    poses: Mapping[str, Pose | tuple[Pose, ...]]  # a list of poses: a table (a pallet), a list in programs
     sensors: Mapping[str, DistanceSensor | ForceSensor]
     actions: Mapping[str, Action]
     conveyor_height: float | None  # mm: z of the belt's surface (documentation only; a support is a solid)
