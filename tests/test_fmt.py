@@ -88,7 +88,9 @@ _numbers = st.sampled_from(["0", "1", "2.5", ".5", "1e3", "20 mm", "2 CM", "10 d
 
 
 def _expressions() -> st.SearchStrategy[str]:
-    atoms = st.one_of(_names, _numbers, st.just("HERE"), st.just("TRUE"), st.just('"t\\"x"'), st.just("{x: 1, z: -2}"))
+    atoms = st.one_of(
+        _names, _numbers, st.just("HERE"), st.just("TRUE"), st.just('"t\\"x"'), st.just("{x: 1, z: -2}"), st.just("[]")
+    )
 
     def wrap(e: str) -> str:
         return f"({e})" if " " in e else e
@@ -103,6 +105,9 @@ def _expressions() -> st.SearchStrategy[str]:
             inner.map(lambda e: f"abs({e})"),
             st.tuples(inner, inner).map(lambda p: f"max({p[0]},{p[1]})"),
             inner.map(lambda e: f"({e}).x"),
+            st.tuples(inner, inner).map(lambda p: f"[{p[0]},{p[1]}]"),
+            st.tuples(_names, inner).map(lambda p: f"{p[0]}[{p[1]}]"),
+            inner.map(lambda e: f"len([{e}])"),
         )
 
     return st.recursive(atoms, grow, max_leaves=6)
@@ -116,6 +121,9 @@ def _statements() -> st.SearchStrategy[str]:
         expr.map(lambda e: f"PRINT {e}, 1;"),
         expr.map(lambda e: f"wait {e};"),
         st.just("graspIt();"),
+        st.just("retry ;"),
+        expr.map(lambda e: f"RETRY {e};"),
+        expr.map(lambda e: f'raise "x" + ({e});'),
     )
 
     def grow(inner: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
@@ -129,6 +137,10 @@ def _statements() -> st.SearchStrategy[str]:
             st.tuples(block, expr).map(lambda p: f"DO {p[0]} WHILE {p[1]};"),
             st.tuples(expr, block).map(lambda p: f"while {p[0]} {p[1]}"),
             st.tuples(_names, expr, block).map(lambda p: f"FOR {p[0]} = 1 TO {p[1]} STEP 2 {p[2]}"),
+            st.tuples(_names, expr, block).map(lambda p: f"for {p[0]} in [{p[1]}] {p[2]}"),
+            st.tuples(block, st.sampled_from(["", " sensor", " Action"]), block).map(
+                lambda p: f"TRY {p[0]}\non error{p[1]} {p[2]}"
+            ),
         )
 
     return st.recursive(simple, grow, max_leaves=5)
@@ -138,6 +150,7 @@ def _statements() -> st.SearchStrategy[str]:
 def generated(draw: st.DrawFn) -> str:
     body = "\n".join(draw(st.lists(_statements(), min_size=1, max_size=4)))
     text = (
+        'import "lib/a.rp";\nIMPORT  "b.rp" ;\n'
         "CONST c = 2;  // a constant\nPOSE p = {x: 1};\n\n"
         "MAPPING M {\n  position p;\n DIMENSION TRANSLATION X;\n  SENSORS Sensor1 - 0.5*Sensor2;\n"
         "  SNR 5; MODIFIES FALSE;\n  RANGE [-240,240];\n}\n"
