@@ -61,6 +61,7 @@ from rplang.backends.sim.cell import (
 )
 from rplang.backends.sim.characteristics import output_volts
 from rplang.backends.sim.sensing import describe_sensor
+from rplang.backends.tomlfile import key_span
 from rplang.geometry import Pose, matmul, transpose
 
 if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, not to check a program
@@ -198,7 +199,7 @@ class SimBackend:
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
-        return {s.name: describe_sensor(s) for s in self.cell.sensors.values()}
+        return {s.name: describe_sensor(s, self.units) for s in self.cell.sensors.values()}
 
     def actions(self) -> Mapping[str, ActionInfo]:
         return {a.name: ActionInfo(a.name, 0, "none", a.doc) for a in self.cell.actions.values()}
@@ -253,13 +254,19 @@ class SimBackend:
         terms: Sequence[tuple[str, float]],
         span: tuple[float, float],
         points: int = 49,
+        position: Pose | None = None,
     ) -> list[tuple[float, float]]:
         """The change function of this cell's sensors, noise-free: (offset, s - s_ref) over ``span``.
 
         For plots and oracles. The first object is placed at each offset of the
         mapping's dimension (a translation along the world axis nearest the
-        frame's, or a yaw); offsets where a sensor faults are left out.
+        frame's, or a yaw); offsets where a sensor faults are left out. Sensors
+        that all ride on the tool see the tool moved by the offset instead: from
+        ``position`` (the mapping's POSITION, default ``frame``), oriented as
+        the tool is there, along ``frame``'s axis — for FRAME WORLD ``frame``
+        has the world's axes, not the tool's orientation.
         """
+        tool = frame if position is None else position
         r = frame.rotation()
         k = "XYZ".index(axis)
         nearest = max(range(3), key=lambda i: abs(r[i][k]))  # the world axis nearest the frame's
@@ -281,7 +288,7 @@ class SimBackend:
             twin = SimBackend(replace(quiet, objects={**others, name: placed}), seed=self.seed, units=self.units)
             twin.reset(1)
             # a tool-mounted sensor looks from the mapping's POSITION, or from the tool at the offset
-            twin._pose = frame.moved(frame, kind, axis, offset) if on_tool else frame
+            twin._pose = tool.moved(frame, kind, axis, offset) if on_tool else tool
             try:
                 return sum(c * twin.read(n) for n, c in terms)
             except BackendError:
@@ -485,8 +492,10 @@ class SimBackend:
         return float(level)
 
     def _look(self, spec: DistanceSensor) -> str:
-        """Where a sensor's fault sends the user: the picture of its rays in the cell."""
-        return f" (see `rp view {self.cell.file}` for where {spec.name} looks)"
+        """Where a sensor's fault sends the user: the picture of its rays in the cell, and the line that aims it."""
+        aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
+        line = f"; its direction is set at {aimed}" if aimed is not None else ""
+        return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
 
     def _distance(self, spec: DistanceSensor) -> float | None:
         return sensing.distance(spec, self._pose, self._solids())
