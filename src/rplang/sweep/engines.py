@@ -60,9 +60,11 @@ def pool(job: Job, runs: Sequence[RunSpec], workers: int) -> Iterator[list[Resul
                 yield future.result()
     except BaseException:  # interrupted, or the consumer stopped: the runs under way are not waited for
         _stop(executor)
-        raise
-    finally:
         executor.shutdown(wait=False, cancel_futures=True)
+        raise
+    # Every batch is done: wait for the pool's own thread too. Left running (wait=False), it could close its
+    # wake-up pipe just as the interpreter's exit hook writes to it: "OSError: Bad file descriptor" at exit.
+    executor.shutdown(wait=True)
 
 
 def _stop(executor: Any) -> None:
