@@ -30,15 +30,20 @@ execution; readings per execution of each mapping; robot motions and the
 simulated cycle time per execution (and its excess over ``paper``); failed
 executions.
 
+Run through the sweep API (:mod:`rplang.sweep`): one sweep whose
+configurations are the ones above (key paths of ``mapping.*`` rows and
+``run.calibration``), on seeds N.. with every seed its own pair of sensor
+units (``cell.units = "seed"``), a learning curve per execution (``block =
+1``: the search bands), on every local core.
+
 Usage: ``python benchmarks/learning.py [--seeds N] [--first-seed N] [--executions N] [--quick] [--noise V]
 [--cell FILE] [--configs a,b]``. Nothing is asserted; the figures go into docs/paper-reproduction.md. The study
-functions (:func:`run_config`, :func:`study`, :func:`figures`) are importable.
+functions (:func:`study`, :func:`figures`, :func:`table`) are importable.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import sys
 from collections.abc import Callable
@@ -48,75 +53,31 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from rplang.api import Loaded, load  # noqa: E402
-from rplang.backends.sim import SimBackend  # noqa: E402
-from rplang.backends.sim.cell import Cell, DistanceSensor, default_cell_path, load_cell  # noqa: E402
-from rplang.engine.calibration import Calibration  # noqa: E402
-from rplang.engine.spec import MappingSpec  # noqa: E402
-from rplang.geometry import Pose  # noqa: E402
-from rplang.report import Report  # noqa: E402
-from rplang.session import Session  # noqa: E402
+from rplang.backends.sim.cell import DistanceSensor, default_cell_path, load_cell  # noqa: E402
+from rplang.sweep import Axis, Sweep, run_sweep  # noqa: E402
 
 PROGRAM = ROOT / "programs" / "pickup_rod.rp"
-CONFIGS = ("paper", "default", "isotonic", "oracle", "bound", "no learning")
 #: The bound's readings per signal (s_ref keeps its 10): the noise of their mean is a tenth of one reading's.
 MANY = 100
+#: Each configuration as the sweep's keys: mapping rows on every mapping, and the run's calibration.
+SETTINGS: dict[str, dict[str, object]] = {
+    "paper": {"mapping.*.ESTIMATOR": "linear", "mapping.*.SAMPLES": 1},
+    "default": {},
+    "isotonic": {"mapping.*.ESTIMATOR": "isotonic"},
+    "oracle": {"run.calibration": "oracle", "mapping.*.REFERENCE": "fixed"},
+    "bound": {"run.calibration": "oracle", "mapping.*.REFERENCE": "fixed", "mapping.*.SAMPLES": MANY},
+    "no learning": {"run.calibration": "frozen"},
+}
+CONFIGS = tuple(SETTINGS)
 #: Distance searches are also counted over these execution bands (first execution, one past the last).
 BANDS = ((1, 10), (10, 30), (30, 101))
+UNITS_PER_SEED = Axis("cell.units", ("seed",))  # every seed its own pair of sensor units
+#: One run's line of the results (:mod:`rplang.sweep.results`).
+Run = dict[str, Any]
 
 
-class Frozen(Calibration):
-    """A calibration that never adds to S (the oracle's, and no learning's)."""
-
-    def add(self, x: float, s: float, time: float, source: str) -> None:
-        pass
-
-
-def with_noise(cell: Cell, sigma: float, **changes: float) -> Cell:
-    """The cell with every distance sensor's noise sigma (V) replaced (and other fields, e.g. spike_rate)."""
-    sensors = {
-        n: dataclasses.replace(s, noise=sigma, **changes) if isinstance(s, DistanceSensor) else s
-        for n, s in cell.sensors.items()
-    }
-    return dataclasses.replace(cell, sensors=sensors)
-
-
-def true_table(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
-    """The change function of this seed's sensors, sampled without noise by the simulator."""
-    backend = SimBackend(cell, seed=seed, units=seed)
-    return tuple(backend.true_curve(frame, spec.kind, spec.axis, spec.sensors.terms, spec.range))
-
-
-def config_spec(name: str, spec: MappingSpec) -> MappingSpec:
-    """A mapping's spec as configuration ``name`` runs it."""
-    if name == "paper":
-        return dataclasses.replace(spec, estimator="linear", samples=1)
-    if name == "isotonic":
-        return dataclasses.replace(spec, estimator="isotonic")
-    if name == "oracle":
-        return dataclasses.replace(spec, reference="fixed")
-    if name == "bound":
-        return dataclasses.replace(spec, reference="fixed", samples=MANY)
-    return spec
-
-
-def run_config(
-    name: str, seed: int, executions: int, cell: Cell, base: Loaded, rows: dict[str, object] | None = None
-) -> Report:
-    """One run of ``base`` on ``cell``: configuration ``name``, and ``rows`` set on every mapping's spec."""
-    backend = SimBackend(cell, seed=seed, units=seed)  # every seed its own pair of sensor units
-    program = base.program
-    mappings = {k: config_spec(name, dataclasses.replace(v, **(rows or {}))) for k, v in program.mappings.items()}
-    program = dataclasses.replace(program, mappings=mappings)
-    calibration = None
-    if name in ("oracle", "bound", "no learning"):
-
-        def calibration(spec: MappingSpec, frame: Pose) -> Calibration:
-            if name != "no learning":
-                spec = dataclasses.replace(spec, initial_table=true_table(cell, seed, spec, frame))
-            return Frozen(spec)
-
-    return Session(program, backend, base.builtins, out=lambda _: None, calibration=calibration).run(executions)
+class StudyError(Exception):
+    """Runs of the study that could not run (a bad cell, a program error): their messages."""
 
 
 def study(
@@ -126,51 +87,54 @@ def study(
     noise: float | None = None,
     cell_path: Path | None = None,
     first_seed: int = 1,
-) -> dict[str, list[Report]]:
-    """Every configuration over ``seeds`` seeds from ``first_seed`` on: name -> one report per seed."""
-    cell = load_cell(cell_path or default_cell_path())
-    if noise is not None:  # a sensitivity study
-        cell = with_noise(cell, noise)
-    base = load(PROGRAM, backend=SimBackend(cell))
-    chosen = range(first_seed, first_seed + seeds)
-    return {c: [run_config(c, seed, executions, cell, base) for seed in chosen] for c in configs}
+) -> dict[str, list[Run]]:
+    """Every configuration over ``seeds`` seeds from ``first_seed`` on: name -> one run's results per seed."""
+    cell = cell_path or default_cell_path()
+    grid = [UNITS_PER_SEED]
+    if noise is not None:  # a sensitivity study: every distance sensor's noise sigma (V) replaced
+        sensors = [n for n, s in load_cell(cell).sensors.items() if isinstance(s, DistanceSensor)]
+        grid.append(Axis(f"sensors.{{{','.join(sensors)}}}.noise", (noise,)))
+    sweep = Sweep(str(PROGRAM), executions=executions, seeds=tuple(range(first_seed, first_seed + seeds)),
+                  grid=tuple(grid), configurations={c: SETTINGS[c] for c in configs}, cell=str(cell),
+                  block=1)  # fmt: skip
+    result = run_sweep(sweep)
+    if result.errors:
+        raise StudyError(sorted({r["error"] for r in result.errors}))
+    return {c: [r for r in result.rows if r["label"]["configuration"] == c] for c in configs}
 
 
-def rolling_at(report: Report, mapping: str, beyond: int) -> int:
-    reached = report.summary(mapping).reached_at
+def rolling_at(run: Run, mapping: str, beyond: int) -> int:
+    reached = run["mappings"][mapping]["reached_at"]
     return reached if reached is not None else beyond
 
 
-def figures(reports: list[Report], executions: int) -> dict[str, list[float]]:
+def figures(runs: list[Run], executions: int) -> dict[str, list[float]]:
     """Per-seed values of every printed figure (rates in [0, 1], searches per 100 executions)."""
     out: dict[str, list[float]] = {}
 
-    def put(key: str, value: float) -> None:
-        out.setdefault(key, []).append(value)
+    def put(key: str, value: float | None) -> None:
+        out.setdefault(key, []).append(value or 0.0)
 
-    for r in reports:
-        d, rot = r.summary("Distance"), r.summary("Rotation")
-        put("d.hits", d.hit_rate or 0.0)
-        put("d.last", d.last or 0.0)
+    for r in runs:
+        d, rot = r["mappings"]["Distance"], r["mappings"]["Rotation"]
+        put("d.hits", d["hit_rate"])
+        put("d.last", d["last"])
         put("d.at", rolling_at(r, "Distance", executions + 1))
-        put("d.searches", 100 * d.searches / max(1, d.executions))
+        put("d.searches", 100 * d["searches"] / max(1, d["executions"]))
+        searched = r["blocks"]["Distance"]["searches"]  # per execution (a block of 1): 1 searched, None not used
         for first, end in BANDS:
-            band = [
-                e.mappings["Distance"] for e in r.executions if first <= e.number < end and "Distance" in e.mappings
-            ]
-            put(f"d.searches[{first},{end})", float(sum(m.searched for m in band)))
-        put("d.tolerance", d.within_tolerance_rate or 0.0)
-        put("d.readings", d.readings or 0.0)
-        put("r.hits", rot.hit_rate or 0.0)
-        put("r.last", rot.last or 0.0)
+            put(f"d.searches[{first},{end})", float(sum(s for s in searched[first - 1 : end - 1] if s is not None)))
+        put("d.tolerance", d["within_tolerance_rate"])
+        put("d.readings", d["readings"])
+        put("r.hits", rot["hit_rate"])
+        put("r.last", rot["last"])
         put("r.at", rolling_at(r, "Rotation", executions + 1))
-        put("r.recognised", rot.recognised_rate or 0.0)
-        put("r.motions", rot.corrections or 0.0)
-        put("r.readings", rot.readings or 0.0)
-        done = [e for e in r.executions if e.error is None]
-        put("moves", statistics.fmean(e.moves for e in done) if done else 0.0)
-        put("cycle", r.cycle_time() or 0.0)
-        put("failed", float(r.failures))
+        put("r.recognised", rot["recognised_rate"])
+        put("r.motions", rot["corrections"])
+        put("r.readings", rot["readings"])
+        put("moves", r["moves"])
+        put("cycle", r["cycle_time_mean"])
+        put("failed", float(r["failed"]))
     return out
 
 
@@ -217,7 +181,7 @@ RUN: tuple[tuple[str, str, Callable[[float], str] | None], ...] = (
 )
 
 
-def table(results: dict[str, list[Report]], executions: int) -> list[str]:
+def table(results: dict[str, list[Run]], executions: int) -> list[str]:
     """The figures as text: one block per mapping and one for the run, a column per configuration."""
     data = {name: figures(reports, executions) for name, reports in results.items()}
     width = 17
@@ -247,7 +211,7 @@ def table(results: dict[str, list[Report]], executions: int) -> list[str]:
     return lines
 
 
-def summary(results: dict[str, list[Report]], executions: int) -> dict[str, Any]:
+def summary(results: dict[str, list[Run]], executions: int) -> dict[str, Any]:
     """The means of every figure per configuration (for other tools)."""
     return {name: {k: statistics.fmean(v) for k, v in figures(r, executions).items()} for name, r in results.items()}
 
@@ -273,10 +237,13 @@ def main() -> None:
     if args.first_seed != 1:
         runs += f" (seeds {args.first_seed}-{args.first_seed + seeds - 1})"
     print(f"Learning on the simulator: programs/pickup_rod.rp, {runs}{noise}{cell}\n")
-    results = study(seeds, args.executions, configs, args.noise, args.cell, args.first_seed)
+    try:
+        results = study(seeds, args.executions, configs, args.noise, args.cell, args.first_seed)
+    except StudyError as error:
+        sys.exit("runs that could not run:\n  " + "\n  ".join(error.args[0]))
     for line in table(results, args.executions):
         print(line)
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # the sweep's process pool re-imports this file in its workers
     main()

@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from learning import Frozen, mean_sd, num, pct, true_table  # noqa: E402
+from learning import mean_sd, num, pct  # noqa: E402
 from rplang.api import load  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.backends.sim.cell import Cell, load_cell  # noqa: E402
@@ -39,6 +39,7 @@ from rplang.engine.spec import MappingSpec  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
 from rplang.report import Report  # noqa: E402
 from rplang.session import Session  # noqa: E402
+from rplang.sweep.oracle import FrozenCalibration  # noqa: E402
 
 #: The tasks: name -> program (its cell lies beside it).
 TASKS = {
@@ -57,14 +58,16 @@ def run_task(program: Path, config: str, seed: int, executions: int) -> Report:
     if config == "oracle":
 
         def calibration(spec: MappingSpec, frame: Pose) -> Calibration:
-            return Frozen(dataclasses.replace(spec, initial_table=_truth(cell, seed, spec, frame)))
+            return FrozenCalibration(dataclasses.replace(spec, initial_table=_truth(cell, seed, spec, frame)))
 
     session = Session(loaded.program, backend, loaded.builtins, out=lambda _: None, calibration=calibration)
     return session.run(executions)
 
 
 def _truth(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
-    return true_table(cell, seed, spec, task_axes(spec, frame))
+    """The change function of this seed's sensors, sampled without noise by the simulator."""
+    backend = SimBackend(cell, seed=seed, units=seed)
+    return tuple(backend.true_curve(task_axes(spec, frame), spec.kind, spec.axis, spec.sensors.terms, spec.range))
 
 
 def table(task: str, results: dict[str, list[Report]]) -> list[str]:

@@ -63,6 +63,9 @@ def test_a_run_is_reproduced_by_rp_run_with_its_seed(tmp_path: Path, capsys: pyt
     assert main(["run", PROGRAM, "-n", "8", "--seed", str(row["seed"]), "--no-store", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["summary"]["mappings"] == row["mappings"]
+    assert row["cycle_time_mean"] == report["summary"]["cycle_time_mean"]
+    done = [e["moves"] for e in report["executions"] if e["error"] is None]
+    assert row["moves"] == pytest.approx(sum(done) / len(done))
 
 
 def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
@@ -181,6 +184,15 @@ def test_block_learning_curves_and_units_per_seed() -> None:
     rows = run_sweep(sweep, workers=1).rows
     assert [len(r["blocks"]["Distance"]["hit_rate"]) for r in rows] == [2, 2]
     assert rows[0]["mappings"] != rows[1]["mappings"]
+
+
+def test_a_block_of_one_gives_each_executions_searches() -> None:
+    rows = run_sweep(Sweep(PROGRAM, executions=30, seeds=[3, 4], block=1), workers=1).rows
+    for r in rows:
+        searched = r["blocks"]["Distance"]["searches"]
+        assert len(searched) == 30 and set(searched) <= {0.0, 1.0, None}
+        assert sum(s for s in searched if s is not None) == r["mappings"]["Distance"]["searches"]
+    assert any(r["mappings"]["Distance"]["searches"] > 0 for r in rows)
 
 
 def test_resume_after_a_cut_file_ends_with_the_uninterrupted_results(tmp_path: Path) -> None:

@@ -170,6 +170,7 @@ class Report:
     _first_times: list[float] = field(default_factory=list, repr=False)
     _last_times: deque[float] = field(default_factory=lambda: deque(maxlen=CYCLE_TIMES), repr=False)
     _time_total: float = field(default=0.0, repr=False)
+    _moves_total: int = field(default=0, repr=False)
     _timed: int = field(default=0, repr=False)
 
     def add(self, record: ExecutionRecord) -> None:
@@ -191,6 +192,7 @@ class Report:
                 self._first_times.append(record.cycle_time)
             self._last_times.append(record.cycle_time)
             self._time_total += record.cycle_time
+            self._moves_total += record.moves
             self._timed += 1
 
     def halt(self, where: str) -> None:
@@ -234,6 +236,10 @@ class Report:
     def cycle_time(self) -> float | None:
         """Mean cycle time over every execution that did not fail (s)."""
         return self._time_total / self._timed if self._timed else None
+
+    def moves(self) -> float | None:
+        """Mean robot motions per execution that did not fail."""
+        return self._moves_total / self._timed if self._timed else None
 
     def to_json(self) -> dict[str, Any]:
         first, last = self.cycle_times()

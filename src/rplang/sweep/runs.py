@@ -135,11 +135,12 @@ def _calibration(mode: str, backend: Backend) -> Callable[[MappingSpec, Pose], C
 
 
 class _Curve:
-    """Per mapping, the hit rate and the motions per execution over each block of ``block`` executions."""
+    """Per mapping, the hit rate, motions and searches per execution over each block of ``block`` executions."""
 
     def __init__(self, block: int | None) -> None:
         self.block = block
-        self.tallies: dict[str, list[list[int]]] = {}  # mapping -> per block [judged, hits, used, corrections]
+        # mapping -> per block [judged, hits, used, corrections, searched]
+        self.tallies: dict[str, list[list[int]]] = {}
 
     def add(self, record: ExecutionRecord) -> None:
         if self.block is None:
@@ -148,10 +149,11 @@ class _Curve:
         for name, m in record.mappings.items():
             blocks = self.tallies.setdefault(name, [])
             while len(blocks) <= index:
-                blocks.append([0, 0, 0, 0])
+                blocks.append([0, 0, 0, 0, 0])
             tally = blocks[index]
             tally[2] += 1
             tally[3] += m.corrections
+            tally[4] += m.searched
             if m.hit is not None:
                 tally[0] += 1
                 tally[1] += m.hit
@@ -159,8 +161,9 @@ class _Curve:
     def to_json(self) -> dict[str, dict[str, list[float | None]]]:
         return {
             name: {
-                "hit_rate": [hits / judged if judged else None for judged, hits, _, _ in blocks],
-                "corrections": [c / used if used else None for _, _, used, c in blocks],
+                "hit_rate": [hits / judged if judged else None for judged, hits, _, _, _ in blocks],
+                "corrections": [c / used if used else None for _, _, used, c, _ in blocks],
+                "searches": [s / used if used else None for _, _, used, _, s in blocks],
             }
             for name, blocks in self.tallies.items()
         }
@@ -174,6 +177,8 @@ def _result(report: Report, curve: _Curve) -> dict[str, Any]:
         "first_failure": report.failed[0].error if report.failed else None,
         "halted": report.halted,
         "cycle_time": [first, last],
+        "cycle_time_mean": report.cycle_time(),
+        "moves": report.moves(),
         "mappings": {name: asdict(report.summary(name)) for name in report.tuples},
     }
     if curve.block is not None:
