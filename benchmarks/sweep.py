@@ -12,7 +12,8 @@ shows each engine's cost per run when a run itself costs next to nothing.
 Every engine's results are checked identical to one worker's.
 
 Usage: ``python benchmarks/sweep.py [--seeds N] [--executions N] [--quick]``.
-Nothing is asserted on time; figures go into benchmarks/README.md.
+Each engine's wall time is the median of ``--repeat`` turns (and the best
+beside it). Nothing is asserted on time; figures go into benchmarks/README.md.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -61,12 +63,12 @@ def estimate(sweep: Sweep, workers: int) -> None:
 
 
 def compare(sweep: Sweep, workers: int, title: str, repeat: int) -> None:
-    """Each engine ``repeat`` times, taking turns (a burst of load then hits all three alike); the best of each."""
+    """Each engine ``repeat`` times, taking turns (a burst of load then hits all three alike): median and best."""
     from distributed import LocalCluster
 
     runs = len(sweep.points()) * (sweep.seeds if isinstance(sweep.seeds, int) else len(sweep.seeds))
-    print(f"{title}: {runs} runs of {sweep.executions} executions, best of {repeat}, the engines taking turns")
-    best: dict[str, float] = {}
+    print(f"{title}: {runs} runs of {sweep.executions} executions, {repeat} times, the engines taking turns")
+    times: dict[str, list[float]] = {}
     results: dict[str, SweepResult] = {}
     with LocalCluster(
         n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
@@ -82,12 +84,15 @@ def compare(sweep: Sweep, workers: int, title: str, repeat: int) -> None:
             for name, engine in engines.items():
                 start = time.perf_counter()
                 results[name] = engine()
-                best[name] = min(best.get(name, float("inf")), time.perf_counter() - start)
-    one_time, pool_time, dask_time = best.values()
+                times.setdefault(name, []).append(time.perf_counter() - start)
+    median = {name: statistics.median(t) for name, t in times.items()}
+    one_time, pool_time, dask_time = median.values()
     same = len({json.dumps(r.rows) for r in results.values()}) == 1
-    print(f"  {'engine':<34} {'wall s':>8} {'runs/s':>8} {'speed-up':>9} {'ms per run':>11}")
-    for name, wall in best.items():
-        print(f"  {name:<34} {wall:>8.2f} {runs / wall:>8.1f} {one_time / wall:>8.2f}x {1000 * wall / runs:>11.1f}")
+    heads = f"{'wall s':>8} {'best s':>8} {'runs/s':>8} {'speed-up':>9} {'ms per run':>11}"
+    print(f"  {'engine (median wall time)':<34} {heads}")
+    for name, wall in median.items():
+        print(f"  {name:<34} {wall:>8.2f} {min(times[name]):>8.2f} {runs / wall:>8.1f} {one_time / wall:>8.2f}x"
+              f" {1000 * wall / runs:>11.1f}")  # fmt: skip
     overhead = 1000 * (dask_time - pool_time) * workers / runs
     print(f"  Dask's overhead over the pool: {overhead:+.1f} ms of worker time per run; results identical: {same}\n")
 
@@ -96,7 +101,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--executions", type=int, default=100)
-    parser.add_argument("--repeat", type=int, default=3, help="time each engine this many times, keep the best")
+    parser.add_argument("--repeat", type=int, default=3, help="time each engine this many times (median, best)")
     parser.add_argument("--quick", action="store_true", help="4 seeds of 20 executions, timed once (CI)")
     args = parser.parse_args()
     seeds, executions = (4, 20) if args.quick else (args.seeds, args.executions)
