@@ -12,7 +12,7 @@ from rplang import ast
 from rplang.api import load_source, run
 from rplang.backends.fake import FakeBackend
 from rplang.backends.sim import SimBackend
-from rplang.backends.sim.cell import load_cell
+from rplang.backends.sim.cell import Cell, load_cell
 from rplang.errors import ErrorList, RpRuntimeError
 from rplang.geometry import Pose
 from rplang.parser import parse
@@ -32,13 +32,18 @@ PROGRAM probe() {
 """
 
 
-@pytest.fixture
-def still_rod(tmp_path: Path) -> SimBackend:
+def still_cell(tmp_path: Path) -> Cell:
+    """The paper's cell with the rod lying still at its nominal pose in every execution."""
     text = PAPER_CELL.read_text(encoding="utf-8")
     text = "\n".join(line for line in text.splitlines() if not line.startswith("offsets."))
     cell = tmp_path / "still.cell.toml"
     cell.write_text(text, encoding="utf-8")
-    return SimBackend(load_cell(cell), seed=3)
+    return load_cell(cell)
+
+
+@pytest.fixture
+def still_rod(tmp_path: Path) -> SimBackend:
+    return SimBackend(still_cell(tmp_path), seed=3)
 
 
 def test_until_parses_onto_the_move() -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from rplang import backends
-from rplang.api import load, run
+from rplang.api import load, load_source, run
 from rplang.backends.base import Backend, BackendError
 from rplang.backends.sim import SimBackend
 from rplang.backends.ur import URBackend, load_robot, parse_robot
@@ -23,16 +23,17 @@ from rplang.cli import main
 from rplang.errors import ConfigError
 from rplang.geometry import Pose
 from test_backends import BackendContract
+from test_guarded import PROBE, still_cell
 
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAM = ROOT / "programs" / "pickup_rod.rp"
 ROBOT = ROOT / "programs" / "pickup_rod.robot.toml"
 
 
-def on_fake(seed: int = 0, robot: Path = ROBOT) -> tuple[URBackend, FakeController]:
-    """The UR backend on a fake controller over the paper's simulated cell."""
+def on_fake(seed: int = 0, robot: Path = ROBOT, sim: SimBackend | None = None) -> tuple[URBackend, FakeController]:
+    """The UR backend on a fake controller over the paper's simulated cell (or ``sim``)."""
     spec = load_robot(robot)
-    sim = SimBackend(seed=seed)
+    sim = sim if sim is not None else SimBackend(seed=seed)
     fake = FakeController(spec, sim)
     return URBackend(spec, lambda _host: fake.controller(), SimSite(sim)), fake
 
@@ -378,3 +379,87 @@ def test_check_and_the_dry_run_need_no_ur_rtde(
 def test_the_ur_options_need_the_ur_backend(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", str(PROGRAM), "--dry-run", "--no-store"]) == 64  # not a silent run on the simulator
     assert "--robot, --dry-run and --yes are for --backend ur" in capsys.readouterr().err
+
+
+# ---- guarded motions through the language (MOVE ... UNTIL) -------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("below", "stopped"), [(Pose(600, 0, 130, 0, 180, 0), True), (Pose(900, 0, 130, 0, 180, 0), False)]
+)
+def test_move_until_in_a_program_runs_on_the_ur_backend_as_on_the_simulator(
+    below: Pose, stopped: bool, tmp_path: Path
+) -> None:
+    source = PROBE.replace("x: 600, y: 0, z: 130", f"x: {below.x:g}, y: 0, z: 130")  # over the rod, or beside it
+    ur, fake = on_fake(sim=SimBackend(still_cell(tmp_path), seed=3))
+    for backend in (ur, SimBackend(still_cell(tmp_path), seed=3)):
+        out: list[str] = []
+        report = run(load_source(source, "probe.rp", backend=backend), out=out.append)
+        assert report.failures == 0
+        z, early = out[0].split()
+        assert early == ("TRUE" if stopped else "FALSE"), backend.name
+        # the rod's top face is at z = 150: contact is read within a controller cycle's (a simulator update's) travel
+        assert (149.0 <= float(z) <= 151.0) if stopped else float(z) == 130.0, (backend.name, z)
+    assert ("moveL", (to_ur(below), 0.25, 1.0, True)) in fake.log  # sent asynchronously, at the robot file's speed
+    assert (fake.log[-1][0] == "stopL") is stopped
+
+
+def test_a_condition_that_holds_at_once_sends_no_motion(tmp_path: Path) -> None:
+    source = PROBE.replace("UNTIL ForceZ() > 5", "UNTIL TRUE")
+    for backend in (on_fake(sim=SimBackend(still_cell(tmp_path)))[0], SimBackend(still_cell(tmp_path))):
+        out: list[str] = []
+        run(load_source(source, "probe.rp", backend=backend), out=out.append)
+        assert out == ["200 TRUE"], backend.name  # the tool stayed above the rod
+    ur, fake = on_fake()
+    sent = len(fake.log)
+    assert ur.move_until(ur.pose() + Pose(z=10), "LIN", lambda: True)
+    assert len(fake.log) == sent  # nothing sent, not even a stop
+    with pytest.raises(BackendError, match=r"LIN motion refused: .*the robot has not moved"):
+        ur.move_until(Pose(5000, 0, 600, 0, 180, 0), "LIN", lambda: True)  # the workspace is checked first
+
+
+def test_a_sensor_fault_in_the_condition_stops_the_guarded_motion() -> None:
+    ur, fake = on_fake()
+    ur.reset(1)
+    fake.faults[fake.motions + 1] = "analog rail"  # Sensor1 reads the rail after the motion's first step
+    with pytest.raises(BackendError, match=r"Sensor1: a fault: standard_analog_input0 reads 10\.000 V") as info:
+        ur.move_until(ur.pose() + Pose(z=-100), "LIN", lambda: ur.read("Sensor1") < 0)
+    assert not isinstance(info.value, SafetyFault)  # a sensor fault: the execution fails, the run goes on
+    assert fake.log[-1][0] == "stopL" and fake.getAsyncOperationProgress() == -1  # the robot no longer moves
+    ur.reset(2)  # and the next execution starts as usual
+    assert ur.pose().close_to(ur.robot.home)
+
+
+@pytest.mark.parametrize(
+    ("fault", "message"),
+    [
+        ("protective stop", r"protective stop \(during the guarded LIN motion to"),
+        ("disconnect", r"the connection to the controller at .* was lost \(during the guarded LIN motion"),
+        ("stale data", r"ForceZ: the controller's data is stale"),
+    ],
+)
+def test_a_safety_fault_during_a_guarded_motion_is_exit_70_at_its_line(
+    fault: str, message: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    program = tmp_path / "probe.rp"
+    program.write_text(PROBE, encoding="utf-8")
+    ur, fake = on_fake(sim=SimBackend(still_cell(tmp_path), seed=3))
+    fake.faults[2] = fault  # motion 1: MOVE above; motion 2: the guarded descent
+    import rplang.backends.ur
+
+    monkeypatch.setattr(rplang.backends.ur, "create", lambda **options: ur)
+    code = main(["run", str(program), "--backend", "ur", "--no-store", "-q"])
+    err = capsys.readouterr().err
+    assert code == 70
+    assert re.search(message, err), err
+    assert "probe.rp:6:" in err and "Traceback" not in err  # the guarded MOVE (or its condition): line 6
+    assert [c for c, _ in fake.log].count("stopL") >= 1 and fake.getAsyncOperationProgress() == -1
+
+
+def test_the_dry_run_prints_a_guarded_motion_and_its_stop(capsys: pytest.CaptureFixture[str]) -> None:
+    program = ROOT / "programs" / "search_and_update.rp"
+    argv = ["run", str(program), "--backend", "ur", "--dry-run", "--robot", str(ROBOT), "--no-store", "-n", "2"]
+    assert main(argv) == 0
+    commands = [line for line in capsys.readouterr().out.splitlines() if line.startswith("ur: ")]
+    assert any(re.match(r"ur: moveL\(\[.*\], 0\.25, 1, True\)  # LIN ", c) for c in commands)  # asynchronous
+    assert "ur: stopL(10)" in commands  # a probe touched the part

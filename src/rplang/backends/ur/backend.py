@@ -169,36 +169,53 @@ class URBackend:
         self._target = target
 
     def move_until(self, target: Pose, kind: str, until: Callable[[], bool]) -> bool:
-        """A guarded motion: towards ``target`` until ``until()`` holds, then stopL (or stopJ).
+        """A guarded motion (``MOVE … UNTIL``, :class:`~rplang.backends.base.GuardsMotions`): towards
+        ``target`` until ``until()`` holds, then stopL (or stopJ).
 
-        The hook for ``MOVE … UNTIL``: ``until`` is looked at once per controller cycle (2 ms) while the
-        controller runs the motion asynchronously; it typically reads a sensor through :meth:`read`. Returns
-        True if the condition stopped the robot (HERE is then where it stopped), False if it arrived first.
+        ``until`` is looked at before anything is sent (a condition that already holds moves nothing, as
+        on the simulator), then once per controller cycle (2 ms) while the controller runs the motion
+        asynchronously (moveL or moveJ_IK with ``asynchronous``); it typically reads a sensor through
+        :meth:`read`. Returns True if the condition stopped the robot (HERE is then where it stopped),
+        False if it arrived first. Whatever ends the loop otherwise — a safety fault, a sensor fault in
+        the condition, Ctrl-C — stops the robot before it is raised on: no asynchronous motion outlives it.
         """
+        self._send_checks(target, kind)
+        if until():
+            return True
         c = self._send_motion(target, kind, asynchronous=True)
-        while True:
-            if until():
+        try:
+            while True:
+                if until():
+                    self.stop()
+                    self._target = None
+                    self._check(f"after the guarded {kind} motion stopped")
+                    return True
+                try:
+                    running = c.control.getAsyncOperationProgress() >= 0
+                except RuntimeError as error:
+                    raise self._halt(f"the guarded {kind} motion to {target} failed: {error}") from None
+                self._check(f"during the guarded {kind} motion to {target}")
+                if not running:
+                    self._target = target
+                    return False
+                self.site.sleep(POLL_S)
+        except BaseException:
+            if self.fault is None:  # a fault has stopped it already
                 self.stop()
-                self._target = None
-                self._check(f"after the guarded {kind} motion stopped")
-                return True
-            try:
-                running = c.control.getAsyncOperationProgress() >= 0
-            except RuntimeError as error:
-                raise self._halt(f"the guarded {kind} motion to {target} failed: {error}") from None
-            self._check(f"during the guarded {kind} motion to {target}")
-            if not running:
-                self._target = target
-                return False
-            self.site.sleep(POLL_S)
+            self._target = None
+            raise
 
-    def _send_motion(self, target: Pose, kind: str, asynchronous: bool) -> Controller:
-        """Check, confirm and send one motion at the robot file's speed; ``_done`` is what the controller said."""
+    def _send_checks(self, target: Pose, kind: str) -> None:
+        """A target that is not finite or outside the workspace is refused before anything is sent."""
         if not all(math.isfinite(v) for v in target.values()):
             raise BackendError(f"the target pose {target} is not finite")
         why = self.robot.workspace.violation(target)
         if why:
             raise BackendError(f"{kind} motion refused: {why}; the robot has not moved")
+
+    def _send_motion(self, target: Pose, kind: str, asynchronous: bool) -> Controller:
+        """Check, confirm and send one motion at the robot file's speed; ``_done`` is what the controller said."""
+        self._send_checks(target, kind)
         c = self._check(f"before the {kind} motion")
         if not self._confirmed:
             self.site.confirm(f"the UR at {self.robot.host} will now move {kind} to {target}: go on?")

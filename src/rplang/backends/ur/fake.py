@@ -20,7 +20,8 @@ that the backend uses, with their names and signatures, over a
 * the RTDE timestamp is the simulator's clock;
 * an asynchronous motion (a guarded one) runs in steps of
   :data:`ASYNC_STEP`, one each time ``getAsyncOperationProgress`` is asked
-  (each a simulated motion, so each costs the cell's settle time).
+  (each a simulated motion, so each costs the cell's settle time); a fault
+  scheduled for it happens after its first step.
 
 So the paper's experiment run through the UR backend on this fake makes the
 same decisions as on the simulator with the same seed. Faults are injected
@@ -115,6 +116,7 @@ class FakeController:
         self.dead_inputs: set[int] = set()  # digital input bits that never turn on
         self.motions = 0
         self._pending: list[tuple[str, Pose]] = []  # the asynchronous motion's steps, the next one last
+        self._pending_fault: str | None = None  # a fault of FAULTS that happens at its first step
         self._inputs: dict[int, bool] = {}
 
     def controller(self) -> Controller:
@@ -144,14 +146,15 @@ class FakeController:
     ) -> bool:
         target = from_ur(pose, self.robot.frame, near=self.sim.pose())
         self._send(command, pose, speed, acceleration, *((True,) if asynchronous else ()), note=f"{kind} {target}")
+        self.motions += 1
+        fault = self.faults.pop(self.motions, None)
         if asynchronous:  # the motion runs in steps, one each time its progress is asked for
             start = self.sim.pose()
             d = target - start
             steps = max(1, math.ceil(max(start.distance_to(target), abs(d.a), abs(d.b), abs(d.c)) / ASYNC_STEP))
             self._pending = [(kind, start + d.scaled(i / steps)) for i in range(steps, 0, -1)]
+            self._pending_fault = fault  # it happens after the first step: mid-motion
             return True
-        self.motions += 1
-        fault = self.faults.pop(self.motions, None)
         if fault is not None:
             FAULTS[fault](self)
             if fault in MID_MOTION:
@@ -188,6 +191,11 @@ class FakeController:
         except BackendError:  # a collision on the way: the controller's protective stop
             self._pending = []
             self.safety_mode = 3
+        fault, self._pending_fault = self._pending_fault, None
+        if fault is not None:
+            FAULTS[fault](self)
+            if fault in MID_MOTION:  # the controller ends the motion here
+                self._pending = []
         return len(self._pending)
 
     def isConnected(self) -> bool:
