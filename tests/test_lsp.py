@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import re
 import shutil
 import subprocess
 import sys
@@ -192,6 +193,8 @@ def test_hover_completion_definition_references_rename_symbols_on_pickup_rod(pic
         mapping = await hover(at("getCorrection(Distance)", len("getCorrection(") + 1))
         assert "MAPPING Distance {" in mapping and "DIMENSION TRANSLATION X;" in mapping
         assert "data tuples, s_ref" in mapping and "pickup_rod.calib.sqlite" in mapping  # learnt in the store
+        assert re.search(r"last hit rate: \d+% \(\d of the last 5 executions that used it, the newest execution 5\)",
+                         mapping)  # fmt: skip
         pose = await hover(at("MOVE pref;", 6))
         assert "POSE pref = {x: 600, y: 0, z: 170, a: 0, b: 180, c: 0}" in pose
         assert "p_pickup lifted 20 mm" not in pose  # a trailing comment is not the pose's documentation

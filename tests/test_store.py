@@ -45,6 +45,36 @@ def test_two_runs_continue_one_calibration_exactly(tmp_path: Path) -> None:
     assert second.tuples == whole.tuples
 
 
+def test_each_executions_hit_is_stored_as_the_report_judged_it(tmp_path: Path) -> None:
+    from rplang.calib import last_hit_rate, list_lines
+    from rplang.report import WINDOW
+
+    with Store(tmp_path / "s.sqlite") as store:
+        first = paper(store, 15)
+    with Store(tmp_path / "s.sqlite", read_only=True) as store:
+        distance = store.find("Distance")
+        assert distance is not None
+        assert "last hit rate: none recorded yet" not in last_hit_rate(store, distance)
+    with Store(tmp_path / "s.sqlite") as store:  # a second run: the last 20 span both runs, as one run's would
+        second = paper(store, 15)
+        whole = paper(None, 30)
+        for name in ("Distance", "Rotation"):
+            stored = store.find(name)
+            assert stored is not None
+            judged = [h for h in hits(first, name) + hits(second, name) if h is not None]
+            assert judged == [h for h in hits(whole, name) if h is not None]
+            last = store.last_hits(stored.id, WINDOW)
+            assert (last.hits, last.executions, last.newest) == (sum(judged[-WINDOW:]), WINDOW, 30)
+            assert last.rate == whole.summary(name).last  # the report's "last 20"
+            everything = store.last_hits(stored.id, 1000)
+            assert (everything.hits, everything.executions) == (sum(judged), len(judged))
+            shown = f"last hit rate: {100 * last.rate:.0f}% ({last.hits} of the last 20 executions that used it"
+            assert shown in last_hit_rate(store, stored)
+            row = next(line for line in list_lines(store) if line.split()[0] == name)
+            assert row.endswith(f"{100 * last.rate:.0f}%")
+        assert "last 20 hit" in list_lines(store)[1]
+
+
 def test_a_changed_sensor_expression_archives_the_old_data(tmp_path: Path) -> None:
     store_path = tmp_path / "s.sqlite"
     with Store(store_path) as store:
@@ -232,6 +262,7 @@ def test_rp_calib_commands(tmp_path: Path) -> None:
     assert listed.returncode == 0 and "Distance" in listed.stdout and "Rotation" in listed.stdout
     shown = rp("calib", "show", str(program), "Distance")
     assert shown.returncode == 0 and "f_est(x)" in shown.stdout
+    assert "last hit rate: " in shown.stdout and "of the last 10 executions that used it" in shown.stdout
     exported = rp("calib", "export", str(program), "--format", "json")
     assert json.loads(exported.stdout)["schema"] == "rplang.calibration/1"
     reref = rp("calib", "reref", str(program), "Rotation", "--seed", "3")

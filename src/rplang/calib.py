@@ -4,8 +4,8 @@ Every command takes a TARGET: a program (its store is ``<program>.calib.sqlite``
 beside it) or a store file. Commands return lines to print and raise
 :class:`~rplang.errors.RpError` on a mistake; the CLI prints.
 
-* ``list`` — the active mappings: tuples, s_ref, the last execution, since when.
-* ``show MAPPING`` — its tuples, and its current estimate as a table.
+* ``list`` — the active mappings: tuples, s_ref, the last execution, since when, the last 20's hit rate.
+* ``show MAPPING`` — its last hit rate, its tuples, and its current estimate as a table.
 * ``export [-o FILE] [--format csv|json]`` — every active mapping's S (JSON also
   carries the specification and s_ref, so it can be imported into an empty store).
 * ``import FILE [--mapping NAME]`` — tuples from a JSON export or a CSV file
@@ -30,7 +30,7 @@ from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
 from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
 from rplang.paths import store_path_for
-from rplang.report import tuple_json
+from rplang.report import WINDOW, tuple_json
 from rplang.store import Store, StoredMapping
 
 EXPORT_SCHEMA = "rplang.calibration/1"
@@ -67,18 +67,31 @@ def list_lines(store: Store) -> list[str]:
     lines = [f"{store.path}: {len(mappings)} mapping{'s' if len(mappings) != 1 else ''}, "
              f"last execution {store.last_execution()}"]  # fmt: skip
     head = f"  {'mapping':<12} {'case':>4} {'tuples':>7} {'s_ref':>9}"
-    lines.append(f"{head} {'newest from execution':>22} {'calibration begun':>18}")
+    lines.append(f"{head} {'newest from execution':>22} {'calibration begun':>18} {f'last {WINDOW} hit':>12}")
     now = time.time()
     for m in mappings:
         case = 2 if m.spec.modifies else 1
         s_ref = f"{m.s_ref:.1f}" if m.s_ref is not None else "-"
         last = str(max(t.execution for t in m.tuples)) if m.tuples else "-"
         begun = f"{age(now - m.created)} ago"  # when this mapping's calibration started (a reset starts anew)
-        lines.append(f"  {m.name:<12} {case:>4} {len(m.tuples):>7} {s_ref:>9} {last:>22} {begun:>18}")
+        hits = store.last_hits(m.id, WINDOW)
+        rate = f"{100 * hits.rate:.0f}%" if hits.rate is not None else "-"
+        lines.append(f"  {m.name:<12} {case:>4} {len(m.tuples):>7} {s_ref:>9} {last:>22} {begun:>18} {rate:>12}")
     archived = store.archived_count()
     if archived:
         lines.append(f"  ({archived} archived mapping{'s' if archived != 1 else ''} kept in the file)")
     return lines
+
+
+def last_hit_rate(store: Store, mapping: StoredMapping) -> str:
+    """The hit rate over the mapping's last 20 judged executions, as its runs recorded it (rp calib, the editor)."""
+    hits = store.last_hits(mapping.id, WINDOW)
+    if hits.rate is None:
+        return "last hit rate: none recorded yet"
+    return (
+        f"last hit rate: {100 * hits.rate:.0f}% ({hits.hits} of the last {hits.executions} executions that used it, "
+        f"the newest execution {hits.newest})"
+    )
 
 
 def age(seconds: float) -> str:
@@ -95,6 +108,7 @@ def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:
     what = f"{spec.kind} {spec.axis} of {spec.position}" + (" (FRAME WORLD)" if spec.frame == "world" else "")
     lines = [f"{m.name}: {what}, SENSORS {spec.sensors}, ESTIMATOR {spec.estimator}"]
     lines.append(f"  s_ref {m.s_ref if m.s_ref is not None else '-'}; {len(m.tuples)} tuples")
+    lines.append(f"  {last_hit_rate(store, m)}")
     for sensor, d in sorted((m.sensors or {}).items()):  # what the data was learnt with
         described = "; ".join(v for v in (d.get("kind"), d.get("characteristic"), d.get("mount")) if v)
         lines.append(f"  sensor {sensor}: {described} ({d.get('unit') or 'no unit'})")

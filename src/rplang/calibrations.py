@@ -85,6 +85,7 @@ class CalibrationStore(Protocol):
         tuples: Iterable[tuple[int, DataTuple]],
         error: str | None = None,
         track_drift: Iterable[tuple[int, float]] = (),
+        hits: Iterable[tuple[int, bool]] = (),
     ) -> None: ...
     def last_clock(self) -> float: ...
 
@@ -261,7 +262,13 @@ class Calibrations:
             rows.extend((self._stored[name], t) for t in cal.data.since(start))
             self._committed[name] = len(cal.data)
         drift = [(self._stored[n], cal.track_drift) for n, cal in self.calibrations.items() if n in self._stored]
-        self.store.commit_execution(self.run, number, self.time(), rows, error, drift)
+        # The engine's own judgement of each mapping's hit: the record the report tallies, not a second one.
+        hits = [(self._stored[n], hit) for n, hit in self._hits() if n in self._stored]
+        self.store.commit_execution(self.run, number, self.time(), rows, error, drift, hits)
+
+    def _hits(self) -> list[tuple[str, bool]]:
+        """Each mapping's hit in the execution that just ended, where it has one (:meth:`records`)."""
+        return [(name, stats.hit) for name, stats in self.records().items() if stats.hit is not None]
 
     def start_execution(self, number: int) -> None:
         self._correction_reading.clear()

@@ -26,7 +26,8 @@ What is kept, per mapping: its name, the *fingerprint* of what its data
 depends on (sensor expression, reference pose, dimension), its whole
 specification (JSON, for ``rp calib``), s_ref with its time, REFERENCE
 TRACK's smoothed residual (so split runs learn as one run does), and every
-tuple (x, s, time, source, execution). Initial tuples (``INITIAL TABLE``) belong
+tuple (x, s, time, source, execution), and each execution's hit (as the run's report judged it: the last
+hit rate of ``rp calib`` and the editor's hover). Initial tuples (``INITIAL TABLE``) belong
 to the program, not to the store. A mapping whose fingerprint changed is
 *archived* (kept, marked, no longer used) and starts afresh; changes that
 do not invalidate data (SNR, RANGE, estimator, …) keep it.
@@ -69,7 +70,7 @@ from rplang.store_schema import (
     validate,
 )
 
-__all__ = ["BUSY_TIMEOUT_S", "SCHEMA_VERSION", "Store", "StoreError", "StoreWriteError", "StoredMapping"]
+__all__ = ["BUSY_TIMEOUT_S", "SCHEMA_VERSION", "HitRate", "Store", "StoreError", "StoreWriteError", "StoredMapping"]
 
 _LOCK_POLL_S = 0.05
 
@@ -94,6 +95,19 @@ class StoredMapping:
     created: float = 0.0  # Unix time the mapping was first stored
     track_drift: float = 0.0  # REFERENCE TRACK: the smoothed residual at the last committed execution
     sensors: SensorDescriptions | None = None  # each sensor it reads, as the backend described it
+
+
+@dataclass(frozen=True)
+class HitRate:
+    """A mapping's recorded hits: ``hits`` of its last ``executions`` judged ones, the newest numbered ``newest``."""
+
+    hits: int
+    executions: int
+    newest: int | None
+
+    @property
+    def rate(self) -> float | None:
+        return self.hits / self.executions if self.executions else None
 
 
 def fingerprint(spec: MappingSpec, frame: Pose) -> str:
@@ -300,10 +314,15 @@ class Store:
         tuples: Iterable[tuple[int, DataTuple]],
         error: str | None = None,
         track_drift: Iterable[tuple[int, float]] = (),
+        hits: Iterable[tuple[int, bool]] = (),
     ) -> None:
         """One execution, atomically: its new tuples (each with its mapping's id), the mappings'
-        REFERENCE TRACK residuals (mapping id, residual) and its row."""
+        REFERENCE TRACK residuals (mapping id, residual), its hits (mapping id, hit) and its row."""
         with self._transaction():
+            self._db.executemany(
+                "INSERT INTO hits (mapping, execution, hit) VALUES (?, ?, ?)",
+                [(mapping, number, int(hit)) for mapping, hit in hits],
+            )
             self._db.executemany(
                 "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
                 ((mapping, *t) for mapping, t in tuples),
@@ -320,6 +339,23 @@ class Store:
         """The numbers of the current calibration's committed executions, in order."""
         query = "SELECT number FROM executions WHERE rowid > ? ORDER BY number"
         return [int(r[0]) for r in self._db.execute(query, (self._since(),))]
+
+    @_guarded
+    def last_hits(self, mapping_id: int, window: int) -> HitRate:
+        """The mapping's hits over its newest ``window`` executions that had a hit value (the report's last 20)."""
+        if not self._records_hits:  # a store of schema 3 or older opened read-only: not migrated, no hits
+            return HitRate(0, 0, None)
+        rows = self._db.execute(
+            "SELECT hit, execution FROM hits WHERE mapping = ? ORDER BY rowid DESC LIMIT ?", (mapping_id, window)
+        ).fetchall()
+        return HitRate(sum(int(r[0]) for r in rows), len(rows), int(rows[0][1]) if rows else None)
+
+    @functools.cached_property
+    def _records_hits(self) -> bool:
+        return (
+            self._db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'hits'").fetchone()
+            is not None
+        )
 
     # ---- mappings
     @_guarded

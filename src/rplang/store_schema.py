@@ -19,7 +19,7 @@ from rplang.engine.spec import AXES, ESTIMATORS, FRAMES, KINDS, REFERENCE_MODES,
 from rplang.errors import ConfigError, RpError
 from rplang.geometry import Pose
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 BUSY_TIMEOUT_S = 10.0
 _SQLITE_HEADER = b"SQLite format 3\x00"
 
@@ -75,8 +75,20 @@ _SCHEMA_3 = """
 ALTER TABLE mappings ADD COLUMN sensors TEXT;
 """
 
+# Version 4: each execution's hit per mapping, as the run judged it (the engine's ExecutionStats.hit, which the
+# report tallies), so rp calib and the editor can show the last hit rate. A store migrated from version 3 holds
+# none for the executions before: its rate begins with the next run.
+_SCHEMA_4 = """
+CREATE TABLE hits (
+    mapping INTEGER NOT NULL REFERENCES mappings(id),
+    execution INTEGER NOT NULL,
+    hit INTEGER NOT NULL CHECK (hit IN (0, 1))
+);
+CREATE INDEX hits_by_mapping ON hits(mapping);
+"""
+
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
-MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3}
+MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4}
 
 #: Columns whose every value must have one of these SQLite types (typeof): what the code reads back as numbers.
 _TYPES = {
@@ -98,6 +110,9 @@ _TYPES = {
     ("executions", "run"): ("integer",),
     ("executions", "number"): ("integer",),
     ("executions", "clock"): ("real", "integer"),
+    ("hits", "mapping"): ("integer",),
+    ("hits", "execution"): ("integer",),
+    ("hits", "hit"): ("integer",),
     ("meta", "value"): ("text", "integer"),
 }
 

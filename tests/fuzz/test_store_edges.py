@@ -46,6 +46,7 @@ def rows(path: Path) -> dict[str, list[tuple[Any, ...]]]:
             ).fetchall(),
             "mappings": db.execute("SELECT name, s_ref, s_ref_time, track_drift FROM mappings ORDER BY id").fetchall(),
             "executions": db.execute("SELECT number, clock, error FROM executions ORDER BY rowid").fetchall(),
+            "hits": db.execute("SELECT mapping, execution, hit FROM hits ORDER BY rowid").fetchall(),
         }
     finally:
         db.close()
@@ -120,6 +121,8 @@ MODIFIED: dict[str, Callable[[Path], None]] = {
     "dropped table": _sql("DROP TABLE executions"),
     "unknown tuple source": _sql("UPDATE tuples SET source = 'upfate' WHERE rowid = 1"),
     "orphan tuple": _sql("UPDATE tuples SET mapping = 99 WHERE rowid = 1"),
+    "orphan hit": _sql("UPDATE hits SET mapping = 99 WHERE rowid = 1"),
+    "text in execution of a hit": _sql("UPDATE hits SET execution = 'one' WHERE rowid = 1"),
     "unknown estimator": _sql("UPDATE mappings SET spec = json_set(spec, '$.estimator', 'iSotonic')"),
     "empty RANGE": _sql("UPDATE mappings SET spec = json_set(spec, '$.range', json('[5, -5]'))"),
     "text not UTF-8": _sql("UPDATE tuples SET source = CAST(X'A0' AS TEXT) WHERE rowid = 1"),
@@ -245,6 +248,7 @@ def test_a_version_1_store_is_migrated(good: bytes, tmp_path: Path) -> None:
     _sql(
         "ALTER TABLE mappings DROP COLUMN track_drift",
         "ALTER TABLE mappings DROP COLUMN sensors",
+        "DROP TABLE hits",
         "PRAGMA user_version = 1",
     )(path)
     with Store(path) as store:
@@ -253,10 +257,32 @@ def test_a_version_1_store_is_migrated(good: bytes, tmp_path: Path) -> None:
         assert store.last_execution() == 5
 
 
+def test_a_version_3_store_is_migrated_and_records_hits_from_then_on(good: bytes, tmp_path: Path) -> None:
+    from rplang.calib import last_hit_rate
+
+    path = tmp_path / "s.sqlite"
+    path.write_bytes(good)
+    _sql("DROP TABLE hits", "PRAGMA user_version = 3")(path)
+    with Store(path, read_only=True) as store:  # read as it is: nothing recorded, nothing written
+        distance = store.find("Distance")
+        assert distance is not None and last_hit_rate(store, distance) == "last hit rate: none recorded yet"
+    with Store(path) as store:
+        before = {m.name: len(m.tuples) for m in store.active()}
+        paper(store, 2)
+        assert store.archived_count() == 0 and all(len(m.tuples) >= before[m.name] for m in store.active())
+        rotation = store.find("Rotation")
+        assert rotation is not None
+        last = store.last_hits(rotation.id, 20)
+        assert (last.executions, last.newest) == (2, 6)  # executions 5 and 6: the ones after the migration
+    db = sqlite3.connect(path)
+    assert db.execute("PRAGMA user_version").fetchone()[0] == 4
+    db.close()
+
+
 def test_a_version_2_store_adopts_the_sensors_description_without_archiving(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
-    _sql("ALTER TABLE mappings DROP COLUMN sensors", "PRAGMA user_version = 2")(path)
+    _sql("ALTER TABLE mappings DROP COLUMN sensors", "DROP TABLE hits", "PRAGMA user_version = 2")(path)
     with Store(path) as store:
         before = {m.name: len(m.tuples) for m in store.active()}
         paper(store, 1)
@@ -278,7 +304,7 @@ def _split_equals_whole(tmp_path: Path, runs: int, executions: int) -> None:
             paper(store, executions)
     a, b = rows(whole), rows(split)
     assert len(a["executions"]) == runs * executions
-    for what in ("executions", "mappings", "tuples"):
+    for what in ("executions", "mappings", "tuples", "hits"):
         first = next((i for i, (p, q) in enumerate(zip(a[what], b[what], strict=True)) if p != q), None)
         assert first is None, f"{what} differ from row {first}: {a[what][first]} != {b[what][first]}"
 

@@ -187,12 +187,13 @@ def _learned(index: Index, mapping: str) -> str:
     path = store_path_for(index.file)
     if not path.is_file():
         return "nothing learnt yet: no calibration store beside the program"
-    from rplang.calib import age
+    from rplang.calib import age, last_hit_rate
     from rplang.store import Store
 
     try:
         with Store(path, read_only=True) as store:  # no lock: a run may be writing it
             stored = store.find(mapping)
+            hit_rate = last_hit_rate(store, stored) if stored is not None else ""
     except RpError as error:
         return f"calibration store: {error}"
     if stored is None:
@@ -203,6 +204,9 @@ def _learned(index: Index, mapping: str) -> str:
         f"learnt ({path.name}): {len(stored.tuples)} data tuples, s_ref {s_ref}, "
         f"started {age(time.time() - stored.created)} ago"
         + (f", newest from execution {newest}" if newest is not None else ""),
+        "",
+        hit_rate,
+        "",
     ]
     lines += [f"- x = {t.x:.2f}, s = {t.s:.2f} ({t.source}, execution {t.execution})" for t in stored.tuples[-5:]]
     return "\n".join(lines)
