@@ -194,12 +194,33 @@ def test_the_hits_legend_lies_outside_the_data(tmp_path: Path, monkeypatch: pyte
     assert "(run interrupted)" in title
 
 
-@pytest.mark.parametrize("text", ["  WHLIE (x < 3) {\n  }", "  WHLIE x < 3 DO", "  x = 1; Whiel x < 3 { }"])
+@pytest.mark.parametrize(
+    "text", ["  WHLIE (x < 3) {\n  }", "  WHLIE x < 3 DO", "  x = 1; Whiel x < 3 { }", "  WHLIE (TRUE) x = 1;"]
+)
 def test_a_misspelt_keyword_is_named(text: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     program = tmp_path / "w.rp"
     program.write_text("PROGRAM p() {\n  x = 1;\n" + text + "\n}\n")
     assert main(["check", str(program)]) == 65
     assert "is not a keyword (did you mean 'WHILE'?)" in capsys.readouterr().err
+
+
+def test_a_call_shaped_misspelt_keyword_is_named_at_the_name(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    program = tmp_path / "w.rp"
+    program.write_text("PROGRAM p() {\n  WHLIE (TRUE) x = 1;\n}\n")
+    assert main(["check", str(program)]) == 65
+    assert f"{program}:2:3: error: 'WHLIE' is not a keyword (did you mean 'WHILE'?)" in capsys.readouterr().err
+
+
+def test_a_call_missing_its_semicolon_is_no_misspelt_keyword(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    program = tmp_path / "c.rp"
+    program.write_text("FUNCTION prnt(a) { RETURN a; }\nPROGRAM p() {\n  prnt(1) x = 2;\n}\n")  # near PRINT
+    assert main(["check", str(program)]) == 65
+    err = capsys.readouterr().err
+    assert "not a keyword" not in err and "expected ';'" in err
 
 
 def test_a_name_inside_an_expression_is_no_misspelt_keyword(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

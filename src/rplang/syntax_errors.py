@@ -19,6 +19,7 @@ generalise where the states do not; the examples keep them honest.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -257,13 +258,22 @@ STATEMENT_KEYWORDS = ("MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRI
 
 
 def _statement_head(s: Situation) -> tuple[str, Span] | None:
-    """The name a failed statement starts with: ``WHLIE`` of ``WHLIE x`` or of the "call" ``WHLIE (x) {``."""
+    """The name a failed statement starts with: ``WHLIE`` of ``WHLIE x``, or of the "call" ``WHLIE (x) {`` or
+    ``WHLIE (x) y = 1;`` (a call followed on its own line by more than ';': a keyword's condition)."""
     last = s.last
     if isinstance(last, Token) and last.type == "NAME" and s.kind not in ("LPAR", "EQUAL"):
         return str(last), token_span(s.file, last)
-    if isinstance(last, ast.Call) and s.kind == "LBRACE":
+    if isinstance(last, ast.Call) and (
+        s.kind == "LBRACE"
+        or (s.token is not None and s.token.line == last.span.end_line and not _declared(s.text, last.name))
+    ):
         return last.name, replace(last.name_span, file=s.file)  # the node's file is the parse's own
     return None
+
+
+def _declared(text: str, name: str) -> bool:
+    """The program declares a routine ``name``: a call of it that lacks its ';' is no misspelt keyword."""
+    return re.search(rf"\b(?:FUNCTION|PROCEDURE)\s+{re.escape(name)}\s*\(", text, re.IGNORECASE) is not None
 
 
 def _misspelt_keyword(s: Situation) -> str | None:
@@ -376,6 +386,7 @@ MISTAKES: tuple[Mistake, ...] = (
         "misspelt keyword",
         (
             "PROGRAM p() {\n  WHLIE (x < 3) {\n  }\n}",
+            "PROGRAM p() {\n  WHLIE (TRUE) x = 1;\n}",
             "PROGRAM p() {\n  WHLIE x < 3 DO\n}",
             "PROGRAM p() { MOEV HERE; }",
         ),
