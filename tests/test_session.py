@@ -23,6 +23,22 @@ def test_the_report_names_the_seed_and_cell_the_backend_describes() -> None:
     assert report.count == 2 and set(report.tuples) == {"Distance", "Rotation"}
 
 
+def test_api_run_takes_the_sessions_keywords_and_refuses_others() -> None:
+    import pytest
+
+    from rplang.api import run
+    from rplang.session import SessionOptions
+
+    loaded = load(PROGRAM, backend=SimBackend(seed=4))
+    printed: list[str] = []
+    seen: list[int] = []
+    report = run(loaded, 3, out=printed.append, on_execution=lambda r: seen.append(r.number), keep=1, max_steps=10**6)
+    assert seen == [1, 2, 3] and len(report.executions) == 1 and report.count == 3
+    assert {"out", "store", "tracer", "calibration", "keep"} <= SessionOptions.__optional_keys__
+    with pytest.raises(TypeError, match="unexpected keyword argument 'stor'"):
+        run(loaded, 1, stor=None)  # type: ignore[call-arg]
+
+
 def test_the_engine_record_is_the_report_record_and_s_is_committed_as_data_tuples(tmp_path: Path) -> None:
     loaded = load(PROGRAM, backend=SimBackend(seed=1))
     with Store(tmp_path / "s.sqlite") as store:

@@ -11,25 +11,19 @@ returns the :class:`Report`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Unpack
 
 from rplang import backends
 from rplang.backends.base import Backend
 from rplang.builtins import Builtin, registry
 from rplang.checker import Program, check
 from rplang.errors import ProgramError, Span
-from rplang.interpreter import DEFAULT_MAX_STEPS
 from rplang.parser import parse
-from rplang.report import ExecutionRecord, Report
-from rplang.session import Session
+from rplang.report import Report
+from rplang.session import Session, SessionOptions
 from rplang.source import read_source as read_source  # the CLI reads programs through the API
-
-if TYPE_CHECKING:
-    from rplang.store import Store
-    from rplang.trace import Tracer
 
 
 @dataclass
@@ -69,33 +63,11 @@ def load(path: str | Path, *, backend: Backend | None = None, entry: str | None 
     return load_source(text, str(path), backend=backend or backends.for_program(path), entry=entry)
 
 
-def run(
-    loaded: Loaded,
-    executions: int = 1,
-    *,
-    out: Callable[[str], None] = print,
-    max_steps: int = DEFAULT_MAX_STEPS,
-    stop_on_error: bool = False,
-    store: Store | None = None,
-    warn: Callable[[str], None] | None = None,
-    on_execution: Callable[[ExecutionRecord], None] | None = None,
-    tracer: Tracer | None = None,
-    keep: int | None = None,
-) -> Report:
-    """Run a loaded program ``executions`` times on its backend.
+def run(loaded: Loaded, executions: int = 1, **options: Unpack[SessionOptions]) -> Report:
+    """Run a loaded program ``executions`` times on its backend, through a :class:`~rplang.session.Session`.
 
-    A runtime error inside an execution is recorded in the report and the run
-    goes on (``report.failed``), unless ``stop_on_error`` makes it raise.
-    With a ``store`` the calibration continues from the store's S and s_ref,
-    executions are numbered on from the store's last one, and each execution
-    is committed as it ends; ``warn`` receives the store's warnings (an
-    archived mapping). ``on_execution`` is called after each execution.
-    A ``tracer`` (rplang.trace) sees every statement, reading, motion and
-    engine decision. ``keep`` bounds the execution records the report holds
-    (its rates always cover the whole run).
+    The keywords are the session's (:class:`~rplang.session.SessionOptions`: ``out``, ``store``, ``tracer``,
+    ...). A runtime error inside an execution is recorded in the report and the run goes on
+    (``report.failed``), unless ``stop_on_error`` makes it raise.
     """
-    session = Session(
-        loaded.program, loaded.backend, loaded.builtins, out=out, max_steps=max_steps, stop_on_error=stop_on_error,
-        store=store, warn=warn, on_execution=on_execution, tracer=tracer, keep=keep,
-    )  # fmt: skip
-    return session.run(executions)
+    return Session(loaded.program, loaded.backend, loaded.builtins, **options).run(executions)

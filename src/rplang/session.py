@@ -15,7 +15,7 @@ signals, resetting the cell) end the run.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict, Unpack
 
 from rplang import ast
 from rplang.backends.base import Backend, Describes, Description, GroundTruth
@@ -48,40 +48,41 @@ class Interrupted(KeyboardInterrupt):
         self.report = report
 
 
-class Session:
-    """Runs a checked program's executions; see the module docstring.
+class SessionOptions(TypedDict, total=False):
+    """How a run goes: the keywords of :class:`Session` and of :func:`rplang.api.run`, listed once.
 
-    ``store`` continues the calibration (S, s_ref, the execution count) and
-    gets every execution committed as it ends; ``warn`` receives its
-    warnings. A ``tracer`` sees every statement, reading, motion and engine
-    decision. ``on_execution`` is called after each execution has been
-    committed. ``keep`` bounds the execution records the report holds.
-    ``calibration`` makes a mapping's Calibration (a study's fixed one).
+    Each may be left out (its default in brackets).
     """
 
+    out: Callable[[str], None]  # where PRINT goes (print)
+    max_steps: int  # statements per execution before it is stopped as looping (DEFAULT_MAX_STEPS)
+    stop_on_error: bool  # a runtime error raises instead of being recorded (False)
+    store: Store | None  # continues the calibration and gets every execution committed (None: in memory)
+    warn: Callable[[str], None] | None  # receives the store's warnings, e.g. an archived mapping (None)
+    on_execution: Callable[[ExecutionRecord], None] | None  # called after each execution is committed (None)
+    tracer: Tracer | None  # sees every statement, reading, motion and engine decision (None)
+    keep: int | None  # bounds the execution records the report holds; its rates cover the whole run (None)
+    calibration: Callable[[MappingSpec, Pose], Calibration] | None  # makes a mapping's Calibration (a study's)
+
+
+class Session:
+    """Runs a checked program's executions; see the module docstring. Its keywords: :class:`SessionOptions`."""
+
     def __init__(
-        self,
-        program: Program,
-        backend: Backend,
-        builtins: dict[str, Builtin],
-        *,
-        out: Callable[[str], None] = print,
-        max_steps: int = DEFAULT_MAX_STEPS,
-        stop_on_error: bool = False,
-        store: Store | None = None,
-        warn: Callable[[str], None] | None = None,
-        on_execution: Callable[[ExecutionRecord], None] | None = None,
-        tracer: Tracer | None = None,
-        keep: int | None = None,
-        calibration: Callable[[MappingSpec, Pose], Calibration] | None = None,
+        self, program: Program, backend: Backend, builtins: dict[str, Builtin], **options: Unpack[SessionOptions]
     ) -> None:
+        unknown = sorted(set(options) - SessionOptions.__optional_keys__)
+        if unknown:  # what a signature of named keywords would refuse (mypy does too)
+            raise TypeError(f"Session got an unexpected keyword argument {unknown[0]!r}")
+        store, warn, tracer = options.get("store"), options.get("warn"), options.get("tracer")
+        calibration = options.get("calibration")
         if tracer is not None:
             from rplang.trace import TracingBackend
 
             backend = TracingBackend(backend, tracer)
         self.program, self.backend, self.tracer = program, backend, tracer
-        self.stop_on_error = stop_on_error
-        self.on_execution = on_execution
+        self.stop_on_error = options.get("stop_on_error", False)
+        self.on_execution = options.get("on_execution")
         described = backend.describe() if isinstance(backend, Describes) else Description()
         run, self.first = None, 1
         if store is not None:
@@ -94,12 +95,12 @@ class Session:
         )
         on_statement = self._trace_statement if tracer is not None else None
         self.interpreter = Interpreter(
-            program, backend, builtins, calibrations=self.calibrations, out=out, max_steps=max_steps,
-            on_statement=on_statement,
+            program, backend, builtins, calibrations=self.calibrations, out=options.get("out", print),
+            max_steps=options.get("max_steps", DEFAULT_MAX_STEPS), on_statement=on_statement,
         )  # fmt: skip
         self.report = Report(
             program.file, program.entry.name, backend.name, seed=described.seed, cell=described.cell,
-            details=self._details, keep=keep,
+            details=self._details, keep=options.get("keep"),
         )  # fmt: skip
 
     def run(self, executions: int = 1) -> Report:
