@@ -10,6 +10,7 @@ real robot check every target against it the same way.
 
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 from collections.abc import Callable
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
+from rplang.backends.base import BackendError
 from rplang.errors import ConfigError, Span
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
@@ -171,6 +173,16 @@ class Workspace:
     a: Interval = (-180.0, 180.0)
     b: Interval = (-180.0, 180.0)
     c: Interval = (-180.0, 180.0)
+
+    def refuse(self, target: Pose, kind: str, robot: str) -> None:
+        """Refuse a ``kind`` motion to a ``target`` that is not finite or lies outside: a BackendError whose
+        message ends with what the ``robot`` did ("the robot has not moved"). The simulator and the UR
+        backend check every target so, before it moves anything."""
+        if not all(math.isfinite(v) for v in target.values()):
+            raise BackendError(f"the target pose {target} is not finite")
+        why = self.violation(target)
+        if why:
+            raise BackendError(f"{kind} motion refused: {why}; {robot}")
 
     def violation(self, pose: Pose) -> str | None:
         """Why ``pose`` is outside, or None."""

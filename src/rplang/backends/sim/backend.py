@@ -339,11 +339,7 @@ class SimBackend:
         return met
 
     def _check_target(self, target: Pose, kind: str) -> None:
-        if not all(math.isfinite(v) for v in target.values()):
-            raise BackendError(f"the target pose {target} is not finite")
-        why = self.cell.workspace.violation(target)
-        if why:
-            raise BackendError(f"{kind} motion refused: {why}; the robot has stopped")
+        self.cell.workspace.refuse(target, kind, "the robot has stopped")
 
     def _duration(self, start: Pose, target: Pose) -> float:
         """Seconds of travel: the length over the speed or the turn over the rotation speed, the longer."""

@@ -207,11 +207,7 @@ class URBackend:
 
     def _send_checks(self, target: Pose, kind: str) -> None:
         """A target that is not finite or outside the workspace is refused before anything is sent."""
-        if not all(math.isfinite(v) for v in target.values()):
-            raise BackendError(f"the target pose {target} is not finite")
-        why = self.robot.workspace.violation(target)
-        if why:
-            raise BackendError(f"{kind} motion refused: {why}; the robot has not moved")
+        self.robot.workspace.refuse(target, kind, "the robot has not moved")
 
     def _send_motion(self, target: Pose, kind: str, asynchronous: bool) -> Controller:
         """Check, confirm and send one motion at the robot file's speed; ``_done`` is what the controller said."""
