@@ -63,21 +63,11 @@ full = format_error(failure, {"moves.rp": source})
 done(middle - start, all_seconds=time.perf_counter() - middle, errors=len(failure.diagnostics()),
      capped_lines=capped.count("\\n") + 1, kb=len(source) // 1000)
 """,
-    "comment": """
-source = "PROGRAM p() { }\\n/*" + "x" * SIZE + "*/\\n"
+    "long_token": """
+source = BEFORE + "x" * SIZE + AFTER
 start = time.perf_counter()
 try:
-    parse(source, "comment.rp")
-    outcome = "lexed"
-except RpError as error:
-    outcome = error.message
-done(time.perf_counter() - start, outcome=outcome, mb=len(source) / 1e6)
-""",
-    "string": """
-source = 'PROGRAM p() { PRINT "' + "x" * SIZE + '"; }\\n'
-start = time.perf_counter()
-try:
-    parse(source, "string.rp")
+    parse(source, FILE)
     outcome = "lexed"
 except RpError as error:
     outcome = error.message
@@ -94,6 +84,9 @@ except RpError as error:
 done(time.perf_counter() - start, shown_width=max(len(line) for line in shown.splitlines()), kb=len(source) // 1000)
 """,
 }
+
+#: The long tokens, each as the text before and after its SIZE characters.
+LONG_TOKENS = {"comment": ("PROGRAM p() { }\n/*", "*/\n"), "string": ('PROGRAM p() { PRINT "', '"; }\n')}
 
 
 def measure(case: str, **constants: object) -> dict[str, object]:
@@ -119,9 +112,9 @@ def main() -> None:
         f"format 40,000 MOVE 3; errors ({r.get('kb')} KB): as rp prints them {_fig(r)} "
         f"({r.get('capped_lines')} lines), all of them {_s(r.get('all_seconds'))} (< 2 s)"
     )
-    for case in ("comment", "string"):
+    for case, (before, after) in LONG_TOKENS.items():
         for size in (50_000_000, under):
-            r = measure(case, SIZE=size)
+            r = measure("long_token", SIZE=size, BEFORE=before, AFTER=after, FILE=f"{case}.rp")
             print(f"{case} of {size / 1e6:g} MB: {_fig(r)}: {r.get('outcome', r.get('failed'))} (< 10 s, < 2 GB)")
     r = measure("deep_nesting")
     print(f"10^5-deep nesting error ({r.get('kb')} KB line): {_fig(r)}, widest line shown {r.get('shown_width')} chars")

@@ -117,21 +117,19 @@ def figures(runs: list[Run], executions: int) -> dict[str, list[float]]:
 
     for r in runs:
         d, rot = r["mappings"]["Distance"], r["mappings"]["Rotation"]
-        put("d.hits", d["hit_rate"])
-        put("d.last", d["last"])
-        put("d.at", rolling_at(r, "Distance", executions + 1))
+        for key, mapping in (("d", "Distance"), ("r", "Rotation")):
+            m = r["mappings"][mapping]
+            put(f"{key}.hits", m["hit_rate"])
+            put(f"{key}.last", m["last"])
+            put(f"{key}.at", rolling_at(r, mapping, executions + 1))
+            put(f"{key}.readings", m["readings"])
         put("d.searches", 100 * d["searches"] / max(1, d["executions"]))
         searched = r["blocks"]["Distance"]["searches"]  # per execution (a block of 1): 1 searched, None not used
         for first, end in BANDS:
             put(f"d.searches[{first},{end})", float(sum(s for s in searched[first - 1 : end - 1] if s is not None)))
         put("d.tolerance", d["within_tolerance_rate"])
-        put("d.readings", d["readings"])
-        put("r.hits", rot["hit_rate"])
-        put("r.last", rot["last"])
-        put("r.at", rolling_at(r, "Rotation", executions + 1))
         put("r.recognised", rot["recognised_rate"])
         put("r.motions", rot["corrections"])
-        put("r.readings", rot["readings"])
         put("moves", r["moves"])
         put("cycle", r["cycle_time_mean"])
         put("failed", float(r["failed"]))
@@ -157,25 +155,35 @@ def _at(values: list[float], executions: int) -> str:
     return f"> {executions}" if at > executions else f"{at:g}"
 
 
-#: (heading, key, format): the rows of each table; a format None prints the median execution number.
-DISTANCE: tuple[tuple[str, str, Callable[[float], str] | None], ...] = (
-    ("hits", "d.hits", pct),
-    ("last 20", "d.last", pct),
-    ("rolling-20≥95% at", "d.at", None),
+#: (heading, key, format): a row of a table; a format None prints the median execution number.
+Row = tuple[str, str, Callable[[float], str] | None]
+
+
+def mapping_rows(key: str, hits: str, *own: Row) -> tuple[Row, ...]:
+    """A mapping's rows (its figures' keys start with ``key``): hits, last 20, rolling-20, its own, readings."""
+    return (
+        (hits, f"{key}.hits", pct),
+        ("last 20", f"{key}.last", pct),
+        ("rolling-20≥95% at", f"{key}.at", None),
+        *own,
+        ("readings/exec", f"{key}.readings", num),
+    )
+
+
+DISTANCE = mapping_rows(
+    "d",
+    "hits",
     ("searches/100", "d.searches", num),
     *((f"searches in [{a},{min(b, 101) - 1}]", f"d.searches[{a},{b})", num) for a, b in BANDS),
     ("est. err. within tol. (not a hit)", "d.tolerance", pct),
-    ("readings/exec", "d.readings", num),
 )
-ROTATION: tuple[tuple[str, str, Callable[[float], str] | None], ...] = (
-    ("hits (≤ 1 motion)", "r.hits", pct),
-    ("last 20", "r.last", pct),
-    ("rolling-20≥95% at", "r.at", None),
+ROTATION = mapping_rows(
+    "r",
+    "hits (≤ 1 motion)",
     ("one-motion where a motion was needed", "r.recognised", pct),
     ("motions/exec", "r.motions", num),
-    ("readings/exec", "r.readings", num),
 )
-RUN: tuple[tuple[str, str, Callable[[float], str] | None], ...] = (
+RUN: tuple[Row, ...] = (
     ("robot motions/exec", "moves", num),
     ("cycle time (s)", "cycle", num),
 )
@@ -187,7 +195,7 @@ def table(results: dict[str, list[Run]], executions: int) -> list[str]:
     width = 17
     lines: list[str] = []
 
-    def block(title: str, rows: tuple[tuple[str, str, Callable[[float], str] | None], ...]) -> None:
+    def block(title: str, rows: tuple[Row, ...]) -> None:
         lines.append(title)
         lines.append(f"  {'':<38}" + "".join(f"{name:>{width}}" for name in data))
         for heading, key, fmt in rows:

@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PROGRAMS = ROOT / "programs"
 SHIPPED = [*sorted(str(p) for p in PROGRAMS.glob("*.cell.toml")), str(ROOT / "tests/cells/workbench.cell.toml")]
 
-BLIND = """
+BLIND = (
+    """
 [cell]
 name = "blind"
 [workspace]
@@ -31,25 +32,24 @@ rotation_speed = 60
 settle = 0.1
 [robot]
 home = { x = 300, y = 0, z = 400, a = 0, b = 180, c = 0 }
-[sensors.Side]
+"""
+    + "".join(
+        f"""[sensors.{name}]
 kind = "distance"
-mount = [0, 0, 40]
-direction = [0, 1, 0]
-characteristic = { linear = [5.0, -0.005], valid = [10, 400] }
+mount = [0, 0, {height}]
+direction = {direction}
+characteristic = {{ linear = [5.0, -0.005], valid = [10, {reach}] }}
 noise = 0
 update_period = [10, 0]
-[sensors.Front]
-kind = "distance"
-mount = [0, 0, 20]
-direction = [1, 0, 0]
-characteristic = { linear = [5.0, -0.005], valid = [10, 900] }
-noise = 0
-update_period = [10, 0]
-[objects.box]
+"""
+        for name, height, direction, reach in (("Side", 40, [0, 1, 0], 400), ("Front", 20, [1, 0, 0], 900))
+    )
+    + """[objects.box]
 size = [40, 40, 40]
 pose = { x = 300, y = 0, z = 40 }
 grasp_tolerance = [10, 10]
 """
+)
 
 BLIND_PROGRAM = """
 POSE p = {x: 300, y: 0, z: 40, a: 0, b: 180, c: 0};
