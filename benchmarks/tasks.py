@@ -8,8 +8,8 @@ Runs each task of ``programs/`` (its program on its own cell) for N seeds × M e
 
 Every seed has its own sensor units (gain and offset) and its own parts; both configurations meet the
 same ones. Printed per mapping (rates as defined in docs/report.md), mean ± standard deviation over
-seeds: hits overall and in the last 20 (Case 2: a hit is a correction done in one motion) and the worst
-seed's last 20, the robot's
+seeds: hits overall and in the last 20 (Case 1: an update at the estimate's pose; Case 2: a correction done
+in one motion) and the worst seed's last 20, the robot's
 motions per execution (every MOVE, search steps and guarded descents included), corrective motions per
 execution (Case 2) or searches per execution (Case 1), and failed executions.
 
@@ -20,7 +20,6 @@ Nothing is asserted; the figures go into docs/tasks.md.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import sys
 from pathlib import Path
@@ -32,14 +31,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from learning import mean_sd, num, pct  # noqa: E402
 from rplang.api import load  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
-from rplang.backends.sim.cell import Cell, load_cell  # noqa: E402
-from rplang.calibrations import task_axes  # noqa: E402
-from rplang.engine.calibration import Calibration  # noqa: E402
-from rplang.engine.spec import MappingSpec  # noqa: E402
-from rplang.geometry import Pose  # noqa: E402
+from rplang.backends.sim.cell import load_cell  # noqa: E402
 from rplang.report import Report  # noqa: E402
 from rplang.session import Session  # noqa: E402
-from rplang.sweep.oracle import FrozenCalibration  # noqa: E402
+from rplang.sweep.oracle import oracle  # noqa: E402
 
 #: The tasks: name -> program (its cell lies beside it).
 TASKS = {
@@ -54,20 +49,10 @@ def run_task(program: Path, config: str, seed: int, executions: int) -> Report:
     cell = load_cell(program.with_suffix(".cell.toml"))
     loaded = load(program, backend=SimBackend(cell))
     backend = SimBackend(cell, seed=seed, units=seed)
-    calibration = None
-    if config == "oracle":
-
-        def calibration(spec: MappingSpec, frame: Pose) -> Calibration:
-            return FrozenCalibration(dataclasses.replace(spec, initial_table=_truth(cell, seed, spec, frame)))
-
+    # the oracle: each mapping frozen on the true curve of this seed's sensors, sampled noise-free
+    calibration = oracle(SimBackend(cell, seed=seed, units=seed)) if config == "oracle" else None
     session = Session(loaded.program, backend, loaded.builtins, out=lambda _: None, calibration=calibration)
     return session.run(executions)
-
-
-def _truth(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
-    """The change function of this seed's sensors, sampled without noise by the simulator."""
-    backend = SimBackend(cell, seed=seed, units=seed)
-    return tuple(backend.true_curve(task_axes(spec, frame), spec.kind, spec.axis, spec.sensors.terms, spec.range))
 
 
 def table(task: str, results: dict[str, list[Report]]) -> list[str]:

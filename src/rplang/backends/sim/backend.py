@@ -21,7 +21,10 @@ No physics is integrated; the world is geometry and a clock.
   switch-like contact, or a spring contact on any face of a solid.
 * **The vacuum gripper** holds an object only when the tool is on its top
   within the grasp tolerance and not over its cavity; otherwise the grasp
-  fails with a clear error at the call.
+  fails with a clear error at the call. A grip action's
+  ``first_grasp_fails`` share of executions (drawn from (seed, execution),
+  a stream of its own) also fail their first grip, placed right or not: a
+  seal that a second attempt makes (what a program's TRY … RETRY is for).
 * **Time**: a motion takes its length over the speed (or its angle over the
   rotation speed, whichever is longer) plus the settling time; a sensor read
   waits for the sensor's next update; actions take their duration. Every
@@ -58,6 +61,7 @@ from rplang.backends.sim.cell import (
 )
 from rplang.backends.sim.characteristics import output_volts
 from rplang.backends.sim.sensing import describe_sensor
+from rplang.backends.tomlfile import key_span
 from rplang.geometry import Pose, matmul, transpose
 
 if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, not to check a program
@@ -66,7 +70,7 @@ if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, no
 _BLOCK = 64  # an execution reads a sensor a few dozen times at most
 
 # Random streams, by purpose.
-_PLACEMENT, _NOISE, _SPREAD, _REFERENCE = range(4)
+_PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
 
 
 class _Stream:
@@ -153,6 +157,7 @@ class SimBackend:
         self._clock = 0.0
         self._pose = self.cell.home
         self._execution = 0
+        self._gripped = False  # has this execution tried a grip yet?
         self.stopped = False
         self._path: tuple[Pose, Pose, float, float] | None = None  # a guarded motion's (start, target, t0, s)
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
@@ -194,18 +199,19 @@ class SimBackend:
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
-        return {s.name: describe_sensor(s) for s in self.cell.sensors.values()}
+        return {s.name: describe_sensor(s, self.units) for s in self.cell.sensors.values()}
 
     def actions(self) -> Mapping[str, ActionInfo]:
         return {a.name: ActionInfo(a.name, 0, "none", a.doc) for a in self.cell.actions.values()}
 
-    def poses(self) -> Mapping[str, Pose]:
+    def poses(self) -> Mapping[str, Pose | tuple[Pose, ...]]:
         return self.cell.poses
 
     # ---- the world
     def reset(self, execution: int) -> None:
         """Execution ``execution``: a new rod (its offsets drawn from (seed, execution)), the robot at home."""
         self._execution = execution
+        self._gripped = False
         self._pose = self.cell.home
         self._streams()
         self._place(nominal=False)
@@ -248,13 +254,19 @@ class SimBackend:
         terms: Sequence[tuple[str, float]],
         span: tuple[float, float],
         points: int = 49,
+        position: Pose | None = None,
     ) -> list[tuple[float, float]]:
         """The change function of this cell's sensors, noise-free: (offset, s - s_ref) over ``span``.
 
         For plots and oracles. The first object is placed at each offset of the
         mapping's dimension (a translation along the world axis nearest the
-        frame's, or a yaw); offsets where a sensor faults are left out.
+        frame's, or a yaw); offsets where a sensor faults are left out. Sensors
+        that all ride on the tool see the tool moved by the offset instead: from
+        ``position`` (the mapping's POSITION, default ``frame``), oriented as
+        the tool is there, along ``frame``'s axis — for FRAME WORLD ``frame``
+        has the world's axes, not the tool's orientation.
         """
+        tool = frame if position is None else position
         r = frame.rotation()
         k = "XYZ".index(axis)
         nearest = max(range(3), key=lambda i: abs(r[i][k]))  # the world axis nearest the frame's
@@ -276,7 +288,7 @@ class SimBackend:
             twin = SimBackend(replace(quiet, objects={**others, name: placed}), seed=self.seed, units=self.units)
             twin.reset(1)
             # a tool-mounted sensor looks from the mapping's POSITION, or from the tool at the offset
-            twin._pose = frame.moved(frame, kind, axis, offset) if on_tool else frame
+            twin._pose = tool.moved(frame, kind, axis, offset) if on_tool else tool
             try:
                 return sum(c * twin.read(n) for n, c in terms)
             except BackendError:
@@ -398,6 +410,9 @@ class SimBackend:
             for held in self._bodies.values():
                 held.release()
             return None
+        first, self._gripped = not self._gripped, True
+        if first and spec.first_grasp_fails and self._rng(_GRASP, 0, self._execution).random() < spec.first_grasp_fails:
+            raise BackendError(f"{action}: the grasp failed: the cup did not seal (the cell's first_grasp_fails)")
         body, why = self._graspable()
         if body is None:
             raise BackendError(f"{action}: the grasp failed: {why}")
@@ -473,8 +488,10 @@ class SimBackend:
         return float(level)
 
     def _look(self, spec: DistanceSensor) -> str:
-        """Where a sensor's fault sends the user: the picture of its rays in the cell."""
-        return f" (see `rp view {self.cell.file}` for where {spec.name} looks)"
+        """Where a sensor's fault sends the user: the picture of its rays in the cell, and the line that aims it."""
+        aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
+        line = f"; its direction is set at {aimed}" if aimed is not None else ""
+        return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
 
     def _distance(self, spec: DistanceSensor) -> float | None:
         return sensing.distance(spec, self._pose, self._solids())
