@@ -62,13 +62,15 @@ def respaced(draw: st.DrawFn) -> str:
     path = draw(st.sampled_from(CORPUS))
     tokens = tokenize(path.read_text(encoding="utf-8"))
     out = []
-    for token in tokens:
+    for token, following in zip(tokens, [*tokens[1:], None], strict=True):
         text = token.text
         if token.kind == "keyword":
             text = draw(st.sampled_from([text.upper(), text.lower(), text.capitalize()]))
         out.append(text)
         if token.kind == "comment" and text.startswith("//"):
             out.append("\n")
+        elif following is not None and following.text == "[" and following.offset == token.offset + len(token.text):
+            pass  # an index's '[' touches what it indexes (items[1]); a space would make it a list
         else:
             out.append(draw(st.sampled_from(_SEPARATORS)))
     return "".join(out)
