@@ -11,7 +11,7 @@ returns the :class:`Report`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -28,6 +28,7 @@ from rplang.session import Session
 from rplang.source import read_source as read_source  # the CLI reads programs through the API
 
 if TYPE_CHECKING:
+    from rplang.hooks import Listener
     from rplang.store import Store
     from rplang.trace import Tracer
 
@@ -81,6 +82,7 @@ def run(
     on_execution: Callable[[ExecutionRecord], None] | None = None,
     tracer: Tracer | None = None,
     keep: int | None = None,
+    listeners: Sequence[Listener] = (),
 ) -> Report:
     """Run a loaded program ``executions`` times on its backend.
 
@@ -92,10 +94,11 @@ def run(
     archived mapping). ``on_execution`` is called after each execution.
     A ``tracer`` (rplang.trace) sees every statement, reading, motion and
     engine decision. ``keep`` bounds the execution records the report holds
-    (its rates always cover the whole run).
+    (its rates always cover the whole run). ``listeners`` (the debugger,
+    coverage: :mod:`rplang.hooks`) see every execution and statement.
     """
     session = Session(
         loaded.program, loaded.backend, loaded.builtins, out=out, max_steps=max_steps, stop_on_error=stop_on_error,
-        store=store, warn=warn, on_execution=on_execution, tracer=tracer, keep=keep,
+        store=store, warn=warn, on_execution=on_execution, tracer=tracer, keep=keep, listeners=listeners,
     )  # fmt: skip
     return session.run(executions)

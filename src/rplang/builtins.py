@@ -64,6 +64,7 @@ class Builtin:
     doc: str = ""
     optional: int = 0  # how many trailing params may be left out
     sensor: bool = False  # one of the sensors the backend declares (a mapping's SENSORS may name it)
+    pure: bool = False  # computes from its arguments only: no reading, motion or learning (the debugger may call it)
 
     @property
     def min_args(self) -> int:
@@ -118,24 +119,25 @@ def _unary(fn: Callable[[float], float]) -> Impl:
 
 
 STANDARD: tuple[Builtin, ...] = (
-    Builtin("abs", (NUMBER,), NUMBER, _unary(abs), "absolute value"),
-    Builtin("sqrt", (NUMBER,), NUMBER, _sqrt, "square root"),
-    Builtin("min", (NUMBER, NUMBER), NUMBER, lambda rt, a: min(_num(a[0]), _num(a[1])), "the smaller"),
-    Builtin("max", (NUMBER, NUMBER), NUMBER, lambda rt, a: max(_num(a[0]), _num(a[1])), "the larger"),
-    Builtin("round", (NUMBER, NUMBER), NUMBER, _round, "round(x) or round(x, digits)", optional=1),
-    Builtin("floor", (NUMBER,), NUMBER, _unary(lambda x: float(math.floor(x))), "round down"),
-    Builtin("sin", (NUMBER,), NUMBER, _unary(lambda d: math.sin(math.radians(d))), "sine of degrees"),
-    Builtin("cos", (NUMBER,), NUMBER, _unary(lambda d: math.cos(math.radians(d))), "cosine of degrees"),
-    Builtin("tan", (NUMBER,), NUMBER, _unary(lambda d: math.tan(math.radians(d))), "tangent of degrees"),
-    Builtin("atan2", (NUMBER, NUMBER), NUMBER, _atan2, "angle of (x, y) in degrees: atan2(y, x)"),
+    Builtin("abs", (NUMBER,), NUMBER, _unary(abs), "absolute value", pure=True),
+    Builtin("sqrt", (NUMBER,), NUMBER, _sqrt, "square root", pure=True),
+    Builtin("min", (NUMBER, NUMBER), NUMBER, lambda rt, a: min(_num(a[0]), _num(a[1])), "the smaller", pure=True),
+    Builtin("max", (NUMBER, NUMBER), NUMBER, lambda rt, a: max(_num(a[0]), _num(a[1])), "the larger", pure=True),
+    Builtin("round", (NUMBER, NUMBER), NUMBER, _round, "round(x) or round(x, digits)", optional=1, pure=True),
+    Builtin("floor", (NUMBER,), NUMBER, _unary(lambda x: float(math.floor(x))), "round down", pure=True),
+    Builtin("sin", (NUMBER,), NUMBER, _unary(lambda d: math.sin(math.radians(d))), "sine of degrees", pure=True),
+    Builtin("cos", (NUMBER,), NUMBER, _unary(lambda d: math.cos(math.radians(d))), "cosine of degrees", pure=True),
+    Builtin("tan", (NUMBER,), NUMBER, _unary(lambda d: math.tan(math.radians(d))), "tangent of degrees", pure=True),
+    Builtin("atan2", (NUMBER, NUMBER), NUMBER, _atan2, "angle of (x, y) in degrees: atan2(y, x)", pure=True),
     Builtin(
         "distance",
         (POSE, POSE),
         NUMBER,
         lambda rt, a: _pose(a[0]).distance_to(_pose(a[1])),
         "distance between two poses (mm)",
+        pure=True,
     ),
-    Builtin("time", (), NUMBER, lambda rt, a: rt.backend.time(), "the cell's clock (s)"),
+    Builtin("time", (), NUMBER, lambda rt, a: rt.backend.time(), "the cell's clock (s)", pure=True),
     Builtin(
         "stoppedEarly",
         (),

@@ -21,7 +21,7 @@ import csv
 import io
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from rplang.engine.changefn import fit
@@ -98,15 +98,25 @@ def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:
     for sensor, d in sorted((m.sensors or {}).items()):  # what the data was learnt with
         described = "; ".join(v for v in (d.get("kind"), d.get("characteristic"), d.get("mount")) if v)
         lines.append(f"  sensor {sensor}: {described} ({d.get('unit') or 'no unit'})")
-    lines.append(f"  {'x (' + unit + ')':>12} {'s':>10} {'source':>8} {'execution':>10}")
-    for t in m.tuples:
-        lines.append(f"  {t.x:>12.2f} {t.s:>10.2f} {t.source:>8} {t.execution:>10}")
+    lines.extend(tuple_lines(m.tuples, unit))
     x_all = [p[0] for p in spec.initial_table] + [t.x for t in m.tuples]
     s_all = [p[1] for p in spec.initial_table] + [t.s for t in m.tuples]
-    estimate = fit(spec.estimator, x_all, s_all, spec.initial_slope)
+    lines.extend(estimate_lines(fit(spec.estimator, x_all, s_all, spec.initial_slope), spec, rows))
+    return lines
+
+
+def tuple_lines(tuples: Sequence[DataTuple], unit: str) -> list[str]:
+    """S as a table: x, s, source, execution (``rp calib show`` and the debugger's ``calib``)."""
+    lines = [f"  {'x (' + unit + ')':>12} {'s':>10} {'source':>8} {'execution':>10}"]
+    lines.extend(f"  {t.x:>12.2f} {t.s:>10.2f} {t.source:>8} {t.execution:>10}" for t in tuples)
+    return lines
+
+
+def estimate_lines(estimate: Callable[[float], float], spec: MappingSpec, rows: int = 11) -> list[str]:
+    """f_est sampled over RANGE at ``rows`` offsets."""
     low, high = spec.range
-    lines.append(f"  the estimate f_est over RANGE [{low:g}, {high:g}] {unit}:")
-    lines.append(f"  {'x (' + unit + ')':>12} {'f_est(x)':>10}")
+    lines = [f"  the estimate f_est over RANGE [{low:g}, {high:g}] {spec.unit}:"]
+    lines.append(f"  {'x (' + spec.unit + ')':>12} {'f_est(x)':>10}")
     for i in range(rows):
         x = low + (high - low) * i / (rows - 1)
         lines.append(f"  {x:>12.2f} {estimate(x):>10.2f}")

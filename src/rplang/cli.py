@@ -31,8 +31,11 @@ from rplang.report import SCHEMA
 from rplang.streams import reader_may_go
 
 if TYPE_CHECKING:
+    from rplang.api import Loaded
     from rplang.backends.base import Backend
     from rplang.checker import Program
+    from rplang.coverage import Coverage
+    from rplang.hooks import Listener
     from rplang.report import ExecutionRecord, Report
     from rplang.store import Store
     from rplang.trace import Tracer
@@ -71,6 +74,44 @@ def _parser() -> argparse.ArgumentParser:
         "run", help="run a program", description=("Run a program's entry PROGRAM N times (executions) on a backend.")
     )
     run.add_argument("file", metavar="FILE", help="the .rp program")
+    _run_options(run)
+    debug = sub.add_parser(
+        "debug",
+        help="run a program under the debugger (docs/debugging.md)",
+        description=(
+            "Run a program as rp run does, stopping at breakpoints to step and look at variables, poses and "
+            "mappings; --dap serves VS Code's Debug Adapter Protocol on stdio instead."
+        ),
+    )
+    debug.add_argument("file", metavar="FILE", nargs="?", help="the .rp program (with --dap: from the launch request)")
+    debug.add_argument("--dap", action="store_true", help="speak the Debug Adapter Protocol on stdio (editors)")
+    _run_options(debug)
+    plot = sub.add_parser(
+        "plot",
+        help="plot a report",
+        description="Write PNG plots of a run's report (rp run --report FILE.json): estimates, hits, cycle times.",
+    )
+    plot.add_argument("report", metavar="REPORT.json")
+    plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
+    _calib_parser(sub)
+    fmt = sub.add_parser("fmt", help="format programs in place (docs/editor.md)")
+    fmt.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
+    fmt.add_argument("--check", action="store_true", help="change nothing: print a diff, exit 1 if a file would change")
+    sub.add_parser("lsp", help="the language server for editors, on stdio (docs/editor.md)")
+    from rplang.sweep.command import add_parser
+
+    add_parser(sub, CELL_HELP, _positive)
+    view = sub.add_parser("view", help="draw the cell: solids, beams, frames, the tool's path (docs/cell.md)")
+    view.add_argument("file", metavar="FILE", help="a .rp program or a .cell.toml cell file")
+    view.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
+    view.add_argument("--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K")
+    view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
+    return parser
+
+
+def _run_options(run: argparse.ArgumentParser) -> None:
+    """The options of rp run, which rp debug takes too."""
     run.add_argument("-n", "--executions", type=_positive, default=1, metavar="N", help="executions to run (default 1)")
     run.add_argument("--seed", type=_seed, default=None, help=SEED_HELP)
     run.add_argument("--entry", default=None, metavar="NAME", help="the PROGRAM to run (default: the first)")
@@ -104,28 +145,10 @@ def _parser() -> argparse.ArgumentParser:
         metavar="N",
         help="statements allowed per execution before it is stopped (default 1,000,000)",
     )
-    plot = sub.add_parser(
-        "plot",
-        help="plot a report",
-        description="Write PNG plots of a run's report (rp run --report FILE.json): estimates, hits, cycle times.",
-    )
-    plot.add_argument("report", metavar="REPORT.json")
-    plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
-    _calib_parser(sub)
-    fmt = sub.add_parser("fmt", help="format programs in place (docs/editor.md)")
-    fmt.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
-    fmt.add_argument("--check", action="store_true", help="change nothing: print a diff, exit 1 if a file would change")
-    sub.add_parser("lsp", help="the language server for editors, on stdio (docs/editor.md)")
-    from rplang.sweep.command import add_parser
-
-    add_parser(sub, CELL_HELP, _positive)
-    view = sub.add_parser("view", help="draw the cell: solids, beams, frames, the tool's path (docs/cell.md)")
-    view.add_argument("file", metavar="FILE", help="a .rp program or a .cell.toml cell file")
-    view.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
-    view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
-    view.add_argument("--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K")
-    view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
-    return parser
+    run.add_argument(
+        "--coverage", default=None, metavar="FILE",
+        help="write which statements and branches ran: .json, or .lcov/.info (LCOV); a table is printed too",
+    )  # fmt: skip
 
 
 def _calib_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
@@ -327,6 +350,7 @@ def _run(args: argparse.Namespace) -> int:
 
     sources: dict[str, str] = {}
     backend = None
+    quit_debugger = False
     try:
         sources[args.file] = read_source(args.file)
         if (args.robot or args.dry_run or args.yes) and args.backend != "ur":
@@ -335,6 +359,7 @@ def _run(args: argparse.Namespace) -> int:
         backend = _backend(args.backend, args.file, args.cell, args.seed, **ur)
         loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
         kwargs = {"max_steps": args.max_steps} if args.max_steps else {}
+        coverage, listeners = _listeners(args, loaded)
         with (
             _open_store(args, loaded.program) as store,
             _progress(args) as (out, tick),
@@ -344,10 +369,11 @@ def _run(args: argparse.Namespace) -> int:
             try:
                 report = run(
                     loaded, args.executions, stop_on_error=args.stop_on_error, store=store, warn=_warn,
-                    out=out, on_execution=tick, tracer=tracer, keep=_keep(args), **kwargs,
+                    out=out, on_execution=tick, tracer=tracer, keep=_keep(args), listeners=listeners, **kwargs,
                 )  # fmt: skip
             except Interrupted as interrupted:  # Ctrl-C: what finished is still summarised, written and plotted
                 report = interrupted.report
+                quit_debugger = args.command == "debug"
             where = _store_line(store, before) if store is not None else _no_store_line(args, loaded.program)
         # The JSON form samples the true curves and copies S: made once, for all that need it.
         data = report.to_json() if (args.report or args.plot or args.json) else None
@@ -355,6 +381,10 @@ def _run(args: argparse.Namespace) -> int:
             _write_report(data, args.report)
         if args.plot:
             plotted = _plot(data, args.plot)
+        if coverage is not None:
+            from rplang.coverage import write
+
+            write(coverage, args.coverage)
     except RpError as error:
         _note_cell(error, args.file, backend, args.cell)
         _report(error, sources)
@@ -367,6 +397,12 @@ def _run(args: argparse.Namespace) -> int:
     elif not args.quiet:
         plots = [f"  plots: {len(plotted)} PNGs in {args.plot}"] if args.plot else []
         _print_summary(args, report, backend, [where, *plots])
+    if coverage is not None:
+        for line in ["coverage of the program's statements and branches:", *coverage.table()]:
+            print(line, file=sys.stderr if args.json else sys.stdout)
+    if report.interrupted and quit_debugger:
+        print(f"rp: quit the debugger after {report.count} finished executions", file=sys.stderr)
+        return EX_OK
     if report.interrupted:
         print(f"rp: interrupted after {report.count} finished executions", file=sys.stderr)
         return EX_INTERRUPTED
@@ -377,6 +413,34 @@ def _run(args: argparse.Namespace) -> int:
             _report(first.failure, sources)
         return EX_SOFTWARE
     return EX_OK
+
+
+def _listeners(args: argparse.Namespace, loaded: Loaded) -> tuple[Coverage | None, list[Listener]]:
+    """--coverage's listener, and rp debug's debugger on the terminal."""
+    listeners: list[Listener] = []
+    coverage = None
+    if args.coverage:
+        from rplang.coverage import Coverage
+
+        coverage = Coverage()
+        listeners.append(coverage)
+    if args.command == "debug":
+        from rplang.debug.engine import Debugger
+        from rplang.debug.terminal import Terminal
+
+        terminal = Terminal(sys.stdin, sys.stdout, echo=not sys.stdin.isatty())
+        listeners.append(Debugger(terminal, loaded.builtins))
+    return coverage, listeners
+
+
+def _debug(args: argparse.Namespace) -> int:
+    if args.dap:
+        from rplang.debug.dap import serve
+
+        return serve()
+    if args.file is None:
+        raise UsageError("rp debug needs the program FILE (or --dap, for an editor)")
+    return _run(args)
 
 
 def _print_summary(args: argparse.Namespace, report: Report, backend: Backend, tail: list[str]) -> None:
@@ -404,7 +468,14 @@ def _progress(args: argparse.Namespace) -> Iterator[tuple[Callable[[str], None],
     With --json, standard output is the report's, so PRINT goes to standard error.
     """
     out = _out(args)
-    if args.quiet or args.json or args.trace or args.executions < 2 or not sys.stdout.isatty():
+    if (
+        args.quiet
+        or args.json
+        or args.trace
+        or args.command == "debug"
+        or args.executions < 2
+        or not sys.stdout.isatty()
+    ):
         yield out, lambda record: None
         return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -527,6 +598,8 @@ def _main(argv: Sequence[str] | None) -> int:
             return _check(args)
         if args.command == "run":
             return _run(args)
+        if args.command == "debug":
+            return _debug(args)
         if args.command == "calib":
             return _calib(args)
         if args.command == "plot":

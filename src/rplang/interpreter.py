@@ -38,6 +38,7 @@ from rplang.calibrations import Calibrations, CalibrationUseError
 from rplang.checker import Program
 from rplang.errors import CallSite, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, AngleError, Pose
+from rplang.hooks import Step
 from rplang.values import MappingValue, Value, numbers_equal, show, type_name
 
 DEFAULT_MAX_STEPS = 1_000_000
@@ -67,7 +68,8 @@ class Interpreter:
     """Evaluates one execution of a checked :class:`Program` at a time, on a backend.
 
     ``calibrations`` serves the mapping built-ins; ``on_statement`` (if given)
-    sees every statement just before it runs (the tracer's hook). The run of N
+    sees every statement just before it runs, as a :class:`~rplang.hooks.Step`
+    (the one hook the tracer, the debugger and coverage share). The run of N
     executions, the report, the store and the trace belong to
     :mod:`rplang.session`.
     """
@@ -81,7 +83,7 @@ class Interpreter:
         calibrations: Calibrations | None = None,
         out: Callable[[str], None] = print,
         max_steps: int = DEFAULT_MAX_STEPS,
-        on_statement: Callable[[ast.Stmt], None] | None = None,
+        on_statement: Callable[[Step], None] | None = None,
     ) -> None:
         self.program = program
         self.backend = backend
@@ -216,7 +218,7 @@ class Interpreter:
             if self.steps > self.max_steps:
                 self._out_of_steps(stmt)
             if self.on_statement is not None:
-                self.on_statement(stmt)
+                self.on_statement(Step(self, stmt, env))
             self._exec[type(stmt)](stmt, env)
 
     def _out_of_steps(self, stmt: ast.Stmt) -> None:

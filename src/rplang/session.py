@@ -14,16 +14,16 @@ signals, resetting the cell) end the run.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from rplang import ast
 from rplang.backends.base import Backend, Describes, Description, GroundTruth
 from rplang.builtins import Builtin
 from rplang.calibrations import Calibrations, new_calibration, task_axes
 from rplang.checker import Program
 from rplang.engine.spec import spec_to_json
 from rplang.errors import RpRuntimeError
+from rplang.hooks import Listener, Step, statement_hook
 from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter, NestedTooDeeply, call_out
 from rplang.report import ExecutionRecord, Report, tuple_json
 
@@ -57,6 +57,9 @@ class Session:
     decision. ``on_execution`` is called after each execution has been
     committed. ``keep`` bounds the execution records the report holds.
     ``calibration`` makes a mapping's Calibration (a study's fixed one).
+    ``listeners`` (:class:`~rplang.hooks.Listener`: the debugger, coverage)
+    see the executions' starts, every statement and, if they ask, the
+    engine's decisions, through the interpreter's one statement hook.
     """
 
     def __init__(
@@ -74,6 +77,7 @@ class Session:
         tracer: Tracer | None = None,
         keep: int | None = None,
         calibration: Callable[[MappingSpec, Pose], Calibration] | None = None,
+        listeners: Sequence[Listener] = (),
     ) -> None:
         if tracer is not None:
             from rplang.trace import TracingBackend
@@ -88,14 +92,14 @@ class Session:
             run = store.begin_run(program.file, described.cell, described.seed, backend.name)
             self.first = store.last_execution() + 1
         persist: CalibrationStore | None = store
-        trace = tracer.emit if tracer is not None else None
+        self.listeners = [*([_TracerListener(tracer, backend)] if tracer is not None else []), *listeners]
         self.calibrations = Calibrations(
-            backend, store=persist, run=run, warn=warn, trace=trace, calibration=calibration or new_calibration
-        )
-        on_statement = self._trace_statement if tracer is not None else None
+            backend, store=persist, run=run, warn=warn, trace=_decisions(self.listeners),
+            calibration=calibration or new_calibration,
+        )  # fmt: skip
         self.interpreter = Interpreter(
             program, backend, builtins, calibrations=self.calibrations, out=out, max_steps=max_steps,
-            on_statement=on_statement,
+            on_statement=statement_hook(self.listeners),
         )  # fmt: skip
         self.report = Report(
             program.file, program.entry.name, backend.name, seed=described.seed, cell=described.cell,
@@ -105,6 +109,8 @@ class Session:
     def run(self, executions: int = 1) -> Report:
         """Run the entry program ``executions`` times, numbered on from the store's last; the report."""
         try:
+            for listener in self.listeners:
+                listener.begin(self.program)
             self.interpreter.start()
             for number in range(self.first, self.first + executions):
                 record = self._execution(number)
@@ -126,8 +132,8 @@ class Session:
 
     def _execution(self, number: int) -> ExecutionRecord:
         interpreter, calibrations = self.interpreter, self.calibrations
-        if self.tracer is not None:
-            self.tracer.start(number)
+        for listener in self.listeners:
+            listener.start_execution(number)
         call_out(None, self.backend.reset, number)
         calibrations.start_execution(number)
         start = self.backend.time()
@@ -152,10 +158,6 @@ class Session:
         calibrations.commit(number, message)
         return record
 
-    def _trace_statement(self, stmt: ast.Stmt) -> None:
-        assert self.tracer is not None
-        self.tracer.statement(stmt.span.file, stmt.span.line, self.backend.pose())
-
     def _details(self) -> dict[str, dict[str, Any]]:
         """Per mapping, for plots: its spec, s_ref, S and the true curve where the backend knows it."""
         return {name: self._calibration_json(cal) for name, cal in self.calibrations.calibrations.items()}
@@ -173,3 +175,35 @@ class Session:
             "tuples": [tuple_json(t) for t in cal.data],
             "true_curve": [list(p) for p in curve] if curve else None,
         }
+
+
+class _TracerListener(Listener):
+    """The tracer as a listener: each execution's start, each statement with the pose, the engine's decisions."""
+
+    decisions = True
+
+    def __init__(self, tracer: Tracer, backend: Backend) -> None:
+        self.tracer, self.backend = tracer, backend
+
+    def start_execution(self, number: int) -> None:
+        self.tracer.start(number)
+
+    def statement(self, step: Step) -> None:
+        span = step.stmt.span
+        self.tracer.statement(span.file, span.line, self.backend.pose())
+
+    def decision(self, event: dict[str, Any]) -> None:
+        self.tracer.emit(event)
+
+
+def _decisions(listeners: Sequence[Listener]) -> Callable[[dict[str, Any]], None] | None:
+    """The engine's trace callback: each listener that asks gets its own copy of every decision."""
+    wanting = [listener.decision for listener in listeners if listener.decisions]
+    if not wanting:
+        return None
+
+    def fan_out(event: dict[str, Any]) -> None:
+        for decision in wanting:
+            decision(dict(event))
+
+    return fan_out

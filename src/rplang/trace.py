@@ -58,7 +58,7 @@ class Tracer:
         if self.jsonl is not None:
             self.jsonl.write(json.dumps(event, allow_nan=False, default=_plain) + "\n")
         if self.text is not None:
-            self.text.write(_format(event) + "\n")
+            self.text.write(format_event(event) + "\n")
 
     def statement(self, file: str, line: int, pose: Pose) -> None:
         text = self.source_line(file, line)
@@ -184,6 +184,7 @@ _EVENTS: dict[str, Callable[[Event], str]] = {
 }
 
 
-def _format(event: Event) -> str:
+def format_event(event: Event) -> str:
+    """One event as the text trace shows it."""
     show = _EVENTS.get(event["event"])
     return show(event) if show is not None else f"    {event['event']}: {event}"
