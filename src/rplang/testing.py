@@ -20,6 +20,11 @@ Pass ``errors="keep"`` to inspect ``report.failed`` instead.
 
 Relative program paths are taken from the test file's folder; each run uses
 no calibration store unless one is given (tests stay independent).
+
+``pytest --rp-cov`` reports which statements and branches of the programs
+the tests' runs executed (:mod:`rplang.coverage`), as a table after the
+tests; ``--rp-cov-report FILE`` also writes it as JSON (``.json``) or LCOV
+(``.lcov``/``.info``).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from rplang.backends.base import ActionValue, Backend, BackendError, DelegatingB
 
 if TYPE_CHECKING:
     from rplang.api import Loaded
+    from rplang.coverage import Coverage
     from rplang.errors import RpError
     from rplang.report import Report
     from rplang.store import Store
@@ -92,8 +98,9 @@ class ScriptedBackend(DelegatingBackend):
 class RpTester:
     """What the ``rp`` fixture gives a test."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, coverage: Coverage | None = None) -> None:
         self.folder = folder
+        self.coverage = coverage  # --rp-cov: every run's statements and branches are counted in it
 
     def path(self, program: str | Path) -> Path:
         """``program`` relative to the test file's folder; shown relative to the working directory, as rp does."""
@@ -162,7 +169,8 @@ class RpTester:
         else:
             loaded = self.load(program, seed=seed, cell=cell, backend=backend, sensors=sensors, actions=actions)
         sink = output.append if output is not None else (lambda _line: None)
-        report = _guard(lambda: run(loaded, executions, out=sink, store=store), loaded)
+        listeners = [self.coverage] if self.coverage is not None else []
+        report = _guard(lambda: run(loaded, executions, out=sink, store=store, listeners=listeners), loaded)
         failure = report.failed[0].failure if report.failed else None
         if errors == "fail" and failure is not None:
             head = f"execution {report.failed[0].number} of {report.count} failed:"
@@ -190,4 +198,44 @@ def _describe(error: RpError, loaded: Loaded | None) -> str:
 @pytest.fixture
 def rp(request: pytest.FixtureRequest) -> RpTester:
     """Run and check rp programs on the simulator; paths relative to the test file's folder."""
-    return RpTester(Path(str(request.path)).parent)
+    return RpTester(Path(str(request.path)).parent, request.config.stash.get(_COVERAGE, None))
+
+
+_COVERAGE = pytest.StashKey["Coverage"]()
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    group = parser.getgroup("rplang", "rp robot programs")
+    group.addoption(
+        "--rp-cov", action="store_true", help="report the statements and branches of .rp programs the tests ran"
+    )
+    group.addoption(
+        "--rp-cov-report", default=None, metavar="FILE", help="also write that coverage: .json, or .lcov/.info (LCOV)"
+    )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if config.getoption("rp_cov", False) or config.getoption("rp_cov_report", None):
+        from rplang.coverage import Coverage
+
+        config.stash[_COVERAGE] = Coverage()
+
+
+def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
+    coverage = config.stash.get(_COVERAGE, None)
+    if coverage is None:
+        return
+    from rplang.coverage import write
+    from rplang.errors import RpError
+
+    terminalreporter.section("rp coverage: statements and branches of the programs the tests ran")
+    for line in coverage.table():
+        terminalreporter.write_line(line)
+    path = config.getoption("rp_cov_report", None)
+    if path:
+        try:
+            write(coverage, path)
+        except RpError as error:
+            terminalreporter.write_line(f"rp: {error.message}")
+        else:
+            terminalreporter.write_line(f"coverage written to {path}")
