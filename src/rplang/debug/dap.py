@@ -133,8 +133,8 @@ class Adapter:
             "type": "response", "request_seq": request.get("seq", 0), "success": error is None,
             "command": request.get("command", ""),
         }  # fmt: skip
-        if error is not None:
-            response["message"] = error
+        if error is not None:  # the schema wants a body; the message says it all
+            response["message"], body = error, {}
         if body is not None:
             response["body"] = body
         self._send(response)
@@ -147,9 +147,11 @@ class Adapter:
         threading.Thread(target=self._reader, name="dap-reader", daemon=True).start()
         while self.launch is None or not self.configured:
             message = self.inbox.get()
-            if message is None or self._quit:
+            if message is None:
                 return 0
             self.handle(message)
+            if self._quit:  # disconnected before the run
+                return 0
         code = self._run()
         self.event("exited", {"exitCode": code})
         self.event("terminated")
