@@ -175,7 +175,8 @@ def table(files: Sequence[FileCoverage]) -> list[str]:
         miss, br_miss = len([c for c in f.statements.values() if not c]), len(f.missing_branches)
         total = stmts + branches
         cover = f"{100 * (total - miss - br_miss) / total:.0f}%" if total else "-"
-        missing = [*_ranges(f.missing_lines), *(f"{ln}:{what}" for ln, _, what in f.missing_branches)]
+        lines = sorted({line for line, _ in f.statements})
+        missing = [*_ranges(f.missing_lines, lines), *(f"{ln}:{what}" for ln, _, what in f.missing_branches)]
         rows.append((f.file, str(stmts), str(miss), str(branches), str(br_miss), cover, ", ".join(missing)))
     widths = [max(len(row[i]) for row in rows) for i in range(6)]
     lines = []
@@ -185,11 +186,15 @@ def table(files: Sequence[FileCoverage]) -> list[str]:
     return lines
 
 
-def _ranges(lines: Iterable[int]) -> list[str]:
-    """1, 2, 3, 7 -> "1-3", "7"."""
+def _ranges(missing: Iterable[int], lines: Sequence[int]) -> list[str]:
+    """Missing lines as ranges of the statement lines ``lines``: 1, 2, 3, 7 of 1, 2, 3, 5, 7 -> "1-3", "7".
+
+    A range runs on over lines without statements (a closing brace): 60 … 68, 70 of a loop is "60-70".
+    """
+    index = {line: i for i, line in enumerate(lines)}
     out: list[list[int]] = []
-    for line in lines:
-        if out and line == out[-1][1] + 1:
+    for line in missing:
+        if out and index[line] == index[out[-1][1]] + 1:
             out[-1][1] = line
         else:
             out.append([line, line])
