@@ -229,6 +229,10 @@ def test_a_program_that_does_not_check_fails_the_launch_with_its_message(client:
     assert f"{bad}:2:7: error: undefined procedure or function 'Sensor9'" in launched["message"]
     missing = client.request("launch")
     assert not missing["success"] and "launch needs 'program'" in missing["message"]
+    wrong = client.request("launch", program=str(PICKUP), executions="many")
+    assert not wrong["success"] and wrong["message"] == "launch: 'executions' must be a whole number, got \"many\""
+    none = client.request("launch", program=str(PICKUP), executions=0)
+    assert not none["success"] and none["message"] == "launch: 'executions' must be at least 1, got 0"
     assert not client.request("stepBack", threadId=1)["success"]  # not supported: said so, not a crash
     client.request("disconnect")
     assert client.close()[0] == 0

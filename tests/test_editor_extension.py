@@ -46,6 +46,23 @@ def test_the_extension_declares_the_language_the_grammar_and_the_server() -> Non
     assert "vscode-languageclient/node" in (VSCODE / "extension.js").read_text(encoding="utf-8")
 
 
+def test_the_debugger_contribution_matches_the_adapter() -> None:
+    from rplang.debug.dap import LAUNCH_ARGUMENTS
+
+    package = json.loads((VSCODE / "package.json").read_text(encoding="utf-8"))
+    (debugger,) = package["contributes"]["debuggers"]
+    assert debugger["type"] == "rp" and package["contributes"]["breakpoints"] == [{"language": "rp"}]
+    launch = debugger["configurationAttributes"]["launch"]
+    json_types = {str: "string", int: "integer", bool: "boolean"}
+    assert {name: p["type"] for name, p in launch["properties"].items()} == {
+        name: json_types[kind] for name, kind in LAUNCH_ARGUMENTS.items()
+    }
+    assert launch["required"] == ["program"]
+    default = package["contributes"]["configuration"]["properties"]["rplang.debugger.command"]["default"]
+    assert default == ["rp", "debug", "--dap"]
+    assert 'registerDebugAdapterDescriptorFactory("rp"' in (VSCODE / "extension.js").read_text(encoding="utf-8")
+
+
 def test_vscode_tmgrammar_test_on_the_snapshot_files() -> None:
     tools = VSCODE / "node_modules" / ".bin"
     if shutil.which("node") is None or not (tools / "vscode-tmgrammar-test").exists():

@@ -1,6 +1,8 @@
 // The VS Code client: starts `rp lsp` (the command in the setting rplang.server.command)
 // and hands it every .rp document. Everything else (diagnostics, hover, completion,
 // navigation, rename, colours, formatting) is the server's.
+// Debugging (launch configurations of type "rp") runs `rp debug --dap` (the setting
+// rplang.debugger.command), which speaks the Debug Adapter Protocol on stdio.
 "use strict";
 
 const vscode = require("vscode");
@@ -9,6 +11,16 @@ const { LanguageClient } = require("vscode-languageclient/node");
 let client;
 
 function activate(context) {
+  context.subscriptions.push(
+    vscode.debug.registerDebugAdapterDescriptorFactory("rp", {
+      createDebugAdapterDescriptor() {
+        const [command, ...args] = vscode.workspace
+          .getConfiguration("rplang")
+          .get("debugger.command", ["rp", "debug", "--dap"]);
+        return new vscode.DebugAdapterExecutable(command, args);
+      },
+    }),
+  );
   const [command, ...args] = vscode.workspace.getConfiguration("rplang").get("server.command", ["rp", "lsp"]);
   const server = { command, args };
   client = new LanguageClient(

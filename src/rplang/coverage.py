@@ -175,8 +175,8 @@ def table(files: Sequence[FileCoverage]) -> list[str]:
         miss, br_miss = len([c for c in f.statements.values() if not c]), len(f.missing_branches)
         total = stmts + branches
         cover = f"{100 * (total - miss - br_miss) / total:.0f}%" if total else "-"
-        lines = sorted({line for line, _ in f.statements})
-        missing = [*_ranges(f.missing_lines, lines), *(f"{ln}:{what}" for ln, _, what in f.missing_branches)]
+        statement_lines = sorted({line for line, _ in f.statements})
+        missing = [*_ranges(f.missing_lines, statement_lines), *(f"{ln}:{w}" for ln, _, w in f.missing_branches)]
         rows.append((f.file, str(stmts), str(miss), str(branches), str(br_miss), cover, ", ".join(missing)))
     widths = [max(len(row[i]) for row in rows) for i in range(6)]
     lines = []

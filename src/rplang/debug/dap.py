@@ -48,6 +48,13 @@ if TYPE_CHECKING:
 Message = dict[str, Any]
 THREAD = 1  # an rp program runs one thread
 
+#: The launch request's arguments and their JSON types (editors/vscode/package.json declares the same).
+LAUNCH_ARGUMENTS: dict[str, type] = {
+    "program": str, "executions": int, "seed": int, "cell": str, "backend": str, "entry": str, "store": str,
+    "noStore": bool, "maxSteps": int, "stopOnEntry": bool,
+}  # fmt: skip
+_KINDS = {str: "a string", int: "a whole number", bool: "true or false"}
+
 
 class ProtocolError(Exception):
     """A frame that is not a Content-Length header and a JSON object."""
@@ -223,6 +230,7 @@ class Adapter:
         program = args.get("program")
         if not isinstance(program, str) or not program:
             raise DebugError("launch needs 'program': the .rp file to debug")
+        _check_launch(args)
         from rplang import backends
         from rplang.api import load_source, read_source
 
@@ -482,6 +490,19 @@ class Adapter:
 
 
 _QUIT = object()
+
+
+def _check_launch(args: dict[str, Any]) -> None:
+    """Each known launch argument of its type (whole numbers of at least 1, a seed of at least 0)."""
+    for name, kind in LAUNCH_ARGUMENTS.items():
+        value = args.get(name)
+        if value is None:
+            continue
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+            raise DebugError(f"launch: '{name}' must be {_KINDS[kind]}, got {json.dumps(value)}")
+        least = 0 if name == "seed" else 1
+        if isinstance(value, int) and value < least:
+            raise DebugError(f"launch: '{name}' must be at least {least}, got {value}")
 
 
 def serve(inp: IO[bytes] | None = None, out: IO[bytes] | None = None) -> int:
