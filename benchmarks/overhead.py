@@ -4,7 +4,10 @@ Both run on the same engine binding and simulator, with the same seeds, so
 they take the same decisions — checked here: every execution's hits,
 corrections and tuples must agree before any time is printed. Printed: the
 median time per execution of each, over interleaved rounds, and the ratio
-interpreter / Python (target ≤ 1.3).
+interpreter / Python (target ≤ 1.3). Then the cost of the statement hook
+(rplang.hooks) when a listener is attached: the same runs with coverage
+counting every statement, beside the runs with nothing attached (which pay
+one ``is not None`` test per statement).
 
 Usage: ``python benchmarks/overhead.py [--quick]``. Nothing is asserted about time.
 """
@@ -15,6 +18,7 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,7 +29,9 @@ from rplang.backends.base import Backend, BackendError  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.builtins import BuiltinError  # noqa: E402
 from rplang.calibrations import Calibrations, CalibrationUseError  # noqa: E402
+from rplang.coverage import Coverage  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
+from rplang.hooks import Listener  # noqa: E402
 from rplang.interpreter import Interpreter  # noqa: E402
 from rplang.values import MappingValue  # noqa: E402
 
@@ -91,9 +97,9 @@ def by_hand(seed: int, executions: int) -> list[tuple[object, ...]]:
     return decisions
 
 
-def interpreted(seed: int, executions: int) -> list[tuple[object, ...]]:
+def interpreted(seed: int, executions: int, listeners: Sequence[Listener] = ()) -> list[tuple[object, ...]]:
     loaded = load(PROGRAM, backend=SimBackend(seed=seed))
-    report = run(loaded, executions, out=lambda _: None)
+    report = run(loaded, executions, out=lambda _: None, listeners=listeners)
     return [tuple((m.hit, m.corrections, m.tuples_added) for m in e.mappings.values()) for e in report.executions]
 
 
@@ -105,9 +111,13 @@ def main() -> None:
     same = interpreted(1, n) == by_hand(1, n)
     print(f"Interpreter overhead: programs/pickup_rod.rp, {n:,} executions per round, {rounds} interleaved rounds")
     print(f"  same decisions in every execution: {'yes' if same else 'NO — the comparison is void'}")
-    times: dict[str, list[float]] = {"interpreter": [], "python": []}
+    times: dict[str, list[float]] = {"interpreter": [], "python": [], "+ coverage": []}
+    tasks: tuple[tuple[str, Callable[[int, int], object]], ...] = (
+        ("interpreter", interpreted), ("python", by_hand),
+        ("+ coverage", lambda seed, count: interpreted(seed, count, [Coverage()])),
+    )  # fmt: skip
     for r in range(rounds):
-        for name, task in (("interpreter", interpreted), ("python", by_hand)):
+        for name, task in tasks:
             t0 = time.perf_counter()
             task(r + 2, n)
             times[name].append((time.perf_counter() - t0) / n)
@@ -115,6 +125,9 @@ def main() -> None:
     for name, value in med.items():
         print(f"  {name:<12} {value * 1e6:8.0f} µs per execution")
     print(f"  ratio interpreter / python: {med['interpreter'] / med['python']:.2f}   (target <= 1.3)")
+    print(
+        f"  ratio with a listener attached (coverage) / nothing attached: {med['+ coverage'] / med['interpreter']:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -231,6 +231,13 @@ class Adapter:
         if not isinstance(program, str) or not program:
             raise DebugError("launch needs 'program': the .rp file to debug")
         _check_launch(args)
+        if args.get("seed") is not None:
+            from rplang.backends.base import valid_seed
+
+            try:
+                valid_seed(args["seed"])
+            except ValueError as error:
+                raise DebugError(f"launch: 'seed': {error}") from None
         from rplang import backends
         from rplang.api import load_source, read_source
 
