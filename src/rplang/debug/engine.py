@@ -115,6 +115,7 @@ class Debugger(Listener):
         self._mode = "step" if stop_on_entry else "continue"
         self._mode_depth = 0
         self._reason = "entry"
+        self._detail = ""  # which breakpoint stopped the run (and why, if its condition failed)
         self._target: int | None = None  # run N: the execution to stop at the start of
         self._last: tuple[int, int] = (0, 0)  # (depth, line) of the statement seen last
         self._scopes: list[dict[str, Value]] = []  # each frame's scope, outermost first
@@ -183,8 +184,7 @@ class Debugger(Listener):
         return value is True
 
     def _stop(self, step: Step, reason: str) -> None:
-        detail = getattr(self, "_detail", "") if reason == "breakpoint" else ""
-        self._detail = ""
+        detail, self._detail = (self._detail if reason == "breakpoint" else ""), ""
         self.step = step
         self.stop_count += 1
         self._mode = "continue"
