@@ -226,3 +226,23 @@ def test_listeners_see_executions_and_every_statement() -> None:
     assert first.lines == second.lines
     assert first.lines == [2, 3, 4, 10, 11, 4, 10, 11, 4, 10, 11, 6] * 2  # each statement as it runs, in order
     assert report.count == 2
+
+
+def test_a_condition_that_cannot_be_evaluated_stops_and_says_why() -> None:
+    details: list[str] = []
+
+    class Note(Script):
+        def stopped(self, debugger: Debugger, reason: str, detail: str) -> None:
+            details.append(detail)
+            debugger.breakpoints.clear()
+            debugger.resume("continue")
+
+    debugger = Debugger(Note(), {}, stop_on_entry=False)
+    loaded = load_source(SOURCE, "prog.rp", backend=SimBackend(seed=0))
+    debugger.builtins = loaded.builtins
+    debugger.begin(loaded.program)
+    debugger.add_breakpoint("10", "x + TRUE > 1")
+    run(loaded, 1, out=lambda _: None, listeners=[debugger])
+    assert details == [
+        "breakpoint 1 at line 10 if x + TRUE > 1: its condition failed: cannot apply '+' to a number and a bool"
+    ]

@@ -111,7 +111,6 @@ class Debugger(Listener):
         self.step: Step | None = None  # where the run is stopped (or last was)
         self.decisions_seen: dict[str, dict[str, Any]] = {}  # mapping -> its last engine decision
         self.pause_requested = False
-        self.stop_count = 0  # how many times the run has stopped (a DAP front end invalidates ids by it)
         self._mode = "step" if stop_on_entry else "continue"
         self._mode_depth = 0
         self._reason = "entry"
@@ -131,6 +130,7 @@ class Debugger(Listener):
 
     def start_execution(self, number: int) -> None:
         self.execution = number
+        self._last = (0, 0)  # the first statement is an arrival, even on the line the last execution ended on
 
     def decision(self, event: dict[str, Any]) -> None:
         self.decisions_seen[event["mapping"]] = event
@@ -167,9 +167,11 @@ class Debugger(Listener):
             return "step"
         if arrived:
             for bp in self.breakpoints.values():
-                if bp.line == line and self._condition_holds(bp, step):
+                if bp.line != line:
+                    continue
+                self._detail = str(bp)
+                if self._condition_holds(bp, step):  # (a condition that fails says so in _detail)
                     bp.hits += 1
-                    self._detail = str(bp)
                     return "breakpoint"
         return None
 
@@ -186,7 +188,6 @@ class Debugger(Listener):
     def _stop(self, step: Step, reason: str) -> None:
         detail, self._detail = (self._detail if reason == "breakpoint" else ""), ""
         self.step = step
-        self.stop_count += 1
         self._mode = "continue"
         self._reason = ""
         self.frontend.stopped(self, reason, detail)
