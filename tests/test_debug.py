@@ -116,9 +116,11 @@ def test_a_failure_in_a_procedure_shows_its_call_chain(tmp_path: Path) -> None:
     assert "Traceback" not in result.stderr
 
 
-def test_rp_debug_needs_a_file(capsys: pytest.CaptureFixture[str]) -> None:
+def test_rp_debug_needs_a_file_and_keeps_standard_output(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["debug"]) == 64
     assert "rp debug needs the program FILE (or --dap, for an editor)" in capsys.readouterr().err
+    assert main(["debug", str(PICKUP), "--json"]) == 64
+    assert "--json is for rp run (or use --report)" in capsys.readouterr().err
 
 
 # ---- the engine, without a front end's text

@@ -440,6 +440,8 @@ def _debug(args: argparse.Namespace) -> int:
         return serve()
     if args.file is None:
         raise UsageError("rp debug needs the program FILE (or --dap, for an editor)")
+    if args.json:
+        raise UsageError("rp debug holds its session on standard output: --json is for rp run (or use --report)")
     return _run(args)
 
 
