@@ -90,3 +90,20 @@ def test_a_runtime_error_fails_the_test_with_the_line(pytester: pytest.Pytester)
     result.assert_outcomes(failed=1)
     assert "far.rp:2:3: error: PTP motion refused" in result.stdout.str()
     assert "^^^^" in result.stdout.str()
+
+
+def test_a_runtime_error_in_a_procedure_fails_the_test_with_its_call_chain(pytester: pytest.Pytester) -> None:
+    pytester.makefile(
+        ".rp", far="PROGRAM far() {\n  reach(5000);\n}\n\nPROCEDURE reach(d) {\n  MOVE HERE + {x: d};\n}\n"
+    )
+    pytester.makepyfile(
+        """
+        def test_far(rp):
+            rp.run("far.rp")
+        """
+    )
+    result = pytester.runpytest_subprocess()
+    result.assert_outcomes(failed=1)
+    text = result.stdout.str()
+    assert "far.rp:6:3: error: PTP motion refused" in text
+    assert "called from far.rp:2:3 in far" in text
