@@ -15,7 +15,10 @@ Branches are derived from the statement counts, so nothing else is hooked:
   its THEN block started);
 * ``DO``/``WHILE``/``FOR``: the body entered at least once;
 * a ``PROCEDURE``/``FUNCTION``/``PROGRAM``: entered (its first statement ran) —
-  a search procedure the tests never exercise shows up here.
+  a search procedure the tests never exercise shows up here;
+* ``TRY … ON ERROR``: the handler entered.
+
+A routine IMPORTed from another file counts in that file's row.
 
 An empty block has nothing to count and is left out. The report is a terminal
 table (:meth:`Coverage.table`), JSON (schema ``rplang.coverage/1``) or LCOV
@@ -125,8 +128,8 @@ class Coverage(Listener):
         if program is None:
             return
         self._program, self._counts = None, {}
-        covered = fold(program, counts)
-        self.files.setdefault(covered.file, FileCoverage(covered.file)).add(covered)
+        for covered in fold(program, counts):
+            self.files.setdefault(covered.file, FileCoverage(covered.file)).add(covered)
 
     def table(self) -> list[str]:
         return table(self.results())
@@ -135,21 +138,25 @@ class Coverage(Listener):
         return {"schema": SCHEMA, "files": [f.to_json() for f in self.results()]}
 
 
-def fold(program: Program, counts: dict[int, int]) -> FileCoverage:
-    """One run's counts (by statement identity) as a file's coverage, by position."""
-    result = FileCoverage(program.file)
+def fold(program: Program, counts: dict[int, int]) -> list[FileCoverage]:
+    """One run's counts (by statement identity) as coverage by position, per file (IMPORTed ones too)."""
+    files: dict[str, FileCoverage] = {}
 
     def ran(stmt: ast.Stmt) -> int:
         return counts.get(id(stmt), 0)
 
+    def of(node: Any) -> FileCoverage:
+        file = node.span.file
+        return files.setdefault(file, FileCoverage(file))
+
     def branch(node: Any, label: str, count: int) -> None:
-        result.branches[(node.span.line, node.span.column, label)] = count
+        of(node).branches[(node.span.line, node.span.column, label)] = count
 
     for routine in program.routines.values():
         if routine.body:
             branch(routine, f"{routine.kind} {routine.name} entered", ran(routine.body[0]))
     for stmt in statements(program):
-        result.statements[(stmt.span.line, stmt.span.column)] = ran(stmt)
+        of(stmt).statements[(stmt.span.line, stmt.span.column)] = ran(stmt)
         if isinstance(stmt, ast.If):
             then = ran(stmt.then[0]) if stmt.then else None
             otherwise = ran(stmt.otherwise[0]) if stmt.otherwise else None
@@ -162,9 +169,11 @@ def fold(program: Program, counts: dict[int, int]) -> FileCoverage:
             if otherwise is not None:
                 branch(stmt, "IF ELSE" if stmt.otherwise else "IF not taken", otherwise)
         elif isinstance(stmt, ast.LOOPS) and stmt.body:
-            name = {ast.DoWhile: "DO", ast.While: "WHILE", ast.For: "FOR"}[type(stmt)]
+            name = {ast.DoWhile: "DO", ast.While: "WHILE", ast.For: "FOR", ast.ForIn: "FOR IN"}[type(stmt)]
             branch(stmt, f"{name} body entered", ran(stmt.body[0]))
-    return result
+        elif isinstance(stmt, ast.Try) and stmt.handler:
+            branch(stmt, "ON ERROR handler entered", ran(stmt.handler[0]))
+    return list(files.values())
 
 
 def table(files: Sequence[FileCoverage]) -> list[str]:

@@ -70,6 +70,7 @@ class Breakpoint:
     condition: ast.Expr | None = None
     condition_text: str = ""
     hits: int = 0
+    file: str | None = None  # None: the program's own file; else an IMPORTed routine's
 
     def __str__(self) -> str:
         condition = f" if {self.condition_text}" if self.condition is not None else ""
@@ -120,13 +121,16 @@ class Debugger(Listener):
         self._scopes: list[dict[str, Value]] = []  # each frame's scope, outermost first
         self._lines: set[int] = set()
         self._first_lines: dict[str, int] = {}
+        self._first_files: dict[str, str] = {}
         self._next_id = 1
 
     # ---- the listener
     def begin(self, program: Program) -> None:
         self.program = program
-        self._lines = {node.span.line for node in statements(program)}
+        own = program.file  # breakpoints are lines of the program's file (an IMPORTed routine by its name)
+        self._lines = {node.span.line for node in statements(program) if node.span.file == own}
         self._first_lines = {name: r.body[0].span.line for name, r in program.routines.items() if r.body}
+        self._first_files = {name: r.body[0].span.file for name, r in program.routines.items() if r.body}
 
     def start_execution(self, number: int) -> None:
         self.execution = number
@@ -166,14 +170,19 @@ class Debugger(Listener):
         ):
             return "step"
         if arrived:
+            file = step.stmt.span.file
             for bp in self.breakpoints.values():
-                if bp.line != line:
+                if bp.line != line or file != (bp.file or self._own_file):
                     continue
                 self._detail = str(bp)
                 if self._condition_holds(bp, step):  # (a condition that fails says so in _detail)
                     bp.hits += 1
                     return "breakpoint"
         return None
+
+    @property
+    def _own_file(self) -> str:
+        return self.program.file if self.program is not None else ""
 
     def _condition_holds(self, bp: Breakpoint, step: Step) -> bool:
         if bp.condition is None:
@@ -219,7 +228,8 @@ class Debugger(Listener):
         if number is None:
             number = self._next_id
         self._next_id = max(self._next_id, number + 1)
-        bp = Breakpoint(number, line, expr, condition or "")
+        file = self._first_files.get(where.strip())
+        bp = Breakpoint(number, line, expr, condition or "", file=file if file != self._own_file else None)
         self.breakpoints[bp.id] = bp
         return bp
 
