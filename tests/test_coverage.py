@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rplang.api import load_source, run
+from rplang.api import load, load_source, run
 from rplang.backends.sim import SimBackend
 from rplang.cli import main
 from rplang.coverage import Coverage, lcov
@@ -129,3 +129,21 @@ PROCEDURE searchPart() {
   WHILE (ForceZ() < 5 AND k < 10)
 }
 """
+
+
+def test_an_imported_routine_counts_in_its_own_file(tmp_path: Path) -> None:
+    (tmp_path / "lib.rp").write_text(
+        'PROCEDURE helper() {\n  PRINT "helped";\n}\n\nPROCEDURE spare() {\n  PRINT "never";\n}\n'
+    )
+    main = tmp_path / "main.rp"
+    main.write_text(
+        'IMPORT "lib.rp";\n\nPROGRAM main() {\n  TRY {\n    helper();\n  } ON ERROR {\n    PRINT "failed";\n  }\n}\n'
+    )
+    coverage = Coverage()
+    run(load(main, backend=SimBackend(seed=0)), 1, out=lambda _: None, listeners=[coverage])
+    files = {Path(f.file).name: f for f in coverage.results()}
+    assert set(files) == {"lib.rp", "main.rp"}
+    assert files["lib.rp"].missing_lines == [6]
+    assert files["lib.rp"].branches[(5, 1, "PROCEDURE spare entered")] == 0
+    assert files["main.rp"].missing_lines == [7]
+    assert files["main.rp"].branches[(4, 3, "ON ERROR handler entered")] == 0
