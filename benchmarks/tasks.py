@@ -20,7 +20,6 @@ Nothing is asserted; the figures go into docs/tasks.md.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import sys
 from pathlib import Path
@@ -29,15 +28,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from learning import Frozen, mean_sd, num, pct, true_table  # noqa: E402
+from learning import mean_sd, num, pct  # noqa: E402
 from rplang.api import load  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
-from rplang.backends.sim.cell import Cell, load_cell  # noqa: E402
-from rplang.engine.calibration import Calibration  # noqa: E402
-from rplang.engine.spec import MappingSpec  # noqa: E402
-from rplang.geometry import Pose  # noqa: E402
+from rplang.backends.sim.cell import load_cell  # noqa: E402
 from rplang.report import Report  # noqa: E402
 from rplang.session import Session  # noqa: E402
+from rplang.sweep.oracle import oracle  # noqa: E402
 
 #: The tasks: name -> program (its cell lies beside it).
 TASKS = {
@@ -52,18 +49,10 @@ def run_task(program: Path, config: str, seed: int, executions: int) -> Report:
     cell = load_cell(program.with_suffix(".cell.toml"))
     loaded = load(program, backend=SimBackend(cell))
     backend = SimBackend(cell, seed=seed, units=seed)
-    calibration = None
-    if config == "oracle":
-
-        def calibration(spec: MappingSpec, frame: Pose) -> Calibration:
-            return Frozen(dataclasses.replace(spec, initial_table=_truth(cell, seed, spec, frame)))
-
+    # the oracle: each mapping frozen on the true curve of this seed's sensors, sampled noise-free
+    calibration = oracle(SimBackend(cell, seed=seed, units=seed)) if config == "oracle" else None
     session = Session(loaded.program, backend, loaded.builtins, out=lambda _: None, calibration=calibration)
     return session.run(executions)
-
-
-def _truth(cell: Cell, seed: int, spec: MappingSpec, frame: Pose) -> tuple[tuple[float, float], ...]:
-    return true_table(cell, seed, spec, frame)
 
 
 def table(task: str, results: dict[str, list[Report]]) -> list[str]:
