@@ -4,8 +4,8 @@ Every command takes a TARGET: a program (its store is ``<program>.calib.sqlite``
 beside it) or a store file. Commands return lines to print and raise
 :class:`~rplang.errors.RpError` on a mistake; the CLI prints.
 
-* ``list`` — the active mappings: tuples, s_ref, the last execution, since when.
-* ``show MAPPING`` — its tuples, and its current estimate as a table.
+* ``list`` — the active mappings: tuples, s_ref, the last execution, since when, the last 20's hit rate.
+* ``show MAPPING`` — its last hit rate, its tuples, and its current estimate as a table.
 * ``export [-o FILE] [--format csv|json]`` — every active mapping's S (JSON also
   carries the specification and s_ref, so it can be imported into an empty store).
 * ``import FILE [--mapping NAME]`` — tuples from a JSON export or a CSV file
@@ -30,7 +30,7 @@ from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
 from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
 from rplang.paths import store_path_for
-from rplang.report import tuple_json
+from rplang.report import WINDOW, tuple_json
 from rplang.store import Store, StoredMapping
 
 EXPORT_SCHEMA = "rplang.calibration/1"
@@ -67,7 +67,7 @@ def list_lines(store: Store) -> list[str]:
     lines = [f"{store.path}: {len(mappings)} mapping{'s' if len(mappings) != 1 else ''}, "
              f"last execution {store.last_execution()}"]  # fmt: skip
     head = f"  {'mapping':<12} {'case':>4} {'tuples':>7} {'s_ref':>9}"
-    lines.append(f"{head} {'newest from execution':>22} {'calibration begun':>18}")
+    lines.append(f"{head} {'newest from execution':>22} {'calibration begun':>18} {f'last {WINDOW} hit':>12}")
     now = time.time()
     for m in mappings:
         case = 2 if m.spec.modifies else 1
@@ -75,11 +75,24 @@ def list_lines(store: Store) -> list[str]:
         tuples: Sequence[DataTuple | NdTuple] = m.nd_tuples if m.spec.is_nd else m.tuples
         last = str(max(t.execution for t in tuples)) if tuples else "-"
         begun = f"{age(now - m.created)} ago"  # when this mapping's calibration started (a reset starts anew)
-        lines.append(f"  {m.name:<12} {case:>4} {len(tuples):>7} {s_ref:>9} {last:>22} {begun:>18}")
+        hits = store.last_hits(m.id, WINDOW)
+        rate = f"{100 * hits.rate:.0f}%" if hits.rate is not None else "-"
+        lines.append(f"  {m.name:<12} {case:>4} {len(tuples):>7} {s_ref:>9} {last:>22} {begun:>18} {rate:>12}")
     archived = store.archived_count()
     if archived:
         lines.append(f"  ({archived} archived mapping{'s' if archived != 1 else ''} kept in the file)")
     return lines
+
+
+def last_hit_rate(store: Store, mapping: StoredMapping) -> str:
+    """The hit rate over the mapping's last 20 judged executions, as its runs recorded it (rp calib, the editor)."""
+    hits = store.last_hits(mapping.id, WINDOW)
+    if hits.rate is None:
+        return "last hit rate: none recorded yet"
+    return (
+        f"last hit rate: {100 * hits.rate:.0f}% ({hits.hits} of the last {hits.executions} executions that used it, "
+        f"the newest execution {hits.newest})"
+    )
 
 
 def age(seconds: float) -> str:
@@ -113,18 +126,29 @@ def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:
     what = f"{spec.kind} {spec.axis} of {spec.position}" + (" (FRAME WORLD)" if spec.frame == "world" else "")
     lines = [f"{m.name}: {what}, SENSORS {spec.sensors}, ESTIMATOR {spec.estimator}"]
     lines.append(f"  s_ref {m.s_ref if m.s_ref is not None else '-'}; {len(m.tuples)} tuples")
+    lines.append(f"  {last_hit_rate(store, m)}")
     for sensor, d in sorted((m.sensors or {}).items()):  # what the data was learnt with
         described = "; ".join(v for v in (d.get("kind"), d.get("characteristic"), d.get("mount"), d.get("serial")) if v)
         lines.append(f"  sensor {sensor}: {described} ({d.get('unit') or 'no unit'})")
-    lines.append(f"  {'x (' + unit + ')':>12} {'s':>10} {'source':>8} {'execution':>10}")
-    for t in m.tuples:
-        lines.append(f"  {t.x:>12.2f} {t.s:>10.2f} {t.source:>8} {t.execution:>10}")
+    lines.extend(tuple_lines(m.tuples, unit))
     x_all = [p[0] for p in spec.initial_table] + [t.x for t in m.tuples]
     s_all = [p[1] for p in spec.initial_table] + [t.s for t in m.tuples]
-    estimate = fit(spec.estimator, x_all, s_all, spec.initial_slope)
+    lines.extend(estimate_lines(fit(spec.estimator, x_all, s_all, spec.initial_slope), spec, rows))
+    return lines
+
+
+def tuple_lines(tuples: Sequence[DataTuple], unit: str) -> list[str]:
+    """S as a table: x, s, source, execution (``rp calib show`` and the debugger's ``calib``)."""
+    lines = [f"  {'x (' + unit + ')':>12} {'s':>10} {'source':>8} {'execution':>10}"]
+    lines.extend(f"  {t.x:>12.2f} {t.s:>10.2f} {t.source:>8} {t.execution:>10}" for t in tuples)
+    return lines
+
+
+def estimate_lines(estimate: Callable[[float], float], spec: MappingSpec, rows: int = 11) -> list[str]:
+    """f_est sampled over RANGE at ``rows`` offsets."""
     low, high = spec.range
-    lines.append(f"  the estimate f_est over RANGE [{low:g}, {high:g}] {unit}:")
-    lines.append(f"  {'x (' + unit + ')':>12} {'f_est(x)':>10}")
+    lines = [f"  the estimate f_est over RANGE [{low:g}, {high:g}] {spec.unit}:"]
+    lines.append(f"  {'x (' + spec.unit + ')':>12} {'f_est(x)':>10}")
     for i in range(rows):
         x = low + (high - low) * i / (rows - 1)
         lines.append(f"  {x:>12.2f} {estimate(x):>10.2f}")

@@ -14,16 +14,16 @@ signals, resetting the cell) end the run.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, TypedDict, Unpack
 
-from rplang import ast
 from rplang.backends.base import Backend, Describes, Description, GroundTruth
 from rplang.builtins import Builtin
 from rplang.calibrations import Calibrations, new_calibration, task_axes
 from rplang.checker import Program
 from rplang.engine.spec import spec_to_json
 from rplang.errors import RpRuntimeError
+from rplang.hooks import Listener, Step, statement_hook
 from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter, NestedTooDeeply, call_out
 from rplang.report import ExecutionRecord, Report, tuple_json
 
@@ -48,63 +48,68 @@ class Interrupted(KeyboardInterrupt):
         self.report = report
 
 
-class Session:
-    """Runs a checked program's executions; see the module docstring.
+class SessionOptions(TypedDict, total=False):
+    """How a run goes: the keywords of :class:`Session` and of :func:`rplang.api.run`, listed once.
 
-    ``store`` continues the calibration (S, s_ref, the execution count) and
-    gets every execution committed as it ends; ``warn`` receives its
-    warnings. A ``tracer`` sees every statement, reading, motion and engine
-    decision. ``on_execution`` is called after each execution has been
-    committed. ``keep`` bounds the execution records the report holds.
-    ``calibration`` makes a mapping's Calibration (a study's fixed one).
+    Each may be left out (its default in brackets).
     """
 
+    out: Callable[[str], None]  # where PRINT goes (print)
+    max_steps: int  # statements per execution before it is stopped as looping (DEFAULT_MAX_STEPS)
+    stop_on_error: bool  # a runtime error raises instead of being recorded (False)
+    store: Store | None  # continues the calibration and gets every execution committed (None: in memory)
+    warn: Callable[[str], None] | None  # receives the store's warnings, e.g. an archived mapping (None)
+    on_execution: Callable[[ExecutionRecord], None] | None  # called after each execution is committed (None)
+    tracer: Tracer | None  # sees every statement, reading, motion and engine decision (None)
+    keep: int | None  # bounds the execution records the report holds; its rates cover the whole run (None)
+    calibration: Callable[[MappingSpec, Pose], Calibration] | None  # makes a mapping's Calibration (a study's)
+    listeners: Sequence[Listener]  # the debugger, coverage (rplang.hooks): executions, statements, decisions (())
+
+
+class Session:
+    """Runs a checked program's executions; see the module docstring. Its keywords: :class:`SessionOptions`."""
+
     def __init__(
-        self,
-        program: Program,
-        backend: Backend,
-        builtins: dict[str, Builtin],
-        *,
-        out: Callable[[str], None] = print,
-        max_steps: int = DEFAULT_MAX_STEPS,
-        stop_on_error: bool = False,
-        store: Store | None = None,
-        warn: Callable[[str], None] | None = None,
-        on_execution: Callable[[ExecutionRecord], None] | None = None,
-        tracer: Tracer | None = None,
-        keep: int | None = None,
-        calibration: Callable[[MappingSpec, Pose], Calibration] | None = None,
+        self, program: Program, backend: Backend, builtins: dict[str, Builtin], **options: Unpack[SessionOptions]
     ) -> None:
+        unknown = sorted(set(options) - SessionOptions.__optional_keys__)
+        if unknown:  # what a signature of named keywords would refuse (mypy does too)
+            raise TypeError(f"Session got an unexpected keyword argument {unknown[0]!r}")
+        store, warn, tracer = options.get("store"), options.get("warn"), options.get("tracer")
+        calibration = options.get("calibration")
         if tracer is not None:
             from rplang.trace import TracingBackend
 
             backend = TracingBackend(backend, tracer)
         self.program, self.backend, self.tracer = program, backend, tracer
-        self.stop_on_error = stop_on_error
-        self.on_execution = on_execution
+        self.stop_on_error = options.get("stop_on_error", False)
+        self.on_execution = options.get("on_execution")
         described = backend.describe() if isinstance(backend, Describes) else Description()
         run, self.first = None, 1
         if store is not None:
             run = store.begin_run(program.file, described.cell, described.seed, backend.name)
             self.first = store.last_execution() + 1
         persist: CalibrationStore | None = store
-        trace = tracer.emit if tracer is not None else None
+        listeners = options.get("listeners", ())
+        self.listeners = [*([_TracerListener(tracer, backend)] if tracer is not None else []), *listeners]
         self.calibrations = Calibrations(
-            backend, store=persist, run=run, warn=warn, trace=trace, calibration=calibration or new_calibration
-        )
-        on_statement = self._trace_statement if tracer is not None else None
+            backend, store=persist, run=run, warn=warn, trace=_decisions(self.listeners),
+            calibration=calibration or new_calibration,
+        )  # fmt: skip
         self.interpreter = Interpreter(
-            program, backend, builtins, calibrations=self.calibrations, out=out, max_steps=max_steps,
-            on_statement=on_statement,
+            program, backend, builtins, calibrations=self.calibrations, out=options.get("out", print),
+            max_steps=options.get("max_steps", DEFAULT_MAX_STEPS), on_statement=statement_hook(self.listeners),
         )  # fmt: skip
         self.report = Report(
             program.file, program.entry.name, backend.name, seed=described.seed, cell=described.cell,
-            details=self._details, keep=keep,
+            details=self._details, keep=options.get("keep"),
         )  # fmt: skip
 
     def run(self, executions: int = 1) -> Report:
         """Run the entry program ``executions`` times, numbered on from the store's last; the report."""
         try:
+            for listener in self.listeners:
+                listener.begin(self.program)
             self.interpreter.start()
             for number in range(self.first, self.first + executions):
                 record = self._execution(number)
@@ -126,8 +131,8 @@ class Session:
 
     def _execution(self, number: int) -> ExecutionRecord:
         interpreter, calibrations = self.interpreter, self.calibrations
-        if self.tracer is not None:
-            self.tracer.start(number)
+        for listener in self.listeners:
+            listener.start_execution(number)
         call_out(None, self.backend.reset, number)
         calibrations.start_execution(number)
         start = self.backend.time()
@@ -151,10 +156,6 @@ class Session:
         )  # fmt: skip
         calibrations.commit(number, message)
         return record
-
-    def _trace_statement(self, stmt: ast.Stmt) -> None:
-        assert self.tracer is not None
-        self.tracer.statement(stmt.span.file, stmt.span.line, self.backend.pose())
 
     def _details(self) -> dict[str, dict[str, Any]]:
         """Per mapping, for plots: its spec, s_ref, S and the true curve where the backend knows it."""
@@ -181,3 +182,35 @@ class Session:
             "tuples": [tuple_json(t) for t in cal.data],
             "true_curve": [list(p) for p in curve] if curve else None,
         }
+
+
+class _TracerListener(Listener):
+    """The tracer as a listener: each execution's start, each statement with the pose, the engine's decisions."""
+
+    decisions = True
+
+    def __init__(self, tracer: Tracer, backend: Backend) -> None:
+        self.tracer, self.backend = tracer, backend
+
+    def start_execution(self, number: int) -> None:
+        self.tracer.start(number)
+
+    def statement(self, step: Step) -> None:
+        span = step.stmt.span
+        self.tracer.statement(span.file, span.line, self.backend.pose())
+
+    def decision(self, event: dict[str, Any]) -> None:
+        self.tracer.emit(event)
+
+
+def _decisions(listeners: Sequence[Listener]) -> Callable[[dict[str, Any]], None] | None:
+    """The engine's trace callback: each listener that asks gets its own copy of every decision."""
+    wanting = [listener.decision for listener in listeners if listener.decisions]
+    if not wanting:
+        return None
+
+    def fan_out(event: dict[str, Any]) -> None:
+        for decision in wanting:
+            decision(dict(event))
+
+    return fan_out
