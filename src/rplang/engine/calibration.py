@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from rplang.engine.changefn import Estimate, LinearEstimate, fit
+from rplang.engine.changefn import Estimate, LinearEstimate, fit, hybrid_prefers_isotonic, hybrid_schedule
 from rplang.engine.dataset import DataSet
 from rplang.engine.errors import CalibrationError
 from rplang.engine.record import DataTuple, ExecutionStats
@@ -66,6 +66,8 @@ class Calibration:
         self._fitted_version = -1
         self._fitted_count = 0  # |S| at the last fit
         self._fitted_data: DataSet | None = None  # the S it was (a replaced S is refitted)
+        self._hybrid_key: tuple[DataSet, int, int] | None = None  # ESTIMATOR hybrid: the S prefix it chose on ...
+        self._hybrid_isotonic = False  # ... and its choice
         self._last_signal: float | None = None
         self._last_estimate: float | None = None
         self.session: CorrectionSession | None = None
@@ -100,12 +102,38 @@ class Calibration:
                 self._estimate.extend(new.x, new.s)
             else:
                 view = self.data.view(window, spec.age, self.now)
-                weights = None
-                if factor < 1.0 and len(view):  # the newest tuple weighs 1, one n tuples older λ^n
-                    weights = factor ** np.arange(len(view) - 1, -1, -1, dtype=float)
-                self._estimate = fit(spec.estimator, view.x, view.s, spec.initial_slope, weights)
+                isotonic = self._hybrid_choice(window) if spec.estimator == "hybrid" else None
+                self._estimate = fit(
+                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic
+                )
             self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
         return self._estimate
+
+    def _weights(self, n: int) -> np.ndarray | None:
+        """FORGET's weights of a view of ``n`` tuples: the newest weighs 1, one k tuples older λ^k (None: all 1)."""
+        factor = self.spec.forget_factor
+        if factor < 1.0 and n:
+            return factor ** np.arange(n - 1, -1, -1, dtype=float)
+        return None
+
+    def _hybrid_choice(self, window: int | None) -> bool:
+        """ESTIMATOR hybrid's model (True: isotonic), cross-validated on S's prefix at the last decision size.
+
+        A pure function of S (:func:`~rplang.engine.changefn.hybrid_schedule`): the prefix's view is what
+        the estimate saw when S had that size, AGE counted back from the prefix's newest tuple, so a run
+        continued from the store chooses as one that never stopped. Kept until |S| reaches the next size.
+        """
+        data, spec = self.data, self.spec
+        size = hybrid_schedule(len(data))
+        key = (data, data.version - len(data), size)  # version - len changes only when S is cleared
+        if self._hybrid_key != key:
+            newest = data.time_at(size - 1) if size else None
+            view = data.view(window, spec.age, newest, end=size)
+            weights = self._weights(len(view))
+            w = np.ones(len(view)) if weights is None else weights
+            self._hybrid_isotonic = hybrid_prefers_isotonic(view.x, view.s, w, spec.initial_slope)
+            self._hybrid_key = key
+        return self._hybrid_isotonic
 
     def add(self, x: float, s: float, time: float, source: str) -> None:
         self.data.append(x, s, time, source, self.execution)

@@ -24,7 +24,13 @@ mapping's ``ESTIMATOR`` row:
     A two-parameter rational curve s = a·x/(1 + b·x) or the isotonic fit,
     whichever predicts held-out tuples' offsets better (cross-validation): a
     monotone, smooth prior that learns from three tuples and averages the
-    noise of all, and gives way to the data where it is wrong.
+    noise of all, and gives way to the data where it is wrong. The
+    cross-validation costs FOLDS fits of each kind, so a live calibration
+    makes that choice only when |S| reaches a size of :func:`hybrid_schedule`
+    (every size up to 8, then four a doubling, then every 256th), from the
+    prefix of S of that size, and refits only the chosen model in between:
+    a pure function of S, so a run continued from the store decides as one
+    that never stopped.
 
 Every estimate passes through the change function's one known point, the
 root (0, 0) — by definition s is relative to s_ref — weighted for
@@ -60,6 +66,11 @@ KNOT_RESOLUTION = 1e-9
 LEAVE_ONE_OUT = 20
 #: ... and from there on this many interleaved folds: a fit then costs FOLDS isotonic and rational fits.
 FOLDS = 10
+#: :func:`hybrid_schedule`: every |S| up to this is a decision size ...
+DECIDE_EVERY_UP_TO = 8
+#: ... and from the decision sizes' step reaching this on, every multiple of it (the cross-validation's cost
+#: spread over this many tuples: about 20 µs a tuple on the FORGET window's 454).
+DECIDE_STEP_AT_MOST = 256
 
 
 class Estimate(ABC):
@@ -295,9 +306,24 @@ class HybridEstimate(Estimate):
 
     kind = "hybrid"
 
+    def __init__(
+        self,
+        x: npt.ArrayLike,
+        s: npt.ArrayLike,
+        initial_slope: float = 1.0,
+        weights: npt.ArrayLike | None = None,
+        isotonic: bool | None = None,
+    ) -> None:
+        """``isotonic``: the model chosen already (:func:`hybrid_prefers_isotonic`); None cross-validates here."""
+        self._isotonic = isotonic
+        super().__init__(x, s, initial_slope, weights)
+
     def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
         self.uses_prior = False
-        if len(x) >= 3 and _isotonic_predicts_better(x, s, w, self.initial_slope):
+        isotonic = self._isotonic
+        if isotonic is None:
+            isotonic = hybrid_prefers_isotonic(x, s, w, self.initial_slope)
+        if isotonic:
             self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope))
             return
         rational = fit_rational(x, s, w)
@@ -317,10 +343,41 @@ ESTIMATORS: dict[str, type[Estimate]] = {
 
 
 def fit(
-    kind: str, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0, weights: npt.ArrayLike | None = None
+    kind: str,
+    x: npt.ArrayLike,
+    s: npt.ArrayLike,
+    initial_slope: float = 1.0,
+    weights: npt.ArrayLike | None = None,
+    isotonic: bool | None = None,
 ) -> Estimate:
-    """Fit the estimator called ``kind`` to tuples (x, s), optionally weighted (forgetting)."""
+    """Fit the estimator called ``kind`` to tuples (x, s), optionally weighted (forgetting).
+
+    ``isotonic`` is the ``hybrid``'s model, chosen already (None: cross-validated on these tuples); other
+    kinds ignore it.
+    """
+    if kind == "hybrid":
+        return HybridEstimate(x, s, initial_slope, weights, isotonic)
     return ESTIMATORS[kind](x, s, initial_slope, weights)
+
+
+def hybrid_schedule(size: int) -> int:
+    """The largest decision size of the ``hybrid``'s choice at most ``size`` (|S|): where the choice is made.
+
+    Every size up to :data:`DECIDE_EVERY_UP_TO`; then four a doubling (10, 12, 14, 16, 20, 24, 28, 32, 40,
+    …), the step growing with the size; once the step reaches :data:`DECIDE_STEP_AT_MOST`, every multiple
+    of it. The first tuples, where the choice matters most, are decided one by one; a large S, where
+    the cross-validation costs most, rarely.
+    """
+    if size <= DECIDE_EVERY_UP_TO:
+        return max(size, 0)
+    step = 1 << (size.bit_length() - 3)  # a quarter of the power of two at or below size
+    step = min(step, DECIDE_STEP_AT_MOST)
+    return size - size % step
+
+
+def hybrid_prefers_isotonic(x: FloatArray, s: FloatArray, w: FloatArray, initial_slope: float = 1.0) -> bool:
+    """The ``hybrid``'s choice for tuples (x, s) weighted ``w``: True for the isotonic fit, False for the curve."""
+    return len(x) >= 3 and _isotonic_predicts_better(x, s, w, initial_slope)
 
 
 # ---- helpers ---------------------------------------------------------------------------

@@ -68,6 +68,12 @@ class DataSet:
             SOURCES[int(self._source[i])], int(self._execution[i]),
         )  # fmt: skip
 
+    def time_at(self, i: int) -> float:
+        """The time of tuple ``i`` (s)."""
+        if not -self._n <= i < self._n:
+            raise IndexError(i)
+        return float(self._t[i % self._n])
+
     def since(self, start: int) -> list[DataTuple]:
         """The tuples from index ``start`` on (what an execution added, to commit)."""
         return [self[i] for i in range(start, self._n)]
@@ -102,10 +108,16 @@ class DataSet:
         self._n = 0
         self.version += 1
 
-    def view(self, window: int | None = None, age: float | None = None, now: float | None = None) -> View:
-        """The tuples an estimator may use: at most the newest ``window``, none older than ``age`` s."""
-        start = 0 if window is None else max(0, self._n - window)
-        x, s, t = self._x[start : self._n], self._s[start : self._n], self._t[start : self._n]
+    def view(
+        self, window: int | None = None, age: float | None = None, now: float | None = None, end: int | None = None
+    ) -> View:
+        """The tuples an estimator may use: at most the newest ``window``, none older than ``age`` s.
+
+        ``end``: of S's first ``end`` tuples only (the view S gave when it was that large).
+        """
+        stop = self._n if end is None else min(max(end, 0), self._n)
+        start = 0 if window is None else max(0, stop - window)
+        x, s, t = self._x[start:stop], self._s[start:stop], self._t[start:stop]
         if age is not None and now is not None:
             keep = t >= now - age
             x, s, t = x[keep], s[keep], t[keep]
