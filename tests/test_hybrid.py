@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -9,8 +10,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rplang.engine.changefn import LEAVE_ONE_OUT, HybridEstimate, fit
+from rplang.engine.calibration import Calibration
+from rplang.engine.changefn import (
+    DECIDE_EVERY_UP_TO,
+    DECIDE_STEP_AT_MOST,
+    LEAVE_ONE_OUT,
+    HybridEstimate,
+    fit,
+    hybrid_prefers_isotonic,
+    hybrid_schedule,
+)
 from rplang.engine.rational import POLE_MARGIN, fit_rational, rational_inverse
+from rplang.engine.spec import Symbol, build_spec
 
 
 def one_over_distance(x: np.ndarray | float) -> np.ndarray | float:
@@ -104,3 +115,53 @@ def test_the_hybrid_inverse_is_finite_and_monotone(pairs: list[tuple[float, floa
     assert all(math.isfinite(v) for v in xs)
     steps = np.diff(xs)
     assert (steps >= -1e-9).all() or (steps <= 1e-9).all()
+
+
+def test_the_hybrid_decides_at_every_size_first_then_ever_more_rarely() -> None:
+    sizes = [hybrid_schedule(n) for n in range(20_000)]
+    assert sizes[: DECIDE_EVERY_UP_TO + 1] == list(range(DECIDE_EVERY_UP_TO + 1))
+    assert all(0 <= m <= n and hybrid_schedule(m) == m for n, m in enumerate(sizes))  # a decision size is its own
+    assert all(a <= b for a, b in itertools.pairwise(sizes))
+    decided = sorted(set(sizes))
+    assert decided[DECIDE_EVERY_UP_TO + 1 : DECIDE_EVERY_UP_TO + 9] == [10, 12, 14, 16, 20, 24, 28, 32]
+    steps = [b - a for a, b in itertools.pairwise(decided)]
+    assert max(steps) == DECIDE_STEP_AT_MOST and steps[-1] == DECIDE_STEP_AT_MOST
+    # The cross-validations a run of 10^6 tuples makes: a few thousand, not a million.
+    assert len({hybrid_schedule(n) for n in range(0, 10**6, 64)}) < 10**6 // DECIDE_STEP_AT_MOST + 60
+
+
+def _calibration(forget: float = 0.97) -> Calibration:
+    rows = {
+        "POSITION": (Symbol("p"),), "DIMENSION": (Symbol("TRANSLATION"), Symbol("X")), "SENSORS": (Symbol("S1"),),
+        "SNR": (5.0,), "MODIFIES": (False,), "RANGE": ([-240.0, 240.0],), "ESTIMATOR": (Symbol("hybrid"),),
+        "FORGET": (forget,),
+    }  # fmt: skip
+    return Calibration(build_spec("M", rows))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("forget", [1.0, 0.97])
+def test_a_live_hybrid_chooses_on_the_prefix_of_s_so_a_restored_s_fits_the_same_bits(forget: float) -> None:
+    rng = np.random.default_rng(3)
+    live = _calibration(forget)
+    for n in range(1, 121):
+        # A 1/distance sensor that turns sigmoid after 40 tuples: the choice changes along the run.
+        x = float(rng.uniform(-240, 240))
+        s = float(one_over_distance(x) if n <= 40 else 80.0 * math.tanh(x / 60.0)) + float(rng.normal(0, 4.0))
+        live.add(x, s, float(n), "update")
+        estimate = live.estimate
+        assert isinstance(estimate, HybridEstimate)
+        # The model is the cross-validation's on S as it was at the last decision size ...
+        size = hybrid_schedule(n)
+        tuples = live.tuples[:size]
+        window = tuples[-454:] if forget < 1 else tuples
+        px, ps = np.array([t.x for t in window]), np.array([t.s for t in window])
+        weights = forget ** np.arange(len(window) - 1, -1, -1, dtype=float)
+        assert estimate.uses_prior == (not hybrid_prefers_isotonic(px, ps, weights))
+        if n % 3:
+            continue
+        # ... so a calibration given the same S afresh (a run continued from the store) fits the same bits.
+        restored = _calibration(forget)
+        restored.data.extend(live.tuples)
+        again = restored.estimate
+        assert isinstance(again, HybridEstimate) and again.uses_prior == estimate.uses_prior
+        assert np.array_equal(again.knots_x, estimate.knots_x) and np.array_equal(again.knots_s, estimate.knots_s)
