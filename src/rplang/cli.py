@@ -31,6 +31,7 @@ from rplang.report import SCHEMA
 from rplang.streams import reader_may_go
 
 if TYPE_CHECKING:
+    from rplang.api import Loaded
     from rplang.backends.base import Backend
     from rplang.checker import Program
     from rplang.report import ExecutionRecord, Report
@@ -301,23 +302,23 @@ def _check(args: argparse.Namespace) -> int:
         try:
             sources[file] = read_source(file)
             backend = _backend(args.backend, file, args.cell)
-            load_source(sources[file], file, backend=backend)
+            loaded = load_source(sources[file], file, backend=backend)
         except RpError as error:
             _note_cell(error, file, backend, args.cell)
             _report(error, sources)
             worst = max(worst, error.exit_code)
         else:
             print(f"{file}: ok")
-            _blind(file, args)
+            _blind(file, args, loaded)
     return worst
 
 
-def _blind(file: str, args: argparse.Namespace) -> None:
+def _blind(file: str, args: argparse.Namespace, loaded: Loaded) -> None:
     """A sensor the simulator's cell leaves blind at the reference: a warning pointing to rp view."""
     if args.backend in (None, "sim"):
         from rplang.view import blind_sensors
 
-        for line in blind_sensors(file, args.cell):
+        for line in blind_sensors(file, args.cell, loaded):
             _warn(line)
 
 

@@ -9,9 +9,13 @@ mappings' POSITIONs as frames; with an execution, the tool's path through it fro
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rplang.errors import UsageError
 from rplang.view.scene import Scene
+
+if TYPE_CHECKING:
+    from rplang.api import Loaded
 
 #: The outputs rp view can write, by suffix.
 FORMATS = (".png", ".html")
@@ -24,16 +28,26 @@ def scene_for(file: str, cell: str | None = None, execution: int | None = None, 
     return program_scene(file, cell, execution, seed)
 
 
-def blind_sensors(file: str, cell: str | None = None) -> list[str]:
+def blind_sensors(file: str, cell: str | None = None, loaded: Loaded | None = None) -> list[str]:
     """Warnings for the sensors a mapping of ``file`` reads that see nothing at the reference (a fault when the
-    run reads them), each pointing to ``rp view``; none where the backend is not the simulator."""
-    from rplang.view.program import mapping_sensors
+    run reads them), each pointing to ``rp view``; none where the backend is not the simulator.
 
-    try:
-        scene = scene_for(file, cell)
-    except UsageError:  # not the simulator: nothing to look at
-        return []
-    used = mapping_sensors(file, cell)
+    ``loaded``: the program as ``rp check`` loaded it already, so as not to parse and
+    check it, and load its cell, again.
+    """
+    from rplang.backends.sim.backend import SimBackend
+    from rplang.view.program import loaded_scene, mapping_sensors, program_sensors
+
+    if loaded is not None:
+        if not isinstance(loaded.backend, SimBackend):
+            return []
+        scene, used = loaded_scene(loaded, loaded.backend, Path(file).name), program_sensors(loaded.program)
+    else:
+        try:
+            scene = scene_for(file, cell)
+        except UsageError:  # not the simulator: nothing to look at
+            return []
+        used = mapping_sensors(file, cell)
     return [
         f"{file}: {name} sees no object in range at the reference: see `rp view {file}` for where {name} looks"
         for name in scene.misses()

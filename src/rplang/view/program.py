@@ -8,7 +8,7 @@ are drawn where that execution placed them (the placement depends only on the se
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rplang.backends.sim.backend import SimBackend
 from rplang.backends.sim.cell import load_cell
@@ -17,6 +17,10 @@ from rplang.errors import RpError, UsageError
 from rplang.geometry import Pose
 from rplang.trace import Event, Tracer
 from rplang.view.scene import Scene, Step, build
+
+if TYPE_CHECKING:
+    from rplang.api import Loaded
+    from rplang.checker import Program
 
 
 def program_scene(file: str, cell: str | None, execution: int | None, seed: int | None) -> Scene:
@@ -32,15 +36,17 @@ def program_scene(file: str, cell: str | None, execution: int | None, seed: int 
     chosen = for_program(file, None, cell=cell, seed=seed)
     if not isinstance(chosen, SimBackend):
         raise UsageError("rp view draws the simulator's cell; this program's backend is not the simulator")
-    backend = chosen
-    loaded = load(file, backend=backend)
+    return loaded_scene(load(file, backend=chosen), chosen, Path(file).name, execution)
+
+
+def loaded_scene(loaded: Loaded, backend: SimBackend, title: str, execution: int | None = None) -> Scene:
+    """The scene of a program loaded on ``backend`` (as :func:`program_scene`)."""
     frames = _program_frames(loaded)
     looks = {}
     for spec in loaded.program.mappings.values():  # a tool-mounted sensor drawn where its mapping reads it
         pose = frames.get(spec.position, (None, ""))[0]
         if pose is not None:
             looks.update(dict.fromkeys(spec.sensors.sensors, pose))
-    title = Path(file).name
     if execution is None:
         return _scene(backend, frames, looks, None, title)
     events, failure = _trace(loaded, execution)
@@ -55,7 +61,11 @@ def mapping_sensors(file: str, cell: str | None) -> set[str]:
     from rplang.api import load
     from rplang.backends import for_program
 
-    program = load(file, backend=for_program(file, None, cell=cell)).program
+    return program_sensors(load(file, backend=for_program(file, None, cell=cell)).program)
+
+
+def program_sensors(program: Program) -> set[str]:
+    """The sensors a checked program's mappings read."""
     return {name for spec in program.mappings.values() for name in spec.sensors.sensors}
 
 
