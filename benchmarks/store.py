@@ -7,8 +7,10 @@ prints, measured side by side in one run (medians of 3):
 * the store's size per tuple on disk (WAL checkpointed);
 * the time to open it for writing (``Store(path)``: the lock and every check of
   :func:`rplang.store_schema.validate`) and to load its active mappings
-  (``Store.active()``: S as :class:`DataTuple` records), against the goal of
-  0.2 s for 10^6 tuples, and each phase's share.
+  (``Store.active()``: S from its packed snapshot, the rows after it as
+  :class:`DataTuple` records), against the goal of 0.2 s for 10^6 tuples, and
+  each phase's share; beside it what a run asks next (``last_execution``,
+  ``last_clock``).
 
 Usage: ``python benchmarks/store.py [--quick]`` (--quick: 10^5 tuples). Nothing is asserted.
 """
@@ -57,6 +59,7 @@ def build(path: Path, tuples: int) -> None:
                 ((run, n, n * 2.5) for n in numbers),
             )
             store._db.execute("COMMIT")
+    with Store(path) as store:  # closed after the run: the snapshot of S is cut
         store._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
 
 
@@ -74,6 +77,10 @@ def time_open(path: Path) -> dict[str, float]:
     start = time.perf_counter()
     store.active()
     times["active()"] = time.perf_counter() - start
+    start = time.perf_counter()
+    store.last_execution()
+    store.last_clock()
+    times["last_*()"] = time.perf_counter() - start  # what a run asks next: where numbering and the clock go on
     store.close()
     times["open + load"] = times["Store(path)"] + times["active()"]
     return times

@@ -14,10 +14,13 @@ from pathlib import Path
 
 import pytest
 
+from rplang import store as store_module
+from rplang import store_schema
 from rplang.api import load, run
 from rplang.backends.sim import SimBackend
+from rplang.engine.record import DataTuple
 from rplang.report import Report
-from rplang.store import Store, StoreError
+from rplang.store import Store, StoredTuples, StoreError
 
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAM = ROOT / "programs" / "pickup_rod.rp"
@@ -43,6 +46,64 @@ def test_two_runs_continue_one_calibration_exactly(tmp_path: Path) -> None:
     for mapping in ("Distance", "Rotation"):
         assert hits(first, mapping) + hits(second, mapping) == hits(whole, mapping)
     assert second.tuples == whole.tuples
+
+
+@pytest.fixture
+def big_store(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every store counts as big (only its small tables and new rows checked at an open), and a close cuts a
+    snapshot of S from 8 new tuples on: the path a store of 10^6 tuples takes, at the size of a test."""
+    monkeypatch.setattr(store_schema, "FULL_CHECK_BYTES", 0)
+    monkeypatch.setattr(store_module, "SNAPSHOT_ROWS", 8)
+
+
+@pytest.mark.usefixtures("big_store")
+def test_a_big_store_continues_from_its_snapshots_exactly(tmp_path: Path) -> None:
+    whole = paper(None, 60)
+    path = tmp_path / "s.sqlite"
+    parts = []
+    for _ in range(3):  # each close cuts a snapshot: the third run reads two of them and the rows after
+        with Store(path) as store:
+            parts.append(paper(store, 20))
+    db = sqlite3.connect(path)
+    assert db.execute("SELECT COUNT(*) FROM snapshots").fetchone()[0] >= 4  # both mappings, two closes each
+    rows = db.execute(
+        "SELECT m.name, t.x, t.s, t.time, t.source, t.execution FROM tuples t JOIN mappings m ON m.id = t.mapping "
+        "ORDER BY t.rowid"
+    ).fetchall()
+    db.close()
+    for mapping in ("Distance", "Rotation"):
+        assert [h for part in parts for h in hits(part, mapping)] == hits(whole, mapping)
+    assert parts[-1].tuples == whole.tuples
+    with Store(path, read_only=True) as store:
+        for stored in store.active():  # S from the snapshots is the rows' S, bit for bit
+            assert list(stored.tuples) == [DataTuple(*r[1:]) for r in rows if r[0] == stored.name]
+            assert isinstance(stored.tuples, StoredTuples) and stored.tuples.packed() is not None
+
+
+@pytest.mark.usefixtures("big_store")
+def test_a_damaged_snapshot_or_a_bad_new_row_is_refused_and_left_untouched(tmp_path: Path) -> None:
+    path = tmp_path / "s.sqlite"
+    with Store(path) as store:
+        paper(store, 20)
+    flipped, text = tmp_path / "flipped.sqlite", tmp_path / "text.sqlite"
+    for copy in (flipped, text):
+        copy.write_bytes(path.read_bytes())
+    db = sqlite3.connect(flipped)
+    (rowid, columns) = db.execute("SELECT rowid, columns FROM snapshots LIMIT 1").fetchone()
+    damaged_columns = bytearray(columns)
+    damaged_columns[len(columns) // 2] ^= 0x10
+    db.execute("UPDATE snapshots SET columns = ? WHERE rowid = ?", (bytes(damaged_columns), rowid))
+    db.commit()
+    db.close()
+    db = sqlite3.connect(text)  # a row added after the last snapshot (not checked yet) holding text for a number
+    db.execute("INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (1, 'oops', 0, 0, 'update', 99)")
+    db.commit()
+    db.close()
+    for damaged_store, why in ((flipped, f"snapshots row {rowid}: its checksum fails"), (text, "x holds text")):
+        before = damaged_store.read_bytes()
+        with pytest.raises(StoreError, match=why):
+            Store(damaged_store)
+        assert damaged_store.read_bytes() == before
 
 
 def test_a_changed_sensor_expression_archives_the_old_data(tmp_path: Path) -> None:

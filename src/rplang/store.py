@@ -45,10 +45,11 @@ import json
 import os
 import sqlite3
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from array import array
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ParamSpec, TypeVar
+from typing import Any, ParamSpec, TypeVar, overload
 
 from rplang.engine.record import DataTuple
 from rplang.engine.spec import DEFAULT_FRAME, MappingSpec, spec_to_json
@@ -63,18 +64,25 @@ from rplang.store_schema import (
     check_header,
     check_writable,
     open_read_only,
+    pack_snapshot,
     read_mapping,
     read_sensors,
     statements,
+    unpack_snapshot,
     validate,
 )
 
 __all__ = ["BUSY_TIMEOUT_S", "SCHEMA_VERSION", "Store", "StoreError", "StoreWriteError", "StoredMapping"]
 
 _LOCK_POLL_S = 0.05
+#: A store's close packs a mapping's tuples into a snapshot once this many were added since its last one.
+SNAPSHOT_ROWS = 4096
 
 P = ParamSpec("P")
 R = TypeVar("R")
+
+#: A mapping's snapshotted S as columns: x, s, time, execution, and the source codes (indices of SOURCES).
+Packed = tuple["array[float]", "array[float]", "array[float]", "array[int]", bytes]
 
 #: Each sensor a mapping reads, by name: its kind, characteristic, unit and mount (SensorInfo.description).
 SensorDescriptions = Mapping[str, Mapping[str, str]]
@@ -90,10 +98,57 @@ class StoredMapping:
     frame: Pose
     s_ref: float | None
     s_ref_time: float | None
-    tuples: list[DataTuple]
+    tuples: Sequence[DataTuple]  # a StoredTuples as loaded; a list for a new mapping
     created: float = 0.0  # Unix time the mapping was first stored
     track_drift: float = 0.0  # REFERENCE TRACK: the smoothed residual at the last committed execution
     sensors: SensorDescriptions | None = None  # each sensor it reads, as the backend described it
+
+
+class StoredTuples(Sequence[DataTuple]):
+    """A mapping's S as loaded: its snapshots' columns, then the rows after them (:class:`DataTuple` on demand).
+
+    :meth:`packed` hands the columns over whole, so that restoring S (``DataSet.extend``) copies arrays instead
+    of making a tuple per row.
+    """
+
+    def __init__(self, packed: Packed | None, rows: list[DataTuple]) -> None:
+        self._packed = packed
+        self._count = len(packed[0]) if packed is not None else 0
+        self.rows = rows
+
+    def packed(self) -> Packed | None:
+        """(x, s, time, execution, source codes) of the snapshots; None if there is none."""
+        return self._packed
+
+    def __len__(self) -> int:
+        return self._count + len(self.rows)
+
+    @overload
+    def __getitem__(self, i: int) -> DataTuple: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[DataTuple]: ...
+    def __getitem__(self, i: int | slice) -> DataTuple | list[DataTuple]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        if not -len(self) <= i < len(self):
+            raise IndexError(i)
+        i %= len(self)
+        if i >= self._count:
+            return self.rows[i - self._count]
+        assert self._packed is not None
+        from rplang.engine.dataset import SOURCES
+
+        x, s, time_, execution, source = self._packed
+        return DataTuple(x[i], s[i], time_[i], SOURCES[source[i]], execution[i])
+
+    def __iter__(self) -> Iterator[DataTuple]:
+        if self._packed is not None:
+            from rplang.engine.dataset import SOURCES
+
+            x, s, time_, execution, source = self._packed
+            for row in zip(x, s, time_, [SOURCES[c] for c in source], execution, strict=True):
+                yield DataTuple._make(row)
+        yield from self.rows
 
 
 def fingerprint(spec: MappingSpec, frame: Pose) -> str:
@@ -244,8 +299,11 @@ class Store:
                 self._db.execute(f"PRAGMA user_version = {version + 1}")
 
     def close(self) -> None:
-        """Close the connection, then release the run lock (in this order: closing any descriptor of the
-        file drops SQLite's POSIX locks, so the lock's descriptor outlives the connection)."""
+        """Cut the snapshots that are due (a store opened for writing), close the connection, then release the
+        run lock (in this order: closing any descriptor of the file drops SQLite's POSIX locks, so the lock's
+        descriptor outlives the connection)."""
+        if not self.read_only:
+            self._cut_snapshots()
         self._db.close()
         if self._lock is not None:
             os.close(self._lock)
@@ -337,16 +395,81 @@ class Store:
             "SELECT name, spec, frame, s_ref, s_ref_time, created, track_drift, sensors FROM mappings WHERE id = ?",
             (mapping_id,),
         ).fetchone()
+        packed, after = self._snapshots(mapping_id)
         # SQLite converts (validate checked the types): a Python conversion per value was half of opening a big store.
         rows = self._db.execute(
             "SELECT CAST(x AS REAL), CAST(s AS REAL), CAST(time AS REAL), source, execution FROM tuples "
-            "WHERE mapping = ? ORDER BY rowid",
-            (mapping_id,),
+            "WHERE mapping = ? AND rowid > ? ORDER BY rowid",
+            (mapping_id, after),
         )
-        tuples = list(map(DataTuple._make, rows))
+        tuples = StoredTuples(packed, list(map(DataTuple._make, rows)))
         spec_, pose = read_mapping(spec, frame)
         described = read_sensors(sensors)
         return StoredMapping(mapping_id, name, spec_, pose, s_ref, s_ref_time, tuples, created, float(drift), described)
+
+    def _snapshots(self, mapping_id: int) -> tuple[Packed | None, int]:
+        """The mapping's snapshots joined (checked against their checksums), and the rowid they end at."""
+        query = "SELECT count, columns, checksum, last_row FROM snapshots WHERE mapping = ? ORDER BY last_row"
+        found = self._db.execute(query, (mapping_id,)).fetchall()
+        if not found:
+            return None, 0
+        x, s, time_, execution, source = array("d"), array("d"), array("d"), array("q"), []
+        for count, columns, checksum, _ in found:
+            unpacked = unpack_snapshot(columns, count, checksum)
+            if unpacked is None:
+                raise StoreError(f"{self.path}: the calibration store is damaged (a snapshot of mapping "
+                                 f"{mapping_id} fails its checksum); it was left untouched")  # fmt: skip
+            x.extend(unpacked[0])
+            s.extend(unpacked[1])
+            time_.extend(unpacked[2])
+            execution.extend(unpacked[3])
+            source.append(unpacked[4])
+        return (x, s, time_, execution, b"".join(source)), int(found[-1][3])
+
+    def _cut_snapshots(self) -> None:
+        """Pack each active mapping's tuples since its last snapshot into a new one, once there are
+        :data:`SNAPSHOT_ROWS`; and mark every row as checked (this process checked or wrote them all).
+
+        An optimisation only: the rows stay, so a cut that fails (a full disk) loses nothing, and is tried again
+        at the next close.
+        """
+        with contextlib.suppress(sqlite3.Error, RpError), self._transaction():
+            cut = False
+            for (mapping_id,) in self._db.execute("SELECT id FROM mappings WHERE archived = 0").fetchall():
+                (after,) = self._db.execute(
+                    "SELECT COALESCE(MAX(last_row), 0) FROM snapshots WHERE mapping = ?", (mapping_id,)
+                ).fetchone()
+                (due,) = self._db.execute(
+                    "SELECT COUNT(*) FROM tuples WHERE mapping = ? AND rowid > ?", (mapping_id, after)
+                ).fetchone()
+                if due >= SNAPSHOT_ROWS:
+                    self._cut(mapping_id, int(after))
+                    cut = True
+            if cut:
+                for table, key in (("tuples", "checked_tuples"), ("executions", "checked_executions")):
+                    self._db.execute(
+                        f"INSERT OR REPLACE INTO meta (key, value) VALUES (?, (SELECT COALESCE(MAX(rowid), 0) "
+                        f"FROM {table}))",
+                        (key,),
+                    )
+
+    def _cut(self, mapping_id: int, after: int) -> None:
+        from rplang.engine.dataset import SOURCES
+
+        codes = {name: i for i, name in enumerate(SOURCES)}
+        rows = self._db.execute(
+            "SELECT rowid, CAST(x AS REAL), CAST(s AS REAL), CAST(time AS REAL), execution, source FROM tuples "
+            "WHERE mapping = ? AND rowid > ? ORDER BY rowid",
+            (mapping_id, after),
+        ).fetchall()
+        rowid, x, s, time_, execution, source = zip(*rows, strict=True)
+        columns, checksum = pack_snapshot(
+            array("d", x), array("d", s), array("d", time_), array("q", execution), bytes(codes[c] for c in source)
+        )
+        self._db.execute(
+            "INSERT INTO snapshots (mapping, last_row, count, columns, checksum) VALUES (?, ?, ?, ?, ?)",
+            (mapping_id, rowid[-1], len(rows), columns, checksum),
+        )
 
     @_guarded
     def open_mapping(

@@ -13,13 +13,17 @@ import json
 import math
 import os
 import sqlite3
+import sys
+import zlib
+from array import array
 from pathlib import Path
+from typing import Any
 
 from rplang.engine.spec import AXES, ESTIMATORS, FRAMES, KINDS, REFERENCE_MODES, MappingSpec, spec_from_json
 from rplang.errors import ConfigError, RpError
 from rplang.geometry import Pose
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 BUSY_TIMEOUT_S = 10.0
 _SQLITE_HEADER = b"SQLite format 3\x00"
 
@@ -75,8 +79,28 @@ _SCHEMA_3 = """
 ALTER TABLE mappings ADD COLUMN sensors TEXT;
 """
 
+# Version 4: packed snapshots of S (rplang.store.Store.close cuts them), so that a big store opens without reading
+# a row per tuple. Each packs one mapping's tuples after the previous snapshot's last_row up to its own, in rowid
+# order; the rows stay where they are (rp calib reads them, and the snapshot is checked against its checksum).
+_SCHEMA_4 = """
+CREATE TABLE snapshots (
+    mapping INTEGER NOT NULL REFERENCES mappings(id),
+    last_row INTEGER NOT NULL,          -- the rowid of the newest tuple it packs
+    count INTEGER NOT NULL,             -- the tuples it packs
+    columns BLOB NOT NULL,              -- x, s, time (float64), execution (int64), source (uint8), little-endian
+    checksum INTEGER NOT NULL,          -- zlib.crc32 of columns
+    PRIMARY KEY (mapping, last_row)
+);
+"""
+
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
-MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3}
+MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4}
+#: A store up to this size is checked whole at every open (``PRAGMA integrity_check``, every row); beyond it only
+#: its small tables are, and the rows of ``tuples`` and ``executions`` written since the last snapshot was cut
+#: (meta ``checked_tuples``, ``checked_executions``): the snapshots' checksums vouch for S (docs/store.md).
+FULL_CHECK_BYTES = 16 * 2**20
+#: Bytes a packed tuple takes in a snapshot.
+PACKED_TUPLE_BYTES = 33
 
 #: Columns whose every value must have one of these SQLite types (typeof): what the code reads back as numbers.
 _TYPES = {
@@ -99,7 +123,15 @@ _TYPES = {
     ("executions", "number"): ("integer",),
     ("executions", "clock"): ("real", "integer"),
     ("meta", "value"): ("text", "integer"),
+    ("snapshots", "mapping"): ("integer",),
+    ("snapshots", "last_row"): ("integer",),
+    ("snapshots", "count"): ("integer",),
+    ("snapshots", "columns"): ("blob",),
+    ("snapshots", "checksum"): ("integer",),
 }
+#: The tables whose rows grow with the executions: beyond FULL_CHECK_BYTES, only their rows after the meta key
+#: (the rowid checked up to) are scanned at an open.
+_GROWING = {"tuples": "checked_tuples", "executions": "checked_executions"}
 
 
 class StoreError(ConfigError):
@@ -176,9 +208,12 @@ def _validate(db: sqlite3.Connection, path: Path) -> None:
     def refuse(why: str) -> StoreError:
         return StoreError(f"{path}: {why}; it was left untouched")
 
-    check = db.execute("PRAGMA integrity_check(1)").fetchone()[0]  # quick_check misses an index out of step
-    if check != "ok":
-        raise refuse(f"the calibration store is damaged (integrity check: {check})")
+    pages, page_size = (int(db.execute(f"PRAGMA {p}").fetchone()[0]) for p in ("page_count", "page_size"))
+    whole = pages * page_size <= FULL_CHECK_BYTES
+    if whole:
+        check = db.execute("PRAGMA integrity_check(1)").fetchone()[0]  # quick_check misses an index out of step
+        if check != "ok":
+            raise refuse(f"the calibration store is damaged (integrity check: {check})")
     version = int(db.execute("PRAGMA user_version").fetchone()[0])
     if version > SCHEMA_VERSION:
         raise refuse(f"the store is from a newer rplang (schema {version}, this one reads {SCHEMA_VERSION})")
@@ -199,25 +234,47 @@ def _validate(db: sqlite3.Connection, path: Path) -> None:
         lacking = [c for c in columns if c not in found]
         if lacking:
             raise refuse(f"the calibration store is damaged (table {table} lacks the column {lacking[0]})")
+    if not whole:
+        for table in sorted(set(expected) - set(_GROWING)):
+            check = db.execute(f"PRAGMA integrity_check({table})").fetchone()[0]
+            if check != "ok":
+                raise refuse(f"the calibration store is damaged (integrity check: {check})")
+    after: dict[str, int] = {}
+    for table, key in _GROWING.items():
+        bound = 0 if whole else _checked_up_to(db, key)
+        if bound is None:
+            raise refuse(f"the calibration store is damaged (meta: {key} is not a row number)")
+        after[table] = bound
     for (table, column), types in _TYPES.items():
         if column not in expected.get(table, ()):
             continue
         allowed = ", ".join(f"'{t}'" for t in types)
         row = db.execute(
-            f"SELECT rowid, typeof({column}) FROM {table} WHERE typeof({column}) NOT IN ({allowed}) LIMIT 1"
+            f"SELECT rowid, typeof({column}) FROM {table} WHERE rowid > ? AND typeof({column}) NOT IN ({allowed}) "
+            "LIMIT 1",
+            (after.get(table, 0),),
         ).fetchone()
         if row is not None:
             raise refuse(f"the calibration store is damaged ({table} row {row[0]}: {column} holds {row[1]})")
-    orphan = db.execute("PRAGMA foreign_key_check").fetchone()  # also fails on a schema whose references broke
-    if orphan is not None:
+    orphan = _orphan(db, after, set(expected)) if not whole else db.execute("PRAGMA foreign_key_check").fetchone()
+    if orphan is not None:  # the whole check also fails on a schema whose references broke
         table, rowid, parent = orphan[0], orphan[1], orphan[2]
         raise refuse(f"the calibration store is damaged ({table} row {rowid} refers to a missing {parent} row)")
     from rplang.engine.dataset import SOURCES  # numpy with it: only when a store is opened, not to import this
 
     known = ", ".join(f"'{source}'" for source in SOURCES)
-    row = db.execute(f"SELECT rowid, source FROM tuples WHERE source NOT IN ({known}) LIMIT 1").fetchone()
+    query = f"SELECT rowid, source FROM tuples WHERE rowid > ? AND source NOT IN ({known}) LIMIT 1"
+    row = db.execute(query, (after["tuples"],)).fetchone()
     if row is not None:
         raise refuse(f"the calibration store is damaged (tuples row {row[0]}: an unknown source {row[1]!r})")
+    if "snapshots" in expected:
+        from rplang.engine.dataset import SOURCES as codes
+
+        query = "SELECT rowid, mapping, count, columns, checksum FROM snapshots ORDER BY mapping, last_row"
+        for rowid, _mapping, count, columns, checksum in db.execute(query):
+            unpacked = unpack_snapshot(columns, count, checksum)
+            if unpacked is None or max(unpacked[4], default=0) >= len(codes):
+                raise refuse(f"the calibration store is damaged (snapshots row {rowid}: its checksum fails)")
     described = "sensors" in expected["mappings"]
     query = f"SELECT id, spec, frame, {'sensors' if described else 'NULL'} FROM mappings"
     for mapping_id, spec, frame, sensors in db.execute(query):
@@ -229,6 +286,62 @@ def _validate(db: sqlite3.Connection, path: Path) -> None:
                 f"the calibration store is damaged (mapping {mapping_id}: its specification does not read: "
                 f"{type(error).__name__}: {error})"
             ) from None
+
+
+def unpack_snapshot(
+    columns: bytes, count: int, checksum: int
+) -> tuple[array[float], array[float], array[float], array[int], bytes] | None:
+    """A snapshot's columns (x, s, time, execution, source codes); None if they fail their length or checksum."""
+    if count < 0 or len(columns) != count * PACKED_TUPLE_BYTES or zlib.crc32(columns) != checksum:
+        return None
+    x, s, time, execution = array("d"), array("d"), array("d"), array("q")
+    parts: tuple[array[Any], ...] = (x, s, time, execution)
+    for k, part in enumerate(parts):
+        part.frombytes(columns[8 * count * k : 8 * count * (k + 1)])
+        if sys.byteorder != "little":
+            part.byteswap()
+    return x, s, time, execution, columns[32 * count :]
+
+
+def pack_snapshot(
+    x: array[float], s: array[float], time: array[float], execution: array[int], source: bytes
+) -> tuple[bytes, int]:
+    """Columns packed as :func:`unpack_snapshot` reads them, and their checksum."""
+    parts = []
+    for column in (x, s, time, execution):
+        if sys.byteorder != "little":
+            column = array(column.typecode, column)
+            column.byteswap()
+        parts.append(column.tobytes())
+    columns = b"".join((*parts, source))
+    return columns, zlib.crc32(columns)
+
+
+def _checked_up_to(db: sqlite3.Connection, key: str) -> int | None:
+    """The rowid a growing table's rows were checked (or written by this rplang) up to; None if unreadable."""
+    row = db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+    if row is None:
+        return 0
+    try:
+        return int(row[0])
+    except ValueError:
+        return None
+
+
+def _orphan(db: sqlite3.Connection, after: dict[str, int], tables: set[str]) -> tuple[str, int, str] | None:
+    """The first row referring to a missing row, of the small tables and of the growing ones' unchecked rows."""
+    for table in sorted(tables - set(_GROWING)):
+        found = db.execute(f"PRAGMA foreign_key_check({table})").fetchone()
+        if found is not None:
+            return found[0], found[1], found[2]
+    for table, column, parent in (("tuples", "mapping", "mappings"), ("executions", "run", "runs")):
+        row = db.execute(
+            f"SELECT rowid FROM {table} WHERE rowid > ? AND {column} NOT IN (SELECT id FROM {parent}) LIMIT 1",
+            (after[table],),
+        ).fetchone()
+        if row is not None:
+            return table, int(row[0]), parent
+    return None
 
 
 def read_mapping(spec: str, frame: str) -> tuple[MappingSpec, Pose]:

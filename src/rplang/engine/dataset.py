@@ -13,8 +13,9 @@ relative to s_ref, time in seconds of the backend's clock.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -25,6 +26,21 @@ SOURCES = ("initial", "update", "secant", "import")
 _SOURCE_CODE = {name: i for i, name in enumerate(SOURCES)}
 
 FloatArray = npt.NDArray[np.float64]
+
+
+#: The dtypes of a packed S's columns: x, s, time, execution, source code.
+_PACKED = (np.float64, np.float64, np.float64, np.int64, np.uint8)
+
+
+@runtime_checkable
+class PackedTuples(Protocol):
+    """Tuples that can hand over their columns (``rplang.store.StoredTuples``), then a few rows."""
+
+    rows: Sequence[DataTuple]
+
+    def packed(self) -> tuple[Any, Any, Any, Any, bytes] | None: ...
+
+    def __iter__(self) -> Iterator[DataTuple]: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,8 +108,28 @@ class DataSet:
         self.version += 1
 
     def extend(self, tuples: Iterable[DataTuple]) -> None:
-        """Record tuples in order (S restored from a store)."""
-        for t in tuples:
+        """Record tuples in order (S restored from a store).
+
+        Tuples that can hand over their columns at once (a store's snapshots: ``tuples.packed()``, then
+        ``tuples.rows``) are copied as arrays, not tuple by tuple.
+        """
+        packed, rows = (tuples.packed(), tuples.rows) if isinstance(tuples, PackedTuples) else (None, tuples)
+        if packed is None:
+            for t in tuples:
+                self.append(t.x, t.s, t.time, t.source, t.execution)
+            return
+        x, s, time, execution, source = (np.frombuffer(c, dtype=d) for c, d in zip(packed, _PACKED, strict=True))
+        if not (np.isfinite(x).all() and np.isfinite(s).all()):
+            raise ValueError("a data tuple must be finite")
+        n, start = len(x), self._n
+        while len(self._x) < start + n:
+            self._grow()
+        for column, values in ((self._x, x), (self._s, s), (self._t, time), (self._execution, execution)):
+            column[start : start + n] = values
+        self._source[start : start + n] = source
+        self._n = start + n
+        self.version += n
+        for t in rows:
             self.append(t.x, t.s, t.time, t.source, t.execution)
 
     def _grow(self) -> None:
