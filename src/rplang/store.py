@@ -22,6 +22,15 @@ the executions of two runs never interleave. A second run waits for it
 ``read_only`` (``rp calib list/show/export``) takes no lock and creates
 no ``-wal`` or ``-shm`` file.
 
+A big store: :meth:`Store.close` packs each mapping's tuples, once
+:data:`SNAPSHOT_ROWS` were added since its last *snapshot*, into a new one
+(x, s, time, execution, source as one BLOB with a CRC-32; schema 4). S is
+loaded from the snapshots and the rows after them; the rows stay, so a
+snapshot is only ever a copy of committed data (a crash before the cut
+leaves it to the next close). Beyond :data:`~rplang.store_schema.FULL_CHECK_BYTES`
+:func:`validate` checks the small tables whole, the snapshots' CRCs, and the
+rows of ``tuples`` and ``executions`` written since the last cut.
+
 What is kept, per mapping: its name, the *fingerprint* of what its data
 depends on (sensor expression, reference pose, dimension), its whole
 specification (JSON, for ``rp calib``), s_ref with its time, REFERENCE
@@ -61,6 +70,7 @@ from rplang.store_schema import (
     SCHEMA_VERSION,
     StoreError,
     StoreWriteError,
+    Unpacked,
     check_header,
     check_writable,
     open_read_only,
@@ -82,7 +92,7 @@ P = ParamSpec("P")
 R = TypeVar("R")
 
 #: A mapping's snapshotted S as columns: x, s, time, execution, and the source codes (indices of SOURCES).
-Packed = tuple["array[float]", "array[float]", "array[float]", "array[int]", bytes]
+Packed = Unpacked
 
 #: Each sensor a mapping reads, by name: its kind, characteristic, unit and mount (SensorInfo.description).
 SensorDescriptions = Mapping[str, Mapping[str, str]]
@@ -234,11 +244,12 @@ class Store:
         self.path = Path(path)
         self.read_only = read_only
         self._lock: int | None = None
+        self._checked: dict[int, Unpacked] = {}  # the snapshots validate checked, unpacked, until S is loaded
         if read_only:
             check_header(self.path)
             self._db = open_read_only(self.path)
             try:
-                validate(self._db, self.path)
+                self._checked = validate(self._db, self.path)
             except BaseException:
                 self._db.close()
                 raise
@@ -251,7 +262,7 @@ class Store:
         try:
             check = open_read_only(self.path)
             try:
-                validate(check, self.path)
+                self._checked = validate(check, self.path)  # under the lock: no other writer until close
             finally:
                 check.close()
             self._open_for_writing()
@@ -409,13 +420,13 @@ class Store:
 
     def _snapshots(self, mapping_id: int) -> tuple[Packed | None, int]:
         """The mapping's snapshots joined (checked against their checksums), and the rowid they end at."""
-        query = "SELECT count, columns, checksum, last_row FROM snapshots WHERE mapping = ? ORDER BY last_row"
+        query = "SELECT rowid, last_row FROM snapshots WHERE mapping = ? ORDER BY last_row"
         found = self._db.execute(query, (mapping_id,)).fetchall()
         if not found:
             return None, 0
         x, s, time_, execution, source = array("d"), array("d"), array("d"), array("q"), []
-        for count, columns, checksum, _ in found:
-            unpacked = unpack_snapshot(columns, count, checksum)
+        for rowid, _ in found:
+            unpacked = self._checked.pop(rowid, None) or self._unpack(rowid)
             if unpacked is None:
                 raise StoreError(f"{self.path}: the calibration store is damaged (a snapshot of mapping "
                                  f"{mapping_id} fails its checksum); it was left untouched")  # fmt: skip
@@ -424,7 +435,14 @@ class Store:
             time_.extend(unpacked[2])
             execution.extend(unpacked[3])
             source.append(unpacked[4])
-        return (x, s, time_, execution, b"".join(source)), int(found[-1][3])
+        return (x, s, time_, execution, b"".join(source)), int(found[-1][1])
+
+    def _unpack(self, rowid: int) -> Unpacked | None:
+        """A snapshot validate did not see (cut since: a read-only store), checked against its checksum."""
+        count, columns, checksum = self._db.execute(
+            "SELECT count, columns, checksum FROM snapshots WHERE rowid = ?", (rowid,)
+        ).fetchone()
+        return unpack_snapshot(columns, count, checksum)
 
     def _cut_snapshots(self) -> None:
         """Pack each active mapping's tuples since its last snapshot into a new one, once there are

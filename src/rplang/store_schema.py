@@ -91,6 +91,9 @@ CREATE TABLE snapshots (
     checksum INTEGER NOT NULL,          -- zlib.crc32 of columns
     PRIMARY KEY (mapping, last_row)
 );
+CREATE INDEX executions_by_number ON executions(number);  -- a run's first question: the last execution's number,
+CREATE INDEX executions_by_clock ON executions(clock);    -- and where the calibration clock goes on
+CREATE INDEX tuples_by_time ON tuples(time);
 """
 
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
@@ -195,16 +198,23 @@ def check_writable(path: Path) -> None:
             )
 
 
-def validate(db: sqlite3.Connection, path: Path) -> None:
+#: A snapshot's columns unpacked: x, s, time, execution, source codes.
+Unpacked = tuple["array[float]", "array[float]", "array[float]", "array[int]", bytes]
+
+
+def validate(db: sqlite3.Connection, path: Path) -> dict[int, Unpacked]:
     """Refuse a store that is damaged, foreign or from a newer rplang: integrity, schema version, every table's
-    columns, the type of every stored number and every specification. Reads only."""
+    columns, the type of every stored number, every snapshot's checksum and every specification. Reads only.
+
+    Returns the snapshots it checked, unpacked, by rowid: the store loads S from them without reading them again.
+    """
     try:
-        _validate(db, path)
+        return _validate(db, path)
     except (sqlite3.Error, UnicodeDecodeError) as error:  # text that is not UTF-8 fails as SQLite hands it over
         raise StoreError(f"{path}: the calibration store is damaged ({error}); it was left untouched") from None
 
 
-def _validate(db: sqlite3.Connection, path: Path) -> None:
+def _validate(db: sqlite3.Connection, path: Path) -> dict[int, Unpacked]:
     def refuse(why: str) -> StoreError:
         return StoreError(f"{path}: {why}; it was left untouched")
 
@@ -223,7 +233,7 @@ def _validate(db: sqlite3.Connection, path: Path) -> None:
     if version == 0:
         if tables:
             raise refuse("an SQLite file but not a calibration store (no schema)")
-        return
+        return {}
     expected = _columns(version)
     missing = sorted(set(expected) - tables)
     if missing:
@@ -267,14 +277,16 @@ def _validate(db: sqlite3.Connection, path: Path) -> None:
     row = db.execute(query, (after["tuples"],)).fetchone()
     if row is not None:
         raise refuse(f"the calibration store is damaged (tuples row {row[0]}: an unknown source {row[1]!r})")
+    snapshots: dict[int, Unpacked] = {}
     if "snapshots" in expected:
         from rplang.engine.dataset import SOURCES as codes
 
-        query = "SELECT rowid, mapping, count, columns, checksum FROM snapshots ORDER BY mapping, last_row"
-        for rowid, _mapping, count, columns, checksum in db.execute(query):
+        query = "SELECT rowid, count, columns, checksum FROM snapshots ORDER BY mapping, last_row"
+        for rowid, count, columns, checksum in db.execute(query):
             unpacked = unpack_snapshot(columns, count, checksum)
             if unpacked is None or max(unpacked[4], default=0) >= len(codes):
                 raise refuse(f"the calibration store is damaged (snapshots row {rowid}: its checksum fails)")
+            snapshots[int(rowid)] = unpacked
     described = "sensors" in expected["mappings"]
     query = f"SELECT id, spec, frame, {'sensors' if described else 'NULL'} FROM mappings"
     for mapping_id, spec, frame, sensors in db.execute(query):
@@ -286,11 +298,10 @@ def _validate(db: sqlite3.Connection, path: Path) -> None:
                 f"the calibration store is damaged (mapping {mapping_id}: its specification does not read: "
                 f"{type(error).__name__}: {error})"
             ) from None
+    return snapshots
 
 
-def unpack_snapshot(
-    columns: bytes, count: int, checksum: int
-) -> tuple[array[float], array[float], array[float], array[int], bytes] | None:
+def unpack_snapshot(columns: bytes, count: int, checksum: int) -> Unpacked | None:
     """A snapshot's columns (x, s, time, execution, source codes); None if they fail their length or checksum."""
     if count < 0 or len(columns) != count * PACKED_TUPLE_BYTES or zlib.crc32(columns) != checksum:
         return None

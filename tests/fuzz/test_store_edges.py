@@ -239,12 +239,22 @@ def test_rp_calib_list_and_export_write_nothing_beside_the_store(good: bytes, tm
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.sqlite"]
 
 
+#: What schema 4 added (the snapshots and three indexes), undone to make an older store of a current one.
+UNDO_SCHEMA_4 = (
+    "DROP TABLE snapshots",
+    "DROP INDEX executions_by_number",
+    "DROP INDEX executions_by_clock",
+    "DROP INDEX tuples_by_time",
+)
+
+
 def test_a_version_1_store_is_migrated(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
     _sql(
         "ALTER TABLE mappings DROP COLUMN track_drift",
         "ALTER TABLE mappings DROP COLUMN sensors",
+        *UNDO_SCHEMA_4,
         "PRAGMA user_version = 1",
     )(path)
     with Store(path) as store:
@@ -256,7 +266,7 @@ def test_a_version_1_store_is_migrated(good: bytes, tmp_path: Path) -> None:
 def test_a_version_2_store_adopts_the_sensors_description_without_archiving(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
-    _sql("ALTER TABLE mappings DROP COLUMN sensors", "PRAGMA user_version = 2")(path)
+    _sql("ALTER TABLE mappings DROP COLUMN sensors", *UNDO_SCHEMA_4, "PRAGMA user_version = 2")(path)
     with Store(path) as store:
         before = {m.name: len(m.tuples) for m in store.active()}
         paper(store, 1)
