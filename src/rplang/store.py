@@ -424,18 +424,17 @@ class Store:
         found = self._db.execute(query, (mapping_id,)).fetchall()
         if not found:
             return None, 0
-        x, s, time_, execution, source = array("d"), array("d"), array("d"), array("q"), []
+        parts = []
         for rowid, _ in found:
             unpacked = self._checked.pop(rowid, None) or self._unpack(rowid)
             if unpacked is None:
                 raise StoreError(f"{self.path}: the calibration store is damaged (a snapshot of mapping "
                                  f"{mapping_id} fails its checksum); it was left untouched")  # fmt: skip
-            x.extend(unpacked[0])
-            s.extend(unpacked[1])
-            time_.extend(unpacked[2])
-            execution.extend(unpacked[3])
-            source.append(unpacked[4])
-        return (x, s, time_, execution, b"".join(source)), int(found[-1][1])
+            parts.append(unpacked)
+        if len(parts) == 1:
+            return parts[0], int(found[-1][1])
+        x, s, time_, execution, source = (memoryview(b"".join(column)) for column in zip(*parts, strict=True))
+        return (x.cast("d"), s.cast("d"), time_.cast("d"), execution.cast("q"), source), int(found[-1][1])
 
     def _unpack(self, rowid: int) -> Unpacked | None:
         """A snapshot validate did not see (cut since: a read-only store), checked against its checksum."""
