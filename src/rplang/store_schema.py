@@ -284,7 +284,7 @@ def _validate(db: sqlite3.Connection, path: Path) -> dict[int, Unpacked]:
     if "snapshots" in expected:
         from rplang.engine.dataset import SOURCES as codes
 
-        query = "SELECT rowid, count, columns, checksum FROM snapshots ORDER BY mapping, last_row"
+        query = "SELECT rowid, count, columns, checksum FROM snapshots"  # no ORDER BY: a sort would copy every BLOB
         for rowid, count, columns, checksum in db.execute(query):
             unpacked = unpack_snapshot(columns, count, checksum)
             if unpacked is None or bytes(unpacked[4]).translate(None, bytes(range(len(codes)))):  # unknown source
