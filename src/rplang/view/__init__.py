@@ -55,8 +55,9 @@ def blind_sensors(file: str, cell: str | None = None, loaded: Loaded | None = No
     ]
 
 
-def write(scene: Scene, out: str) -> Path:
-    """Draw ``scene`` into ``out`` (``.png`` or ``.html``); the path written."""
+def write(scene: Scene, out: str, zoom: bool = False) -> Path:
+    """Draw ``scene`` into ``out`` (``.png`` or ``.html``); the path written. ``zoom`` frames the PNG's views
+    on the task (its objects, beams and poses) rather than the whole workspace."""
     path = Path(out)
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
@@ -65,7 +66,7 @@ def write(scene: Scene, out: str) -> Path:
         if suffix == ".png":
             from rplang.view.png import draw_png
 
-            draw_png(scene, path)
+            draw_png(scene, path, zoom)
         else:
             from rplang.view.html import draw_html
 
