@@ -160,6 +160,14 @@ class StoredTuples(Sequence[DataTuple]):
                 yield DataTuple._make(row)
         yield from self.rows
 
+    def __eq__(self, other: object) -> bool:
+        """Equal to any sequence of the same tuples, as the list it replaces was."""
+        if not isinstance(other, Sequence) or len(other) != len(self):
+            return False
+        return all(a == b for a, b in zip(self, other, strict=True))
+
+    __hash__ = None  # type: ignore[assignment]  # mutable in spirit, as a list: not hashable
+
 
 def fingerprint(spec: MappingSpec, frame: Pose) -> str:
     """What a mapping's data depends on: sensor expression, reference pose, dimension."""
