@@ -58,6 +58,7 @@ from rplang.backends.tomlfile import (
     show_value,
 )
 from rplang.errors import ConfigError
+from rplang.geometry import Pose
 from rplang.resources import data_path
 
 CHARACTERISTICS = ("gp2d12", "linear", "table")
@@ -184,7 +185,7 @@ def _validate(data: dict[str, Any], file: str) -> Cell:
         workspace=read_workspace(r, top["workspace"]),
         motion=_motion(r, top["motion"]),
         home=r.pose(robot["home"], "robot.home"),
-        poses=r.each(top.get("poses", {}), "poses", lambda _n, v, p: r.pose(v, p)),
+        poses=r.each(top.get("poses", {}), "poses", lambda _n, v, p: _taught(r, v, p)),
         sensors=r.each(top["sensors"], "sensors", lambda n, v, p: _sensor(r, n, v, p)),
         actions=r.each(top.get("actions", {}), "actions", lambda n, v, p: _action(r, n, v, p)),
         conveyor_height=r.number(conveyor["height"], "conveyor.height", "mm") if conveyor is not None else None,
@@ -347,13 +348,29 @@ def _characteristic(r: Reader, node: object, path: str) -> Characteristic:
     return Characteristic(kind, valid)
 
 
+def _taught(r: Reader, node: object, path: str) -> Pose | tuple[Pose, ...]:
+    """A taught pose, or a table of them (``pallet = [{x = 500}, {x = 550}]``), which programs read as a list."""
+    if isinstance(node, list):
+        if not node:
+            raise r.fail(path, "a pose table, or a list of one or more of them", node)
+        return tuple(r.pose(item, f"{path}[{i}]") for i, item in enumerate(node))
+    return r.pose(node, path)
+
+
 def _action(r: Reader, name: str, node: object, path: str) -> Action:
-    t = r.table(node, path, ("does",), ("duration", "doc"))
+    t = r.table(node, path, ("does",), ("duration", "doc", "first_grasp_fails"))
+    does = r.string(t["does"], f"{path}.does", GRIPPER_ACTIONS)
+    fails = r.number(t.get("first_grasp_fails", 0.0), f"{path}.first_grasp_fails", "", minimum=0.0)
+    if fails > 1:
+        raise r.fail(f"{path}.first_grasp_fails", "a share from 0 to 1", fails)
+    if fails and does != "grip":
+        raise r.fail(f"{path}.first_grasp_fails", 'nothing: only a "grip" action grasps', fails)
     return Action(
         name,
-        r.string(t["does"], f"{path}.does", GRIPPER_ACTIONS),
+        does,
         r.number(t.get("duration", 0.0), f"{path}.duration", "s", minimum=0.0),
         r.string(t.get("doc", ""), f"{path}.doc"),
+        fails,
     )
 
 
