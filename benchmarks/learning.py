@@ -30,15 +30,20 @@ execution; readings per execution of each mapping; robot motions and the
 simulated cycle time per execution (and its excess over ``paper``); failed
 executions.
 
+Run through the sweep API (:mod:`rplang.sweep`): one sweep whose
+configurations are the ones above (key paths of ``mapping.*`` rows and
+``run.calibration``), on seeds N.. with every seed its own pair of sensor
+units (``cell.units = "seed"``), a learning curve per execution (``block =
+1``: the search bands), on every local core.
+
 Usage: ``python benchmarks/learning.py [--seeds N] [--first-seed N] [--executions N] [--quick] [--noise V]
 [--cell FILE] [--configs a,b]``. Nothing is asserted; the figures go into docs/paper-reproduction.md. The study
-functions (:func:`run_config`, :func:`study`, :func:`figures`) are importable.
+functions (:func:`study`, :func:`figures`, :func:`table`) are importable.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import sys
 from collections.abc import Callable
@@ -48,80 +53,31 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from rplang.api import Loaded, load  # noqa: E402
-from rplang.backends.sim import SimBackend  # noqa: E402
-from rplang.backends.sim.cell import Cell, DistanceSensor, default_cell_path, load_cell  # noqa: E402
-from rplang.calibrations import task_axes  # noqa: E402
-from rplang.engine.calibration import Calibration  # noqa: E402
-from rplang.engine.spec import MappingSpec  # noqa: E402
-from rplang.geometry import Pose  # noqa: E402
-from rplang.report import Report  # noqa: E402
-from rplang.session import Session  # noqa: E402
+from rplang.backends.sim.cell import DistanceSensor, default_cell_path, load_cell  # noqa: E402
+from rplang.sweep import Axis, Sweep, run_sweep  # noqa: E402
 
 PROGRAM = ROOT / "programs" / "pickup_rod.rp"
-CONFIGS = ("paper", "default", "isotonic", "oracle", "bound", "no learning")
 #: The bound's readings per signal (s_ref keeps its 10): the noise of their mean is a tenth of one reading's.
 MANY = 100
+#: Each configuration as the sweep's keys: mapping rows on every mapping, and the run's calibration.
+SETTINGS: dict[str, dict[str, object]] = {
+    "paper": {"mapping.*.ESTIMATOR": "linear", "mapping.*.SAMPLES": 1},
+    "default": {},
+    "isotonic": {"mapping.*.ESTIMATOR": "isotonic"},
+    "oracle": {"run.calibration": "oracle", "mapping.*.REFERENCE": "fixed"},
+    "bound": {"run.calibration": "oracle", "mapping.*.REFERENCE": "fixed", "mapping.*.SAMPLES": MANY},
+    "no learning": {"run.calibration": "frozen"},
+}
+CONFIGS = tuple(SETTINGS)
 #: Distance searches are also counted over these execution bands (first execution, one past the last).
 BANDS = ((1, 10), (10, 30), (30, 101))
+UNITS_PER_SEED = Axis("cell.units", ("seed",))  # every seed its own pair of sensor units
+#: One run's line of the results (:mod:`rplang.sweep.results`).
+Run = dict[str, Any]
 
 
-class Frozen(Calibration):
-    """A calibration that never adds to S (the oracle's, and no learning's)."""
-
-    def add(self, x: float, s: float, time: float, source: str) -> None:
-        pass
-
-
-def with_noise(cell: Cell, sigma: float, **changes: float) -> Cell:
-    """The cell with every distance sensor's noise sigma (V) replaced (and other fields, e.g. spike_rate)."""
-    sensors = {
-        n: dataclasses.replace(s, noise=sigma, **changes) if isinstance(s, DistanceSensor) else s
-        for n, s in cell.sensors.items()
-    }
-    return dataclasses.replace(cell, sensors=sensors)
-
-
-def true_table(cell: Cell, seed: int, spec: MappingSpec, position: Pose) -> tuple[tuple[float, float], ...]:
-    """The change function of this seed's sensors, sampled without noise by the simulator.
-
-    ``position`` is the mapping's POSITION; the offsets are along its task axes (FRAME WORLD: the world's).
-    """
-    backend = SimBackend(cell, seed=seed, units=seed)
-    axes = task_axes(spec, position)
-    return tuple(backend.true_curve(axes, spec.kind, spec.axis, spec.sensors.terms, spec.range, position=position))
-
-
-def config_spec(name: str, spec: MappingSpec) -> MappingSpec:
-    """A mapping's spec as configuration ``name`` runs it."""
-    if name == "paper":
-        return dataclasses.replace(spec, estimator="linear", samples=1)
-    if name == "isotonic":
-        return dataclasses.replace(spec, estimator="isotonic")
-    if name == "oracle":
-        return dataclasses.replace(spec, reference="fixed")
-    if name == "bound":
-        return dataclasses.replace(spec, reference="fixed", samples=MANY)
-    return spec
-
-
-def run_config(
-    name: str, seed: int, executions: int, cell: Cell, base: Loaded, rows: dict[str, object] | None = None
-) -> Report:
-    """One run of ``base`` on ``cell``: configuration ``name``, and ``rows`` set on every mapping's spec."""
-    backend = SimBackend(cell, seed=seed, units=seed)  # every seed its own pair of sensor units
-    program = base.program
-    mappings = {k: config_spec(name, dataclasses.replace(v, **(rows or {}))) for k, v in program.mappings.items()}
-    program = dataclasses.replace(program, mappings=mappings)
-    calibration = None
-    if name in ("oracle", "bound", "no learning"):
-
-        def calibration(spec: MappingSpec, frame: Pose) -> Calibration:
-            if name != "no learning":
-                spec = dataclasses.replace(spec, initial_table=true_table(cell, seed, spec, frame))
-            return Frozen(spec)
-
-    return Session(program, backend, base.builtins, out=lambda _: None, calibration=calibration).run(executions)
+class StudyError(Exception):
+    """Runs of the study that could not run (a bad cell, a program error): their messages."""
 
 
 def study(
@@ -131,51 +87,52 @@ def study(
     noise: float | None = None,
     cell_path: Path | None = None,
     first_seed: int = 1,
-) -> dict[str, list[Report]]:
-    """Every configuration over ``seeds`` seeds from ``first_seed`` on: name -> one report per seed."""
-    cell = load_cell(cell_path or default_cell_path())
-    if noise is not None:  # a sensitivity study
-        cell = with_noise(cell, noise)
-    base = load(PROGRAM, backend=SimBackend(cell))
-    chosen = range(first_seed, first_seed + seeds)
-    return {c: [run_config(c, seed, executions, cell, base) for seed in chosen] for c in configs}
+) -> dict[str, list[Run]]:
+    """Every configuration over ``seeds`` seeds from ``first_seed`` on: name -> one run's results per seed."""
+    cell = cell_path or default_cell_path()
+    grid = [UNITS_PER_SEED]
+    if noise is not None:  # a sensitivity study: every distance sensor's noise sigma (V) replaced
+        sensors = [n for n, s in load_cell(cell).sensors.items() if isinstance(s, DistanceSensor)]
+        grid.append(Axis(f"sensors.{{{','.join(sensors)}}}.noise", (noise,)))
+    sweep = Sweep(str(PROGRAM), executions=executions, seeds=tuple(range(first_seed, first_seed + seeds)),
+                  grid=tuple(grid), configurations={c: SETTINGS[c] for c in configs}, cell=str(cell),
+                  block=1)  # fmt: skip
+    result = run_sweep(sweep)
+    if result.errors:
+        raise StudyError(sorted({r["error"] for r in result.errors}))
+    return {c: [r for r in result.rows if r["label"]["configuration"] == c] for c in configs}
 
 
-def rolling_at(report: Report, mapping: str, beyond: int) -> int:
-    reached = report.summary(mapping).reached_at
+def rolling_at(run: Run, mapping: str, beyond: int) -> int:
+    reached = run["mappings"][mapping]["reached_at"]
     return reached if reached is not None else beyond
 
 
-def figures(reports: list[Report], executions: int) -> dict[str, list[float]]:
+def figures(runs: list[Run], executions: int) -> dict[str, list[float]]:
     """Per-seed values of every printed figure (rates in [0, 1], searches per 100 executions)."""
     out: dict[str, list[float]] = {}
 
-    def put(key: str, value: float) -> None:
-        out.setdefault(key, []).append(value)
+    def put(key: str, value: float | None) -> None:
+        out.setdefault(key, []).append(value or 0.0)
 
-    for r in reports:
-        d, rot = r.summary("Distance"), r.summary("Rotation")
-        put("d.hits", d.hit_rate or 0.0)
-        put("d.last", d.last or 0.0)
-        put("d.at", rolling_at(r, "Distance", executions + 1))
-        put("d.searches", 100 * d.searches / max(1, d.executions))
+    for r in runs:
+        d, rot = r["mappings"]["Distance"], r["mappings"]["Rotation"]
+        for key, mapping in (("d", "Distance"), ("r", "Rotation")):
+            m = r["mappings"][mapping]
+            put(f"{key}.hits", m["hit_rate"])
+            put(f"{key}.last", m["last"])
+            put(f"{key}.at", rolling_at(r, mapping, executions + 1))
+            put(f"{key}.readings", m["readings"])
+        put("d.searches", 100 * d["searches"] / max(1, d["executions"]))
+        searched = r["blocks"]["Distance"]["searches"]  # per execution (a block of 1): 1 searched, None not used
         for first, end in BANDS:
-            band = [
-                e.mappings["Distance"] for e in r.executions if first <= e.number < end and "Distance" in e.mappings
-            ]
-            put(f"d.searches[{first},{end})", float(sum(m.searched for m in band)))
-        put("d.tolerance", d.within_tolerance_rate or 0.0)
-        put("d.readings", d.readings or 0.0)
-        put("r.hits", rot.hit_rate or 0.0)
-        put("r.last", rot.last or 0.0)
-        put("r.at", rolling_at(r, "Rotation", executions + 1))
-        put("r.recognised", rot.recognised_rate or 0.0)
-        put("r.motions", rot.corrections or 0.0)
-        put("r.readings", rot.readings or 0.0)
-        done = [e for e in r.executions if e.error is None]
-        put("moves", statistics.fmean(e.moves for e in done) if done else 0.0)
-        put("cycle", r.cycle_time() or 0.0)
-        put("failed", float(r.failures))
+            put(f"d.searches[{first},{end})", float(sum(s for s in searched[first - 1 : end - 1] if s is not None)))
+        put("d.tolerance", d["within_tolerance_rate"])
+        put("r.recognised", rot["recognised_rate"])
+        put("r.motions", rot["corrections"])
+        put("moves", r["moves"])
+        put("cycle", r["cycle_time_mean"])
+        put("failed", float(r["failed"]))
     return out
 
 
@@ -198,37 +155,47 @@ def _at(values: list[float], executions: int) -> str:
     return f"> {executions}" if at > executions else f"{at:g}"
 
 
-#: (heading, key, format): the rows of each table; a format None prints the median execution number.
-DISTANCE: tuple[tuple[str, str, Callable[[float], str] | None], ...] = (
-    ("hits", "d.hits", pct),
-    ("last 20", "d.last", pct),
-    ("rolling-20≥95% at", "d.at", None),
+#: (heading, key, format): a row of a table; a format None prints the median execution number.
+Row = tuple[str, str, Callable[[float], str] | None]
+
+
+def mapping_rows(key: str, hits: str, *own: Row) -> tuple[Row, ...]:
+    """A mapping's rows (its figures' keys start with ``key``): hits, last 20, rolling-20, its own, readings."""
+    return (
+        (hits, f"{key}.hits", pct),
+        ("last 20", f"{key}.last", pct),
+        ("rolling-20≥95% at", f"{key}.at", None),
+        *own,
+        ("readings/exec", f"{key}.readings", num),
+    )
+
+
+DISTANCE = mapping_rows(
+    "d",
+    "hits",
     ("searches/100", "d.searches", num),
     *((f"searches in [{a},{min(b, 101) - 1}]", f"d.searches[{a},{b})", num) for a, b in BANDS),
     ("est. err. within tol. (not a hit)", "d.tolerance", pct),
-    ("readings/exec", "d.readings", num),
 )
-ROTATION: tuple[tuple[str, str, Callable[[float], str] | None], ...] = (
-    ("hits (≤ 1 motion)", "r.hits", pct),
-    ("last 20", "r.last", pct),
-    ("rolling-20≥95% at", "r.at", None),
+ROTATION = mapping_rows(
+    "r",
+    "hits (≤ 1 motion)",
     ("one-motion where a motion was needed", "r.recognised", pct),
     ("motions/exec", "r.motions", num),
-    ("readings/exec", "r.readings", num),
 )
-RUN: tuple[tuple[str, str, Callable[[float], str] | None], ...] = (
+RUN: tuple[Row, ...] = (
     ("robot motions/exec", "moves", num),
     ("cycle time (s)", "cycle", num),
 )
 
 
-def table(results: dict[str, list[Report]], executions: int) -> list[str]:
+def table(results: dict[str, list[Run]], executions: int) -> list[str]:
     """The figures as text: one block per mapping and one for the run, a column per configuration."""
     data = {name: figures(reports, executions) for name, reports in results.items()}
     width = 17
     lines: list[str] = []
 
-    def block(title: str, rows: tuple[tuple[str, str, Callable[[float], str] | None], ...]) -> None:
+    def block(title: str, rows: tuple[Row, ...]) -> None:
         lines.append(title)
         lines.append(f"  {'':<38}" + "".join(f"{name:>{width}}" for name in data))
         for heading, key, fmt in rows:
@@ -252,7 +219,7 @@ def table(results: dict[str, list[Report]], executions: int) -> list[str]:
     return lines
 
 
-def summary(results: dict[str, list[Report]], executions: int) -> dict[str, Any]:
+def summary(results: dict[str, list[Run]], executions: int) -> dict[str, Any]:
     """The means of every figure per configuration (for other tools)."""
     return {name: {k: statistics.fmean(v) for k, v in figures(r, executions).items()} for name, r in results.items()}
 
@@ -278,10 +245,13 @@ def main() -> None:
     if args.first_seed != 1:
         runs += f" (seeds {args.first_seed}-{args.first_seed + seeds - 1})"
     print(f"Learning on the simulator: programs/pickup_rod.rp, {runs}{noise}{cell}\n")
-    results = study(seeds, args.executions, configs, args.noise, args.cell, args.first_seed)
+    try:
+        results = study(seeds, args.executions, configs, args.noise, args.cell, args.first_seed)
+    except StudyError as error:
+        sys.exit("runs that could not run:\n  " + "\n  ".join(error.args[0]))
     for line in table(results, args.executions):
         print(line)
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # the sweep's process pool re-imports this file in its workers
     main()

@@ -22,7 +22,7 @@ from rplang.engine.spec import AXES, ESTIMATORS, FRAMES, KINDS, REFERENCE_MODES,
 from rplang.errors import ConfigError, RpError
 from rplang.geometry import Pose
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 BUSY_TIMEOUT_S = 10.0
 _SQLITE_HEADER = b"SQLite format 3\x00"
 
@@ -78,10 +78,22 @@ _SCHEMA_3 = """
 ALTER TABLE mappings ADD COLUMN sensors TEXT;
 """
 
-# Version 4: packed snapshots of S (rplang.store.Store.close cuts them), so that a big store opens without reading
+# Version 4: each execution's hit per mapping, as the run judged it (the engine's ExecutionStats.hit, which the
+# report tallies), so rp calib and the editor can show the last hit rate. A store migrated from version 3 holds
+# none for the executions before: its rate begins with the next run.
+_SCHEMA_4 = """
+CREATE TABLE hits (
+    mapping INTEGER NOT NULL REFERENCES mappings(id),
+    execution INTEGER NOT NULL,
+    hit INTEGER NOT NULL CHECK (hit IN (0, 1))
+);
+CREATE INDEX hits_by_mapping ON hits(mapping);
+"""
+
+# Version 5: packed snapshots of S (rplang.store.Store.close cuts them), so that a big store opens without reading
 # a row per tuple. Each packs one mapping's tuples after the previous snapshot's last_row up to its own, in rowid
 # order; the rows stay where they are (rp calib reads them, and the snapshot is checked against its checksum).
-_SCHEMA_4 = """
+_SCHEMA_5 = """
 CREATE TABLE snapshots (
     mapping INTEGER NOT NULL REFERENCES mappings(id),
     last_row INTEGER NOT NULL,          -- the rowid of the newest tuple it packs
@@ -96,7 +108,7 @@ CREATE INDEX tuples_by_time ON tuples(time);
 """
 
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
-MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4}
+MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4, 4: _SCHEMA_5}
 #: A store up to this size is checked whole at every open (``PRAGMA integrity_check``, every row); beyond it only
 #: its small tables are, and the rows of ``tuples`` and ``executions`` written since the last snapshot was cut
 #: (meta ``checked_tuples``, ``checked_executions``): the snapshots' checksums vouch for S (docs/store.md).
@@ -126,6 +138,9 @@ _TYPES = {
     ("executions", "run"): ("integer",),
     ("executions", "number"): ("integer",),
     ("executions", "clock"): ("real", "integer"),
+    ("hits", "mapping"): ("integer",),
+    ("hits", "execution"): ("integer",),
+    ("hits", "hit"): ("integer",),
     ("meta", "value"): ("text", "integer"),
     ("snapshots", "mapping"): ("integer",),
     ("snapshots", "last_row"): ("integer",),
