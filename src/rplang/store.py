@@ -24,7 +24,7 @@ no ``-wal`` or ``-shm`` file.
 
 A big store: :meth:`Store.close` packs each mapping's tuples, once
 :data:`SNAPSHOT_ROWS` were added since its last *snapshot*, into a new one
-(x, s, time, execution, source as one BLOB with a CRC-32; schema 4). S is
+(x, s, time, execution, source as one BLOB with a CRC-32; schema 5). S is
 loaded from the snapshots and the rows after them; the rows stay, so a
 snapshot is only ever a copy of committed data (a crash before the cut
 leaves it to the next close). Beyond :data:`~rplang.store_schema.FULL_CHECK_BYTES`
