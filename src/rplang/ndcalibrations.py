@@ -15,7 +15,7 @@ decisions — the 1-D binding's steps, a vector wide:
 * ``update(M, HERE)`` measures the offset along every dimension.
 
 With a store, S and s_ref are restored and committed as for a 1-D mapping
-(the store keeps n-D tuples in a table of their own, schema 5).
+(the store keeps n-D tuples in a table of their own, schema 6).
 """
 
 from __future__ import annotations

@@ -242,14 +242,23 @@ def test_rp_calib_list_and_export_write_nothing_beside_the_store(good: bytes, tm
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.sqlite"]
 
 
-#: What schema 5 (issue 17's n-D mappings) added, taken away again: a store of version 4.
-UNDO_5 = ("DROP INDEX nd_tuples_by_mapping", "DROP TABLE nd_tuples", "ALTER TABLE mappings DROP COLUMN s_refs")
+#: What schema 5 added (the snapshots and three indexes), undone to make an older store of a current one.
+UNDO_SCHEMA_5 = (
+    "DROP TABLE snapshots",
+    "DROP INDEX executions_by_number",
+    "DROP INDEX executions_by_clock",
+    "DROP INDEX tuples_by_time",
+)
 
 
-def test_a_version_4_store_is_migrated_and_keeps_its_tuples(good: bytes, tmp_path: Path) -> None:
+#: What schema 6 (issue 17's n-D mappings) added, taken away again: a store of version 5.
+UNDO_SCHEMA_6 = ("DROP INDEX nd_tuples_by_mapping", "DROP TABLE nd_tuples", "ALTER TABLE mappings DROP COLUMN s_refs")
+
+
+def test_a_version_5_store_is_migrated_and_keeps_its_tuples(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
-    _sql(*UNDO_5, "PRAGMA user_version = 4")(path)
+    _sql(*UNDO_SCHEMA_6, "PRAGMA user_version = 5")(path)
     with Store(path) as store:
         before = {m.name: m.tuples for m in store.active()}
         assert store.last_execution() == 4
@@ -262,9 +271,10 @@ def test_a_version_1_store_is_migrated(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
     _sql(
-        *UNDO_5,
+        *UNDO_SCHEMA_6,
         "ALTER TABLE mappings DROP COLUMN track_drift",
         "ALTER TABLE mappings DROP COLUMN sensors",
+        *UNDO_SCHEMA_5,
         "DROP TABLE hits",
         "PRAGMA user_version = 1",
     )(path)
@@ -279,7 +289,7 @@ def test_a_version_3_store_is_migrated_and_records_hits_from_then_on(good: bytes
 
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
-    _sql(*UNDO_5, "DROP TABLE hits", "PRAGMA user_version = 3")(path)
+    _sql(*UNDO_SCHEMA_6, *UNDO_SCHEMA_5, "DROP TABLE hits", "PRAGMA user_version = 3")(path)
     with Store(path, read_only=True) as store:  # read as it is: nothing recorded, nothing written
         distance = store.find("Distance")
         assert distance is not None and last_hit_rate(store, distance) == "last hit rate: none recorded yet"
@@ -292,14 +302,20 @@ def test_a_version_3_store_is_migrated_and_records_hits_from_then_on(good: bytes
         last = store.last_hits(rotation.id, 20)
         assert (last.executions, last.newest) == (2, 6)  # executions 5 and 6: the ones after the migration
     db = sqlite3.connect(path)
-    assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+    assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION  # migrated to the newest
     db.close()
 
 
 def test_a_version_2_store_adopts_the_sensors_description_without_archiving(good: bytes, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     path.write_bytes(good)
-    _sql(*UNDO_5, "ALTER TABLE mappings DROP COLUMN sensors", "DROP TABLE hits", "PRAGMA user_version = 2")(path)
+    _sql(
+        *UNDO_SCHEMA_6,
+        "ALTER TABLE mappings DROP COLUMN sensors",
+        *UNDO_SCHEMA_5,
+        "DROP TABLE hits",
+        "PRAGMA user_version = 2",
+    )(path)
     with Store(path) as store:
         before = {m.name: len(m.tuples) for m in store.active()}
         paper(store, 1)

@@ -13,8 +13,9 @@ relative to s_ref, time in seconds of the backend's clock.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -25,6 +26,21 @@ SOURCES = ("initial", "update", "secant", "import")
 _SOURCE_CODE = {name: i for i, name in enumerate(SOURCES)}
 
 FloatArray = npt.NDArray[np.float64]
+
+
+#: The dtypes of a packed S's columns: x, s, time, execution, source code.
+_PACKED = (np.float64, np.float64, np.float64, np.int64, np.uint8)
+
+
+@runtime_checkable
+class PackedTuples(Protocol):
+    """Tuples that can hand over their columns (``rplang.store.StoredTuples``), then a few rows."""
+
+    rows: Sequence[DataTuple]
+
+    def packed(self) -> tuple[Any, Any, Any, Any, bytes] | None: ...
+
+    def __iter__(self) -> Iterator[DataTuple]: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,6 +84,12 @@ class DataSet:
             SOURCES[int(self._source[i])], int(self._execution[i]),
         )  # fmt: skip
 
+    def time_at(self, i: int) -> float:
+        """The time of tuple ``i`` (s)."""
+        if not -self._n <= i < self._n:
+            raise IndexError(i)
+        return float(self._t[i % self._n])
+
     def since(self, start: int) -> list[DataTuple]:
         """The tuples from index ``start`` on (what an execution added, to commit)."""
         return [self[i] for i in range(start, self._n)]
@@ -86,8 +108,28 @@ class DataSet:
         self.version += 1
 
     def extend(self, tuples: Iterable[DataTuple]) -> None:
-        """Record tuples in order (S restored from a store)."""
-        for t in tuples:
+        """Record tuples in order (S restored from a store).
+
+        Tuples that can hand over their columns at once (a store's snapshots: ``tuples.packed()``, then
+        ``tuples.rows``) are copied as arrays, not tuple by tuple.
+        """
+        packed, rows = (tuples.packed(), tuples.rows) if isinstance(tuples, PackedTuples) else (None, tuples)
+        if packed is None:
+            for t in tuples:
+                self.append(t.x, t.s, t.time, t.source, t.execution)
+            return
+        x, s, time, execution, source = (np.frombuffer(c, dtype=d) for c, d in zip(packed, _PACKED, strict=True))
+        if not (np.isfinite(x).all() and np.isfinite(s).all()):
+            raise ValueError("a data tuple must be finite")
+        n, start = len(x), self._n
+        while len(self._x) < start + n:
+            self._grow()
+        for column, values in ((self._x, x), (self._s, s), (self._t, time), (self._execution, execution)):
+            column[start : start + n] = values
+        self._source[start : start + n] = source
+        self._n = start + n
+        self.version += n
+        for t in rows:
             self.append(t.x, t.s, t.time, t.source, t.execution)
 
     def _grow(self) -> None:
@@ -102,10 +144,16 @@ class DataSet:
         self._n = 0
         self.version += 1
 
-    def view(self, window: int | None = None, age: float | None = None, now: float | None = None) -> View:
-        """The tuples an estimator may use: at most the newest ``window``, none older than ``age`` s."""
-        start = 0 if window is None else max(0, self._n - window)
-        x, s, t = self._x[start : self._n], self._s[start : self._n], self._t[start : self._n]
+    def view(
+        self, window: int | None = None, age: float | None = None, now: float | None = None, end: int | None = None
+    ) -> View:
+        """The tuples an estimator may use: at most the newest ``window``, none older than ``age`` s.
+
+        ``end``: of S's first ``end`` tuples only (the view S gave when it was that large).
+        """
+        stop = self._n if end is None else min(max(end, 0), self._n)
+        start = 0 if window is None else max(0, stop - window)
+        x, s, t = self._x[start:stop], self._s[start:stop], self._t[start:stop]
         if age is not None and now is not None:
             keep = t >= now - age
             x, s, t = x[keep], s[keep], t[keep]
