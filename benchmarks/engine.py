@@ -56,7 +56,7 @@ from rplang.backends.sim.characteristics import adc_counts, gp2d12  # noqa: E402
 from rplang.engine.calibration import Calibration, CalibrationError  # noqa: E402
 from rplang.engine.changefn import fit  # noqa: E402
 from rplang.engine.dataset import DataSet  # noqa: E402
-from rplang.engine.spec import DEFAULT_ESTIMATOR, ESTIMATORS, LinearCombination, MappingSpec  # noqa: E402
+from rplang.engine.spec import DEFAULT_ESTIMATOR, LINE_ESTIMATORS, LinearCombination, MappingSpec  # noqa: E402
 
 
 def spec(estimator: str, **overrides: object) -> MappingSpec:
@@ -338,7 +338,7 @@ def summarise(
     """Run ``task`` for every estimator (and no learning) on the same seeds."""
     tail = min(20, executions)
     table = {}
-    for kind in [*ESTIMATORS, None]:
+    for kind in [*LINE_ESTIMATORS, None]:
         runs = [task(kind, seed, executions) for seed in range(seeds)]
         table[kind] = Summary(
             float(np.mean([np.mean(r.hits) for r in runs])),

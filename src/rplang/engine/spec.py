@@ -90,7 +90,9 @@ GROUPED_ROWS = ("DIMENSION", "SENSORS", "SNR", "RANGE")
 #: The estimators of an n-D mapping (:mod:`rplang.engine.ndchangefn`); its ESTIMATOR row names one of them.
 ND_ESTIMATORS = ("local", "rbf")
 
-ESTIMATORS = ("linear", "isotonic", "pchip", "hybrid", *ND_ESTIMATORS)
+#: The estimators of a one-dimensional mapping (:mod:`rplang.engine.changefn`).
+LINE_ESTIMATORS = ("linear", "isotonic", "pchip", "hybrid")
+ESTIMATORS = (*LINE_ESTIMATORS, *ND_ESTIMATORS)
 #: Chosen by measurement: benchmarks/engine.py, the synthetic learning study.
 DEFAULT_ESTIMATOR = "isotonic"
 REFERENCE_MODES = ("fixed", "track")
@@ -475,7 +477,7 @@ def _consistent(spec: MappingSpec) -> MappingSpec:
         return _consistent_nd(spec)
     if spec.estimator in ND_ESTIMATORS:
         raise SpecError(f"{spec.name}: ESTIMATOR {spec.estimator} is for n-D mappings; one dimension takes one of "
-                        + ", ".join(e for e in ESTIMATORS if e not in ND_ESTIMATORS))  # fmt: skip
+                        + ", ".join(LINE_ESTIMATORS))  # fmt: skip
     return spec
 
 
