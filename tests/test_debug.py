@@ -248,3 +248,31 @@ def test_a_condition_that_cannot_be_evaluated_stops_and_says_why() -> None:
     assert details == [
         "breakpoint 1 at line 10 if x + TRUE > 1: its condition failed: cannot apply '+' to a number and a bool"
     ]
+
+
+def test_the_summary_after_a_quit_says_the_debugger_was_quit(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out, err = debug("run 2\nquit\n", str(PICKUP), "-n", "3", "--no-store", capsys=capsys, monkeypatch=monkeypatch)
+    assert "  quit the debugger: the summary covers the 1 execution that finished" in out
+    assert "Ctrl-C" not in out + err
+    assert "rp: quit the debugger after 1 finished executions" in err
+
+
+class _CtrlC(io.StringIO):
+    """Standard input at which the user presses Ctrl-C instead of typing a command."""
+
+    def readline(self, size: int | None = -1) -> str:
+        raise KeyboardInterrupt
+
+
+def test_ctrl_c_under_the_debugger_is_still_a_ctrl_c(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sys, "stdin", _CtrlC())
+    code = main(["debug", str(PICKUP), "--no-store"])
+    out, err = capsys.readouterr()
+    assert code == 130, out + err
+    assert "  interrupted (Ctrl-C): the summary covers the 0 executions that finished" in out
+    assert "rp: interrupted after 0 finished executions" in err
+    assert "quit the debugger" not in out + err

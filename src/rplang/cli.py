@@ -11,7 +11,6 @@ import argparse
 import contextlib
 import json
 import sys
-import traceback
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -27,7 +26,6 @@ from rplang.errors import (
     UsageError,
     format_error,
 )
-from rplang.report import SCHEMA
 from rplang.streams import reader_may_go
 
 if TYPE_CHECKING:
@@ -376,7 +374,7 @@ def _run(args: argparse.Namespace) -> int:
                 )  # fmt: skip
             except Interrupted as interrupted:  # Ctrl-C: what finished is still summarised, written and plotted
                 report = interrupted.report
-                quit_debugger = args.command == "debug"
+                quit_debugger = args.command == "debug" and _quit(interrupted.cause)
             where = _store_line(store, before) if store is not None else _no_store_line(args, loaded.program)
         # The JSON form samples the true curves and copies S: made once, for all that need it.
         data = report.to_json() if (args.report or args.plot or args.json) else None
@@ -399,7 +397,7 @@ def _run(args: argparse.Namespace) -> int:
         print(dumps(data))  # made whole before anything is printed: never half a document
     elif not args.quiet:
         plots = [f"  plots: {len(plotted)} PNGs in {args.plot}"] if args.plot else []
-        _print_summary(args, report, backend, [where, *plots])
+        _print_summary(args, report, backend, [where, *plots], quit_debugger)
     if coverage is not None:
         for line in ["coverage of the program's statements and branches:", *coverage.table()]:
             print(line, file=sys.stderr if args.json else sys.stdout)
@@ -448,11 +446,20 @@ def _debug(args: argparse.Namespace) -> int:
     return _run(args)
 
 
-def _print_summary(args: argparse.Namespace, report: Report, backend: Backend, tail: list[str]) -> None:
+def _quit(cause: KeyboardInterrupt | None) -> bool:
+    """Whether the debugger's quit (not a Ctrl-C) stopped the run."""
+    from rplang.debug.engine import Quit
+
+    return isinstance(cause, Quit)
+
+
+def _print_summary(
+    args: argparse.Namespace, report: Report, backend: Backend, tail: list[str], quit_debugger: bool = False
+) -> None:
     from rplang.backends import default_cell
     from rplang.summary import format_summary
 
-    for line in format_summary(report, Path(args.file).name):
+    for line in format_summary(report, Path(args.file).name, quit_debugger):
         print(line)
     fallback = default_cell(args.file, backend, args.cell)
     if fallback is not None:  # the header names the cell's file only; say it was not the user's
@@ -524,6 +531,8 @@ def _plot(data: dict[str, Any] | None, folder: str) -> list[Path]:
 
 
 def _plot_command(args: argparse.Namespace) -> int:
+    from rplang.report import SCHEMA
+
     try:
         data = json.loads(Path(args.report).read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -629,6 +638,8 @@ def _main(argv: Sequence[str] | None) -> int:
         print("rp: interrupted", file=sys.stderr)
         return EX_INTERRUPTED
     except Exception:  # a bug in rp itself, not in the user's program
+        import traceback
+
         traceback.print_exc()
         print("rp: internal error (a bug in rp, not in your program): please report it", file=sys.stderr)
         return EX_SOFTWARE

@@ -23,8 +23,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from rplang.backends.base import BackendError
 from rplang.calibrations import (
     REFERENCE_SAMPLES,
@@ -42,6 +40,14 @@ if TYPE_CHECKING:
     from rplang.calibrations import Calibrations
     from rplang.engine.ndcalibration import NdCalibration
     from rplang.engine.spec import MappingSpec
+
+
+def _array(values: Any) -> Any:
+    """numpy's array of ``values``: numpy is imported at an n-D mapping's first use, not whenever Calibrations
+    are made (rp check makes them to evaluate a program's POSE constants)."""
+    import numpy as np
+
+    return np.array(values)
 
 
 def moved(pose: Pose, axes: Pose, spec: MappingSpec, amounts: Any) -> Pose:
@@ -93,7 +99,7 @@ class NdCalibrations:
             owner.warn(warning)
         cal.data.extend(stored.nd_tuples)
         if stored.s_refs is not None:
-            cal.set_reference(np.array(stored.s_refs), stored.s_ref_time or 0.0)
+            cal.set_reference(_array(stored.s_refs), stored.s_ref_time or 0.0)
         owner.stored_as(cal.spec.name, stored.id, len(cal.data))
 
     def _save_reference(self, cal: NdCalibration) -> None:
@@ -109,7 +115,7 @@ class NdCalibrations:
         except BackendError as error:
             raise CalibrationUseError(reference_failed(spec.name, str(error))) from None
         s_ref = [sum(k * readings[name] for name, k in signal.terms) for signal in spec.signals]
-        cal.set_reference(np.array(s_ref), owner.time())
+        cal.set_reference(_array(s_ref), owner.time())
         self._save_reference(cal)
         self._trace(cal, "n-D reference", s_ref=s_ref, how="presented", frame=spec.frame)
 
@@ -124,7 +130,7 @@ class NdCalibrations:
                 values[j].append(sum(k * read[name] for name, k in signal.terms))
         cal.observed(self.owner.time())
         cal.stats.readings += samples * len(spec.signals)
-        return np.array([trimmed_mean(v) for v in values])
+        return _array([trimmed_mean(v) for v in values])
 
     def signal(self, cal: NdCalibration) -> Any:
         """The signals (m,) relative to s_ref."""
@@ -173,7 +179,7 @@ class NdCalibrations:
                 f"{mapping.name} learns from its corrective motions by itself"
             )
         axes, origin = self._axes(cal), self.owner.frames[spec.name]
-        x = np.array([pose.offset_along(axes, kind, axis, origin=origin) for kind, axis in spec.dimensions])
+        x = _array([pose.offset_along(axes, kind, axis, origin=origin) for kind, axis in spec.dimensions])
         before = len(cal.data)
         try:
             cal.update(x, self.owner.time())

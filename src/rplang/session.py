@@ -40,12 +40,14 @@ class Interrupted(KeyboardInterrupt):
     """Ctrl-C during a run: ``report`` holds the executions that finished, marked ``interrupted``.
 
     The execution that was running is not in it, and nothing of it reached the store (each execution is
-    committed in one transaction as it ends).
+    committed in one transaction as it ends). ``cause`` is what stopped the run: a KeyboardInterrupt, or a
+    subclass of it such as the debugger's Quit.
     """
 
-    def __init__(self, report: Report) -> None:
+    def __init__(self, report: Report, cause: KeyboardInterrupt | None = None) -> None:
         super().__init__()
         self.report = report
+        self.cause = cause
 
 
 class SessionOptions(TypedDict, total=False):
@@ -118,11 +120,11 @@ class Session:
                     self.on_execution(record)
                 if self.report.halted:
                     break
-        except KeyboardInterrupt:  # Ctrl-C: the robot stops; what finished is reported, marked as interrupted
+        except KeyboardInterrupt as stop:  # Ctrl-C: the robot stops; what finished is reported, marked as interrupted
             self.interpreter.stop()
             self.report.interrupted = True
             self.report.finish(self.calibrations.sizes())
-            raise Interrupted(self.report) from None
+            raise Interrupted(self.report, stop) from None
         except BaseException:  # a failing store: the robot stops before the error leaves
             self.interpreter.stop()
             raise

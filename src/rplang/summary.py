@@ -28,8 +28,11 @@ LEGEND = (
 )
 
 
-def format_summary(report: Report, name: str) -> list[str]:
-    """The run's summary as lines: a table in plain words, its legend, the cycle time, what went wrong."""
+def format_summary(report: Report, name: str, quit_debugger: bool = False) -> list[str]:
+    """The run's summary as lines: a table in plain words, its legend, the cycle time, what went wrong.
+
+    ``quit_debugger``: the run was interrupted by quitting the debugger, not by Ctrl-C (its last line says so).
+    """
     done = report.count
     where = f" (cell {_shown_path(report.cell)}, seed {report.seed})" if report.cell else ""
     plural = "s" if done != 1 else ""
@@ -48,7 +51,8 @@ def format_summary(report: Report, name: str) -> list[str]:
     if report.halted:
         lines.append(f"  halted by HALT at {report.halted}")
     if report.interrupted:
-        lines.append(f"  interrupted (Ctrl-C): the summary covers the {done} execution{plural} that finished")
+        why = "quit the debugger" if quit_debugger else "interrupted (Ctrl-C)"
+        lines.append(f"  {why}: the summary covers the {done} execution{plural} that finished")
     return lines
 
 

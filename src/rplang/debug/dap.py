@@ -471,7 +471,7 @@ class Adapter:
             return error.exit_code
         finally:
             self._running = False
-        for line in format_summary(report, Path(loaded.program.file).name):
+        for line in format_summary(report, Path(loaded.program.file).name, quit_debugger=report.interrupted):
             self.output(line)
         if report.interrupted:
             self.output(f"rp: the debugger quit after {report.count} finished executions", "stderr")
