@@ -314,3 +314,22 @@ def test_cell_units_can_be_swept_on_a_cell_file_without_a_cell_table(tmp_path: P
                   grid=(Axis("cell.units", (0, 1)),))  # fmt: skip
     rows = run_sweep(sweep, workers=1).rows
     assert [r["error"] for r in rows] == [None, None] and rows[0]["mappings"] != rows[1]["mappings"]
+
+
+def test_the_imported_files_travel_with_the_job_and_a_changed_library_is_checked_again(tmp_path: Path) -> None:
+    from rplang.sweep import plan
+    from rplang.sweep.runs import run_batch
+
+    library, program = tmp_path / "lib" / "reach.rp", tmp_path / "main.rp"
+    library.parent.mkdir()
+    library.write_text("CONST far = 100;\n")
+    program.write_text('IMPORT "lib/reach.rp";\nPROGRAM main() {\n  MOVE HERE + {x: far};\n}\n')
+    sweep = Sweep(str(program), executions=1, seeds=1)
+    ready = plan(sweep)
+    assert ready.job.imports == ((str(library), "CONST far = 100;\n"),)
+    assert not run_sweep(sweep, workers=1).failed
+    library.write_text("CONST far = 5000;\n")  # now outside the workspace: this process checks it again
+    assert run_sweep(sweep, workers=1).failed
+    library.unlink()  # a worker reads the library from the job, not from its disk
+    [(_, _, outcome)] = run_batch(ready.job, ready.runs)
+    assert outcome.get("error") is None and not outcome.get("failed"), outcome

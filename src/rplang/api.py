@@ -11,6 +11,7 @@ returns the :class:`Report`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Unpack
@@ -43,12 +44,13 @@ def load_source(
     *,
     backend: Backend | None = None,
     entry: str | None = None,
+    read: Callable[[str], str] = read_source,
 ) -> Loaded:
-    """Parse and check program text."""
+    """Parse and check program text; ``read`` reads the files it imports (a sweep's worker: from its job)."""
     backend = backend if backend is not None else backends.create()
     builtins = registry(backend)
     try:
-        program = check(link(parse(source, file)), builtins, backend.poses(), entry)
+        program = check(link(parse(source, file), read), builtins, backend.poses(), entry)
     except RecursionError:
         raise ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2)) from None
     return Loaded(program, backend, builtins, source)

@@ -1,6 +1,7 @@
 """Before anything runs: the program loaded, every key resolved, the runs listed.
 
-:func:`plan` reads and checks the program once (through the one chooser of
+:func:`plan` reads and checks the program once (with the files it imports,
+whose texts the job carries to the workers; through the one chooser of
 backend and cell, :func:`rplang.backends.for_program`), reads the cell file's
 tables if the backend is the simulator, resolves every key path against
 them and the program's mappings — a key that names nothing is an error here,
@@ -40,7 +41,13 @@ def plan(sweep: Sweep) -> Plan:
     check_distinct(sweep)
     source = read_source(sweep.program)
     backend = backends.for_program(sweep.program, sweep.backend, cell=sweep.cell)
-    loaded = load_source(source, sweep.program, backend=backend, entry=sweep.entry)
+    imported: dict[str, str] = {}  # every file the program imports, as read now: the job carries them
+
+    def read(path: str) -> str:
+        imported[path] = read_source(path)
+        return imported[path]
+
+    loaded = load_source(source, sweep.program, backend=backend, entry=sweep.entry, read=read)
     cell_file = backend.cell.file if isinstance(backend, SimBackend) else None
     cell = read_cell_data(cell_file) if cell_file is not None else None
     resolved: dict[str, Key] = {}
@@ -52,7 +59,7 @@ def plan(sweep: Sweep) -> Plan:
         except KeyPathError as error:
             raise (UsageError if origin == "--set" else ConfigError)(f"{origin}: {key}: {error}") from None
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
-              sweep.max_steps, sweep.block)  # fmt: skip
+              sweep.max_steps, sweep.block, tuple(imported.items()))  # fmt: skip
     points = tuple(sweep.points())
     seeds = sweep.run_seeds()
     runs = tuple(

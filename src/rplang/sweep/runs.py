@@ -6,9 +6,11 @@ variant and mapping rows, from a fresh calibration, through a
 (seed, point) gives the same result bit for bit on any worker.
 
 A :class:`Job` carries what every run of a sweep shares — the program's
-text and the cell's tables, not their paths, so a Dask worker on another
-machine needs rplang but not the files. A worker checks the program once
-per cell variant it meets (the checked program is cached per process).
+text, the texts of the files it imports and the cell's tables, not their
+paths, so a Dask worker on another machine needs rplang but not the files.
+A worker checks the program once per cell variant it meets (the checked
+program is cached per process, keyed on every one of those texts, so a
+library changed between two sweeps is checked again).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
-from rplang.errors import RpError
+from rplang.errors import RpError, UsageError
 from rplang.sweep.keys import Key, calibration_mode, cell_variant, mapping_variant, with_seed
 
 if TYPE_CHECKING:
@@ -43,6 +45,14 @@ class Job:
     cell: Mapping[str, Any] | None = None  # its tables (None: no cell file, no cell keys)
     max_steps: int | None = None
     block: int | None = None  # executions per block of the learning curve (None: no curve)
+    imports: tuple[tuple[str, str], ...] = ()  # (path, text) of every file the program imports, as planned
+
+    def read(self, path: str) -> str:
+        """An imported file's text, from the job: the worker's own files are not read."""
+        for known, text in self.imports:
+            if known == path:
+                return text
+        raise UsageError(f"cannot read '{path}': not among the files the sweep's plan imported")
 
 
 @dataclass(frozen=True)
@@ -107,7 +117,8 @@ def _cell(job: Job, settings: Sequence[tuple[Key, object]]) -> Any:
 
 
 CHECKED_KEPT = 32
-_CHECKED: dict[tuple[str, str], Loaded] = {}  # per process: (program text, what the check sees) -> checked
+#: Per process: (program text, imported files' texts, what the check sees) -> the checked program.
+_CHECKED: dict[tuple[str, tuple[tuple[str, str], ...], str], Loaded] = {}
 
 
 def _checked(job: Job, backend: Backend) -> Loaded:
@@ -116,12 +127,12 @@ def _checked(job: Job, backend: Backend) -> Loaded:
 
     seen = json.dumps([repr(sorted(backend.sensors().items())), repr(sorted(backend.actions().items())),
                        repr(sorted(backend.poses().items())), job.entry])  # fmt: skip
-    key = (job.source, seen)
+    key = (job.source, job.imports, seen)
     loaded = _CHECKED.get(key)
     if loaded is None:
         if len(_CHECKED) >= CHECKED_KEPT:  # a long-lived Dask worker serves sweep after sweep
             _CHECKED.clear()
-        loaded = _CHECKED[key] = load_source(job.source, job.file, backend=backend, entry=job.entry)
+        loaded = _CHECKED[key] = load_source(job.source, job.file, backend=backend, entry=job.entry, read=job.read)
     return loaded
 
 
