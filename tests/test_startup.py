@@ -25,8 +25,9 @@ NEVER = (
     "rplang.backends.ur", "rplang.sweep.grid", "rplang.sweep.planning", "rplang.sweep.sweeping",
     "rplang.sweep.results", "rplang.sweep.runs", "rplang.sweep.engines", "rplang.sweep.plots",
 )  # fmt: skip
-#: Not on rp check's path either: numerics (the check runs nothing) and the store (it opens none).
-NOT_FOR_CHECK = ("numpy", "scipy", "sqlite3", "rplang.store", "rplang.engine.calibration")
+#: Not on rp check's path either: numerics (the check runs nothing), the store (it opens none), and lark (a
+#: correct program is parsed by rplang.lalr on lark's kept tables; lark words errors and makes the tables).
+NOT_FOR_CHECK = ("numpy", "scipy", "sqlite3", "rplang.store", "rplang.engine.calibration", "lark")
 
 _PROBE = """
 import json, sys
@@ -50,6 +51,9 @@ def loaded(modules: set[str], names: tuple[str, ...]) -> list[str]:
 
 
 def test_rp_check_imports_neither_numerics_nor_extras() -> None:
+    from rplang import lalr, parser
+
+    lalr.keep_tables(parser._runtime_tables())  # as after the first parse on this machine
     modules = imported("check", PICKUP)
     assert "rplang.checker" in modules and "rplang.backends.sim" in modules  # the probe saw a real check
     assert loaded(modules, NEVER + NOT_FOR_CHECK) == []

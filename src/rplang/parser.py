@@ -1,4 +1,5 @@
-"""Parse ``.rp`` text into the AST; with :mod:`rplang.syntax_errors`, the only modules that import lark.
+"""Parse ``.rp`` text into the AST; with :mod:`rplang.syntax_errors` and :mod:`rplang.lalr`, the only modules
+that use lark.
 
 Design:
 
@@ -6,8 +7,13 @@ Design:
   the wheel as ``rplang/grammar/rp.lark``. An editable install imports the
   package from ``src/`` where no grammar lies, so :func:`grammar_path` falls
   back to the checkout's copy: both install modes read the live grammar.
-* One LALR parser per process, built lazily; lark caches its tables on disk
-  (``cache=True``), so start-up does not pay for the table construction.
+* A correct program is parsed by :mod:`rplang.lalr`, a small runtime that
+  replays lark's contextual lexer and LALR loop on lark's own tables (kept
+  in a cache file, made by lark the first time): lark is not imported, and
+  no scanner is compiled per parser state. Where that runtime would fail,
+  the text is parsed again by lark itself (one LALR parser per process,
+  built lazily, its tables cached on disk by lark with ``cache=True``),
+  whose exception words the syntax error: errors are lark's, as before.
 * The AST is built inside lark's LALR loop (an inline transformer with every
   token kept): no intermediate parse tree, no recursion, so deep nesting
   cannot exhaust Python's stack, and a node's span runs from its first token
@@ -24,17 +30,17 @@ from contextvars import ContextVar
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any
-
-from lark import Lark, Token
-from lark.exceptions import UnexpectedInput
+from typing import TYPE_CHECKING, Any
 
 from rplang import ast
 from rplang.errors import Span
+from rplang.lalr import Fallback, Runtime, Token, cached_tables, keep_tables, tables_of, token_span
 from rplang.resources import data_path
 from rplang.source import MAX_SOURCE_BYTES, too_large
-from rplang.syntax_errors import syntax_error, token_span
 from rplang.units import UNITS as UNITS  # the parser's units, as the tests and tools know them
+
+if TYPE_CHECKING:
+    from lark import Lark
 
 
 def grammar_path() -> Path:
@@ -56,7 +62,7 @@ class _ReservedWords:
 
     def __call__(self, token: Token) -> Token:
         keyword = self.keywords.get(token.upper())
-        return Token.new_borrow_pos(keyword, token.value, token) if keyword else token
+        return type(token).new_borrow_pos(keyword, token.value, token) if keyword else token  # lark's or ours
 
 
 #: The file being parsed, for the spans the builder makes. A context variable, not an attribute of the
@@ -65,22 +71,55 @@ _FILE: ContextVar[str] = ContextVar("rplang_parse_file", default="<string>")
 
 
 @cache
+def _grammar() -> str:
+    return grammar_path().read_text(encoding="utf-8")
+
+
+@cache
 def _lark() -> Lark:
+    from lark import Lark
+
     reserved = _ReservedWords()
-    builder = _ToAst()
     parser = Lark(
-        grammar_path().read_text(encoding="utf-8"),
+        _grammar(),
         parser="lalr",
         keep_all_tokens=True,
         maybe_placeholders=True,
-        transformer=builder,
+        transformer=_BUILDER,
         lexer_callbacks={"NAME": reserved},
         cache=True,
     )
-    words = [t for t in parser.terminals if t.pattern.type == "str" and t.pattern.value.isalpha()]
-    reserved.keywords = {t.pattern.value.upper(): t.name for t in words}
+    reserved.keywords = _keywords(parser)
     _SYNTAX.update(reserved.keywords.values())
     return parser
+
+
+def _keywords(parser: Lark) -> dict[str, str]:
+    """The grammar's keywords (its alphabetic strings), upper case, and their token types."""
+    words = [t for t in parser.terminals if t.pattern.type == "str" and t.pattern.value.isalpha()]
+    return {t.pattern.value.upper(): t.name for t in words}
+
+
+@cache
+def _runtime_tables() -> dict[str, Any]:
+    """lark's tables for the runtime: from the cache file, else made by lark once and kept."""
+    grammar = _grammar()
+    tables = cached_tables(grammar)
+    if tables is None:
+        parser = _lark()
+        tables = tables_of(parser, grammar, _keywords(parser))
+        keep_tables(tables)
+    return tables
+
+
+@cache
+def _runtime() -> Runtime:
+    """The lark-free runtime on lark's tables."""
+    tables = _runtime_tables()
+    reserved = _ReservedWords()
+    reserved.keywords = dict(tables["keywords"])
+    _SYNTAX.update(reserved.keywords.values())
+    return Runtime(tables, _BUILDER, {"NAME": reserved})
 
 
 def parse(text: str, file: str = "<string>") -> ast.Module:
@@ -91,16 +130,39 @@ def parse(text: str, file: str = "<string>") -> ast.Module:
     """
     if len(text) > MAX_SOURCE_BYTES:
         raise too_large(len(text.encode("utf-8", "surrogatepass")), file)
-    parser = _lark()
+    runtime = _runtime()
     context = _FILE.set(file)
     try:
-        module = parser.parse(text)
-    except UnexpectedInput as error:
-        raise syntax_error(error, text, file) from None
+        try:
+            module = runtime.parse(text)
+        except Fallback:  # lark parses it again: its exception is the one to word
+            module = _lark_parse(text, file)
     finally:
         _FILE.reset(context)
     assert isinstance(module, ast.Module)
     return module
+
+
+def lark_parse(text: str, file: str = "<string>") -> ast.Module:
+    """Parse with lark itself, as :func:`parse` does where its runtime cannot (tests compare the two)."""
+    context = _FILE.set(file)
+    try:
+        module = _lark_parse(text, file)
+    finally:
+        _FILE.reset(context)
+    assert isinstance(module, ast.Module)
+    return module
+
+
+def _lark_parse(text: str, file: str) -> Any:
+    from lark.exceptions import UnexpectedInput
+
+    from rplang.syntax_errors import syntax_error
+
+    try:
+        return _lark().parse(text)
+    except UnexpectedInput as error:
+        raise syntax_error(error, text, file) from None
 
 
 # ---- building the AST while parsing ---------------------------------------------------
@@ -149,7 +211,7 @@ _ROW_COMMA = object()
 
 def _values(children: list[Any]) -> list[Any]:
     """Children without placeholders, punctuation and keywords."""
-    return [c for c in children if c is not None and not (isinstance(c, Token) and c.type in _SYNTAX)]
+    return [c for c in children if c is not None and not (isinstance(c, str) and c.type in _SYNTAX)]  # type: ignore[attr-defined]
 
 
 def _row(value: Any) -> Any:
@@ -168,14 +230,14 @@ def _body(value: Any) -> tuple[ast.Stmt, ...]:
 class _ToAst:
     """lark callbacks, one per rule alias, each returning an AST node."""
 
-    def _tok(self, token: Token) -> Span:
+    def _tok(self, token: Any) -> Span:  # a token: lark's or the runtime's (both str)
         return token_span(_FILE.get(), token)
 
     def _span(self, children: list[Any]) -> Span:
         first = next(c for c in children if c is not None)
         last = next(c for c in reversed(children) if c is not None)
-        a = self._tok(first) if isinstance(first, Token) else first.span
-        b = self._tok(last) if isinstance(last, Token) else last.span
+        a = self._tok(first) if isinstance(first, str) else first.span  # a token, lark's or ours (str both)
+        b = self._tok(last) if isinstance(last, str) else last.span
         return Span(a.file, a.line, a.column, b.end_line, b.end_column)
 
     # -- declarations
@@ -184,7 +246,7 @@ class _ToAst:
         return ast.Module(_FILE.get(), tuple(c for c in children if not isinstance(c, ast.Import)), imports)
 
     def import_decl(self, children: list[Any]) -> ast.Import:
-        path = next(c for c in children if isinstance(c, Token) and c.type == "STRING")
+        path = next(c for c in children if isinstance(c, str) and c.type == "STRING")  # type: ignore[attr-defined]
         return ast.Import(_unescape(str(path)[1:-1]), self._span(children), self._tok(path))
 
     def _routine(self, kind: str, children: list[Any]) -> ast.Routine:
@@ -249,7 +311,7 @@ class _ToAst:
 
     def move_kind(self, children: list[Any]) -> Token:
         token: Token = children[0]
-        return Token.new_borrow_pos("MOVE_KIND", str(token), token)
+        return type(token).new_borrow_pos("MOVE_KIND", str(token), token)
 
     def if_stmt(self, children: list[Any]) -> ast.If:
         condition, then, *otherwise = _values(children)
@@ -398,3 +460,7 @@ class _ToAst:
     def field(self, children: list[Any]) -> ast.Field:
         name, value = _values(children)
         return ast.Field(str(name), value, self._tok(name))
+
+
+#: The one builder: stateless (the file is :data:`_FILE`'s), shared by lark's parser and the runtime.
+_BUILDER = _ToAst()

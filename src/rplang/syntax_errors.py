@@ -29,6 +29,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedTok
 
 from rplang import ast
 from rplang.errors import RpSyntaxError, Span
+from rplang.lalr import token_span as token_span  # where a token lies, lark's or the runtime's
 from rplang.suggestions import suggest
 from rplang.units import UNITS
 
@@ -53,17 +54,6 @@ _STATEMENT_NAMES = {
     "CONST": "the CONST declaration",
     "POSE": "the POSE declaration",
 }
-
-
-def token_span(file: str, token: Token) -> Span:
-    """Where a lark token lies."""
-    return Span(
-        file,
-        token.line or 1,
-        token.column or 1,
-        token.end_line or token.line or 1,
-        token.end_column or (token.column or 1) + len(token),
-    )
 
 
 @dataclass(frozen=True, slots=True)
