@@ -3,73 +3,102 @@
 The parser builds these from lark's tree; the checker and the interpreter
 walk them. Nothing here knows lark. Lists are tuples so that nodes are
 hashable and cannot be changed behind the checker's back.
+
+Equality, hashing and ``repr`` are :class:`Node`'s, the same as a
+dataclass's (the fields' tuple, in order), written once instead of being
+generated for every class: that halves what importing this module costs,
+which every ``rp`` start-up pays.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 from rplang.errors import Span
+
+
+class Node:
+    """What every node shares: a dataclass's ``==``, ``hash`` and ``repr`` over its fields, in order."""
+
+    __slots__ = ()
+    __match_args__: tuple[str, ...] = ()  # the fields, in order (each dataclass sets its own)
+
+    def _values(self) -> tuple[Any, ...]:
+        return tuple(getattr(self, name) for name in self.__match_args__)
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is self.__class__:
+            assert isinstance(other, Node)
+            return self._values() == other._values()
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(self._values())
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{name}={getattr(self, name)!r}" for name in self.__match_args__)
+        return f"{type(self).__qualname__}({fields})"
+
 
 # ---- expressions -------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
-class Number:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Number(Node):
     value: float  # normalised to mm, deg or s where a unit was written
     unit: str | None
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class String:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class String(Node):
     value: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Bool:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Bool(Node):
     value: bool
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Here:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Here(Node):
     """The robot's current pose."""
 
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Var:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Var(Node):
     name: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Call:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Call(Node):
     name: str
     args: tuple[Expr, ...]
     span: Span
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Field:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Field(Node):
     name: str
     value: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class PoseLiteral:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class PoseLiteral(Node):
     fields: tuple[Field, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Component:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Component(Node):
     """``pose.x``: one component of a pose."""
 
     target: Expr
@@ -78,15 +107,15 @@ class Component:
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Unary:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Unary(Node):
     op: str  # "-" or "NOT"
     operand: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Binary:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Binary(Node):
     op: str  # + - * / < <= > >= == != AND OR
     left: Expr
     right: Expr
@@ -94,8 +123,8 @@ class Binary:
     op_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class ListLiteral:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class ListLiteral(Node):
     """``[a, b, c]``: a list value; in a mapping row, the parser makes it a :class:`RowList`.
 
     An item may be a :class:`RowTuple` only in a mapping row: the checker refuses one elsewhere.
@@ -105,8 +134,8 @@ class ListLiteral:
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Index:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Index(Node):
     """``items[i]``: the i-th item of a list, counted from 1."""
 
     target: Expr
@@ -121,16 +150,16 @@ Expr: TypeAlias = (
 # ---- statements --------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
-class Assign:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Assign(Node):
     name: str
     value: Expr
     span: Span
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Move:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Move(Node):
     """``MOVE [LIN|PTP] target [UNTIL condition];`` — with a condition, a guarded motion."""
 
     kind: str  # "PTP" (default) or "LIN"
@@ -139,30 +168,30 @@ class Move:
     until: Expr | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class If:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class If(Node):
     condition: Expr
     then: tuple[Stmt, ...]
     otherwise: tuple[Stmt, ...] | None
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class DoWhile:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class DoWhile(Node):
     body: tuple[Stmt, ...]
     condition: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class While:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class While(Node):
     condition: Expr
     body: tuple[Stmt, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class For:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class For(Node):
     var: str
     start: Expr
     stop: Expr
@@ -172,37 +201,37 @@ class For:
     var_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class CallStmt:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class CallStmt(Node):
     call: Call
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Return:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Return(Node):
     value: Expr | None
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Wait:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Wait(Node):
     seconds: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Print:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Print(Node):
     values: tuple[Expr, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Halt:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Halt(Node):
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class ForIn:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class ForIn(Node):
     """``FOR item IN items { … }``: the body once per item of a list, in order."""
 
     var: str
@@ -212,8 +241,8 @@ class ForIn:
     var_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Try:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Try(Node):
     """``TRY { body } ON ERROR [KIND] { handler }``: a runtime error of the kind in ``body`` runs ``handler``."""
 
     body: tuple[Stmt, ...]
@@ -223,16 +252,16 @@ class Try:
     kind_span: Span | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class Retry:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Retry(Node):
     """``RETRY [limit];`` in a handler: run the TRY block again, at most ``limit`` times (default 3)."""
 
     limit: Expr | None
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Raise:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Raise(Node):
     """``RAISE "message";``: a runtime error of kind USER."""
 
     message: Expr
@@ -247,14 +276,14 @@ LOOPS = (DoWhile, While, For, ForIn)
 # ---- declarations --------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True)
-class Param:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Param(Node):
     name: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Routine:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Routine(Node):
     """A PROGRAM, PROCEDURE or FUNCTION."""
 
     kind: str  # "PROGRAM", "PROCEDURE" or "FUNCTION"
@@ -265,8 +294,8 @@ class Routine:
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Const:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Const(Node):
     kind: str  # "CONST" or "POSE"
     name: str
     value: Expr
@@ -274,16 +303,16 @@ class Const:
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class RowList:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class RowList(Node):
     """``[a, b, ...]`` in a mapping row."""
 
     items: tuple[RowValue, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class RowTuple:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class RowTuple(Node):
     """``(a, b, ...)`` in a mapping row."""
 
     items: tuple[RowValue, ...]
@@ -293,8 +322,8 @@ class RowTuple:
 RowValue: TypeAlias = Expr | RowList | RowTuple
 
 
-@dataclass(frozen=True, slots=True)
-class MappingRow:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class MappingRow(Node):
     key: str  # upper-cased
     values: tuple[RowValue, ...]
     span: Span
@@ -302,16 +331,16 @@ class MappingRow:
     groups: tuple[int, ...] = ()  # where each value group after a comma starts (an n-D mapping's rows)
 
 
-@dataclass(frozen=True, slots=True)
-class Mapping:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Mapping(Node):
     name: str
     rows: tuple[MappingRow, ...]
     span: Span
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True)
-class Import:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Import(Node):
     """``IMPORT "lib/search.rp";``: the path as written, relative to the importing file."""
 
     path: str
@@ -322,8 +351,8 @@ class Import:
 Decl: TypeAlias = Routine | Const | Mapping
 
 
-@dataclass(frozen=True, slots=True)
-class Module:
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
+class Module(Node):
     """One parsed ``.rp`` file."""
 
     file: str
