@@ -173,7 +173,7 @@ def cached_tables(grammar: str) -> dict[str, Any] | None:
     """The kept tables of exactly ``grammar`` (None: none kept, or for another grammar or layout)."""
     try:
         with open(cache_file(grammar), "rb") as file:
-            tables = marshal.load(file)
+            tables = marshal.loads(file.read())  # marshal.load(file) reads object by object: 10x slower
     except (OSError, EOFError, ValueError, TypeError):
         return None
     if not isinstance(tables, dict) or tables.get("format") != FORMAT or tables.get("grammar") != grammar:
@@ -187,7 +187,7 @@ def keep_tables(tables: dict[str, Any]) -> None:
     partial = f"{path}.{os.getpid()}.partial"
     try:
         with open(partial, "wb") as file:
-            marshal.dump(tables, file)
+            file.write(marshal.dumps(tables))
         os.replace(partial, path)
     except OSError:
         with contextlib.suppress(OSError):
