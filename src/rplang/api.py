@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Unpack
+from typing import TYPE_CHECKING, Unpack
 
 from rplang import backends
 from rplang.backends.base import Backend
@@ -23,9 +23,11 @@ from rplang.checker import Program, check
 from rplang.errors import ProgramError, Span
 from rplang.modules import link
 from rplang.parser import parse
-from rplang.report import Report
-from rplang.session import Session, SessionOptions
 from rplang.source import read_source as read_source  # the CLI reads programs through the API
+
+if TYPE_CHECKING:  # imported by run: loading and checking a program need neither
+    from rplang.report import Report
+    from rplang.session import SessionOptions
 
 
 @dataclass
@@ -73,4 +75,6 @@ def run(loaded: Loaded, executions: int = 1, **options: Unpack[SessionOptions]) 
     ...). A runtime error inside an execution is recorded in the report and the run goes on
     (``report.failed``), unless ``stop_on_error`` makes it raise.
     """
+    from rplang.session import Session
+
     return Session(loaded.program, loaded.backend, loaded.builtins, **options).run(executions)
