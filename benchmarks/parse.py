@@ -9,7 +9,8 @@ Prints, measured side by side in one run:
   within 0.30 s; it imports numpy, but not SciPy: its first fits are small),
   against ``python -c pass``, as medians of interleaved runs, with bytecode
   caches written as an installed package has them (PYTHONDONTWRITEBYTECODE is
-  dropped for these processes).
+  dropped for these processes) — in wall time (the goal's) and in CPU time
+  (user + system of the process), which a loaded machine disturbs less.
 
 Usage: ``python benchmarks/parse.py [--quick]``. Nothing is asserted: the
 figures go into benchmarks/README.md.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -76,8 +78,8 @@ def time_parse_check(source: str, repeats: int) -> float:
     return statistics.median(samples)
 
 
-def time_processes(repeats: int) -> dict[str, float]:
-    """Median whole-process times (s) of python -c pass, rp check and rp run -n 1, interleaved."""
+def time_processes(repeats: int) -> dict[str, tuple[float, float]]:
+    """Median whole-process times (s) of python -c pass, rp check and rp run -n 1, interleaved: (wall, CPU)."""
     program = str(ROOT / "programs" / "pickup_rod.rp")
     commands = {
         "python -c pass": [sys.executable, "-c", "pass"],
@@ -99,12 +101,16 @@ def time_processes(repeats: int) -> dict[str, float]:
     for command in commands.values():  # warm the disk cache, lark's table cache and __pycache__
         subprocess.run(command, check=True, capture_output=True, env=env)
     times: dict[str, list[float]] = {name: [] for name in commands}
+    cpu: dict[str, list[float]] = {name: [] for name in commands}
     for _ in range(repeats):
         for name, command in commands.items():
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
             subprocess.run(command, check=True, capture_output=True, env=env)
             times[name].append(time.perf_counter() - start)
-    return {name: statistics.median(bucket) for name, bucket in times.items()}
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu[name].append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+    return {name: (statistics.median(times[name]), statistics.median(cpu[name])) for name in commands}
 
 
 def main() -> None:
@@ -122,11 +128,17 @@ def main() -> None:
     )
 
     medians = time_processes(repeats)
-    bare = medians.pop("python -c pass")
-    print(f"start-up, whole processes (median of {repeats}): python -c pass {bare * 1000:.0f} ms")
-    for name, seconds in medians.items():
+    bare, bare_cpu = medians.pop("python -c pass")
+    print(
+        f"start-up, whole processes (median of {repeats}): python -c pass {bare * 1000:.0f} ms "
+        f"(CPU {bare_cpu * 1000:.0f} ms)"
+    )
+    for name, (seconds, cpu) in medians.items():
         target = " (target < 150 ms more)" if "check" in name else " (target < 300 ms more)"
-        print(f"  {name}: {seconds * 1000:.0f} ms, {1000 * (seconds - bare):.0f} ms more{target}")
+        print(
+            f"  {name}: {seconds * 1000:.0f} ms, {1000 * (seconds - bare):.0f} ms more{target}; "
+            f"CPU {cpu * 1000:.0f} ms, {1000 * (cpu - bare_cpu):.0f} ms more"
+        )
 
 
 if __name__ == "__main__":
