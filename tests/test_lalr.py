@@ -81,3 +81,5 @@ def test_a_cache_file_for_another_grammar_or_layout_or_broken_is_not_used(
     assert lalr.cached_tables(grammar) is None
     path.write_bytes(marshal.dumps({**tables, "grammar": grammar + "\n// changed"}))
     assert lalr.cached_tables(grammar) is None  # same file name (same CRC) but not this grammar: not used
+    path.write_bytes(marshal.dumps({**tables, "lark": [*tables["lark"][:2], tables["lark"][2] + 1]}))
+    assert lalr.cached_tables(grammar) is None  # another lark (reinstalled or upgraded) made them: not used

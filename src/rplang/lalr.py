@@ -148,7 +148,8 @@ def tables_of(parser: Any, grammar: str, keywords: dict[str, str]) -> dict[str, 
             built[id(basic)] = len(lexers) - 1
         of_state[state] = built[id(basic)]
     return {
-        "format": FORMAT, "grammar": grammar, "keywords": keywords, "actions": actions, "rules": shapes,
+        "format": FORMAT, "grammar": grammar, "lark": lark_stamp(), "keywords": keywords, "actions": actions,
+        "rules": shapes,
         "start": table.start_states["start"], "end": table.end_states["start"], "lexers": lexers,
         "of_state": of_state, "root": [(t.name, t.pattern.to_regexp()) for t in root.scanner.terminals],
         "flags": frontend.lexer_conf.g_regex_flags, "user_callbacks": sorted(frontend.lexer_conf.callbacks),
@@ -169,14 +170,40 @@ def cache_file(grammar: str) -> str:
     return os.path.join(folder, f".rplang_lalr_{user}_{crc:08x}_{FORMAT}_{sys.version_info[0]}{sys.version_info[1]}")
 
 
+def lark_stamp() -> list[Any] | None:
+    """Which lark made the tables, without importing it: its package file's path, size and mtime.
+
+    An upgraded (or reinstalled) lark may order terminals or number states differently: its tables are then
+    made again rather than replayed. None when lark cannot be found (the caller then asks lark and fails there).
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("lark")
+    if spec is None or spec.origin is None:
+        return None
+    try:
+        status = os.stat(spec.origin)
+    except OSError:
+        return None
+    return [spec.origin, status.st_size, status.st_mtime_ns]
+
+
 def cached_tables(grammar: str) -> dict[str, Any] | None:
-    """The kept tables of exactly ``grammar`` (None: none kept, or for another grammar or layout)."""
+    """The kept tables of exactly ``grammar`` and this lark (None: none kept, or another grammar, lark, layout).
+
+    A file not owned by this user is not read (the folder is a shared temporary one).
+    """
     try:
         with open(cache_file(grammar), "rb") as file:
+            if hasattr(os, "getuid") and os.fstat(file.fileno()).st_uid != os.getuid():
+                return None
             tables = marshal.loads(file.read())  # marshal.load(file) reads object by object: 10x slower
     except (OSError, EOFError, ValueError, TypeError):
         return None
     if not isinstance(tables, dict) or tables.get("format") != FORMAT or tables.get("grammar") != grammar:
+        return None
+    stamp = lark_stamp()
+    if stamp is None or tables.get("lark") != stamp:
         return None
     return tables
 
