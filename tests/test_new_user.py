@@ -305,12 +305,19 @@ def test_sim_backend_takes_a_cell_path(tmp_path: Path) -> None:
         SimBackend(seed=-1)
 
 
-def test_an_interrupted_session_hands_over_the_finished_executions(tmp_path: Path) -> None:
+def test_an_interrupted_session_hands_over_the_finished_executions(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rplang import store as store_module
     from rplang.api import load, run
     from rplang.backends.sim import SimBackend
     from rplang.report import ExecutionRecord
     from rplang.session import Interrupted
     from rplang.store import Store
+
+    # Each execution committed, so told, as it ends: Ctrl-C lands right after the second (a group commit would
+    # tell them later; tests/test_store.py interrupts a group mid-execution).
+    monkeypatch.setattr(store_module, "GROUP_COMMIT_S", 0.0)
 
     def ctrl_c_after_two(record: ExecutionRecord) -> None:
         if record.number == 2:

@@ -10,6 +10,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -19,7 +20,7 @@ from rplang import store_schema
 from rplang.api import load, run
 from rplang.backends.sim import SimBackend
 from rplang.engine.record import DataTuple
-from rplang.report import Report
+from rplang.report import ExecutionRecord, Report
 from rplang.store import Store, StoredTuples, StoreError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -246,6 +247,93 @@ def test_two_runs_at_once_do_not_corrupt_the_store(tmp_path: Path) -> None:
     with Store(path) as store:
         done = store.executions()
     assert len(done) == sum(len(out.split()) for out, _ in outputs)
+
+
+def _committed_numbers(path: Path) -> list[int]:
+    """The execution numbers another process would find committed in the store now."""
+    db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+    try:
+        return [int(r[0]) for r in db.execute("SELECT number FROM executions ORDER BY rowid")]
+    finally:
+        db.close()
+
+
+class _Watched(SimBackend):
+    """The simulator, calling ``at_reset(number)`` as each execution begins."""
+
+    def __init__(self, at_reset: Callable[[int], None], seed: int) -> None:
+        super().__init__(seed=seed)
+        self.at_reset = at_reset
+
+    def reset(self, execution: int) -> None:
+        self.at_reset(execution)
+        super().reset(execution)
+
+
+@pytest.mark.parametrize("window", [0.0, 3600.0])
+def test_group_commit_tells_on_execution_only_what_is_committed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, window: float
+) -> None:
+    monkeypatch.setattr(store_module, "GROUP_COMMIT_S", window)
+    path = tmp_path / "s.sqlite"
+    seen_at_start: dict[int, list[int]] = {}
+    told: list[int] = []
+
+    def tell(record: ExecutionRecord) -> None:
+        assert record.number in _committed_numbers(path)  # never told before it is in the file
+        told.append(record.number)
+
+    with Store(path) as store:
+        loaded = load(PROGRAM, backend=_Watched(lambda n: seen_at_start.update({n: _committed_numbers(path)}), 4))
+        report = run(loaded, 12, out=lambda _: None, store=store, on_execution=tell)
+        assert store.pending == 0  # the run's end committed the group
+    assert told == list(range(1, 13)) == _committed_numbers(path)
+    if window == 0.0:  # each execution committed as it ended
+        assert all(seen_at_start[n] == list(range(1, n)) for n in range(1, 13))
+    else:  # one group: nothing in the file until the run's end
+        assert all(seen_at_start[n] == [] for n in range(1, 13))
+    assert report.tuples == paper(None, 12).tuples  # grouping changes no decision
+
+
+def test_ctrl_c_mid_execution_commits_the_finished_group_and_a_next_run_continues(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rplang.session import Interrupted
+
+    monkeypatch.setattr(store_module, "GROUP_COMMIT_S", 3600.0)  # nothing committed before Ctrl-C
+    path = tmp_path / "s.sqlite"
+
+    def ctrl_c(number: int) -> None:
+        if number == 7:
+            raise KeyboardInterrupt
+
+    with Store(path) as store, pytest.raises(Interrupted) as info:
+        run(load(PROGRAM, backend=_Watched(ctrl_c, 4)), 20, out=lambda _: None, store=store)
+    assert info.value.report.count == 6 and _committed_numbers(path) == list(range(1, 7))
+    with Store(path) as store:
+        second = paper(store, 6)
+        assert store.executions() == list(range(1, 13))
+    assert second.tuples == paper(None, 12).tuples  # 6 interrupted + 6 learn as 12 in one run
+
+
+def test_sigkill_mid_run_loses_nothing_committed_and_a_next_run_continues(tmp_path: Path) -> None:
+    path = tmp_path / "killed.sqlite"
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(path), str(PROGRAM), "3", "100000"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    assert child.stdout is not None
+    reported = [int(child.stdout.readline()) for _ in range(30)]  # told: committed (group commit included)
+    os.kill(child.pid, signal.SIGKILL)
+    out, _ = child.communicate(timeout=60)
+    reported += [int(n) for n in out.split()]
+    with Store(path) as store:  # opens: the check passes
+        stored = store.executions()
+        assert set(reported) <= set(stored) and stored == list(range(1, len(stored) + 1))
+        paper(store, 5)
+        assert store.executions() == list(range(1, len(stored) + 6))  # numbered on, each once
 
 
 @pytest.mark.slow

@@ -14,6 +14,7 @@ signals, resetting the cell) end the run.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, TypedDict, Unpack
 
@@ -22,7 +23,7 @@ from rplang.builtins import Builtin
 from rplang.calibrations import Calibrations, new_calibration, task_axes
 from rplang.checker import Program
 from rplang.engine.spec import spec_to_json
-from rplang.errors import RpRuntimeError
+from rplang.errors import RpError, RpRuntimeError
 from rplang.hooks import Listener, Step, statement_hook
 from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter, NestedTooDeeply, call_out
 from rplang.report import ExecutionRecord, Report, tuple_json
@@ -39,8 +40,8 @@ if TYPE_CHECKING:
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during a run: ``report`` holds the executions that finished, marked ``interrupted``.
 
-    The execution that was running is not in it, and nothing of it reached the store (each execution is
-    committed in one transaction as it ends).
+    The execution that was running is not in it, and nothing of it reached the store; every one that finished
+    was committed before this is raised (the store's group commit is flushed).
     """
 
     def __init__(self, report: Report) -> None:
@@ -59,7 +60,7 @@ class SessionOptions(TypedDict, total=False):
     stop_on_error: bool  # a runtime error raises instead of being recorded (False)
     store: Store | None  # continues the calibration and gets every execution committed (None: in memory)
     warn: Callable[[str], None] | None  # receives the store's warnings, e.g. an archived mapping (None)
-    on_execution: Callable[[ExecutionRecord], None] | None  # called after each execution is committed (None)
+    on_execution: Callable[[ExecutionRecord], None] | None  # called once each execution is committed (None)
     tracer: Tracer | None  # sees every statement, reading, motion and engine decision (None)
     keep: int | None  # bounds the execution records the report holds; its rates cover the whole run (None)
     calibration: Callable[[MappingSpec, Pose], Calibration] | None  # makes a mapping's Calibration (a study's)
@@ -84,6 +85,8 @@ class Session:
         self.program, self.backend, self.tracer = program, backend, tracer
         self.stop_on_error = options.get("stop_on_error", False)
         self.on_execution = options.get("on_execution")
+        self.store = store
+        self._uncommitted: list[ExecutionRecord] = []  # finished, in the store's group commit, not yet told
         described = backend.describe() if isinstance(backend, Describes) else Description()
         run, self.first = None, 1
         if store is not None:
@@ -114,20 +117,42 @@ class Session:
             for number in range(self.first, self.first + executions):
                 record = self._execution(number)
                 self.report.add(record)
-                if self.on_execution is not None:
-                    self.on_execution(record)
+                self._committed(record)
                 if self.report.halted:
                     break
-        except KeyboardInterrupt:  # Ctrl-C: the robot stops; what finished is reported, marked as interrupted
+            self._flush()
+        except KeyboardInterrupt:  # Ctrl-C: the robot stops; what finished is committed, reported, marked
             self.interpreter.stop()
+            self._flush()
             self.report.interrupted = True
             self.report.finish(self.calibrations.sizes())
             raise Interrupted(self.report) from None
         except BaseException:  # a failing store: the robot stops before the error leaves
             self.interpreter.stop()
+            with contextlib.suppress(RpError):  # what finished is committed, unless the store is what failed
+                self._flush()
             raise
         self.report.finish(self.calibrations.sizes())
         return self.report
+
+    def _committed(self, record: ExecutionRecord) -> None:
+        """``on_execution`` for each finished execution, once the store has committed it (at once without one)."""
+        if self.on_execution is None:
+            return
+        self._uncommitted.append(record)
+        if self.store is None or not self.store.pending:
+            told, self._uncommitted = self._uncommitted, []
+            for each in told:
+                self.on_execution(each)
+
+    def _flush(self) -> None:
+        """Commit every finished execution (the store's group commit), then tell ``on_execution`` of them."""
+        if self.store is not None:
+            self.store.flush()
+        told, self._uncommitted = self._uncommitted, []
+        if self.on_execution is not None:
+            for each in told:
+                self.on_execution(each)
 
     def _execution(self, number: int) -> ExecutionRecord:
         interpreter, calibrations = self.interpreter, self.calibrations

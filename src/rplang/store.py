@@ -90,6 +90,10 @@ __all__ = ["BUSY_TIMEOUT_S", "SCHEMA_VERSION", "HitRate", "Store", "StoreError",
 _LOCK_POLL_S = 0.05
 #: A store's close packs a mapping's tuples into a snapshot once this many were added since its last one.
 SNAPSHOT_ROWS = 4096
+#: Group commit: an execution is committed as it ends if this many seconds (wall clock) have passed since the last
+#: commit, else with a later one (so at most this much finished work is ever uncommitted; a real cell's executions
+#: take seconds, so each is committed as it ends).
+GROUP_COMMIT_S = 0.05
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -177,6 +181,17 @@ class StoredTuples(Sequence[DataTuple]):
 
 
 @dataclass(frozen=True)
+class _Pending:
+    """One execution's rows, queued by :meth:`Store.commit_execution` until the group's commit."""
+
+    hits: list[tuple[int, int, int]]
+    tuples: list[tuple[object, ...]]
+    nd_tuples: list[tuple[object, ...]]
+    track_drift: list[tuple[float, int]]
+    execution: tuple[int, int, float, str | None]
+
+
+@dataclass(frozen=True)
 class HitRate:
     """A mapping's recorded hits: ``hits`` of its last ``executions`` judged ones, the newest numbered ``newest``."""
 
@@ -249,15 +264,17 @@ def _sensors_json(sensors: SensorDescriptions | None) -> str | None:
 
 
 def _guarded(method: Callable[P, R]) -> Callable[P, R]:
-    """Any SQLite failure inside a store method becomes one error naming the file (see :func:`_failure`)."""
+    """Any SQLite failure inside a store method becomes one error naming the file (see :func:`_failure`); the
+    method sees the store with every queued execution committed (:meth:`Store.flush` first)."""
 
     @functools.wraps(method)
     def guarded(*args: P.args, **kwargs: P.kwargs) -> R:
+        store = args[0]
+        assert isinstance(store, Store)
+        store.flush()
         try:
             return method(*args, **kwargs)
         except (sqlite3.Error, UnicodeDecodeError) as error:
-            store = args[0]
-            assert isinstance(store, Store)
             raise _failure(store.path, error) from None
 
     return guarded
@@ -276,6 +293,8 @@ class Store:
         self.read_only = read_only
         self._lock: int | None = None
         self._checked: dict[int, Unpacked] = {}  # the snapshots validate checked, unpacked, until S is loaded
+        self._pending: list[_Pending] = []  # executions queued for the group's commit (commit_execution)
+        self._committed_at = time.monotonic()
         if read_only:
             check_header(self.path)
             self._db = open_read_only(self.path)
@@ -309,7 +328,7 @@ class Store:
             raise _failure(self.path, error) from None
         try:
             self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.execute("PRAGMA synchronous=FULL")  # a commit is on the disk (docs/store.md)
             self._db.execute("PRAGMA foreign_keys=ON")
             self._migrate()
         except sqlite3.Error as error:
@@ -341,23 +360,32 @@ class Store:
                 self._db.execute(f"PRAGMA user_version = {version + 1}")
 
     def close(self) -> None:
-        """Cut the snapshots that are due (a store opened for writing), close the connection, then release the
-        run lock (in this order: closing any descriptor of the file drops SQLite's POSIX locks, so the lock's
-        descriptor outlives the connection)."""
-        if not self.read_only:
-            self._cut_snapshots()
-        self._db.close()
-        if self._lock is not None:
-            os.close(self._lock)
-            self._lock = None
+        """Commit the queued executions and cut the snapshots that are due (a store opened for writing), close the
+        connection, then release the run lock (in this order: closing any descriptor of the file drops SQLite's
+        POSIX locks, so the lock's descriptor outlives the connection). A failing commit is raised after that."""
+        try:
+            if not self.read_only:
+                self.flush()
+                self._cut_snapshots()
+        finally:
+            self._db.close()
+            if self._lock is not None:
+                os.close(self._lock)
+                self._lock = None
 
     def __enter__(self) -> Store:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: object, *exc: object) -> None:
+        if kind is None:
+            self.close()
+            return
+        with contextlib.suppress(RpError):  # the error on its way out says more than a failing commit would
+            self.close()
 
     def _transaction(self) -> _Transaction:
+        """A write transaction, after the queued executions' (the store's commits keep the order of events)."""
+        self.flush()
         return _Transaction(self._db, self.path)
 
     # ---- runs and executions
@@ -391,7 +419,6 @@ class Store:
         ).fetchone()
         return float(row[0]) if row[0] is not None else 0.0
 
-    @_guarded
     def commit_execution(
         self,
         run: int,
@@ -403,27 +430,70 @@ class Store:
         hits: Iterable[tuple[int, bool]] = (),
         nd_tuples: Iterable[tuple[int, NdTuple]] = (),
     ) -> None:
-        """One execution, atomically: its new tuples (each with its mapping's id), n-D tuples alike, the
-        mappings' REFERENCE TRACK residuals (mapping id, residual), its hits (mapping id, hit) and its row."""
-        with self._transaction():
-            self._db.executemany(
-                "INSERT INTO hits (mapping, execution, hit) VALUES (?, ?, ?)",
-                [(mapping, number, int(hit)) for mapping, hit in hits],
-            )
-            self._db.executemany(
-                "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
-                ((mapping, *t) for mapping, t in tuples),
-            )
-            self._db.executemany(
-                "INSERT INTO nd_tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
-                ((m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution) for m, t in nd_tuples),
-            )
-            self._db.executemany(
-                "UPDATE mappings SET track_drift = ? WHERE id = ?", [(drift, id_) for id_, drift in track_drift]
-            )
-            self._db.execute(
-                "INSERT INTO executions (run, number, clock, error) VALUES (?, ?, ?, ?)", (run, number, clock, error)
-            )
+        """One execution: its new tuples (each with its mapping's id), n-D tuples alike, the mappings' REFERENCE
+        TRACK residuals (mapping id, residual), its hits (mapping id, hit) and its row — committed together, in
+        the transaction of a group commit (the module docstring): now if :data:`GROUP_COMMIT_S` have passed
+        since the last commit, else with the next execution's or at :meth:`flush`. :attr:`pending` says which.
+        """
+        pending = _Pending(
+            [(mapping, number, int(hit)) for mapping, hit in hits],
+            [(mapping, *t) for mapping, t in tuples],
+            [(m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution) for m, t in nd_tuples],
+            [(drift, id_) for id_, drift in track_drift],
+            (run, number, clock, error),
+        )
+        self._pending.append(pending)  # one append: an execution is queued whole or not at all (Ctrl-C)
+        if time.monotonic() - self._committed_at >= GROUP_COMMIT_S:
+            self.flush()
+
+    @property
+    def pending(self) -> int:
+        """How many executions :meth:`commit_execution` has queued that are not committed yet."""
+        return len(self._pending)
+
+    def flush(self) -> None:
+        """Commit the queued executions, in one transaction. A failure is a :class:`StoreError` (what was committed
+        before stays; the group is not committed); Ctrl-C keeps the group queued for the commit that follows."""
+        if not self._pending:
+            return
+        batch, self._pending = self._pending, []
+        try:
+            with _Transaction(self._db, self.path):
+                self._db.executemany(
+                    "INSERT INTO hits (mapping, execution, hit) VALUES (?, ?, ?)", [r for p in batch for r in p.hits]
+                )
+                self._db.executemany(
+                    "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
+                    [r for p in batch for r in p.tuples],
+                )
+                nd_rows = [r for p in batch for r in p.nd_tuples]
+                if nd_rows:
+                    self._db.executemany(
+                        "INSERT INTO nd_tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
+                        nd_rows,
+                    )
+                drift = {id_: value for p in batch for value, id_ in p.track_drift}  # the newest residual wins
+                self._db.executemany(
+                    "UPDATE mappings SET track_drift = ? WHERE id = ?", [(v, id_) for id_, v in drift.items()]
+                )
+                self._db.executemany(
+                    "INSERT INTO executions (run, number, clock, error) VALUES (?, ?, ?, ?)",
+                    [p.execution for p in batch],
+                )
+        except RpError:  # the store failed: this group is not committed, and the run ends (exit 70)
+            raise
+        except BaseException:  # Ctrl-C: kept for the commit that follows, unless it landed after the COMMIT
+            if not self._holds(batch[-1].execution):
+                self._pending[:0] = batch
+            raise
+        self._committed_at = time.monotonic()
+
+    def _holds(self, execution: tuple[int, int, float, str | None]) -> bool:
+        """Whether the store holds this execution row already; False when it cannot tell."""
+        with contextlib.suppress(sqlite3.Error):
+            query = "SELECT 1 FROM executions WHERE rowid > ? AND run = ? AND number = ?"
+            return self._db.execute(query, (self._since(), *execution[:2])).fetchone() is not None
+        return False
 
     @_guarded
     def executions(self) -> list[int]:
