@@ -1,18 +1,20 @@
 """The calibration store at scale: bytes per tuple on disk, and the time to open a big store.
 
-Builds a store as many executions would (one mapping, one tuple and one
-execution row per execution, written in large transactions to save time), then
-prints, measured side by side in one run (medians of 3):
+Builds stores as many executions would (one mapping; per execution one tuple,
+one hit and one execution row, written in large transactions to save time;
+closed as a run closes it), then prints for each size, measured side by side in
+one run (medians of 3, wall and CPU seconds):
 
 * the store's size per tuple on disk (WAL checkpointed);
 * the time to open it for writing (``Store(path)``: the lock and every check of
   :func:`rplang.store_schema.validate`) and to load its active mappings
   (``Store.active()``: S from its packed snapshot, the rows after it as
-  :class:`DataTuple` records), against the goal of 0.2 s for 10^6 tuples, and
-  each phase's share; beside it what a run asks next (``last_execution``,
+  :class:`DataTuple` records), against the goal of 0.2 s for 10^6 tuples and
+  for every smaller store; beside it what a run asks next (``last_execution``,
   ``last_clock``).
 
-Usage: ``python benchmarks/store.py [--quick]`` (--quick: 10^5 tuples). Nothing is asserted.
+Usage: ``python benchmarks/store.py [--quick]`` (10^4, 10^5 and 10^6 tuples; --quick: 10^4 and 10^5).
+Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -58,49 +60,70 @@ def build(path: Path, tuples: int) -> None:
                 "INSERT INTO executions (run, number, clock, error) VALUES (?, ?, ?, NULL)",
                 ((run, n, n * 2.5) for n in numbers),
             )
+            store._db.executemany(
+                "INSERT INTO hits (mapping, execution, hit) VALUES (?, ?, ?)", ((mapping.id, n, n % 2) for n in numbers)
+            )
             store._db.execute("COMMIT")
     with Store(path) as store:  # closed after the run: the snapshot of S is cut
         store._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
 
 
-def time_open(path: Path) -> dict[str, float]:
-    """Seconds of each phase of opening the store for writing and loading S."""
+Clock = tuple[float, float]  # (wall, CPU) seconds
+
+
+def _now() -> Clock:
+    return time.perf_counter(), time.process_time()
+
+
+def _since(start: Clock) -> Clock:
+    wall, cpu = _now()
+    return wall - start[0], cpu - start[1]
+
+
+def time_open(path: Path) -> dict[str, Clock]:
+    """(wall, CPU) seconds of each phase of opening the store for writing and loading S."""
     times = {}
-    start = time.perf_counter()
+    start = _now()
     db = open_read_only(path)
     validate(db, path)
     db.close()
-    times["validate"] = time.perf_counter() - start
-    start = time.perf_counter()
+    times["validate"] = _since(start)
+    start = _now()
     store = Store(path)
-    times["Store(path)"] = time.perf_counter() - start
-    start = time.perf_counter()
+    times["Store(path)"] = _since(start)
+    start = _now()
     store.active()
-    times["active()"] = time.perf_counter() - start
-    start = time.perf_counter()
+    times["active()"] = _since(start)
+    start = _now()
     store.last_execution()
     store.last_clock()
-    times["last_*()"] = time.perf_counter() - start  # what a run asks next: where numbering and the clock go on
+    times["last_*()"] = _since(start)  # what a run asks next: where numbering and the clock go on
     store.close()
-    times["open + load"] = times["Store(path)"] + times["active()"]
+    times["open + load"] = (
+        times["Store(path)"][0] + times["active()"][0],
+        times["Store(path)"][1] + times["active()"][1],
+    )
     return times
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="10^5 tuples instead of 10^6 (CI)")
+    parser.add_argument("--quick", action="store_true", help="10^4 and 10^5 tuples, not 10^6 (CI)")
     args = parser.parse_args()
-    tuples = 100_000 if args.quick else 1_000_000
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "big.calib.sqlite"
-        build(path, tuples)
-        size = path.stat().st_size
-        print(f"Store of {tuples:,} tuples (one per execution): {size / 1e6:.1f} MB, {size / tuples:.0f} B a tuple")
-        rounds = [time_open(path) for _ in range(3)]
-    print(f"Opening it, median of 3 (goal: open + load <= {GOAL_S} s for 10^6 tuples)")
-    for phase in rounds[0]:
-        seconds = statistics.median(r[phase] for r in rounds)
-        print(f"  {phase:<14} {seconds:7.3f} s")
+    sizes = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
+    print(f"Opening a store for a run, median of 3 (goal: open + load <= {GOAL_S} s at every size up to 10^6 tuples)")
+    print(f"  {'tuples':>10} {'MB':>6} {'B/tuple':>8} {'phase':<12} {'wall s':>7} {'CPU s':>7}")
+    for tuples in sizes:
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "big.calib.sqlite"
+            build(path, tuples)
+            size = path.stat().st_size
+            rounds = [time_open(path) for _ in range(3)]
+        for i, phase in enumerate(rounds[0]):
+            wall, cpu = (statistics.median(r[phase][k] for r in rounds) for k in (0, 1))
+            head = f"{tuples:>10,} {size / 1e6:>6.1f} {size / tuples:>8.0f}" if i == 0 else " " * 26
+            goal = f"   (goal <= {GOAL_S})" if phase == "open + load" else ""
+            print(f"  {head} {phase:<12} {wall:>7.3f} {cpu:>7.3f}{goal}")
 
 
 if __name__ == "__main__":

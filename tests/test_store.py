@@ -87,8 +87,19 @@ def test_a_damaged_snapshot_or_a_bad_new_row_is_refused_and_left_untouched(tmp_p
     with Store(path) as store:
         paper(store, 20)
     flipped, text = tmp_path / "flipped.sqlite", tmp_path / "text.sqlite"
-    for copy in (flipped, text):
+    hit_text, orphan = tmp_path / "hit_text.sqlite", tmp_path / "orphan.sqlite"
+    for copy in (flipped, text, hit_text, orphan):
         copy.write_bytes(path.read_bytes())
+    db = sqlite3.connect(path)  # the close marked every growing table's rows as checked, up to its last row
+    marks = dict(db.execute("SELECT key, CAST(value AS INTEGER) FROM meta WHERE key LIKE 'checked_%'").fetchall())
+    for table in ("tuples", "executions", "hits", "nd_tuples"):
+        assert marks[f"checked_{table}"] == db.execute(f"SELECT COALESCE(MAX(rowid), 0) FROM {table}").fetchone()[0]
+    db.close()
+    for copy, row in ((hit_text, "(1, 'x', 1)"), (orphan, "(99, 21, 1)")):  # new hits rows: checked at the open
+        db = sqlite3.connect(copy)
+        db.execute(f"INSERT INTO hits (mapping, execution, hit) VALUES {row}")
+        db.commit()
+        db.close()
     db = sqlite3.connect(flipped)
     (rowid, columns) = db.execute("SELECT rowid, columns FROM snapshots LIMIT 1").fetchone()
     damaged_columns = bytearray(columns)
@@ -100,7 +111,12 @@ def test_a_damaged_snapshot_or_a_bad_new_row_is_refused_and_left_untouched(tmp_p
     db.execute("INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (1, 'oops', 0, 0, 'update', 99)")
     db.commit()
     db.close()
-    for damaged_store, why in ((flipped, f"snapshots row {rowid}: its checksum fails"), (text, "x holds text")):
+    for damaged_store, why in (
+        (flipped, f"snapshots row {rowid}: its checksum fails"),
+        (text, "x holds text"),
+        (hit_text, r"hits row \d+: execution holds text"),
+        (orphan, r"hits row \d+ refers to a missing mappings row"),
+    ):
         before = damaged_store.read_bytes()
         with pytest.raises(StoreError, match=why):
             Store(damaged_store)

@@ -75,6 +75,7 @@ from rplang.store_schema import (
     Unpacked,
     check_header,
     check_writable,
+    mark_checked,
     open_read_only,
     pack_snapshot,
     read_mapping,
@@ -328,7 +329,7 @@ class Store:
             raise _failure(self.path, error) from None
         try:
             self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=FULL")  # a commit is on the disk (docs/store.md)
+            self._db.execute("PRAGMA synchronous=NORMAL")  # a commit survives a crash of the process (docs/store.md)
             self._db.execute("PRAGMA foreign_keys=ON")
             self._migrate()
         except sqlite3.Error as error:
@@ -596,13 +597,13 @@ class Store:
 
     def _cut_snapshots(self) -> None:
         """Pack each active mapping's tuples since its last snapshot into a new one, once there are
-        :data:`SNAPSHOT_ROWS`; and mark every row as checked (this process checked or wrote them all).
+        :data:`SNAPSHOT_ROWS`; and mark every row as checked (this process checked or wrote them all), so that the
+        next open of a big store checks only the rows written after this close.
 
         An optimisation only: the rows stay, so a cut that fails (a full disk) loses nothing, and is tried again
         at the next close.
         """
         with contextlib.suppress(sqlite3.Error, RpError), self._transaction():
-            cut = False
             for (mapping_id,) in self._db.execute("SELECT id FROM mappings WHERE archived = 0").fetchall():
                 (after,) = self._db.execute(
                     "SELECT COALESCE(MAX(last_row), 0) FROM snapshots WHERE mapping = ?", (mapping_id,)
@@ -612,14 +613,7 @@ class Store:
                 ).fetchone()
                 if due >= SNAPSHOT_ROWS:
                     self._cut(mapping_id, int(after))
-                    cut = True
-            if cut:
-                for table, key in (("tuples", "checked_tuples"), ("executions", "checked_executions")):
-                    self._db.execute(
-                        f"INSERT OR REPLACE INTO meta (key, value) VALUES (?, (SELECT COALESCE(MAX(rowid), 0) "
-                        f"FROM {table}))",
-                        (key,),
-                    )
+            mark_checked(self._db)
 
     def _cut(self, mapping_id: int, after: int) -> None:
         from rplang.engine.dataset import SOURCES

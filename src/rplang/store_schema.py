@@ -125,10 +125,11 @@ ALTER TABLE mappings ADD COLUMN s_refs TEXT;
 
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
 MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4, 4: _SCHEMA_5, 5: _SCHEMA_6}
-#: A store up to this size is checked whole at every open (``PRAGMA integrity_check``, every row); beyond it only
-#: its small tables are, and the rows of ``tuples`` and ``executions`` written since the last snapshot was cut
-#: (meta ``checked_tuples``, ``checked_executions``): the snapshots' checksums vouch for S (docs/store.md).
-FULL_CHECK_BYTES = 16 * 2**20
+#: A store up to this size is checked whole at every open (``PRAGMA integrity_check``, every row: ~30 ms); beyond
+#: it only its small tables are, and the rows of the growing tables (:data:`_GROWING`) after the row each was
+#: checked up to (the last writing run's close marks every row, which it checked at its open or wrote itself):
+#: the snapshots' checksums vouch for S (docs/store.md). So opening costs the same from 10^4 tuples to 10^6.
+FULL_CHECK_BYTES = 2**20
 #: How much of a store a reading connection maps into memory (SQLite's mmap_size).
 READ_MMAP_BYTES = 2**30
 #: Bytes a packed tuple takes in a snapshot.
@@ -171,9 +172,14 @@ _TYPES = {
     ("nd_tuples", "source"): ("text",),
     ("nd_tuples", "execution"): ("integer",),
 }
-#: The tables whose rows grow with the executions: beyond FULL_CHECK_BYTES, only their rows after the meta key
-#: (the rowid checked up to) are scanned at an open.
-_GROWING = {"tuples": "checked_tuples", "executions": "checked_executions"}
+#: The tables whose rows grow with the executions, each with the meta key of the rowid it was checked up to and the
+#: table its rows refer to: beyond FULL_CHECK_BYTES, only their rows after it are scanned at an open.
+_GROWING = {
+    "tuples": ("checked_tuples", "mapping", "mappings"),
+    "executions": ("checked_executions", "run", "runs"),
+    "hits": ("checked_hits", "mapping", "mappings"),
+    "nd_tuples": ("checked_nd_tuples", "mapping", "mappings"),
+}
 
 
 class StoreError(ConfigError):
@@ -291,8 +297,8 @@ def _validate(db: sqlite3.Connection, path: Path) -> dict[int, Unpacked]:
             if check != "ok":
                 raise refuse(f"the calibration store is damaged (integrity check: {check})")
     after: dict[str, int] = {}
-    for table, key in _GROWING.items():
-        bound = 0 if whole else _checked_up_to(db, key)
+    for table, (key, _, _) in _GROWING.items():
+        bound = 0 if whole or table not in expected else _checked_up_to(db, key)
         if bound is None:
             raise refuse(f"the calibration store is damaged (meta: {key} is not a row number)")
         after[table] = bound
@@ -372,6 +378,18 @@ def pack_snapshot(
     return columns, zlib.crc32(columns)
 
 
+def mark_checked(db: sqlite3.Connection) -> None:
+    """Record every growing table's rows as checked (in the caller's transaction): a writing run's close, whose
+    process checked them at its open or wrote them itself."""
+    tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    for table, (key, _, _) in _GROWING.items():
+        if table in tables:
+            db.execute(
+                f"INSERT OR REPLACE INTO meta (key, value) VALUES (?, (SELECT COALESCE(MAX(rowid), 0) FROM {table}))",
+                (key,),
+            )
+
+
 def _checked_up_to(db: sqlite3.Connection, key: str) -> int | None:
     """The rowid a growing table's rows were checked (or written by this rplang) up to; None if unreadable."""
     row = db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
@@ -389,7 +407,9 @@ def _orphan(db: sqlite3.Connection, after: dict[str, int], tables: set[str]) -> 
         found = db.execute(f"PRAGMA foreign_key_check({table})").fetchone()
         if found is not None:
             return found[0], found[1], found[2]
-    for table, column, parent in (("tuples", "mapping", "mappings"), ("executions", "run", "runs")):
+    for table, (_, column, parent) in _GROWING.items():
+        if table not in tables:
+            continue
         row = db.execute(
             f"SELECT rowid FROM {table} WHERE rowid > ? AND {column} NOT IN (SELECT id FROM {parent}) LIMIT 1",
             (after[table],),
