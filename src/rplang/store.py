@@ -81,6 +81,7 @@ from rplang.store_schema import (
     read_mapping,
     read_sensors,
     read_vector,
+    snapshot_columns,
     statements,
     unpack_snapshot,
     validate,
@@ -413,10 +414,15 @@ class Store:
 
     @_guarded
     def last_clock(self) -> float:
-        """The calibration clock at the end of the last committed execution, or at the newest tuple or s_ref."""
+        """The calibration clock at the end of the last committed execution, or at the newest tuple or s_ref.
+
+        A run's tuples commit with their execution's row, whose clock is at least their time: of the tuples only
+        the imported ones are looked at (an index of their own, schema 7).
+        """
         row = self._db.execute(
             "SELECT MAX(t) FROM (SELECT MAX(clock) AS t FROM executions UNION ALL SELECT MAX(time) FROM tuples "
-            "UNION ALL SELECT MAX(time) FROM nd_tuples UNION ALL SELECT MAX(s_ref_time) FROM mappings)"
+            "WHERE source = 'import' UNION ALL SELECT MAX(time) FROM nd_tuples UNION ALL SELECT MAX(s_ref_time) "
+            "FROM mappings)"
         ).fetchone()
         return float(row[0]) if row[0] is not None else 0.0
 
@@ -590,10 +596,8 @@ class Store:
 
     def _unpack(self, rowid: int) -> Unpacked | None:
         """A snapshot validate did not see (cut since: a read-only store), checked against its checksum."""
-        count, columns, checksum = self._db.execute(
-            "SELECT count, columns, checksum FROM snapshots WHERE rowid = ?", (rowid,)
-        ).fetchone()
-        return unpack_snapshot(columns, count, checksum)
+        count, checksum = self._db.execute("SELECT count, checksum FROM snapshots WHERE rowid = ?", (rowid,)).fetchone()
+        return unpack_snapshot(snapshot_columns(self._db, rowid), count, checksum)
 
     def _cut_snapshots(self) -> None:
         """Pack each active mapping's tuples since its last snapshot into a new one, once there are

@@ -22,7 +22,7 @@ from rplang.engine.spec import AXES, ESTIMATORS, FRAMES, KINDS, REFERENCE_MODES,
 from rplang.errors import ConfigError, RpError
 from rplang.geometry import Pose
 
-SCHEMA_VERSION = 6
+SCHEMA_VERSION = 7
 BUSY_TIMEOUT_S = 10.0
 _SQLITE_HEADER = b"SQLite format 3\x00"
 
@@ -123,8 +123,19 @@ CREATE INDEX nd_tuples_by_mapping ON nd_tuples(mapping);
 ALTER TABLE mappings ADD COLUMN s_refs TEXT;
 """
 
+# Version 7: the index of every tuple's time gives way to one of the imported tuples' (20-25 bytes a tuple of
+# 147). It served only the newest time (Store.last_clock); a run's tuples commit with their execution's row, whose
+# clock (indexed) is at least their time, so only imported tuples need their own. A store migrated keeps its
+# size (the index's pages are reused as it grows).
+_SCHEMA_7 = """
+DROP INDEX tuples_by_time;
+CREATE INDEX tuples_imported_by_time ON tuples(time) WHERE source = 'import';
+"""
+
 #: MIGRATIONS[v] upgrades a store of version v to v + 1.
-MIGRATIONS: dict[int, str] = {0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4, 4: _SCHEMA_5, 5: _SCHEMA_6}
+MIGRATIONS: dict[int, str] = {
+    0: _SCHEMA_1, 1: _SCHEMA_2, 2: _SCHEMA_3, 3: _SCHEMA_4, 4: _SCHEMA_5, 5: _SCHEMA_6, 6: _SCHEMA_7,
+}  # fmt: skip
 #: A store up to this size is checked whole at every open (``PRAGMA integrity_check``, every row: ~30 ms); beyond
 #: it only its small tables are, and the rows of the growing tables (:data:`_GROWING`) after the row each was
 #: checked up to (the last writing run's close marks every row, which it checked at its open or wrote itself):
@@ -328,9 +339,8 @@ def _validate(db: sqlite3.Connection, path: Path) -> dict[int, Unpacked]:
     if "snapshots" in expected:
         from rplang.engine.dataset import SOURCES as codes
 
-        query = "SELECT rowid, count, columns, checksum FROM snapshots"  # no ORDER BY: a sort would copy every BLOB
-        for rowid, count, columns, checksum in db.execute(query):
-            unpacked = unpack_snapshot(columns, count, checksum)
+        for rowid, count, checksum in db.execute("SELECT rowid, count, checksum FROM snapshots").fetchall():
+            unpacked = unpack_snapshot(snapshot_columns(db, rowid), count, checksum)
             if unpacked is None or bytes(unpacked[4]).translate(None, bytes(range(len(codes)))):  # unknown source
                 raise refuse(f"the calibration store is damaged (snapshots row {rowid}: its checksum fails)")
             snapshots[int(rowid)] = unpacked
@@ -346,6 +356,13 @@ def _validate(db: sqlite3.Connection, path: Path) -> dict[int, Unpacked]:
                 f"{type(error).__name__}: {error})"
             ) from None
     return snapshots
+
+
+def snapshot_columns(db: sqlite3.Connection, rowid: int) -> bytes:
+    """A snapshot's packed columns, read as one BLOB (SQLite's incremental I/O: a tenth of the CPU a SELECT of
+    it takes for 33 MB, which SQLite first gathers from its overflow pages into a buffer of its own)."""
+    with db.blobopen("snapshots", "columns", rowid, readonly=True) as blob:
+        return blob.read()
 
 
 def unpack_snapshot(columns: bytes, count: int, checksum: int) -> Unpacked | None:

@@ -113,7 +113,7 @@ def _truncate(path: Path) -> None:
 
 MODIFIED: dict[str, Callable[[Path], None]] = {
     "user_version -1": _sql("PRAGMA user_version = -1"),
-    "dropped column": _sql("ALTER TABLE tuples DROP COLUMN source"),
+    "dropped column": _sql("DROP INDEX tuples_imported_by_time", "ALTER TABLE tuples DROP COLUMN source"),
     "text in s": _sql("UPDATE tuples SET s = 'abc' WHERE rowid = 1"),
     "spec not JSON": _sql("UPDATE mappings SET spec = '{not json'"),
     "spec without keys": _sql("UPDATE mappings SET spec = '{}'"),
@@ -251,8 +251,33 @@ UNDO_SCHEMA_5 = (
 )
 
 
+#: What schema 7 changed (the tuples' time index for the imported ones'), undone: a store of version 6.
+UNDO_SCHEMA_7 = ("DROP INDEX tuples_imported_by_time", "CREATE INDEX tuples_by_time ON tuples(time)")
+
 #: What schema 6 (issue 17's n-D mappings) added, taken away again: a store of version 5.
-UNDO_SCHEMA_6 = ("DROP INDEX nd_tuples_by_mapping", "DROP TABLE nd_tuples", "ALTER TABLE mappings DROP COLUMN s_refs")
+UNDO_SCHEMA_6 = (
+    *UNDO_SCHEMA_7,
+    "DROP INDEX nd_tuples_by_mapping",
+    "DROP TABLE nd_tuples",
+    "ALTER TABLE mappings DROP COLUMN s_refs",
+)
+
+
+def test_a_version_6_store_is_migrated_and_goes_on_at_the_same_clock(good: bytes, tmp_path: Path) -> None:
+    path = tmp_path / "s.sqlite"
+    path.write_bytes(good)
+    with Store(path, read_only=True) as store:
+        clock = store.last_clock()
+    _sql(*UNDO_SCHEMA_7, "PRAGMA user_version = 6")(path)
+    with Store(path) as store:
+        assert store.last_clock() == clock and store.last_execution() == 4
+        paper(store, 1)
+        assert store.last_execution() == 5 and store.archived_count() == 0
+    db = sqlite3.connect(path)
+    indexes = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'index'")}
+    assert "tuples_imported_by_time" in indexes and "tuples_by_time" not in indexes
+    assert db.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+    db.close()
 
 
 def test_a_version_5_store_is_migrated_and_keeps_its_tuples(good: bytes, tmp_path: Path) -> None:
