@@ -5,9 +5,17 @@ and data set S are kept in a store — by default ``<program>.calib.sqlite``
 beside the program. A second ``rp run`` continues where the first stopped:
 the same execution numbering, the same S.
 
-Durability: WAL mode, and one transaction per execution — the tuples it added
-and its execution row commit together, so a process killed at any moment
-loses at most the execution in progress. A file that is not SQLite, is
+Durability: WAL mode, and a *group commit* — an execution's tuples, hits and
+row commit together, as it ends if :data:`GROUP_COMMIT_S` (50 ms) have passed
+since the last commit, else with a later execution's; :meth:`Store.flush`
+(the session's at the run's end, on Ctrl-C and on an error; :meth:`close`)
+commits the rest, and every other method flushes first, so the store's
+commits keep the order of events. A process killed at any moment loses the
+execution in progress and those finished since the last commit (at most
+50 ms of work), never a committed one; the session tells ``on_execution``
+of an execution only once it is committed. ``synchronous=NORMAL``: a commit
+outlives the process; a power loss may roll back the commits since the last
+checkpoint (docs/store.md). A file that is not SQLite, is
 truncated or corrupt, comes from a newer schema, lacks a column or holds a
 value of the wrong type is refused with a clear :class:`StoreError` and never
 written to: every check (:func:`validate`) runs on a read-only connection
@@ -28,8 +36,9 @@ A big store: :meth:`Store.close` packs each mapping's tuples, once
 loaded from the snapshots and the rows after them; the rows stay, so a
 snapshot is only ever a copy of committed data (a crash before the cut
 leaves it to the next close). Beyond :data:`~rplang.store_schema.FULL_CHECK_BYTES`
-:func:`validate` checks the small tables whole, the snapshots' CRCs, and the
-rows of ``tuples`` and ``executions`` written since the last cut.
+(1 MiB) :func:`validate` checks the small tables whole, the snapshots' CRCs, and
+the rows of the growing tables (tuples, executions, hits, nd_tuples) written
+since the last close of a writing run, which marks them checked.
 
 What is kept, per mapping: its name, the *fingerprint* of what its data
 depends on (sensor expression, reference pose, dimension), its whole
