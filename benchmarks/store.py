@@ -11,7 +11,11 @@ one run (medians of 3, wall and CPU seconds):
   (``Store.active()``: S from its packed snapshot, the rows after it as
   :class:`DataTuple` records), against the goal of 0.2 s for 10^6 tuples and
   for every smaller store; beside it what a run asks next (``last_execution``,
-  ``last_clock``).
+  ``last_clock``);
+* the cost of committing an execution (``Store.commit_execution`` as a run
+  calls it: two mappings, a tuple, two hits, two residuals), wall and CPU
+  microseconds, with one transaction per execution (``GROUP_COMMIT_S`` 0) and
+  with the group commit, against the goal of about 80 us.
 
 Usage: ``python benchmarks/store.py [--quick]`` (10^4, 10^5 and 10^6 tuples; --quick: 10^4 and 10^5).
 Nothing is asserted.
@@ -29,22 +33,28 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from rplang import store as store_module  # noqa: E402
 from rplang.engine.record import DataTuple  # noqa: E402
 from rplang.engine.spec import LinearCombination, MappingSpec  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
-from rplang.store import Store  # noqa: E402
+from rplang.store import GROUP_COMMIT_S, Store  # noqa: E402
 from rplang.store_schema import open_read_only, validate  # noqa: E402
 
 GOAL_S = 0.2
+COMMIT_GOAL_US = 80
 BATCH = 10_000
+
+
+def _spec(name: str, sensor: str) -> MappingSpec:
+    return MappingSpec(
+        name=name, position="p_ref", kind="TRANSLATION", axis="X", sensors=LinearCombination(((sensor, 1.0),)),
+        snr=5.0, modifies=False, range=(-240.0, 240.0),
+    )  # fmt: skip
 
 
 def build(path: Path, tuples: int) -> None:
     """A store of ``tuples`` tuples, one per execution, as a long run leaves it."""
-    spec = MappingSpec(
-        name="Belt", position="p_ref", kind="TRANSLATION", axis="X", sensors=LinearCombination((("Sensor1", 1.0),)),
-        snr=5.0, modifies=False, range=(-240.0, 240.0),
-    )  # fmt: skip
+    spec = _spec("Belt", "Sensor1")
     frame = Pose(600, 0, 150, 0, 180, 0)
     with Store(path) as store:
         run = store.begin_run("bench.rp", None, 1, "sim")
@@ -106,6 +116,28 @@ def time_open(path: Path) -> dict[str, Clock]:
     return times
 
 
+def commit_cost(executions: int, window: float) -> Clock:
+    """(wall, CPU) microseconds a run's commit of one execution takes, with group commit window ``window`` s."""
+    specs = [_spec("Distance", "Sensor1"), _spec("Rotation", "Sensor2")]
+    saved = store_module.GROUP_COMMIT_S
+    store_module.GROUP_COMMIT_S = window
+    try:
+        with tempfile.TemporaryDirectory() as folder, Store(Path(folder) / "c.calib.sqlite") as store:
+            run = store.begin_run("bench.rp", None, 1, "sim")
+            ids = [store.open_mapping(spec, Pose(600, 0, 150, 0, 180, 0))[0].id for spec in specs]
+            start = _now()
+            for n in range(1, executions + 1):
+                store.commit_execution(
+                    run, n, n * 2.5, [(ids[0], DataTuple((n % 480) - 240.0, 0.27 * n, n * 2.5, "update", n))],
+                    None, [(i, 0.0) for i in ids], [(i, n % 3 > 0) for i in ids],
+                )  # fmt: skip
+            store.flush()
+            wall, cpu = _since(start)
+    finally:
+        store_module.GROUP_COMMIT_S = saved
+    return wall / executions * 1e6, cpu / executions * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10^4 and 10^5 tuples, not 10^6 (CI)")
@@ -124,6 +156,12 @@ def main() -> None:
             head = f"{tuples:>10,} {size / 1e6:>6.1f} {size / tuples:>8.0f}" if i == 0 else " " * 26
             goal = f"   (goal <= {GOAL_S})" if phase == "open + load" else ""
             print(f"  {head} {phase:<12} {wall:>7.3f} {cpu:>7.3f}{goal}")
+    executions = 500 if args.quick else 5_000
+    print(f"Committing an execution, {executions:,} of them, median of 3 (goal: about {COMMIT_GOAL_US} us)")
+    for label, window in (("one transaction each", 0.0), (f"group commit ({GROUP_COMMIT_S * 1e3:g} ms)", None)):
+        rounds = [commit_cost(executions, GROUP_COMMIT_S if window is None else window) for _ in range(3)]
+        wall, cpu = (statistics.median(r[k] for r in rounds) for k in (0, 1))
+        print(f"  {label:<26} {wall:7.0f} us wall {cpu:7.0f} us CPU")
 
 
 if __name__ == "__main__":
