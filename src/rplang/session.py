@@ -141,14 +141,15 @@ class Session:
             return
         self._uncommitted.append(record)
         if self.store is None or not self.store.pending:
-            told, self._uncommitted = self._uncommitted, []
-            for each in told:
-                self.on_execution(each)
+            self._tell()
 
     def _flush(self) -> None:
         """Commit every finished execution (the store's group commit), then tell ``on_execution`` of them."""
         if self.store is not None:
             self.store.flush()
+        self._tell()
+
+    def _tell(self) -> None:
         told, self._uncommitted = self._uncommitted, []
         if self.on_execution is not None:
             for each in told:
