@@ -5,9 +5,17 @@ and data set S are kept in a store — by default ``<program>.calib.sqlite``
 beside the program. A second ``rp run`` continues where the first stopped:
 the same execution numbering, the same S.
 
-Durability: WAL mode, and one transaction per execution — the tuples it added
-and its execution row commit together, so a process killed at any moment
-loses at most the execution in progress. A file that is not SQLite, is
+Durability: WAL mode, and a *group commit* — an execution's tuples, hits and
+row commit together, as it ends if :data:`GROUP_COMMIT_S` (50 ms) have passed
+since the last commit, else with a later execution's; :meth:`Store.flush`
+(the session's at the run's end, on Ctrl-C and on an error; :meth:`close`)
+commits the rest, and every other method flushes first, so the store's
+commits keep the order of events. A process killed at any moment loses the
+execution in progress and those finished since the last commit (at most
+50 ms of work), never a committed one; the session tells ``on_execution``
+of an execution only once it is committed. ``synchronous=NORMAL``: a commit
+outlives the process; a power loss may roll back the commits since the last
+checkpoint (docs/store.md). A file that is not SQLite, is
 truncated or corrupt, comes from a newer schema, lacks a column or holds a
 value of the wrong type is refused with a clear :class:`StoreError` and never
 written to: every check (:func:`validate`) runs on a read-only connection
@@ -28,8 +36,9 @@ A big store: :meth:`Store.close` packs each mapping's tuples, once
 loaded from the snapshots and the rows after them; the rows stay, so a
 snapshot is only ever a copy of committed data (a crash before the cut
 leaves it to the next close). Beyond :data:`~rplang.store_schema.FULL_CHECK_BYTES`
-:func:`validate` checks the small tables whole, the snapshots' CRCs, and the
-rows of ``tuples`` and ``executions`` written since the last cut.
+(1 MiB) :func:`validate` checks the small tables whole, the snapshots' CRCs, and
+the rows of the growing tables (tuples, executions, hits, nd_tuples) written
+since the last close of a writing run, which marks them checked.
 
 What is kept, per mapping: its name, the *fingerprint* of what its data
 depends on (sensor expression, reference pose, dimension), its whole
@@ -75,11 +84,13 @@ from rplang.store_schema import (
     Unpacked,
     check_header,
     check_writable,
+    mark_checked,
     open_read_only,
     pack_snapshot,
     read_mapping,
     read_sensors,
     read_vector,
+    snapshot_columns,
     statements,
     unpack_snapshot,
     validate,
@@ -90,6 +101,10 @@ __all__ = ["BUSY_TIMEOUT_S", "SCHEMA_VERSION", "HitRate", "Store", "StoreError",
 _LOCK_POLL_S = 0.05
 #: A store's close packs a mapping's tuples into a snapshot once this many were added since its last one.
 SNAPSHOT_ROWS = 4096
+#: Group commit: an execution is committed as it ends if this many seconds (wall clock) have passed since the last
+#: commit, else with a later one (so at most this much finished work is ever uncommitted; a real cell's executions
+#: take seconds, so each is committed as it ends).
+GROUP_COMMIT_S = 0.05
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -177,6 +192,17 @@ class StoredTuples(Sequence[DataTuple]):
 
 
 @dataclass(frozen=True)
+class _Pending:
+    """One execution's rows, queued by :meth:`Store.commit_execution` until the group's commit."""
+
+    hits: list[tuple[int, int, int]]
+    tuples: list[tuple[object, ...]]
+    nd_tuples: list[tuple[object, ...]]
+    track_drift: list[tuple[float, int]]
+    execution: tuple[int, int, float, str | None]
+
+
+@dataclass(frozen=True)
 class HitRate:
     """A mapping's recorded hits: ``hits`` of its last ``executions`` judged ones, the newest numbered ``newest``."""
 
@@ -249,15 +275,17 @@ def _sensors_json(sensors: SensorDescriptions | None) -> str | None:
 
 
 def _guarded(method: Callable[P, R]) -> Callable[P, R]:
-    """Any SQLite failure inside a store method becomes one error naming the file (see :func:`_failure`)."""
+    """Any SQLite failure inside a store method becomes one error naming the file (see :func:`_failure`); the
+    method sees the store with every queued execution committed (:meth:`Store.flush` first)."""
 
     @functools.wraps(method)
     def guarded(*args: P.args, **kwargs: P.kwargs) -> R:
+        store = args[0]
+        assert isinstance(store, Store)
+        store.flush()
         try:
             return method(*args, **kwargs)
         except (sqlite3.Error, UnicodeDecodeError) as error:
-            store = args[0]
-            assert isinstance(store, Store)
             raise _failure(store.path, error) from None
 
     return guarded
@@ -276,6 +304,8 @@ class Store:
         self.read_only = read_only
         self._lock: int | None = None
         self._checked: dict[int, Unpacked] = {}  # the snapshots validate checked, unpacked, until S is loaded
+        self._pending: list[_Pending] = []  # executions queued for the group's commit (commit_execution)
+        self._committed_at = time.monotonic()
         if read_only:
             check_header(self.path)
             self._db = open_read_only(self.path)
@@ -309,7 +339,7 @@ class Store:
             raise _failure(self.path, error) from None
         try:
             self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")  # a commit survives a crash of the process (docs/store.md)
             self._db.execute("PRAGMA foreign_keys=ON")
             self._migrate()
         except sqlite3.Error as error:
@@ -341,23 +371,32 @@ class Store:
                 self._db.execute(f"PRAGMA user_version = {version + 1}")
 
     def close(self) -> None:
-        """Cut the snapshots that are due (a store opened for writing), close the connection, then release the
-        run lock (in this order: closing any descriptor of the file drops SQLite's POSIX locks, so the lock's
-        descriptor outlives the connection)."""
-        if not self.read_only:
-            self._cut_snapshots()
-        self._db.close()
-        if self._lock is not None:
-            os.close(self._lock)
-            self._lock = None
+        """Commit the queued executions and cut the snapshots that are due (a store opened for writing), close the
+        connection, then release the run lock (in this order: closing any descriptor of the file drops SQLite's
+        POSIX locks, so the lock's descriptor outlives the connection). A failing commit is raised after that."""
+        try:
+            if not self.read_only:
+                self.flush()
+                self._cut_snapshots()
+        finally:
+            self._db.close()
+            if self._lock is not None:
+                os.close(self._lock)
+                self._lock = None
 
     def __enter__(self) -> Store:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: object, *exc: object) -> None:
+        if kind is None:
+            self.close()
+            return
+        with contextlib.suppress(RpError):  # the error on its way out says more than a failing commit would
+            self.close()
 
     def _transaction(self) -> _Transaction:
+        """A write transaction, after the queued executions' (the store's commits keep the order of events)."""
+        self.flush()
         return _Transaction(self._db, self.path)
 
     # ---- runs and executions
@@ -384,14 +423,18 @@ class Store:
 
     @_guarded
     def last_clock(self) -> float:
-        """The calibration clock at the end of the last committed execution, or at the newest tuple or s_ref."""
+        """The calibration clock at the end of the last committed execution, or at the newest tuple or s_ref.
+
+        A run's tuples commit with their execution's row, whose clock is at least their time: of the tuples only
+        the imported ones are looked at (an index of their own, schema 7).
+        """
         row = self._db.execute(
             "SELECT MAX(t) FROM (SELECT MAX(clock) AS t FROM executions UNION ALL SELECT MAX(time) FROM tuples "
-            "UNION ALL SELECT MAX(time) FROM nd_tuples UNION ALL SELECT MAX(s_ref_time) FROM mappings)"
+            "WHERE source = 'import' UNION ALL SELECT MAX(time) FROM nd_tuples UNION ALL SELECT MAX(s_ref_time) "
+            "FROM mappings)"
         ).fetchone()
         return float(row[0]) if row[0] is not None else 0.0
 
-    @_guarded
     def commit_execution(
         self,
         run: int,
@@ -403,27 +446,70 @@ class Store:
         hits: Iterable[tuple[int, bool]] = (),
         nd_tuples: Iterable[tuple[int, NdTuple]] = (),
     ) -> None:
-        """One execution, atomically: its new tuples (each with its mapping's id), n-D tuples alike, the
-        mappings' REFERENCE TRACK residuals (mapping id, residual), its hits (mapping id, hit) and its row."""
-        with self._transaction():
-            self._db.executemany(
-                "INSERT INTO hits (mapping, execution, hit) VALUES (?, ?, ?)",
-                [(mapping, number, int(hit)) for mapping, hit in hits],
-            )
-            self._db.executemany(
-                "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
-                ((mapping, *t) for mapping, t in tuples),
-            )
-            self._db.executemany(
-                "INSERT INTO nd_tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
-                ((m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution) for m, t in nd_tuples),
-            )
-            self._db.executemany(
-                "UPDATE mappings SET track_drift = ? WHERE id = ?", [(drift, id_) for id_, drift in track_drift]
-            )
-            self._db.execute(
-                "INSERT INTO executions (run, number, clock, error) VALUES (?, ?, ?, ?)", (run, number, clock, error)
-            )
+        """One execution: its new tuples (each with its mapping's id), n-D tuples alike, the mappings' REFERENCE
+        TRACK residuals (mapping id, residual), its hits (mapping id, hit) and its row — committed together, in
+        the transaction of a group commit (the module docstring): now if :data:`GROUP_COMMIT_S` have passed
+        since the last commit, else with the next execution's or at :meth:`flush`. :attr:`pending` says which.
+        """
+        pending = _Pending(
+            [(mapping, number, int(hit)) for mapping, hit in hits],
+            [(mapping, *t) for mapping, t in tuples],
+            [(m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution) for m, t in nd_tuples],
+            [(drift, id_) for id_, drift in track_drift],
+            (run, number, clock, error),
+        )
+        self._pending.append(pending)  # one append: an execution is queued whole or not at all (Ctrl-C)
+        if time.monotonic() - self._committed_at >= GROUP_COMMIT_S:
+            self.flush()
+
+    @property
+    def pending(self) -> int:
+        """How many executions :meth:`commit_execution` has queued that are not committed yet."""
+        return len(self._pending)
+
+    def flush(self) -> None:
+        """Commit the queued executions, in one transaction. A failure is a :class:`StoreError` (what was committed
+        before stays; the group is not committed); Ctrl-C keeps the group queued for the commit that follows."""
+        if not self._pending:
+            return
+        batch, self._pending = self._pending, []
+        try:
+            with _Transaction(self._db, self.path):
+                self._db.executemany(
+                    "INSERT INTO hits (mapping, execution, hit) VALUES (?, ?, ?)", [r for p in batch for r in p.hits]
+                )
+                self._db.executemany(
+                    "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
+                    [r for p in batch for r in p.tuples],
+                )
+                nd_rows = [r for p in batch for r in p.nd_tuples]
+                if nd_rows:
+                    self._db.executemany(
+                        "INSERT INTO nd_tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
+                        nd_rows,
+                    )
+                drift = {id_: value for p in batch for value, id_ in p.track_drift}  # the newest residual wins
+                self._db.executemany(
+                    "UPDATE mappings SET track_drift = ? WHERE id = ?", [(v, id_) for id_, v in drift.items()]
+                )
+                self._db.executemany(
+                    "INSERT INTO executions (run, number, clock, error) VALUES (?, ?, ?, ?)",
+                    [p.execution for p in batch],
+                )
+        except RpError:  # the store failed: this group is not committed, and the run ends (exit 70)
+            raise
+        except BaseException:  # Ctrl-C: kept for the commit that follows, unless it landed after the COMMIT
+            if not self._holds(batch[-1].execution):
+                self._pending[:0] = batch
+            raise
+        self._committed_at = time.monotonic()
+
+    def _holds(self, execution: tuple[int, int, float, str | None]) -> bool:
+        """Whether the store holds this execution row already; False when it cannot tell."""
+        with contextlib.suppress(sqlite3.Error):
+            query = "SELECT 1 FROM executions WHERE rowid > ? AND run = ? AND number = ?"
+            return self._db.execute(query, (self._since(), *execution[:2])).fetchone() is not None
+        return False
 
     @_guarded
     def executions(self) -> list[int]:
@@ -519,20 +605,18 @@ class Store:
 
     def _unpack(self, rowid: int) -> Unpacked | None:
         """A snapshot validate did not see (cut since: a read-only store), checked against its checksum."""
-        count, columns, checksum = self._db.execute(
-            "SELECT count, columns, checksum FROM snapshots WHERE rowid = ?", (rowid,)
-        ).fetchone()
-        return unpack_snapshot(columns, count, checksum)
+        count, checksum = self._db.execute("SELECT count, checksum FROM snapshots WHERE rowid = ?", (rowid,)).fetchone()
+        return unpack_snapshot(snapshot_columns(self._db, rowid), count, checksum)
 
     def _cut_snapshots(self) -> None:
         """Pack each active mapping's tuples since its last snapshot into a new one, once there are
-        :data:`SNAPSHOT_ROWS`; and mark every row as checked (this process checked or wrote them all).
+        :data:`SNAPSHOT_ROWS`; and mark every row as checked (this process checked or wrote them all), so that the
+        next open of a big store checks only the rows written after this close.
 
         An optimisation only: the rows stay, so a cut that fails (a full disk) loses nothing, and is tried again
         at the next close.
         """
         with contextlib.suppress(sqlite3.Error, RpError), self._transaction():
-            cut = False
             for (mapping_id,) in self._db.execute("SELECT id FROM mappings WHERE archived = 0").fetchall():
                 (after,) = self._db.execute(
                     "SELECT COALESCE(MAX(last_row), 0) FROM snapshots WHERE mapping = ?", (mapping_id,)
@@ -542,14 +626,7 @@ class Store:
                 ).fetchone()
                 if due >= SNAPSHOT_ROWS:
                     self._cut(mapping_id, int(after))
-                    cut = True
-            if cut:
-                for table, key in (("tuples", "checked_tuples"), ("executions", "checked_executions")):
-                    self._db.execute(
-                        f"INSERT OR REPLACE INTO meta (key, value) VALUES (?, (SELECT COALESCE(MAX(rowid), 0) "
-                        f"FROM {table}))",
-                        (key,),
-                    )
+            mark_checked(self._db)
 
     def _cut(self, mapping_id: int, after: int) -> None:
         from rplang.engine.dataset import SOURCES
