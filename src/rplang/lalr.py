@@ -157,7 +157,11 @@ def tables_of(parser: Any, grammar: str, keywords: dict[str, str]) -> dict[str, 
 
 
 def cache_file(grammar: str) -> str:
-    """Where the tables of ``grammar`` are kept (beside lark's own cache, one file per user and Python)."""
+    """Where the tables of ``grammar`` are kept (beside lark's own cache, one file per user, Python and lark).
+
+    The lark installation is part of the name, so environments with their own lark (two virtual environments
+    of one user) keep their own files rather than overwrite each other's.
+    """
     import zlib
 
     folder = os.environ.get("TMPDIR") or "/tmp"
@@ -167,6 +171,7 @@ def cache_file(grammar: str) -> str:
         folder = tempfile.gettempdir()
     user = str(os.getuid()) if sys.platform != "win32" else ""
     crc = zlib.crc32(grammar.encode("utf-8"))
+    crc = zlib.crc32(repr(lark_stamp()).encode("utf-8"), crc)
     return os.path.join(folder, f".rplang_lalr_{user}_{crc:08x}_{FORMAT}_{sys.version_info[0]}{sys.version_info[1]}")
 
 
