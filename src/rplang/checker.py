@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
-from rplang import ast, messages
+from rplang import ast, messages, units
 from rplang.backends.base import Taught
 from rplang.builtins import Builtin
 from rplang.engine.spec import MappingSpec
@@ -39,7 +39,7 @@ from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
-from rplang.units import DIMENSIONS, UNIT_OF, component_dimension, dimension_name
+from rplang.units import CALL_DIMS, DIMENSIONS, SAME_DIM, component_dimension, dimension_name
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
 
 _ARITHMETIC = {"+", "-", "*", "/"}
@@ -73,6 +73,7 @@ class Program:
     constants: list[ast.Const]  # in declaration order
     mappings: dict[str, MappingSpec]
     taught_poses: dict[str, Taught] = field(default_factory=dict)  # a table of poses is a list
+    runtime_units: bool = False  # dimensions the checker could not prove: values carry theirs (rplang.units)
 
     @property
     def file(self) -> str:
@@ -109,10 +110,24 @@ class _Checker:
         self.order: dict[str, int] = {}  # each declared name's place among the (linked) declarations
         self.place: dict[int, int] = {}  # id(declaration) -> its place among them, a duplicate's too
         self.const_dims: dict[str, str] = {}  # the dimension of each CONST that has one (units.DIMENSIONS)
+        self.const_items: dict[str, StaticType] = {}  # the item type of each CONST list whose items share one
+        # dimensions across routines (see units): inferred in a first, quiet pass over every routine
+        self.inferring = False  # during that pass
+        self.demands: dict[str, dict[str, tuple[str, Span]]] = {}  # routine -> parameter -> (dim, first use)
+        self.returns: dict[str, set[str | None]] = {}  # FUNCTION -> the dimensions its RETURNs give
+        self.func_dims: dict[str, str] = {}  # FUNCTION -> the one dimension every RETURN gives
+        self.param_dims: dict[str, dict[str, str | None]] = {}  # routine -> parameter -> its dimension in the body
+        self.arguments: list[tuple[str, int, ast.Expr, str]] = []  # calls passing a dimension: callee, index, arg
+        self.runtime_units = False
         self.quiet = False  # while a routine's local types are inferred: no errors, no suggestions
         self.budget = Budget()  # the comparisons all did-you-mean searches of this check may spend
         self._callables: Suggester | None = None
         self._global_names: NameIndex | None = None
+
+    def unproven(self) -> None:
+        """A dimensioned value goes where the checker cannot follow it: the run checks units (rplang.units)."""
+        if not self.quiet:
+            self.runtime_units = True
 
     def error(self, message: str, span: Span | None) -> None:
         if not self.quiet:
@@ -163,6 +178,7 @@ class _Checker:
         for decl in self.module.decls:
             if isinstance(decl, ast.Const):
                 self._check_const(decl)
+        self._infer_dimensions()
         for decl in self.module.decls:
             if isinstance(decl, ast.Mapping):
                 spec = check_mapping(decl, self)
@@ -170,11 +186,47 @@ class _Checker:
                     self.mappings[decl.name] = spec
             elif isinstance(decl, ast.Routine):
                 _RoutineChecker(self, decl).run()
+        self._check_arguments()
         chosen = self._entry(entry)
         if self.errors:
             raise ErrorList(self.errors)
         assert chosen is not None
-        return Program(self.module, chosen, self.routines, self.constants, self.mappings, self.taught)
+        return Program(
+            self.module, chosen, self.routines, self.constants, self.mappings, self.taught, self.runtime_units
+        )
+
+    def _infer_dimensions(self) -> None:
+        """The quiet first pass: each parameter's dimension from its first use as one, each FUNCTION's from its
+        RETURNs (all that give one agree)."""
+        routines = [d for d in self.module.decls if isinstance(d, ast.Routine) and self.routines.get(d.name) is d]
+        if not any(r.params or r.kind == "FUNCTION" for r in routines):
+            return
+        self.quiet = self.inferring = True
+        try:
+            for routine in routines:
+                _RoutineChecker(self, routine).run()
+        finally:
+            self.quiet = self.inferring = False
+        for name, dims in self.returns.items():
+            known = dims - {None}
+            if len(known) == 1:
+                self.func_dims[name] = known.pop()  # type: ignore[assignment]
+
+    def _check_arguments(self) -> None:
+        """A call passing a dimension to a parameter used as another is an error at the argument; one passing it
+        to a parameter whose body does not follow it leaves the check to the run."""
+        for callee, i, arg, got in self.arguments:
+            param = self.routines[callee].params[i].name
+            want = self.demands.get(callee, {}).get(param)
+            if want is not None and want[0] != got:
+                where = f"{want[1].line}:{want[1].column}"
+                self.error(
+                    f"argument {i + 1} of '{callee}': {units.is_(got, _show_number(arg))}, but '{callee}' uses "
+                    f"its parameter '{param}' as {dimension_name(want[0])} (at {where})",
+                    arg.span,
+                )
+            elif self.param_dims.get(callee, {}).get(param) != got:
+                self.unproven()
 
     def _declare(self) -> None:
         for place, decl in enumerate(self.module.decls):
@@ -226,6 +278,8 @@ class _Checker:
             dim = scope.dim(decl.value)
             if dim is not None:
                 self.const_dims[decl.name] = dim
+            if id(decl.value) in scope.items:
+                self.const_items[decl.name] = scope.items[id(decl.value)]
         self.constants.append(decl)
 
 
@@ -243,6 +297,7 @@ class _Scope:
         self.c = checker
         self._names: Suggester | None = None
         self.dims: dict[int, str] = {}  # id(expression) -> its dimension, where it has one (units.DIMENSIONS)
+        self.items: dict[int, StaticType] = {}  # id(list expression) -> the type all its items have, where known
         self._types: dict[type, Callable[[Any], StaticType]] = {
             ast.Number: self._number,
             ast.String: lambda node: STRING,
@@ -275,6 +330,16 @@ class _Scope:
         else:  # a pass of the local inference may have given it one
             self.dims.pop(id(node), None)
 
+    def _set_items(self, node: ast.Expr, item: StaticType | None) -> None:
+        if item is not None and item != ANY:
+            self.items[id(node)] = item
+        else:
+            self.items.pop(id(node), None)
+
+    def item_type(self, node: ast.Expr) -> StaticType:
+        """The type every item of a typed list expression has (ANY: not known)."""
+        return self.items.get(id(node), ANY)
+
     def suggest_name(self, name: str) -> str:
         """Did-you-mean among this scope's locals and the globals (indexed once per scope)."""
         if self._names is None:
@@ -295,6 +360,7 @@ class _Scope:
             self.c.error(f"'{node.name}' is a {what}: call it as {node.name}(...)", node.span)
             return ANY
         self._set_dim(node, self.c.const_dims.get(node.name))
+        self._set_items(node, POSE if g.kind == Kind.TAUGHT and g.type == LIST else self.c.const_items.get(node.name))
         return g.type
 
     def type_of(self, node: ast.Expr) -> StaticType:
@@ -329,21 +395,21 @@ class _Scope:
     def _component_dim(self, f: ast.Field) -> None:
         """``{x: 30 deg}``: a component's value in the other dimension (or a duration) is refused."""
         want, got = component_dimension(f.name), self.dim(f.value)
-        if got is None or got == want:
-            return
-        hint = f"write it in {UNIT_OF[want]}"
-        if got in ("length", "angle"):
-            others = ", ".join(c for c in COMPONENTS if component_dimension(c) == got)
-            hint += f", or did you mean {dimension_name(got)} component ({others})?"
-        message = f"component {f.name} is {dimension_name(want)} ({UNIT_OF[want]}), but {_is(f.value, got)}: {hint}"
-        self.c.error(message, f.value.span)
+        if got is None:
+            self.demand(f.value, want)
+        elif got != want:
+            self.c.error(units.wrong_component(f.name, got, _show_number(f.value)), f.value.span)
 
     def _list(self, node: ast.ListLiteral) -> StaticType:
+        kinds: set[StaticType] = set()
         for item in node.items:
             if isinstance(item, ast.RowTuple):
                 self.c.error("a tuple (a, b) belongs in a mapping row; a list's items are values", item.span)
             else:
-                self.type_of(item)
+                kinds.add(self.type_of(item))
+                if self.dim(item) is not None:  # a list's items are not followed: the run checks them (units)
+                    self.c.unproven()
+        self._set_items(node, kinds.pop() if len(kinds) == 1 else None)
         return LIST
 
     def _index(self, node: ast.Index) -> StaticType:
@@ -351,7 +417,7 @@ class _Scope:
         self.expect(node.index, NUMBER, "a list index")
         if isinstance(node.index, ast.Number) and (not node.index.value.is_integer() or node.index.value < 1):
             self.c.error(f"a list index is a whole number from 1, got {node.index.value:g}", node.index.span)
-        return ANY
+        return self.item_type(node.target)
 
     def _component(self, node: ast.Component) -> StaticType:
         self.expect(node.target, POSE, f"'.{node.name}'")
@@ -404,19 +470,21 @@ class _Scope:
     def _binary_dim(self, node: ast.Binary) -> None:
         """The dimension of ``a op b``; adding or comparing a length and an angle (or a duration) is an error."""
         a, b = self.dim(node.left), self.dim(node.right)
-        if node.op == "*":
-            self._set_dim(node, a if b is None else b if a is None else None)
-        elif node.op == "/":
-            self._set_dim(node, a if b is None else None)
-        elif a is not None and b is not None and a != b:
-            if node.op in ("+", "-"):
-                verb, prep = ("add", "to") if node.op == "+" else ("subtract", "from")
-                message = f"cannot {verb} {_quantity(node.right, b)} {prep} {_quantity(node.left, a)}"
-            else:
-                message = f"'{node.op}' compares {_quantity(node.left, a)} with {_quantity(node.right, b)}"
+        if units.clash(node.op, a, b):
+            assert a is not None and b is not None
+            message = units.mixed(node.op, a, _show_number(node.left), b, _show_number(node.right))
             self.c.error(message, node.right.span)
-        elif node.op in ("+", "-"):
-            self._set_dim(node, a or b)
+            self._set_dim(node, None)
+            return
+        if node.op not in ("*", "/"):
+            if a is None and b is not None:
+                self.demand(node.left, b)
+            elif b is None and a is not None:
+                self.demand(node.right, a)
+        self._set_dim(node, units.result_dim(node.op, a, b))
+
+    def demand(self, node: ast.Expr, dim: str) -> None:
+        """``node`` stands where ``dim`` is meant: a parameter read there takes it (see _RoutineChecker)."""
 
     def expect(self, node: ast.Expr, wanted: StaticType, what: str) -> None:
         t = self.type_of(node)
@@ -427,8 +495,16 @@ class _Scope:
         g = self.c.globals.get(node.name)
         args = [self.type_of(a) for a in node.args]
         if g is not None and g.kind == Kind.BUILTIN:
-            same = self.dim(node.args[0]) if node.name in _SAME_DIM and node.args else None
-            self._set_dim(node, _CALL_DIMS.get(node.name) or same)
+            same = self.dim(node.args[0]) if node.name in SAME_DIM and node.args else None
+            self._set_dim(node, CALL_DIMS.get(node.name) or same)
+            self._builtin_units(node, args)
+        elif g is not None and g.kind == Kind.FUNCTION:
+            self._set_dim(node, self.c.func_dims.get(node.name))
+        if g is not None and g.kind in (Kind.PROCEDURE, Kind.FUNCTION) and not self.c.quiet:
+            for i, arg in enumerate(node.args[: len(self.c.routines[node.name].params)]):
+                got = self.dim(arg)
+                if got is not None:
+                    self.c.arguments.append((node.name, i, arg, got))
         if g is None or g.kind not in (*_CALLABLE, Kind.PROGRAM):
             if self.c.quiet:
                 return ANY
@@ -462,6 +538,14 @@ class _Scope:
             self.c.error(f"{what} '{node.name}' returns no value", node.span)
             return ANY
         return returns
+
+    def _builtin_units(self, node: ast.Call, args: list[StaticType]) -> None:
+        """``append(items, x)``: its items' type; a dimension put in a list is the run's to check (units)."""
+        if node.name == "append" and len(args) == 2:
+            if self.dim(node.args[1]) is not None:
+                self.c.unproven()
+            item = self.item_type(node.args[0])
+            self._set_items(node, item if item == args[1] else None)
 
     def _arity(self, node: ast.Call, low: int, high: int) -> None:
         n = len(node.args)
@@ -507,7 +591,7 @@ class _RoutineChecker(_Scope):
         self.routine = routine
         self.locals: set[str] = set()
         self._stmts: dict[type, Callable[[Any], object]] = {  # what a statement's check returns is unused
-            ast.Assign: lambda node: self.type_of(node.value),
+            ast.Assign: self._assign,
             ast.Move: self._move,
             ast.If: self._if,
             ast.DoWhile: self._loop,
@@ -526,6 +610,8 @@ class _RoutineChecker(_Scope):
         self.handlers = 0  # how many ON ERROR blocks enclose the statement being checked
         self.local_types: dict[str, StaticType] = {}  # locals whose every assignment has this one type
         self.local_dims: dict[str, str] = {}  # locals whose every assignment has this one dimension
+        self.local_items: dict[str, StaticType] = {}  # list locals whose every assignment has this item type
+        self.params = {p.name for p in routine.params}
 
     def local_names(self) -> set[str]:
         return self.locals
@@ -540,61 +626,92 @@ class _RoutineChecker(_Scope):
         for name, span in _assigned(self.routine.body):
             self._declare_local(name, span, "variable")
         self._infer()
+        if not self.c.inferring:
+            self.c.param_dims[self.routine.name] = {p: self.local_dims.get(p) for p in self.params}
         self.block(self.routine.body)
 
+    def demand(self, node: ast.Expr, dim: str) -> None:
+        """A parameter's first use as a length, an angle or a duration gives it that dimension (the first pass)."""
+        if self.c.inferring and isinstance(node, ast.Var) and node.name in self.params:
+            self.c.demands.setdefault(self.routine.name, {}).setdefault(node.name, (dim, node.span))
+
+    def _assign(self, node: ast.Assign) -> None:
+        self.type_of(node.value)
+        got = self.dim(node.value)
+        if got is not None and self.local_dims.get(node.name) != got:  # another assignment gives another one
+            self.c.unproven()
+
     def _assigned_types(
-        self, assigns: list[tuple[str, ast.Expr | StaticType]]
-    ) -> Iterator[tuple[str, StaticType, str | None]]:
+        self, assigns: list[tuple[str, ast.Expr | StaticType | _Each]]
+    ) -> Iterator[tuple[str, StaticType, str | None, StaticType | None]]:
+        """Each assignment's (name, type, dimension, item type)."""
         for name, value in assigns:
             if isinstance(value, StaticType):
-                yield name, value, None
+                yield name, value, None, None
+            elif isinstance(value, _Each):  # FOR name IN items: the items' type
+                self.type_of(value.items)
+                yield name, self.item_type(value.items), None, None
             else:
-                yield name, self.type_of(value), self.dim(value)
+                yield name, self.type_of(value), self.dim(value), self.items.get(id(value))
 
     def local(self, node: ast.Var) -> StaticType:
         self._set_dim(node, self.local_dims.get(node.name))
+        self._set_items(node, self.local_items.get(node.name))
         return self.local_types.get(node.name, ANY)
 
     def _infer(self) -> None:
-        """The static type and dimension of each local that every assignment gives the same one.
+        """The static type, dimension and item type of each local that every assignment gives the same one.
 
-        Optimistic, then checked: a first pass takes the types the assignments give with nothing known (a
-        value that reads a local not yet known gives no information), and each later pass keeps only the
-        locals whose every assignment still gives their type assuming the others': the greatest consistent
-        set, so a loop's ``k = k + 1`` keeps k a number. Parameters and FOR … IN items stay unknown.
+        Optimistic, then checked: first passes take the types the assignments give with what is known so far
+        (a value that reads a local not yet known gives no information; each pass may know more, as a FOR … IN
+        item's type once its list's is), and each later pass keeps only the locals whose every assignment still
+        gives their type assuming the others': the greatest consistent set, so a loop's ``k = k + 1`` keeps k a
+        number. A parameter's dimension is its first use's (the first, quiet pass over every routine:
+        :meth:`demand`); its type stays unknown.
         """
         assigns = [a for a in _assignments(self.routine.body) if a[0] in self.locals]
-        params = {p.name for p in self.routine.params}
+        given = {} if self.c.inferring else {p: d for p, (d, _) in self.c.demands.get(self.routine.name, {}).items()}
+        self.local_dims = dict(given)
         if not assigns:
             return
+        was = self.c.quiet
         self.c.quiet = True
         try:
-            types: dict[str, set[StaticType]] = {}
-            dims: dict[str, set[str | None]] = {}
-            for name, t, d in self._assigned_types(assigns):
-                types.setdefault(name, set()).add(t)
-                dims.setdefault(name, set()).add(d)
-            known = {n: t - {ANY} for n, t in types.items()}
-            self.local_types = {n: t.pop() for n, t in known.items() if len(t) == 1}
-            measured = {n: {x for x in d if x is not None} for n, d in dims.items()}
-            self.local_dims = {n: d.pop() for n, d in measured.items() if len(d) == 1}
-            for name in params:
-                self.local_types.pop(name, None)
-                self.local_dims.pop(name, None)
+            for _ in range(len(assigns) + 1):
+                before = (self.local_types, self.local_dims, self.local_items)
+                self._gather(assigns, given)
+                if (self.local_types, self.local_dims, self.local_items) == before:
+                    break
             for _ in range(len(assigns) + 1):
                 changed = False
-                for name, t, d in self._assigned_types(assigns):
-                    if name in self.local_types and t != self.local_types[name]:
-                        del self.local_types[name]
-                        changed = True
-                    if name in self.local_dims and d != self.local_dims[name]:
-                        del self.local_dims[name]
-                        changed = True
+                for name, t, d, item in self._assigned_types(assigns):
+                    for table, got in ((self.local_types, t), (self.local_dims, d), (self.local_items, item)):
+                        if name in table and got != table[name]:
+                            del table[name]
+                            changed = True
                 if not changed:
                     break
         finally:
-            self.c.quiet = False
+            self.c.quiet = was
             self.dims.clear()
+            self.items.clear()
+
+    def _gather(self, assigns: list[tuple[str, ast.Expr | StaticType | _Each]], given: dict[str, str]) -> None:
+        """One optimistic pass of :meth:`_infer`: the one type (dimension, item type) each local's assignments give."""
+        types: dict[str, set[StaticType]] = {}
+        dims: dict[str, set[str | None]] = {}
+        items: dict[str, set[StaticType | None]] = {}
+        for name, t, d, item in self._assigned_types(assigns):
+            types.setdefault(name, set()).add(t)
+            dims.setdefault(name, set()).add(d)
+            items.setdefault(name, set()).add(item)
+        known = {n: t - {ANY} for n, t in types.items()}
+        self.local_types = {n: t.pop() for n, t in known.items() if len(t) == 1 and n not in self.params}
+        measured = {n: {x for x in d if x is not None} for n, d in dims.items()}
+        self.local_dims = {n: d.pop() for n, d in measured.items() if len(d) == 1 and n not in self.params}
+        self.local_dims.update(given)
+        listed = {n: i - {None, ANY} for n, i in items.items()}
+        self.local_items = {n: i.pop() for n, i in listed.items() if len(i) == 1 and n not in self.params}  # type: ignore[misc]
 
     def _declare_local(self, name: str, span: Span, what: str) -> None:
         g = self.c.globals.get(name)
@@ -640,9 +757,11 @@ class _RoutineChecker(_Scope):
     def _wait(self, node: ast.Wait) -> None:
         self.expect(node.seconds, NUMBER, "WAIT")
         got = self.dim(node.seconds)
-        if got is not None and got != "time":
+        if got is None:
+            self.demand(node.seconds, "time")
+        elif got != "time":
             hint = f": did you mean {node.seconds.value:g} s?" if isinstance(node.seconds, ast.Number) else ""
-            self.c.error(f"WAIT needs a duration (s, ms), but {_is(node.seconds, got)}{hint}", node.seconds.span)
+            self.c.error(units.wrong_wait(got, _show_number(node.seconds), hint), node.seconds.span)
 
     def _for_in(self, node: ast.ForIn) -> None:
         self.expect(node.items, LIST, "FOR … IN")
@@ -686,6 +805,11 @@ class _RoutineChecker(_Scope):
                 self.c.error(f"FUNCTION '{self.routine.name}' must RETURN a value", node.span)
             else:
                 self.type_of(node.value)
+                got = self.dim(node.value)
+                if self.c.inferring:
+                    self.c.returns.setdefault(self.routine.name, set()).add(got)
+                elif got is not None and got != self.c.func_dims.get(self.routine.name):  # RETURNs disagree
+                    self.c.unproven()
         elif node.value is not None:
             self.c.error(
                 f"RETURN with a value outside a FUNCTION ('{self.routine.name}' is a {kind}); "
@@ -725,16 +849,23 @@ def _assigned(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
         yield from _assigned(_NESTED.get(type(stmt), _no_blocks)(stmt))
 
 
-def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | StaticType]]:
-    """Every assignment of a block, nested blocks included: (name, value), or the type a loop gives its variable
-    (a FOR counter is a number; a FOR … IN item is not known)."""
+@dataclass(frozen=True, slots=True)
+class _Each:
+    """What ``FOR name IN items`` assigns: an item of ``items``."""
+
+    items: ast.Expr
+
+
+def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | StaticType | _Each]]:
+    """Every assignment of a block, nested blocks included: (name, value), or what a loop gives its variable
+    (a FOR counter is a number; a FOR … IN variable an item of its list)."""
     for stmt in body:
         if isinstance(stmt, ast.Assign):
             yield stmt.name, stmt.value
         elif isinstance(stmt, ast.For):
             yield stmt.var, NUMBER
         elif isinstance(stmt, ast.ForIn):
-            yield stmt.var, ANY
+            yield stmt.var, _Each(stmt.items)
         yield from _assignments(_NESTED.get(type(stmt), _no_blocks)(stmt))
 
 
@@ -752,27 +883,12 @@ _NESTED: dict[type, Callable[[Any], tuple[ast.Stmt, ...]]] = {
     ast.Try: lambda s: s.body + s.handler,
 }
 
-#: Built-ins whose result has a dimension of its own, and those whose result has their first argument's.
-_CALL_DIMS = {"distance": "length", "atan2": "angle", "time": "time"}
-_SAME_DIM = ("abs", "min", "max", "round", "floor")
-
 
 def _show_number(node: ast.Expr) -> str:
     """A literal as the checker shows it (``30 deg``, in its base unit), else ""."""
     if isinstance(node, ast.Number):
         return f"{node.value:g}" + (f" {node.unit}" if node.unit else "")
     return ""
-
-
-def _quantity(node: ast.Expr, dim: str) -> str:
-    """``an angle (30 deg)``, or ``a length`` for an expression that is not a literal."""
-    shown = _show_number(node)
-    return f"{dimension_name(dim)} ({shown})" if shown else dimension_name(dim)
-
-
-def _is(node: ast.Expr, dim: str) -> str:
-    """``30 deg is an angle``, or ``this is a length``."""
-    return f"{_show_number(node) or 'this'} is {dimension_name(dim)}"
 
 
 def _pose_and_number(op: str, pose: ast.Expr, number: ast.Expr, dim: str | None) -> str:

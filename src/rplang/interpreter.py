@@ -35,6 +35,14 @@ runs the body again, at most ``n`` times (default
 error propagates with a note saying so. The safety limits above are
 :class:`~rplang.errors.LimitReached`: no handler catches them.
 
+Units: a program whose dimensions the checker proved (``Program.runtime_units``
+false, every shipped program) runs on plain floats. Otherwise unit literals,
+pose components and dimensioned built-ins make :class:`~rplang.units.Quantity`
+values (the three ``_eval`` entries swapped at construction), ``_apply``
+refuses mixing two dimensions, a pose component or a WAIT one of the wrong
+dimension (``_number``), and built-ins see plain floats: a RUNTIME error at
+the operand, as the checker's would be.
+
 Lists are tuples (immutable): ``items[i]`` counts from 1 and is
 bounds-checked, ``FOR item IN items`` walks one, ``append`` makes a new
 one of at most :data:`~rplang.builtins.MAX_LIST_LENGTH` items.
@@ -49,7 +57,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from rplang import ast, messages
+from rplang import ast, messages, units
 from rplang.backends.base import Backend, BackendError, GuardsMotions, guards_unsupported
 from rplang.builtins import Builtin, BuiltinError
 from rplang.calibrations import Calibrations, CalibrationUseError
@@ -57,6 +65,7 @@ from rplang.checker import Program
 from rplang.errors import CallSite, LimitReached, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, AngleError, Pose
 from rplang.hooks import Step
+from rplang.units import Quantity
 from rplang.values import MappingValue, Value, numbers_equal, show, type_name
 
 DEFAULT_MAX_STEPS = 1_000_000
@@ -161,6 +170,10 @@ class Interpreter:
             ast.ListLiteral: self._list,
             ast.Index: self._index,
         }
+        self.units = program.runtime_units  # values carry their dimension (rplang.units)
+        if self.units:
+            self._eval[ast.Number] = self._quantity
+            self._eval[ast.Component] = self._component_quantity
 
     # ---- running
     def start(self) -> None:
@@ -412,7 +425,7 @@ class Interpreter:
         raise _ReturnSignal(None if node.value is None else self.eval(node.value, env))
 
     def _wait(self, node: ast.Wait, env: dict[str, Value]) -> None:
-        seconds = self._number(node.seconds, env, "WAIT")
+        seconds = self._number(node.seconds, env, "WAIT", "WAIT")
         if seconds < 0:
             raise RpRuntimeError(f"WAIT needs a duration of 0 s or more, got {show(seconds)}", node.seconds.span)
         call_out(node.span, self.backend.wait, seconds)
@@ -433,14 +446,23 @@ class Interpreter:
             raise RpRuntimeError(f"{what} needs TRUE or FALSE, got a {type_name(value)}", node.span)
         return value
 
-    def _number(self, node: ast.Expr, env: dict[str, Value], what: str) -> float:
+    def _number(self, node: ast.Expr, env: dict[str, Value], what: str, where: str | None = None) -> float:
+        """A plain number; ``where`` (a component's name, or "WAIT") refuses a run-time quantity of another
+        dimension."""
         value = self.eval(node, env)
         if isinstance(value, bool) or not isinstance(value, float | int):
             raise RpRuntimeError(messages.needs(what, "number", type_name(value)), node.span)
+        if where is not None and type(value) is Quantity:
+            wrong = units.misplaced(where, value)
+            if wrong is not None:
+                raise RpRuntimeError(wrong, node.span)
         return float(value)
 
     def _literal(self, node: ast.Number | ast.String | ast.Bool, env: dict[str, Value]) -> Value:
         return node.value
+
+    def _quantity(self, node: ast.Number, env: dict[str, Value]) -> Value:
+        return units.tagged(node.value, units.DIMENSIONS[node.unit]) if node.unit is not None else node.value
 
     def _here(self, node: ast.Here, env: dict[str, Value]) -> Value:
         pose: Pose = call_out(node.span, self.backend.pose)
@@ -462,6 +484,7 @@ class Interpreter:
         if routine is not None:
             return self._invoke(routine, args, node.span)
         builtin = self.builtins[node.name]
+        dim = units.builtin_dim(node.name, args) if self.units else None  # and the arguments made plain
         for i, (value, want) in enumerate(zip(args, builtin.params, strict=False)):
             if want != "any" and type_name(value) != want:
                 raise RpRuntimeError(
@@ -471,7 +494,7 @@ class Interpreter:
         result: Value = call_out(node.span, builtin.impl, self, args, kind=kind)
         if isinstance(result, float) and not math.isfinite(result):  # a backend's reading, distance() of far poses
             raise RpRuntimeError(f"{node.name}(…) gave {show(result)}, not a finite number", node.span)
-        return result
+        return result if dim is None or not _is_number(result) else units.tagged(result, dim)  # type: ignore[arg-type]
 
     def _list(self, node: ast.ListLiteral, env: dict[str, Value]) -> Value:
         return tuple(self.eval(item, env) for item in node.items if not isinstance(item, ast.RowTuple))
@@ -488,7 +511,7 @@ class Interpreter:
         return items[int(i) - 1]
 
     def _pose_literal(self, node: ast.PoseLiteral, env: dict[str, Value]) -> Value:
-        parts = {f.name: self._number(f.value, env, f"component {f.name}") for f in node.fields}
+        parts = {f.name: self._number(f.value, env, f"component {f.name}", f.name) for f in node.fields}
         try:
             return Pose(**parts)
         except AngleError as error:  # beyond the bound: an error at that component's value
@@ -502,6 +525,9 @@ class Interpreter:
         if node.name not in COMPONENTS:  # pragma: no cover - the checker rejects it
             raise RpRuntimeError(messages.no_component(node.name), node.name_span)
         return target.component(node.name)
+
+    def _component_quantity(self, node: ast.Component, env: dict[str, Value]) -> Value:
+        return Quantity(self._component(node, env), units.component_dimension(node.name))  # type: ignore[arg-type]
 
     def _unary(self, node: ast.Unary, env: dict[str, Value]) -> Value:
         if node.op == "NOT":
@@ -578,6 +604,12 @@ def _finite_pose(result: Pose, node: ast.Binary) -> Pose:
 def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
     if _is_number(left) and _is_number(right):
         a, b = float(left), float(right)  # type: ignore[arg-type]
+        if type(left) is Quantity or type(right) is Quantity:  # dimensions the checker could not prove (units)
+            da, db = units.dim_of(left), units.dim_of(right)
+            if units.clash(op, da, db):
+                assert da is not None and db is not None
+                raise RpRuntimeError(units.mixed(op, da, units.shown(a, da), db, units.shown(b, db)), node.right.span)
+            return units.tagged(_apply(op, a, b, node), units.result_dim(op, da, db))  # type: ignore[arg-type]
         if op == "+":
             return _finite(a + b, a, op, b, node)
         if op == "-":

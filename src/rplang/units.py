@@ -4,11 +4,28 @@ The checker tracks the dimension of an expression where a unit or a pose
 component gives it (a length, an angle, a duration) and refuses mixing two;
 a bare number has none, so it takes the meaning of where it stands (a
 pose's x is in mm, its a in degrees, a WAIT in seconds).
+
+Checked when: statically wherever the checker can follow a dimension (literals,
+constants, pose components, locals every assignment of which gives one
+dimension, a parameter's dimension inferred from its uses — a call passing
+another is a check error at the argument — a FUNCTION whose RETURNs agree).
+Where it cannot — a dimensioned value passed to a parameter that does not
+use it as one, put in a list, assigned to a local another assignment gives
+another dimension, returned where the RETURNs disagree — the checker marks
+the program (``Program.runtime_units``) and the interpreter checks at run
+time: only then do values carry their dimension, as :class:`Quantity` (a
+``float`` that knows it), made where a unit literal, a pose component or a
+dimensioned built-in gives one; :func:`combine` is what ``_apply`` asks of
+two of them, with the checker's rules and wording (the messages below are
+shared). A program the checker proved builds no Quantity, so it runs exactly
+as before. Anything that reaches the robot, a WAIT or a built-in is a plain
+``float`` again.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 #: Unit -> (factor, base unit): lengths in mm, angles in degrees, durations in seconds.
 UNITS: dict[str, tuple[float, str]] = {
@@ -26,6 +43,10 @@ DIMENSIONS: dict[str, str] = {"mm": "length", "deg": "angle", "s": "time"}
 #: Dimension -> its base unit, as messages name it.
 UNIT_OF: dict[str, str] = {dimension: unit for unit, dimension in DIMENSIONS.items()}
 
+#: Built-ins whose result has a dimension of its own, and those whose result has their first argument's.
+CALL_DIMS = {"distance": "length", "atan2": "angle", "time": "time"}
+SAME_DIM = ("abs", "min", "max", "round", "floor")
+
 
 def component_dimension(component: str) -> str:
     """A pose component's dimension: x, y, z are lengths, a, b, c angles."""
@@ -35,3 +56,114 @@ def component_dimension(component: str) -> str:
 def dimension_name(dimension: str) -> str:
     """``a length``, ``an angle``, ``a duration``."""
     return {"length": "a length", "angle": "an angle", "time": "a duration"}[dimension]
+
+
+# ---- the wording the checker and the run share ("shown" is a literal as written, or a value; "" if neither)
+
+
+def quantity(dim: str, shown: str) -> str:
+    """``an angle (30 deg)``, or ``a length`` for an expression that is not a literal."""
+    return f"{dimension_name(dim)} ({shown})" if shown else dimension_name(dim)
+
+
+def is_(dim: str, shown: str) -> str:
+    """``30 deg is an angle``, or ``this is a length``."""
+    return f"{shown or 'this'} is {dimension_name(dim)}"
+
+
+def mixed(op: str, left: str, left_shown: str, right: str, right_shown: str) -> str:
+    """``length + angle``, or ``length < angle``: the message, at the right operand."""
+    if op in ("+", "-"):
+        verb, prep = ("add", "to") if op == "+" else ("subtract", "from")
+        return f"cannot {verb} {quantity(right, right_shown)} {prep} {quantity(left, left_shown)}"
+    return f"'{op}' compares {quantity(left, left_shown)} with {quantity(right, right_shown)}"
+
+
+def wrong_component(component: str, got: str, shown: str) -> str:
+    """``{x: 30 deg}``: the message, at the component's value."""
+    want = component_dimension(component)
+    hint = f"write it in {UNIT_OF[want]}"
+    if got in ("length", "angle"):
+        others = ", ".join(c for c in ("x", "y", "z", "a", "b", "c") if component_dimension(c) == got)
+        hint += f", or did you mean {dimension_name(got)} component ({others})?"
+    return f"component {component} is {dimension_name(want)} ({UNIT_OF[want]}), but {is_(got, shown)}: {hint}"
+
+
+def wrong_wait(got: str, shown: str, hint: str = "") -> str:
+    """``WAIT 5 mm``: the message, at the duration."""
+    return f"WAIT needs a duration (s, ms), but {is_(got, shown)}{hint}"
+
+
+def result_dim(op: str, a: str | None, b: str | None) -> str | None:
+    """The dimension of ``a op b`` where the two agree (None: bare); mixing two is :func:`clash`'s."""
+    if op == "*":
+        return a if b is None else b if a is None else None
+    if op == "/":
+        return a if b is None else None
+    if op in ("+", "-"):
+        return a or b
+    return None
+
+
+def clash(op: str, a: str | None, b: str | None) -> bool:
+    """Does ``a op b`` mix two dimensions (adding, subtracting or comparing a length and an angle)?"""
+    return a is not None and b is not None and a != b and op not in ("*", "/")
+
+
+# ---- at run time
+
+
+class Quantity(float):
+    """A number with its dimension, made only in a program the checker could not prove (see above)."""
+
+    __slots__ = ("dim",)
+    dim: str
+
+    def __new__(cls, value: float, dim: str) -> Quantity:
+        q = super().__new__(cls, value)
+        q.dim = dim
+        return q
+
+    def __neg__(self) -> Quantity:
+        return Quantity(-float(self), self.dim)
+
+    def __abs__(self) -> Quantity:
+        return Quantity(abs(float(self)), self.dim)
+
+    def __repr__(self) -> str:
+        return f"Quantity({float(self)!r}, {self.dim!r})"
+
+
+def dim_of(value: object) -> str | None:
+    """A run-time value's dimension (None: a bare number, or not a number)."""
+    return value.dim if type(value) is Quantity else None
+
+
+def tagged(value: float, dim: str | None) -> float:  # a bool (a comparison's) has no dimension
+    """``value`` carrying ``dim`` (a plain float if None)."""
+    return Quantity(value, dim) if dim is not None else value
+
+
+def misplaced(where: str, value: Quantity) -> str | None:
+    """The message for a run-time quantity where another dimension is meant (``where``: "WAIT" or a component)."""
+    if where == "WAIT":
+        return None if value.dim == "time" else wrong_wait(value.dim, shown(value, value.dim))
+    if value.dim == component_dimension(where):
+        return None
+    return wrong_component(where, value.dim, shown(value, value.dim))
+
+
+def builtin_dim(name: str, args: list[Any]) -> str | None:
+    """A built-in's result's dimension at run time; its arguments are made plain floats (in place)."""
+    first = dim_of(args[0]) if args else None
+    for i, a in enumerate(args):
+        if type(a) is Quantity:
+            args[i] = float(a)
+    return CALL_DIMS.get(name) or (first if name in SAME_DIM else None)
+
+
+def shown(value: float, dim: str) -> str:
+    """A run-time quantity as messages show it: ``30 deg`` (in its base unit)."""
+    from rplang.values import show
+
+    return f"{show(float(value))} {UNIT_OF[dim]}"
