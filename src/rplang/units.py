@@ -127,9 +127,6 @@ class Quantity(float):
     def __neg__(self) -> Quantity:
         return Quantity(-float(self), self.dim)
 
-    def __abs__(self) -> Quantity:
-        return Quantity(abs(float(self)), self.dim)
-
     def __repr__(self) -> str:
         return f"Quantity({float(self)!r}, {self.dim!r})"
 

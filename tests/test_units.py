@@ -1,0 +1,117 @@
+"""Units at run time (rplang.units): checked where the checker could not prove them, and only there."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pytest
+
+from rplang import units
+from rplang.api import load, load_source, run
+from rplang.backends.fake import PAPER_SENSORS, FakeBackend
+from rplang.errors import CheckError, ErrorList, RpError, RpRuntimeError
+from rplang.units import Quantity
+
+PROGRAMS = sorted((Path(__file__).parent.parent / "programs").glob("*.rp"))
+#: A literal of each dimension (None: a bare number).
+LITERALS = {None: "2", "length": "10 mm", "angle": "30 deg", "time": "5 s"}
+
+
+def _fake() -> FakeBackend:
+    return FakeBackend(dict(PAPER_SENSORS))  # type: ignore[arg-type]
+
+
+def _run(source: str) -> list[str]:
+    out: list[str] = []
+    run(load_source(source, "u.rp", backend=_fake()), 1, out=out.append, stop_on_error=True)
+    return out
+
+
+@pytest.mark.parametrize("path", PROGRAMS, ids=[p.name for p in PROGRAMS])
+def test_every_shipped_program_is_proven_statically(path: Path) -> None:
+    assert load(path).program.runtime_units is False
+
+
+def test_a_proven_program_builds_no_quantity(monkeypatch: pytest.MonkeyPatch) -> None:
+    made: list[float] = []
+    original = Quantity.__new__
+
+    def counting(cls: type[Quantity], value: float, dim: str) -> Quantity:
+        made.append(value)
+        return original(cls, value, dim)
+
+    monkeypatch.setattr(Quantity, "__new__", counting)
+    proven = "PROGRAM main() { d = HERE.z + 10 mm; MOVE HERE + {z: 5 mm, a: 2 deg}; WAIT 10 ms; PRINT d > 0; }"
+    assert _run(proven) and made == []
+    unproven = "PROGRAM main() { xs = [10 mm]; MOVE HERE + {z: xs[1]}; PRINT xs[1]; }"
+    assert _run(unproven) == ["10"] and made == [10.0]
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "PROGRAM main() { xs = [1 mm, 2 deg]; }",  # a list's items
+        "PROCEDURE show(v) { PRINT v; } PROGRAM main() { show(3 mm); }",  # a parameter not used as one
+        "PROGRAM main() { IF TRUE THEN { v = 1 mm; } ELSE { v = 1 deg; } }",  # a local of two dimensions
+        "FUNCTION f(k) { IF k > 0 THEN RETURN 1 mm; RETURN 1 deg; } PROGRAM main() { PRINT f(1); }",
+        "PROGRAM main() { xs = append([], 4 s); }",
+    ],
+)
+def test_what_the_checker_cannot_follow_is_left_to_the_run(source: str) -> None:
+    assert load_source(source, "u.rp", backend=_fake()).program.runtime_units is True
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "PROCEDURE up(d) { MOVE HERE + {z: d}; } PROGRAM main() { up(3 mm); up(2); }",
+        "FUNCTION h(p) { RETURN p.z; } PROGRAM main() { MOVE HERE + {z: h(HERE) - 5 mm}; }",
+        "PROGRAM main() { v = 1 mm; FOR i = 1 TO 3 { v = v + 1 mm; } PRINT [HERE, HERE]; }",
+    ],
+)
+def test_what_the_checker_follows_is_proven(source: str) -> None:
+    assert load_source(source, "u.rp", backend=_fake()).program.runtime_units is False
+
+
+def _static(op: str, a: str | None, b: str | None) -> str | None:
+    source = f"PROGRAM main() {{ PRINT {LITERALS[a]} {op} {LITERALS[b]}; }}"
+    try:
+        load_source(source, "u.rp", backend=_fake())
+    except ErrorList as errors:
+        (error,) = errors.errors
+        assert isinstance(error, CheckError) and error.span is not None
+        return f"{error.span.column - source.index(LITERALS[b], source.index(op)) - 1}: {error.message}"
+    return None
+
+
+def _dynamic(op: str, a: str | None, b: str | None) -> str | None:
+    source = f"PROGRAM main() {{ xs = [{LITERALS[a]}, {LITERALS[b]}]; PRINT xs[1] {op} xs[2]; }}"
+    try:
+        _run(source)
+    except RpRuntimeError as error:
+        assert error.error_kind == "RUNTIME" and error.span is not None
+        return f"{error.span.column - source.index('xs[2]', source.index(op)) - 1}: {error.message}"
+    return None
+
+
+@pytest.mark.parametrize(("a", "b"), list(itertools.product(LITERALS, LITERALS)))
+@pytest.mark.parametrize("op", ["+", "-", "*", "/", "<", "=="])
+def test_the_run_refuses_exactly_what_the_checker_refuses(op: str, a: str | None, b: str | None) -> None:
+    """Same operands, hidden from the checker in a list: the same verdict, at the right operand, in the same
+    words (the run shows the values, in base units)."""
+    static, dynamic = _static(op, a, b), _dynamic(op, a, b)
+    assert (static is None) == (dynamic is None) == (not units.clash(op, a, b))
+    if static is not None and dynamic is not None:
+        assert static.startswith("0: ") and dynamic.startswith("0: ")
+        assert static == dynamic, (static, dynamic)
+
+
+def test_a_quantity_keeps_its_dimension_through_the_operators() -> None:
+    out = _run(
+        "PROGRAM main() { xs = [10 mm, 2]; d = -xs[1] * xs[2] / 4 + abs(xs[1]); "
+        "PRINT d; MOVE HERE + {z: d}; PRINT min(d, 1 mm) + 0 mm; PRINT xs[1] / xs[1] + 1 deg; }"
+    )
+    assert out == ["5", "1", "2"]
+    with pytest.raises(RpError, match="component a is an angle"):
+        _run("PROGRAM main() { xs = [10 mm, 2]; d = -xs[1] * xs[2] / 4; MOVE HERE + {a: d}; }")
