@@ -602,14 +602,16 @@ def _finite_pose(result: Pose, node: ast.Binary) -> Pose:
 
 
 def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
-    if _is_number(left) and _is_number(right):
+    tl, tr = type(left), type(right)
+    if (tl is Quantity or tr is Quantity) and _is_number(left) and _is_number(right):  # unproven units (units)
         a, b = float(left), float(right)  # type: ignore[arg-type]
-        if type(left) is Quantity or type(right) is Quantity:  # dimensions the checker could not prove (units)
-            da, db = units.dim_of(left), units.dim_of(right)
-            if units.clash(op, da, db):
-                assert da is not None and db is not None
-                raise RpRuntimeError(units.mixed(op, da, units.shown(a, da), db, units.shown(b, db)), node.right.span)
-            return units.tagged(_apply(op, a, b, node), units.result_dim(op, da, db))  # type: ignore[arg-type]
+        da, db = units.dim_of(left), units.dim_of(right)
+        if units.clash(op, da, db):
+            assert da is not None and db is not None
+            raise RpRuntimeError(units.mixed(op, da, units.shown(a, da), db, units.shown(b, db)), node.right.span)
+        return units.tagged(_apply(op, a, b, node), units.result_dim(op, da, db))  # type: ignore[arg-type]
+    if ((tl is float or tl is int) and (tr is float or tr is int)) or (_is_number(left) and _is_number(right)):
+        a, b = float(left), float(right)  # type: ignore[arg-type]
         if op == "+":
             return _finite(a + b, a, op, b, node)
         if op == "-":
