@@ -198,8 +198,12 @@ class _Checker:
     def _infer_dimensions(self) -> None:
         """The quiet first pass: each parameter's dimension from its first use as one, each FUNCTION's from its
         RETURNs (all that give one agree)."""
-        routines = [d for d in self.module.decls if isinstance(d, ast.Routine) and self.routines.get(d.name) is d]
-        if not any(r.params or r.kind == "FUNCTION" for r in routines):
+        routines = [
+            d
+            for d in self.module.decls
+            if isinstance(d, ast.Routine) and self.routines.get(d.name) is d and (d.params or d.kind == "FUNCTION")
+        ]
+        if not routines:
             return
         self.quiet = self.inferring = True
         try:
