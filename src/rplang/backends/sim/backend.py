@@ -85,9 +85,9 @@ class _Stream:
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
-            import numpy as np
+            from rplang.backends.sim import seeding
 
-            self._rng = np.random.default_rng(self.key)
+            self._rng = seeding.generator(self.key, vary=2)  # default_rng(key); the execution is key[2]
         return self._rng
 
     def normal(self) -> float:
@@ -169,9 +169,11 @@ class SimBackend:
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
-        import numpy as np
+        """``numpy.random.default_rng([seed, purpose, index, execution])``, made from blocks of executions
+        (:mod:`~rplang.backends.sim.seeding`): the execution runs on in ``index`` (placement) or ``execution``."""
+        from rplang.backends.sim import seeding
 
-        return np.random.default_rng([self.seed, purpose, index, execution])
+        return seeding.generator((self.seed, purpose, index, execution), vary=3 if execution else 2)
 
     @property
     def _unit(self) -> dict[str, tuple[float, float]]:
