@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import operator
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -166,6 +167,10 @@ class SimBackend:
         self._streams()
         self._bodies: dict[str, world.Body] = {}
         self._supports: dict[str, world.Body] = {}
+        self._all: list[world.Body] = []
+        # What each distance sensor saw last, and the tool pose and solids' frames it saw it from (the objects
+        # themselves, compared by identity: a motion makes new ones).
+        self._seen: dict[str, tuple[list[object], float | None]] = {}
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
@@ -220,15 +225,20 @@ class SimBackend:
 
     def _place(self, nominal: bool) -> None:
         rng = None if nominal else self._rng(_PLACEMENT, self._execution)
-        self._bodies, self._supports = placement.place(self.cell, rng)
+        self._set_world(*placement.place(self.cell, rng))
+
+    def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
+        """The objects and supports from now on (a placement, or the saved one back)."""
+        self._bodies, self._supports = bodies, supports
+        self._all = [*bodies.values(), *supports.values()]
 
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
         return placement.place(self.cell, None if execution is None else self._rng(_PLACEMENT, execution))
 
     def _solids(self) -> list[world.Body]:
-        """Every solid of the cell: the objects (held or free), then the supports."""
-        return [*self._bodies.values(), *self._supports.values()]
+        """Every solid of the cell: the objects (held or free), then the supports (not to be changed)."""
+        return self._all
 
     def describe(self) -> Description:
         return Description(self.seed, self.cell.file)
@@ -496,7 +506,18 @@ class SimBackend:
         return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
 
     def _distance(self, spec: DistanceSensor) -> float | None:
-        return sensing.distance(spec, self._pose, self._solids())
+        """What the sensor sees (:func:`sensing.distance`), traced again only when what it sees from has moved:
+        the tool (for a sensor it carries) or a solid. A mapping's SAMPLES read it at one pose, so do the
+        readings between motions."""
+        where: list[object] = [self._pose if spec.frame == "tool" else None]
+        for body in self._all:
+            where += (body.position, body.rotation)
+        seen = self._seen.get(spec.name)
+        if seen is not None and len(seen[0]) == len(where) and all(map(operator.is_, seen[0], where)):
+            return seen[1]
+        distance = sensing.distance(spec, self._pose, self._all)
+        self._seen[spec.name] = (where, distance)
+        return distance
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
         """Present the objects at their nominal poses (:meth:`nominal`), average ``samples`` readings per
@@ -539,7 +560,7 @@ class SimBackend:
         try:
             yield
         finally:
-            self._bodies, self._supports = saved
+            self._set_world(*saved)
 
     # ---- the clock
     def wait(self, seconds: float) -> None:
