@@ -202,11 +202,25 @@ class Workspace:
         """Refuse a ``kind`` motion to a ``target`` that is not finite or lies outside: a BackendError whose
         message ends with what the ``robot`` did ("the robot has not moved"). The simulator and the UR
         backend check every target so, before it moves anything."""
+        if self._inside(target):  # every motion asks: the plain comparisons first
+            return
         if not all(math.isfinite(v) for v in target.values()):
             raise BackendError(f"the target pose {target} is not finite")
         why = self.violation(target)
         if why:
             raise BackendError(f"{kind} motion refused: {why}; {robot}")
+
+    def _inside(self, pose: Pose) -> bool:
+        """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: ask them why)."""
+        (x0, x1), (y0, y1), (z0, z1) = self.x, self.y, self.z
+        if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
+            return False
+        if not math.isfinite(pose.x + pose.y + pose.z):  # within infinite bounds; a pose's angles are finite
+            return False
+        for value, (low, high) in ((pose.a, self.a), (pose.b, self.b), (pose.c, self.c)):
+            if (value - low) % 360.0 > (high - low) + 1e-9:
+                return False
+        return True
 
     def violation(self, pose: Pose) -> str | None:
         """Why ``pose`` is outside, or None."""

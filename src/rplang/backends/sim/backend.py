@@ -126,13 +126,14 @@ class _Clocked:
 
     def wait(self, now: float) -> float:
         """The time of the first update after ``now``."""
-        if self.next is None:
+        at = self.next
+        if at is None:
             for clock in self.peers:
                 clock._phase()
-        assert self.next is not None
-        if self.next <= now:
-            self.next = now + self._period() * self.timing.uniform()  # phase after a long pause
-        at = self.next
+            at = self.next
+            assert at is not None
+        if at <= now:
+            at = now + self._period() * self.timing.uniform()  # phase after a long pause
         self.next = at + self._period()
         return at
 
@@ -460,7 +461,8 @@ class SimBackend:
         if spec is None:
             raise BackendError(f"no sensor named '{sensor}'")
         self._clock = self._timers[sensor].wait(self._clock)
-        self._follow_path()
+        if self._path is not None:
+            self._follow_path()
         if isinstance(spec, ForceSensor):
             return self._force(spec)
         return self._distance_reading(spec)

@@ -104,8 +104,10 @@ def apply(r: Matrix, v: Vector) -> Vector:
 
 
 def angle_between(p: Matrix, q: Matrix) -> float:
-    """The angle (degrees) of the rotation taking p to q."""
-    trace = sum(p[k][i] * q[k][i] for i in range(3) for k in range(3))
+    """The angle (degrees) of the rotation taking p to q (written out: every motion asks)."""
+    (p0, p1, p2), (p3, p4, p5), (p6, p7, p8) = p
+    (q0, q1, q2), (q3, q4, q5), (q6, q7, q8) = q
+    trace = sum((p0 * q0, p3 * q3, p6 * q6, p1 * q1, p4 * q4, p7 * q7, p2 * q2, p5 * q5, p8 * q8))  # column by column
     return math.degrees(math.acos(max(-1.0, min(1.0, (trace - 1.0) / 2.0))))
 
 
@@ -120,8 +122,14 @@ def rotation_vector(r: Matrix) -> Vector:
 
 
 def in_body_frame(body: Body, point: Vector) -> Vector:
-    """``point`` in the body's frame: origin at its top centre, z up from the top."""
-    return apply(transpose(body.rotation), sub(point, body.position))
+    """``point`` in the body's frame: origin at its top centre, z up from the top.
+
+    The transposed rotation applied to ``point - position``, written out: every motion and reading asks.
+    """
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = body.rotation
+    position = body.position
+    x, y, z = point[0] - position[0], point[1] - position[1], point[2] - position[2]
+    return (r0 * x + r3 * y + r6 * z, r1 * x + r4 * y + r7 * z, r2 * x + r5 * y + r8 * z)
 
 
 def to_world(body: Body, local: Vector) -> Vector:
@@ -230,9 +238,8 @@ def ray_hit(body: Body, origin: Vector, direction: Vector) -> float | None:
     """Distance along the ray to where it first enters the body's solid, or None if it misses."""
     if not body.plain and _far_from(body, origin, direction):
         return None
-    inverse = transpose(body.rotation)
-    o = apply(inverse, sub(origin, body.position))
-    d = apply(inverse, direction)
+    o = in_body_frame(body, origin)
+    d = apply(transpose(body.rotation), direction)
     outer = _outer_interval(body, o, d)
     if outer is None:
         return None
