@@ -134,7 +134,7 @@ class _Clocked:
             assert at is not None
         if at <= now:
             at = now + self._period() * self.timing.uniform()  # phase after a long pause
-        self.next = at + self._period()
+        self.next = at + (self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0))  # _period(), inline
         return at
 
 
@@ -171,7 +171,7 @@ class SimBackend:
         self._all: list[world.Body] = []
         # What each distance sensor saw last, and the tool pose and solids' frames it saw it from (the objects
         # themselves, compared by identity: a motion makes new ones).
-        self._seen: dict[str, tuple[list[object], float | None]] = {}
+        self._seen: dict[str, tuple[list[object], tuple[float | None, float | None]]] = {}
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
@@ -472,22 +472,16 @@ class SimBackend:
         return sensing.force_reading(spec, self._pose, self._solids()) + noise
 
     def _distance_reading(self, spec: DistanceSensor) -> float:
-        distance = self._distance(spec)
-        low, high = spec.characteristic.valid
-        if distance is None:
-            raise BackendError(f"{spec.name}: a fault: no object in view within {high / 10:g} cm{self._look(spec)}")
-        if not low <= distance <= high:
-            raise BackendError(
-                f"{spec.name}: a fault: the object is {distance / 10:.1f} cm away, outside the sensor's valid range "
-                f"{low / 10:g}-{high / 10:g} cm{self._look(spec)}"
-            )
+        distance, clean = self._sight(spec)
+        if clean is None:
+            raise self._out_of_range(spec, distance)
         gain, offset = self._unit[spec.name]
         if spec.drift is not None:  # warming up since the run started
             share = spec.drift.share(self._clock)
             gain *= 1.0 + spec.drift.gain * share
             offset += spec.drift.offset * share
         stream = self._noise[spec.name]
-        volts = gain * output_volts(spec.characteristic, distance) + offset + spec.noise * stream.normal()
+        volts = gain * clean + offset + spec.noise * stream.normal()
         if spec.spike_rate and stream.uniform() < spec.spike_rate:
             low_v, high_v = spec.spike_size
             size = low_v + (high_v - low_v) * stream.uniform()
@@ -501,16 +495,27 @@ class SimBackend:
             )
         return float(level)
 
+    def _out_of_range(self, spec: DistanceSensor, distance: float | None) -> BackendError:
+        """The fault of a sensor that sees nothing, or something outside its valid range."""
+        low, high = spec.characteristic.valid
+        if distance is None:
+            return BackendError(f"{spec.name}: a fault: no object in view within {high / 10:g} cm{self._look(spec)}")
+        return BackendError(
+            f"{spec.name}: a fault: the object is {distance / 10:.1f} cm away, outside the sensor's valid range "
+            f"{low / 10:g}-{high / 10:g} cm{self._look(spec)}"
+        )
+
     def _look(self, spec: DistanceSensor) -> str:
         """Where a sensor's fault sends the user: the picture of its rays in the cell, and the line that aims it."""
         aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
         line = f"; its direction is set at {aimed}" if aimed is not None else ""
         return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
 
-    def _distance(self, spec: DistanceSensor) -> float | None:
-        """What the sensor sees (:func:`sensing.distance`), traced again only when what it sees from has moved:
-        the tool (for a sensor it carries) or a solid. A mapping's SAMPLES read it at one pose, so do the
-        readings between motions."""
+    def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
+        """The distance the sensor sees (:func:`sensing.distance`, mm) and its characteristic's output there
+        (V; None outside the valid range), traced again only when what it sees from has moved: the tool (for a
+        sensor it carries) or a solid. A mapping's SAMPLES read at one pose, and so do readings between motions.
+        """
         where: list[object] = [self._pose if spec.frame == "tool" else None]
         for body in self._all:
             where += (body.position, body.rotation)
@@ -518,8 +523,12 @@ class SimBackend:
         if seen is not None and len(seen[0]) == len(where) and all(map(operator.is_, seen[0], where)):
             return seen[1]
         distance = sensing.distance(spec, self._pose, self._all)
-        self._seen[spec.name] = (where, distance)
-        return distance
+        low, high = spec.characteristic.valid
+        clean = None
+        if distance is not None and low <= distance <= high:
+            clean = output_volts(spec.characteristic, distance)
+        self._seen[spec.name] = (where, (distance, clean))
+        return distance, clean
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
         """Present the objects at their nominal poses (:meth:`nominal`), average ``samples`` readings per
