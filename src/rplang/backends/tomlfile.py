@@ -217,10 +217,12 @@ class Workspace:
             return False
         if not math.isfinite(pose.x + pose.y + pose.z):  # within infinite bounds; a pose's angles are finite
             return False
-        for value, (low, high) in ((pose.a, self.a), (pose.b, self.b), (pose.c, self.c)):
-            if (value - low) % 360.0 > (high - low) + 1e-9:
-                return False
-        return True
+        (a0, a1), (b0, b1), (c0, c1) = self.a, self.b, self.c
+        return (
+            (pose.a - a0) % 360.0 <= (a1 - a0) + 1e-9
+            and (pose.b - b0) % 360.0 <= (b1 - b0) + 1e-9
+            and (pose.c - c0) % 360.0 <= (c1 - c0) + 1e-9
+        )
 
     def violation(self, pose: Pose) -> str | None:
         """Why ``pose`` is outside, or None."""

@@ -43,8 +43,8 @@ same sensors in every run. Noise is drawn in blocks for speed.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
-import operator
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -162,16 +162,16 @@ class SimBackend:
         self._gripped = False  # has this execution tried a grip yet?
         self.stopped = False
         self._path: tuple[Pose, Pose, float, float] | None = None  # a guarded motion's (start, target, t0, s)
-        self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._noise: dict[str, _Stream] = {}
         self._timers: dict[str, _Clocked] = {}
         self._streams()
         self._bodies: dict[str, world.Body] = {}
         self._supports: dict[str, world.Body] = {}
         self._all: list[world.Body] = []
-        # What each distance sensor saw last, and the tool pose and solids' frames it saw it from (the objects
-        # themselves, compared by identity: a motion makes new ones).
-        self._seen: dict[str, tuple[list[object], tuple[float | None, float | None]]] = {}
+        # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world,
+        # the only places that change them), and what each distance sensor saw at which version.
+        self._moved = 0
+        self._seen: dict[str, tuple[int, tuple[float | None, float | None]]] = {}
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
@@ -181,18 +181,17 @@ class SimBackend:
 
         return seeding.generator((self.seed, purpose, index, execution), vary=3 if execution else 2)
 
-    @property
+    @functools.cached_property
     def _unit(self) -> dict[str, tuple[float, float]]:
         """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` on first use."""
-        if self._units is None:
-            import numpy as np
+        import numpy as np
 
-            self._units = {}
-            for i, s in enumerate(self.cell.sensors.values()):
-                if isinstance(s, DistanceSensor):
-                    u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
-                    self._units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
-        return self._units
+        units = {}
+        for i, s in enumerate(self.cell.sensors.values()):
+            if isinstance(s, DistanceSensor):
+                u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
+                units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
+        return units
 
     def _streams(self, purpose: int = _NOISE) -> None:
         """Noise and update phases drawn afresh from (seed, execution): an execution depends on nothing before
@@ -220,7 +219,7 @@ class SimBackend:
         """Execution ``execution``: a new rod (its offsets drawn from (seed, execution)), the robot at home."""
         self._execution = execution
         self._gripped = False
-        self._pose = self.cell.home
+        self._pose = self.cell.home  # the placement's new solids follow (a new version of the scene)
         self._streams()
         self._place(nominal=False)
 
@@ -232,6 +231,7 @@ class SimBackend:
         """The objects and supports from now on (a placement, or the saved one back)."""
         self._bodies, self._supports = bodies, supports
         self._all = [*bodies.values(), *supports.values()]
+        self._moved += 1
 
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
@@ -253,7 +253,7 @@ class SimBackend:
         k = "XYZ".index(axis)
         if kind == "TRANSLATION":
             delta = world.sub(body.position, body.nominal)
-            return sum(r[i][k] * delta[i] for i in range(3))
+            return sum((r[0][k] * delta[0], r[1][k] * delta[1], r[2][k] * delta[2]))
         if body.tilted:  # turned about more than z: the turn's rotation vector along the frame's axis
             turn = world.rotation_vector(matmul(body.rotation, transpose(body.nominal_rotation)))
             return sum(r[i][k] * turn[i] for i in range(3))
@@ -301,7 +301,7 @@ class SimBackend:
             twin = SimBackend(replace(quiet, objects={**others, name: placed}), seed=self.seed, units=self.units)
             twin.reset(1)
             # a tool-mounted sensor looks from the mapping's POSITION, or from the tool at the offset
-            twin._pose = tool.moved(frame, kind, axis, offset) if on_tool else tool
+            twin._put_tool(tool.moved(frame, kind, axis, offset) if on_tool else tool)  # it holds nothing
             try:
                 return sum(c * twin.read(n) for n, c in terms)
             except BackendError:
@@ -373,10 +373,12 @@ class SimBackend:
         return max(start.distance_to(target) / motion.speed, angle / motion.rotation_speed)
 
     def _put_tool(self, pose: Pose) -> None:
+        """The tool at ``pose``, and what it holds with it."""
         self._pose = pose
         for body in self._bodies.values():
             if body.held is not None:
                 world.carry(body, pose)
+        self._moved += 1
 
     def _path_share(self) -> float:
         """How far along the guarded motion's path the clock is (0 … 1)."""
@@ -513,21 +515,18 @@ class SimBackend:
 
     def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
         """The distance the sensor sees (:func:`sensing.distance`, mm) and its characteristic's output there
-        (V; None outside the valid range), traced again only when what it sees from has moved: the tool (for a
-        sensor it carries) or a solid. A mapping's SAMPLES read at one pose, and so do readings between motions.
+        (V; None outside the valid range), traced again only when the scene has moved since it last looked (the
+        tool or a solid: ``_moved``). A mapping's SAMPLES read at one pose, and so do readings between motions.
         """
-        where: list[object] = [self._pose if spec.frame == "tool" else None]
-        for body in self._all:
-            where += (body.position, body.rotation)
         seen = self._seen.get(spec.name)
-        if seen is not None and len(seen[0]) == len(where) and all(map(operator.is_, seen[0], where)):
+        if seen is not None and seen[0] == self._moved:
             return seen[1]
         distance = sensing.distance(spec, self._pose, self._all)
         low, high = spec.characteristic.valid
         clean = None
         if distance is not None and low <= distance <= high:
             clean = output_volts(spec.characteristic, distance)
-        self._seen[spec.name] = (where, (distance, clean))
+        self._seen[spec.name] = (self._moved, (distance, clean))
         return distance, clean
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
@@ -563,11 +562,12 @@ class SimBackend:
         can measure s_ref."""
         saved = self._bodies, self._supports
         held = {name for name, body in self._bodies.items() if body.held is not None}
-        self._place(nominal=True)
+        bodies, supports = placement.place(self.cell, None)
         for name in held:
-            body = self._bodies[name]
+            body = bodies[name]
             body.grasp(position if position is not None else self._pose)
             world.carry(body, self._pose)
+        self._set_world(bodies, supports)
         try:
             yield
         finally:

@@ -57,6 +57,7 @@ class Body:
     tilted: bool = False
     nominal_rotation: Matrix = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     nominal_yaw: float = 0.0  # degrees: its yaw with every offset zero
+    turned_by: Matrix | None = None  # held: the tool's rotation that ``rotation`` and ``yaw`` were carried to
 
     def __post_init__(self) -> None:
         self.shape: Shape = self.spec.shape
@@ -74,9 +75,11 @@ class Body:
         inverse = transpose(tool.rotation())
         relative = apply(inverse, sub(self.position, (tool.x, tool.y, tool.z)))
         self.held = (relative, matmul(inverse, self.rotation))
+        self.turned_by = None
 
     def release(self) -> None:
         self.held = None
+        self.turned_by = None
 
 
 def sub(p: Vector, q: Vector) -> Vector:
@@ -96,11 +99,10 @@ def cross(p: Vector, q: Vector) -> Vector:
 
 
 def apply(r: Matrix, v: Vector) -> Vector:
-    return (
-        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
-        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
-        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
-    )
+    """``r`` times ``v`` (unpacked first: fewer steps than indexing, and every motion and reading asks)."""
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = r
+    x, y, z = v
+    return (r0 * x + r1 * y + r2 * z, r3 * x + r4 * y + r5 * z, r6 * x + r7 * y + r8 * z)
 
 
 def angle_between(p: Matrix, q: Matrix) -> float:
@@ -127,8 +129,9 @@ def in_body_frame(body: Body, point: Vector) -> Vector:
     The transposed rotation applied to ``point - position``, written out: every motion and reading asks.
     """
     (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = body.rotation
-    position = body.position
-    x, y, z = point[0] - position[0], point[1] - position[1], point[2] - position[2]
+    px, py, pz = point
+    bx, by, bz = body.position
+    x, y, z = px - bx, py - by, pz - bz
     return (r0 * x + r3 * y + r6 * z, r1 * x + r4 * y + r7 * z, r2 * x + r5 * y + r8 * z)
 
 
@@ -137,31 +140,42 @@ def to_world(body: Body, local: Vector) -> Vector:
 
 
 def carry(body: Body, tool: Pose) -> None:
+    """A held body where the tool at ``tool`` has it. Its rotation is made again only when the tool's is
+    another matrix than last time: a pose's rotation is one cached matrix per orientation, and most motions
+    of a held part keep the orientation."""
     assert body.held is not None
     rel, rot = body.held
     r = tool.rotation()
     offset = apply(r, rel)
     body.position = (tool.x + offset[0], tool.y + offset[1], tool.z + offset[2])
-    body.rotation = matmul(r, rot)
-    body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.nominal_yaw
+    if r is not body.turned_by:
+        body.rotation = matmul(r, rot)
+        body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.nominal_yaw
+        body.turned_by = r
 
 
 # ---- rays -----------------------------------------------------------------------------------
 
 
 def slab(o: Vector, d: Vector, bounds: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
-    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None."""
+    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None.
+
+    Every reading that traces a ray asks, so max/min are written as comparisons (they pick the same: the
+    first of equals).
+    """
     near, far = -math.inf, math.inf
-    for i in range(3):
-        low, high = bounds[i]
-        if abs(d[i]) < 1e-12:
-            if not low <= o[i] <= high:
+    for oi, di, (low, high) in zip(o, d, bounds, strict=True):
+        if -1e-12 < di < 1e-12:  # along the slab
+            if not low <= oi <= high:
                 return None
             continue
-        t0, t1 = (low - o[i]) / d[i], (high - o[i]) / d[i]
+        t0, t1 = (low - oi) / di, (high - oi) / di
         if t0 > t1:
             t0, t1 = t1, t0
-        near, far = max(near, t0), min(far, t1)
+        if t0 > near:
+            near = t0
+        if t1 < far:
+            far = t1
         if near > far:
             return None
     return near, far
