@@ -63,4 +63,4 @@ def test_keys_numpy_refuses_are_refused_as_numpy_refuses_them() -> None:
 def test_the_words_seed_a_pcg64_only() -> None:
     words = seeding._Words(np.zeros(4, dtype=np.uint64))
     with pytest.raises(NotImplementedError):
-        np.random.MT19937(words)
+        np.random.MT19937(words)  # type: ignore[arg-type]

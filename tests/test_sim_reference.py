@@ -1,0 +1,186 @@
+"""The simulator's fast paths change no bit: readings equal a straightforward computation of what the docs say.
+
+The simulator seeds its generators from blocks of executions (sim/seeding.py), traces a sensor's rays again only
+when the scene has moved, carries a held part's rotation over when the tool's is unchanged, and writes its
+geometry out by hand. Here the paper's cell is computed the plain way — ``numpy.random.default_rng`` per stream,
+the rod placed from its draws, the ray met by the slab method, the GP2D12 curve, the unit's gain and offset,
+noise, spikes and the ADC, every sensor's update schedule — and must give the backend's readings and clock to
+the bit. A second test runs a cell with beams, tool-mounted rays and a part the gripper holds with every trace
+made afresh, and compares.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rplang.backends.base import BackendError
+from rplang.backends.sim import SimBackend, load_cell
+from rplang.backends.sim.cell import DistanceSensor, ForceSensor
+from rplang.geometry import Pose
+
+ROOT = Path(__file__).resolve().parents[1]
+DOWN = {"a": 0.0, "b": 180.0, "c": 0.0}
+
+
+class Reference:
+    """The paper's cell, one execution, computed without any of the simulator's shortcuts."""
+
+    def __init__(self, backend: SimBackend, execution: int) -> None:
+        cell = backend.cell
+        self.sensors = list(cell.sensors.values())
+        placement = np.random.default_rng([backend.seed, 0, execution, 0])
+        rod = cell.objects["rod"]
+        dx = float(placement.uniform(rod.offsets["x"].a, rod.offsets["x"].b))  # the offsets in the file's order
+        yaw = float(placement.uniform(rod.offsets["a"].a, rod.offsets["a"].b))
+        self.rod_at = (rod.pose.x + dx, rod.pose.y, rod.pose.z)
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        self.rod_turn = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
+        self.rod_size = rod.size
+        self.units = {}
+        for i, spec in enumerate(self.sensors):
+            if isinstance(spec, DistanceSensor):
+                u = np.random.default_rng([backend.units, 2, i]).uniform(-1.0, 1.0, 2)
+                self.units[spec.name] = (1.0 + spec.gain_spread * float(u[0]), spec.offset_spread * float(u[1]))
+        self.stream = np.random.default_rng([backend.seed, 1, execution])  # noise and update times, every sensor
+        self.normals: list[float] = []
+        self.uniforms: list[float] = []
+        self.next: dict[str, float] | None = None
+        self.start = backend.time()
+
+    def normal(self) -> float:  # blocks of 64, drawn when first needed, used from the end
+        if not self.normals:
+            self.normals = self.stream.standard_normal(64).tolist()
+        return self.normals.pop()
+
+    def uniform(self) -> float:
+        if not self.uniforms:
+            self.uniforms = self.stream.random(64).tolist()
+        return self.uniforms.pop()
+
+    def period(self, spec: DistanceSensor | ForceSensor) -> float:
+        mean, spread = spec.update_period
+        return mean + spread * (2.0 * self.uniform() - 1.0)
+
+    def read(self, name: str, now: float) -> tuple[float | str, float]:
+        """The reading (or the fault's start) and the clock after it."""
+        if self.next is None:  # every sensor's first update, in the cell's order, at the first reading
+            self.next = {}
+            for spec in self.sensors:
+                self.next[spec.name] = self.start + self.period(spec) * self.uniform()
+        spec = next(s for s in self.sensors if s.name == name)
+        at = self.next[name]
+        if at <= now:
+            at = now + self.period(spec) * self.uniform()
+        self.next[name] = at + self.period(spec)
+        if not isinstance(spec, DistanceSensor):
+            return spec.noise * self.normal() + 0.0, at  # the tool far from the rod: no contact
+        distance = self.ray(spec.mount, spec.direction)
+        low, high = spec.characteristic.valid
+        if distance is None or not low <= distance <= high:
+            return f"{name}: a fault", at
+        gain, offset = self.units[name]
+        volts = gain * (29.04 / (distance / 10.0 + 2.19) + 0.0716) + offset + spec.noise * self.normal()
+        if self.uniform() < spec.spike_rate:
+            size = spec.spike_size[0] + (spec.spike_size[1] - spec.spike_size[0]) * self.uniform()
+            volts += size if self.uniform() < 0.5 else -size
+        return float(round(volts / spec.adc_reference * (2**spec.adc_bits - 1))), at
+
+    def ray(self, origin: tuple[float, float, float], direction: tuple[float, float, float]) -> float | None:
+        """Where the ray enters the rod: in the rod's frame (its turn undone), the slab method on its box."""
+        r, p = self.rod_turn, self.rod_at
+        v = [origin[k] - p[k] for k in range(3)]
+        o = [r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3)]
+        d = [r[0][i] * direction[0] + r[1][i] * direction[1] + r[2][i] * direction[2] for i in range(3)]
+        w, length, h = self.rod_size
+        bounds = ((-w / 2, w / 2), (-length / 2, length / 2), (-h, 0.0))
+        near, far = -math.inf, math.inf
+        for i in range(3):
+            low, high = bounds[i]
+            if abs(d[i]) < 1e-12:
+                if not low <= o[i] <= high:
+                    return None
+                continue
+            t0, t1 = sorted(((low - o[i]) / d[i], (high - o[i]) / d[i]))
+            near, far = max(near, t0), min(far, t1)
+            if near > far:
+                return None
+        return None if far < 0 else max(near, 0.0)
+
+
+def reading(backend: SimBackend, name: str) -> float | str:
+    try:
+        return backend.read(name)
+    except BackendError as error:
+        return str(error).split(":")[0] + ": a fault"
+
+
+@pytest.mark.parametrize("execution", [1, 2, 1023, 1024, 70_001])
+@pytest.mark.parametrize("seed", [1, 2**40 + 3])
+def test_the_paper_cell_reads_what_a_plain_computation_gives(seed: int, execution: int) -> None:
+    backend = SimBackend(seed=seed)
+    backend.wait(3.0)  # a clock that does not start at zero
+    backend.reset(execution)
+    ref = Reference(backend, execution)
+    script = ["Sensor1"] * 8 + ["Sensor2", "ForceZ", "move", "Sensor1", "Sensor2", "wait", "Sensor1"] * 3
+    readings = []
+    for step in script:
+        if step == "move":  # the tool moves (the sensors are fixed in the world: the same rod)
+            backend.move(Pose(400, 200, 500, **DOWN), "LIN")
+        elif step == "wait":  # longer than an update period: the next update is drawn afresh
+            backend.wait(0.5)
+        else:
+            expected, at = ref.read(step, backend.time())
+            readings.append(reading(backend, step))
+            assert readings[-1] == expected, step
+            assert backend.time() == at, step
+            spec = backend.cell.sensors[step]
+            if isinstance(spec, DistanceSensor):  # the distance itself, not only its counts
+                assert backend._sight(spec)[0] == ref.ray(spec.mount, spec.direction)
+    assert len({r for r in readings if isinstance(r, float)}) > 5
+
+
+class Traced(SimBackend):
+    """The simulator with every distance traced afresh at every reading."""
+
+    def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
+        self._seen.clear()
+        return super()._sight(spec)
+
+
+def script(backend: SimBackend, rnd: random.Random) -> list[object]:
+    """Executions of random motions, readings, grips and releases on the workbench, every answer kept."""
+    out: list[object] = []
+    sensors, actions = list(backend.cell.sensors), list(backend.cell.actions)
+    targets = [Pose(0, 300, 80, **DOWN), Pose(15, 0, 138, **DOWN), Pose(-10, 0, 300, **DOWN), Pose(0, 300, 77, **DOWN)]
+    for execution in range(1, 12):
+        backend.reset(execution)
+        for _ in range(40):
+            roll = rnd.random()
+            try:
+                if roll < 0.3:
+                    jog = Pose(rnd.uniform(-20, 20), rnd.uniform(-20, 20), rnd.uniform(-5, 30), rnd.uniform(-5, 5))
+                    backend.move(rnd.choice(targets) + jog, "LIN")
+                    out.append(backend.pose())
+                elif roll < 0.85:
+                    out.append(backend.read(rnd.choice(sensors)))
+                elif roll < 0.95:
+                    out.append(backend.act(rnd.choice(actions), []))
+                else:
+                    out.append(backend.measure_reference(["Laser", "Spot"], 2))
+            except BackendError as error:
+                out.append(str(error))
+            out.append(backend.time())
+    return out
+
+
+def test_a_trace_kept_between_motions_reads_as_one_made_afresh() -> None:
+    cell = load_cell(ROOT / "tests" / "cells" / "workbench.cell.toml")
+    kept, fresh = script(SimBackend(cell, seed=5), random.Random(3)), script(Traced(cell, seed=5), random.Random(3))
+    assert kept == fresh
+    assert sum(isinstance(x, float) for x in kept) > 300  # readings and clocks, not only faults
+    assert any("grasp" not in str(x) and "fault" in str(x) for x in kept)  # faults are compared too
