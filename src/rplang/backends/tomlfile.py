@@ -10,6 +10,7 @@ real robot check every target against it the same way.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import tomllib
@@ -210,14 +211,17 @@ class Workspace:
         if why:
             raise BackendError(f"{kind} motion refused: {why}; {robot}")
 
+    @functools.cached_property
+    def _bounds(self) -> tuple[float, ...]:
+        return (*self.x, *self.y, *self.z, *self.a, *self.b, *self.c)
+
     def _inside(self, pose: Pose) -> bool:
         """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: ask them why)."""
-        (x0, x1), (y0, y1), (z0, z1) = self.x, self.y, self.z
+        x0, x1, y0, y1, z0, z1, a0, a1, b0, b1, c0, c1 = self._bounds
         if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
             return False
         if not math.isfinite(pose.x + pose.y + pose.z):  # within infinite bounds; a pose's angles are finite
             return False
-        (a0, a1), (b0, b1), (c0, c1) = self.a, self.b, self.c
         return (
             (pose.a - a0) % 360.0 <= (a1 - a0) + 1e-9
             and (pose.b - b0) % 360.0 <= (b1 - b0) + 1e-9

@@ -171,6 +171,7 @@ class SimBackend:
         # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world,
         # the only places that change them), and what each distance sensor saw at which version.
         self._moved = 0
+        self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
         self._seen: dict[str, tuple[int, tuple[float | None, float | None]]] = {}
         self._place(nominal=True)
 
@@ -367,9 +368,18 @@ class SimBackend:
         self.cell.workspace.refuse(target, kind, "the robot has stopped")
 
     def _duration(self, start: Pose, target: Pose) -> float:
-        """Seconds of travel: the length over the speed or the turn over the rotation speed, the longer."""
+        """Seconds of travel: the length over the speed or the turn over the rotation speed, the longer.
+
+        Most motions keep the orientation: a pose's rotation is then the same cached matrix at both ends, and
+        its angle (a rounding's worth, not always 0) is kept from the last such motion."""
         motion = self.cell.motion
-        angle = world.angle_between(start.rotation(), target.rotation())
+        turn, rotation = start.rotation(), target.rotation()
+        if turn is rotation and self._kept[0] is turn:
+            angle = self._kept[1]
+        else:
+            angle = world.angle_between(turn, rotation)
+            if turn is rotation:
+                self._kept = (turn, angle)
         return max(start.distance_to(target) / motion.speed, angle / motion.rotation_speed)
 
     def _put_tool(self, pose: Pose) -> None:
@@ -395,13 +405,15 @@ class SimBackend:
 
     def _collision(self, target: Pose) -> str | None:
         """Why the tool, or what it holds, would be more than 5 mm deep in a free solid at ``target``."""
-        free = [body for body in self._solids() if body.held is None]
         tool = (target.x, target.y, target.z)
-        for body in free:
-            depth = -world.clearance(body, tool)
-            if depth > world.COLLISION_MM:
-                return f"the tool would drive {depth:.0f} mm into the {body.spec.name}"
-        if not free or len(free) == len(self._bodies) + len(self._supports):  # nothing to meet, or nothing held
+        free = []
+        for body in self._all:
+            if body.held is None:
+                free.append(body)
+                depth = -world.clearance(body, tool)
+                if depth > world.COLLISION_MM:
+                    return f"the tool would drive {depth:.0f} mm into the {body.spec.name}"
+        if not free or len(free) == len(self._all):  # nothing to meet, or nothing held
             return None
         probes = []
         for held in self._bodies.values():
