@@ -14,7 +14,9 @@ Prints, measured in one run:
   with executions beyond S (the report keeps only its newest records, as the
   CLI does without --report/--plot/--json).
 
-Usage: ``python benchmarks/throughput.py [--quick]``. Nothing is asserted.
+Usage: ``python benchmarks/throughput.py [--quick] [--floor]``; ``--floor`` prints the floor alone (the
+shipped program's recorded calls, three seeds, replayed three times each: the median, and the fastest, which
+is what a loaded machine distorts least). Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
+from collections.abc import Callable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,14 +80,35 @@ for _name in RECORDED:
     setattr(Recorder, _name, _recording(_name))
 
 
-def replay(calls: list[tuple[str, tuple[object, ...]]], seed: int) -> float:
-    """Seconds a fresh simulator takes to answer ``calls`` in order, with nothing around it."""
+Calls = list[tuple[str, tuple[object, ...]]]
+
+
+def replay(calls: Calls, seed: int, clock: Callable[[], float] = time.perf_counter) -> float:
+    """Seconds (of ``clock``) a fresh simulator takes to answer ``calls`` in order, with nothing around it."""
     backend = SimBackend(seed=seed)
     bound = {name: getattr(backend, name) for name in RECORDED}
-    t0 = time.perf_counter()
+    t0 = clock()
     for name, args in calls:
         bound[name](*args)
-    return time.perf_counter() - t0
+    return clock() - t0
+
+
+def recorded(executions: int, seed: int, estimator: str | None = None) -> Calls:
+    """The backend calls of a run of ``executions`` (the interpreter and engine on the simulator)."""
+    recorder = Recorder(SimBackend(seed=seed))
+    run(dataclasses.replace(loaded(estimator, seed), backend=recorder), executions, out=lambda _: None, keep=KEEP)
+    return recorder.calls
+
+
+def floor_only(executions: int) -> None:
+    """The floor of the shipped program, by itself: what the simulator alone costs an execution."""
+    run(loaded(), 50, out=lambda _: None, keep=KEEP)  # warm-up: imports, caches
+    print(f"Floor: programs/pickup_rod.rp's backend calls replayed on a fresh simulator, 3 seeds x 3 of {executions:,}")
+    calls = {seed: recorded(executions, seed) for seed in (1, 2, 3)}
+    for label, clock in (("wall", time.perf_counter), ("CPU", time.process_time)):
+        rounds = [executions / replay(c, seed, clock) for seed, c in calls.items() for _ in range(3)]
+        median, best = statistics.median(rounds), max(rounds)
+        print(f"  {label:<4} median {median:>6,.0f}/s ({1e6 / median:>4.0f} us an execution), best {best:>6,.0f}/s")
 
 
 def rate(executions: int, estimator: str | None) -> tuple[float, float, float]:
@@ -101,9 +125,7 @@ def rate(executions: int, estimator: str | None) -> tuple[float, float, float]:
             t0 = time.perf_counter()
             run(program, executions, out=lambda _: None, keep=KEEP, store=store)
             stored.append(executions / (time.perf_counter() - t0))
-        recorder = Recorder(SimBackend(seed=seed))
-        run(dataclasses.replace(loaded(estimator, seed), backend=recorder), executions, out=lambda _: None, keep=KEEP)
-        floors.append(executions / replay(recorder.calls, seed))
+        floors.append(executions / replay(recorded(executions, seed, estimator), seed))
     return statistics.median(rounds), statistics.median(stored), statistics.median(floors)
 
 
@@ -135,8 +157,12 @@ def _capacity(n: int, start: int = 16) -> int:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer and shorter runs (CI)")
+    parser.add_argument("--floor", action="store_true", help="the floor alone (the simulator's cost)")
     args = parser.parse_args()
     n = 500 if args.quick else 3000
+    if args.floor:
+        floor_only(n)
+        return
     print(f"Throughput: programs/pickup_rod.rp on the simulator, median of 3 rounds of {n:,}")
     for label, estimator in (("as shipped (hybrid; Distance SAMPLES 8)", None), ("paper (ESTIMATOR linear)", "linear")):
         executions, stored, floor = rate(n, estimator)
