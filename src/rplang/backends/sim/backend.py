@@ -43,7 +43,6 @@ same sensors in every run. Noise is drawn in blocks for speed.
 from __future__ import annotations
 
 import contextlib
-import functools
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import replace
@@ -171,6 +170,7 @@ class SimBackend:
         # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world,
         # the only places that change them), and what each distance sensor saw at which version.
         self._moved = 0
+        self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
         self._seen: dict[str, tuple[int, tuple[float | None, float | None]]] = {}
         self._place(nominal=True)
@@ -182,17 +182,17 @@ class SimBackend:
 
         return seeding.generator((self.seed, purpose, index, execution), vary=3 if execution else 2)
 
-    @functools.cached_property
-    def _unit(self) -> dict[str, tuple[float, float]]:
-        """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` on first use."""
+    def _draw_units(self) -> dict[str, tuple[float, float]]:
+        """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` (at the first reading:
+        a plain attribute from then on, not a property, as every reading looks it up)."""
         import numpy as np
 
-        units = {}
+        self._units = {}
         for i, s in enumerate(self.cell.sensors.values()):
             if isinstance(s, DistanceSensor):
                 u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
-                units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
-        return units
+                self._units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
+        return self._units
 
     def _streams(self, purpose: int = _NOISE) -> None:
         """Noise and update phases drawn afresh from (seed, execution): an execution depends on nothing before
@@ -486,10 +486,11 @@ class SimBackend:
         return sensing.force_reading(spec, self._pose, self._solids()) + noise
 
     def _distance_reading(self, spec: DistanceSensor) -> float:
-        distance, clean = self._sight(spec)
+        seen = self._seen.get(spec.name)
+        distance, clean = seen[1] if seen is not None and seen[0] == self._moved else self._sight(spec)
         if clean is None:
             raise self._out_of_range(spec, distance)
-        gain, offset = self._unit[spec.name]
+        gain, offset = (self._units if self._units is not None else self._draw_units())[spec.name]
         if spec.drift is not None:  # warming up since the run started
             share = spec.drift.share(self._clock)
             gain *= 1.0 + spec.drift.gain * share
@@ -527,12 +528,9 @@ class SimBackend:
 
     def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
         """The distance the sensor sees (:func:`sensing.distance`, mm) and its characteristic's output there
-        (V; None outside the valid range), traced again only when the scene has moved since it last looked (the
-        tool or a solid: ``_moved``). A mapping's SAMPLES read at one pose, and so do readings between motions.
-        """
-        seen = self._seen.get(spec.name)
-        if seen is not None and seen[0] == self._moved:
-            return seen[1]
+        (V; None outside the valid range), kept with the scene's version. A reading traces again only when the
+        scene has moved since (the tool or a solid: ``_moved``): a mapping's SAMPLES read at one pose, and so do
+        readings between motions."""
         distance = sensing.distance(spec, self._pose, self._all)
         low, high = spec.characteristic.valid
         clean = None
