@@ -3,8 +3,9 @@
 Every figure is the best of several timings of one call on ``tests/cells/workbench.cell.toml`` (a table, a
 block with a pocket, a peg, a crate on a lift) and on the paper's cell, measured side by side in one run:
 
-* distance readings: the paper's Sensor1 (one ray from the world, a box); a tool-mounted ray; a beam of 9
-  rays (nearest hit) and of 25 (the mean);
+* distance readings, each traced afresh (the tool put back where it is first, a new version of the scene:
+  a reading at an unchanged scene reads its kept trace, the last row): the paper's Sensor1 (one ray from the
+  world, a box); a tool-mounted ray; a beam of 9 rays (nearest hit) and of 25 (the mean);
 * force readings: the paper's switch-like ForceZ; a spring Fz at the tool point; the same holding the peg
   (its 26 surface points against every free solid);
 * motions: the paper's cell, and the bench holding the peg (the collision check of its surface points).
@@ -72,11 +73,19 @@ def main() -> None:
         holding.move(c, "LIN")
         holding.move(d, "LIN")
 
+    def traced(backend: SimBackend, sensor: str) -> Callable[[], object]:
+        def call() -> object:
+            backend._put_tool(backend.pose())  # the scene moved: the reading traces its rays again
+            return backend.read(sensor)
+
+        return call
+
     rows = [
-        ("distance: the paper's Sensor1 (one fixed ray)", lambda: paper.read("Sensor1")),
-        ("distance: a ray on the tool (bench)", lambda: bench.read("Laser")),
-        ("distance: a beam of 9 rays, nearest", lambda: bench.read("Spot")),
-        ("distance: a beam of 25 rays, mean", lambda: wide.read("Spot")),
+        ("distance: the paper's Sensor1 (one fixed ray)", traced(paper, "Sensor1")),
+        ("distance: a ray on the tool (bench)", traced(bench, "Laser")),
+        ("distance: a beam of 9 rays, nearest", traced(bench, "Spot")),
+        ("distance: a beam of 25 rays, mean", traced(wide, "Spot")),
+        ("distance: Sensor1 again, the scene unchanged (kept)", lambda: paper.read("Sensor1")),
         ("force: the paper's switch-like ForceZ", lambda: paper.read("ForceZ")),
         ("force: spring Fz, the tool point in the peg", lambda: pressing.read("Fz")),
         ("force: spring Tx, holding the peg on the rim", lambda: holding.read("Tx")),
