@@ -10,6 +10,7 @@ real robot check every target against it the same way.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import tomllib
@@ -202,11 +203,30 @@ class Workspace:
         """Refuse a ``kind`` motion to a ``target`` that is not finite or lies outside: a BackendError whose
         message ends with what the ``robot`` did ("the robot has not moved"). The simulator and the UR
         backend check every target so, before it moves anything."""
+        if self._inside(target):  # every motion asks: the plain comparisons first
+            return
         if not all(math.isfinite(v) for v in target.values()):
             raise BackendError(f"the target pose {target} is not finite")
         why = self.violation(target)
         if why:
             raise BackendError(f"{kind} motion refused: {why}; {robot}")
+
+    @functools.cached_property
+    def _bounds(self) -> tuple[float, ...]:
+        return (*self.x, *self.y, *self.z, *self.a, *self.b, *self.c)
+
+    def _inside(self, pose: Pose) -> bool:
+        """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: ask them why)."""
+        x0, x1, y0, y1, z0, z1, a0, a1, b0, b1, c0, c1 = self._bounds
+        if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
+            return False
+        if not math.isfinite(pose.x + pose.y + pose.z):  # within infinite bounds; a pose's angles are finite
+            return False
+        return (
+            (pose.a - a0) % 360.0 <= (a1 - a0) + 1e-9
+            and (pose.b - b0) % 360.0 <= (b1 - b0) + 1e-9
+            and (pose.c - c0) % 360.0 <= (c1 - c0) + 1e-9
+        )
 
     def violation(self, pose: Pose) -> str | None:
         """Why ``pose`` is outside, or None."""

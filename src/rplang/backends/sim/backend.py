@@ -85,9 +85,9 @@ class _Stream:
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
-            import numpy as np
+            from rplang.backends.sim import seeding
 
-            self._rng = np.random.default_rng(self.key)
+            self._rng = seeding.generator(self.key, vary=2)  # default_rng(key); the execution is key[2]
         return self._rng
 
     def normal(self) -> float:
@@ -125,14 +125,15 @@ class _Clocked:
 
     def wait(self, now: float) -> float:
         """The time of the first update after ``now``."""
-        if self.next is None:
+        at = self.next
+        if at is None:
             for clock in self.peers:
                 clock._phase()
-        assert self.next is not None
-        if self.next <= now:
-            self.next = now + self._period() * self.timing.uniform()  # phase after a long pause
-        at = self.next
-        self.next = at + self._period()
+            at = self.next
+            assert at is not None
+        if at <= now:
+            at = now + self._period() * self.timing.uniform()  # phase after a long pause
+        self.next = at + (self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0))  # _period(), inline
         return at
 
 
@@ -160,30 +161,37 @@ class SimBackend:
         self._gripped = False  # has this execution tried a grip yet?
         self.stopped = False
         self._path: tuple[Pose, Pose, float, float] | None = None  # a guarded motion's (start, target, t0, s)
-        self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._noise: dict[str, _Stream] = {}
         self._timers: dict[str, _Clocked] = {}
         self._streams()
         self._bodies: dict[str, world.Body] = {}
         self._supports: dict[str, world.Body] = {}
+        self._all: list[world.Body] = []
+        # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world,
+        # the only places that change them), and what each distance sensor saw at which version.
+        self._moved = 0
+        self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
+        self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
+        self._seen: dict[str, tuple[int, tuple[float | None, float | None]]] = {}
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
+        """``numpy.random.default_rng([seed, purpose, index, execution])``, made from blocks of executions
+        (:mod:`~rplang.backends.sim.seeding`): the execution runs on in ``index`` (placement) or ``execution``."""
+        from rplang.backends.sim import seeding
+
+        return seeding.generator((self.seed, purpose, index, execution), vary=3 if execution else 2)
+
+    def _draw_units(self) -> dict[str, tuple[float, float]]:
+        """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` (at the first reading:
+        a plain attribute from then on, not a property, as every reading looks it up)."""
         import numpy as np
 
-        return np.random.default_rng([self.seed, purpose, index, execution])
-
-    @property
-    def _unit(self) -> dict[str, tuple[float, float]]:
-        """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` on first use."""
-        if self._units is None:
-            import numpy as np
-
-            self._units = {}
-            for i, s in enumerate(self.cell.sensors.values()):
-                if isinstance(s, DistanceSensor):
-                    u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
-                    self._units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
+        self._units = {}
+        for i, s in enumerate(self.cell.sensors.values()):
+            if isinstance(s, DistanceSensor):
+                u = np.random.default_rng([self.units, _SPREAD, i]).uniform(-1.0, 1.0, 2)
+                self._units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
         return self._units
 
     def _streams(self, purpose: int = _NOISE) -> None:
@@ -212,21 +220,27 @@ class SimBackend:
         """Execution ``execution``: a new rod (its offsets drawn from (seed, execution)), the robot at home."""
         self._execution = execution
         self._gripped = False
-        self._pose = self.cell.home
+        self._pose = self.cell.home  # the placement's new solids follow (a new version of the scene)
         self._streams()
         self._place(nominal=False)
 
     def _place(self, nominal: bool) -> None:
         rng = None if nominal else self._rng(_PLACEMENT, self._execution)
-        self._bodies, self._supports = placement.place(self.cell, rng)
+        self._set_world(*placement.place(self.cell, rng))
+
+    def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
+        """The objects and supports from now on (a placement, or the saved one back)."""
+        self._bodies, self._supports = bodies, supports
+        self._all = [*bodies.values(), *supports.values()]
+        self._moved += 1
 
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
         return placement.place(self.cell, None if execution is None else self._rng(_PLACEMENT, execution))
 
     def _solids(self) -> list[world.Body]:
-        """Every solid of the cell: the objects (held or free), then the supports."""
-        return [*self._bodies.values(), *self._supports.values()]
+        """Every solid of the cell: the objects (held or free), then the supports (not to be changed)."""
+        return self._all
 
     def describe(self) -> Description:
         return Description(self.seed, self.cell.file)
@@ -240,7 +254,7 @@ class SimBackend:
         k = "XYZ".index(axis)
         if kind == "TRANSLATION":
             delta = world.sub(body.position, body.nominal)
-            return sum(r[i][k] * delta[i] for i in range(3))
+            return sum((r[0][k] * delta[0], r[1][k] * delta[1], r[2][k] * delta[2]))
         if body.tilted:  # turned about more than z: the turn's rotation vector along the frame's axis
             turn = world.rotation_vector(matmul(body.rotation, transpose(body.nominal_rotation)))
             return sum(r[i][k] * turn[i] for i in range(3))
@@ -288,7 +302,7 @@ class SimBackend:
             twin = SimBackend(replace(quiet, objects={**others, name: placed}), seed=self.seed, units=self.units)
             twin.reset(1)
             # a tool-mounted sensor looks from the mapping's POSITION, or from the tool at the offset
-            twin._pose = tool.moved(frame, kind, axis, offset) if on_tool else tool
+            twin._put_tool(tool.moved(frame, kind, axis, offset) if on_tool else tool)  # it holds nothing
             try:
                 return sum(c * twin.read(n) for n, c in terms)
             except BackendError:
@@ -354,16 +368,27 @@ class SimBackend:
         self.cell.workspace.refuse(target, kind, "the robot has stopped")
 
     def _duration(self, start: Pose, target: Pose) -> float:
-        """Seconds of travel: the length over the speed or the turn over the rotation speed, the longer."""
+        """Seconds of travel: the length over the speed or the turn over the rotation speed, the longer.
+
+        Most motions keep the orientation: a pose's rotation is then the same cached matrix at both ends, and
+        its angle (a rounding's worth, not always 0) is kept from the last such motion."""
         motion = self.cell.motion
-        angle = world.angle_between(start.rotation(), target.rotation())
+        turn, rotation = start.rotation(), target.rotation()
+        if turn is rotation and self._kept[0] is turn:
+            angle = self._kept[1]
+        else:
+            angle = world.angle_between(turn, rotation)
+            if turn is rotation:
+                self._kept = (turn, angle)
         return max(start.distance_to(target) / motion.speed, angle / motion.rotation_speed)
 
     def _put_tool(self, pose: Pose) -> None:
+        """The tool at ``pose``, and what it holds with it."""
         self._pose = pose
         for body in self._bodies.values():
             if body.held is not None:
                 world.carry(body, pose)
+        self._moved += 1
 
     def _path_share(self) -> float:
         """How far along the guarded motion's path the clock is (0 … 1)."""
@@ -380,13 +405,15 @@ class SimBackend:
 
     def _collision(self, target: Pose) -> str | None:
         """Why the tool, or what it holds, would be more than 5 mm deep in a free solid at ``target``."""
-        free = [body for body in self._solids() if body.held is None]
         tool = (target.x, target.y, target.z)
-        for body in free:
-            depth = -world.clearance(body, tool)
-            if depth > world.COLLISION_MM:
-                return f"the tool would drive {depth:.0f} mm into the {body.spec.name}"
-        if not free or len(free) == len(self._bodies) + len(self._supports):  # nothing to meet, or nothing held
+        free = []
+        for body in self._all:
+            if body.held is None:
+                free.append(body)
+                depth = -world.clearance(body, tool)
+                if depth > world.COLLISION_MM:
+                    return f"the tool would drive {depth:.0f} mm into the {body.spec.name}"
+        if not free or len(free) == len(self._all):  # nothing to meet, or nothing held
             return None
         probes = []
         for held in self._bodies.values():
@@ -448,7 +475,8 @@ class SimBackend:
         if spec is None:
             raise BackendError(f"no sensor named '{sensor}'")
         self._clock = self._timers[sensor].wait(self._clock)
-        self._follow_path()
+        if self._path is not None:
+            self._follow_path()
         if isinstance(spec, ForceSensor):
             return self._force(spec)
         return self._distance_reading(spec)
@@ -458,22 +486,17 @@ class SimBackend:
         return sensing.force_reading(spec, self._pose, self._solids()) + noise
 
     def _distance_reading(self, spec: DistanceSensor) -> float:
-        distance = self._distance(spec)
-        low, high = spec.characteristic.valid
-        if distance is None:
-            raise BackendError(f"{spec.name}: a fault: no object in view within {high / 10:g} cm{self._look(spec)}")
-        if not low <= distance <= high:
-            raise BackendError(
-                f"{spec.name}: a fault: the object is {distance / 10:.1f} cm away, outside the sensor's valid range "
-                f"{low / 10:g}-{high / 10:g} cm{self._look(spec)}"
-            )
-        gain, offset = self._unit[spec.name]
+        seen = self._seen.get(spec.name)
+        distance, clean = seen[1] if seen is not None and seen[0] == self._moved else self._sight(spec)
+        if clean is None:
+            raise self._out_of_range(spec, distance)
+        gain, offset = (self._units if self._units is not None else self._draw_units())[spec.name]
         if spec.drift is not None:  # warming up since the run started
             share = spec.drift.share(self._clock)
             gain *= 1.0 + spec.drift.gain * share
             offset += spec.drift.offset * share
         stream = self._noise[spec.name]
-        volts = gain * output_volts(spec.characteristic, distance) + offset + spec.noise * stream.normal()
+        volts = gain * clean + offset + spec.noise * stream.normal()
         if spec.spike_rate and stream.uniform() < spec.spike_rate:
             low_v, high_v = spec.spike_size
             size = low_v + (high_v - low_v) * stream.uniform()
@@ -487,14 +510,34 @@ class SimBackend:
             )
         return float(level)
 
+    def _out_of_range(self, spec: DistanceSensor, distance: float | None) -> BackendError:
+        """The fault of a sensor that sees nothing, or something outside its valid range."""
+        low, high = spec.characteristic.valid
+        if distance is None:
+            return BackendError(f"{spec.name}: a fault: no object in view within {high / 10:g} cm{self._look(spec)}")
+        return BackendError(
+            f"{spec.name}: a fault: the object is {distance / 10:.1f} cm away, outside the sensor's valid range "
+            f"{low / 10:g}-{high / 10:g} cm{self._look(spec)}"
+        )
+
     def _look(self, spec: DistanceSensor) -> str:
         """Where a sensor's fault sends the user: the picture of its rays in the cell, and the line that aims it."""
         aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
         line = f"; its direction is set at {aimed}" if aimed is not None else ""
         return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
 
-    def _distance(self, spec: DistanceSensor) -> float | None:
-        return sensing.distance(spec, self._pose, self._solids())
+    def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
+        """The distance the sensor sees (:func:`sensing.distance`, mm) and its characteristic's output there
+        (V; None outside the valid range), kept with the scene's version. A reading traces again only when the
+        scene has moved since (the tool or a solid: ``_moved``): a mapping's SAMPLES read at one pose, and so do
+        readings between motions."""
+        distance = sensing.distance(spec, self._pose, self._all)
+        low, high = spec.characteristic.valid
+        clean = None
+        if distance is not None and low <= distance <= high:
+            clean = output_volts(spec.characteristic, distance)
+        self._seen[spec.name] = (self._moved, (distance, clean))
+        return distance, clean
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
         """Present the objects at their nominal poses (:meth:`nominal`), average ``samples`` readings per
@@ -529,15 +572,16 @@ class SimBackend:
         can measure s_ref."""
         saved = self._bodies, self._supports
         held = {name for name, body in self._bodies.items() if body.held is not None}
-        self._place(nominal=True)
+        bodies, supports = placement.place(self.cell, None)
         for name in held:
-            body = self._bodies[name]
+            body = bodies[name]
             body.grasp(position if position is not None else self._pose)
             world.carry(body, self._pose)
+        self._set_world(bodies, supports)
         try:
             yield
         finally:
-            self._bodies, self._supports = saved
+            self._set_world(*saved)
 
     # ---- the clock
     def wait(self, seconds: float) -> None:

@@ -57,6 +57,7 @@ class Body:
     tilted: bool = False
     nominal_rotation: Matrix = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     nominal_yaw: float = 0.0  # degrees: its yaw with every offset zero
+    turned_by: Matrix | None = None  # held: the tool's rotation that ``rotation`` and ``yaw`` were carried to
 
     def __post_init__(self) -> None:
         self.shape: Shape = self.spec.shape
@@ -74,9 +75,11 @@ class Body:
         inverse = transpose(tool.rotation())
         relative = apply(inverse, sub(self.position, (tool.x, tool.y, tool.z)))
         self.held = (relative, matmul(inverse, self.rotation))
+        self.turned_by = None
 
     def release(self) -> None:
         self.held = None
+        self.turned_by = None
 
 
 def sub(p: Vector, q: Vector) -> Vector:
@@ -96,16 +99,17 @@ def cross(p: Vector, q: Vector) -> Vector:
 
 
 def apply(r: Matrix, v: Vector) -> Vector:
-    return (
-        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
-        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
-        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
-    )
+    """``r`` times ``v`` (unpacked first: fewer steps than indexing, and every motion and reading asks)."""
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = r
+    x, y, z = v
+    return (r0 * x + r1 * y + r2 * z, r3 * x + r4 * y + r5 * z, r6 * x + r7 * y + r8 * z)
 
 
 def angle_between(p: Matrix, q: Matrix) -> float:
-    """The angle (degrees) of the rotation taking p to q."""
-    trace = sum(p[k][i] * q[k][i] for i in range(3) for k in range(3))
+    """The angle (degrees) of the rotation taking p to q (written out: every motion asks)."""
+    (p0, p1, p2), (p3, p4, p5), (p6, p7, p8) = p
+    (q0, q1, q2), (q3, q4, q5), (q6, q7, q8) = q
+    trace = sum((p0 * q0, p3 * q3, p6 * q6, p1 * q1, p4 * q4, p7 * q7, p2 * q2, p5 * q5, p8 * q8))  # column by column
     return math.degrees(math.acos(max(-1.0, min(1.0, (trace - 1.0) / 2.0))))
 
 
@@ -120,8 +124,15 @@ def rotation_vector(r: Matrix) -> Vector:
 
 
 def in_body_frame(body: Body, point: Vector) -> Vector:
-    """``point`` in the body's frame: origin at its top centre, z up from the top."""
-    return apply(transpose(body.rotation), sub(point, body.position))
+    """``point`` in the body's frame: origin at its top centre, z up from the top.
+
+    The transposed rotation applied to ``point - position``, written out: every motion and reading asks.
+    """
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = body.rotation
+    px, py, pz = point
+    bx, by, bz = body.position
+    x, y, z = px - bx, py - by, pz - bz
+    return (r0 * x + r3 * y + r6 * z, r1 * x + r4 * y + r7 * z, r2 * x + r5 * y + r8 * z)
 
 
 def to_world(body: Body, local: Vector) -> Vector:
@@ -129,31 +140,42 @@ def to_world(body: Body, local: Vector) -> Vector:
 
 
 def carry(body: Body, tool: Pose) -> None:
+    """A held body where the tool at ``tool`` has it. Its rotation is made again only when the tool's is
+    another matrix than last time: a pose's rotation is one cached matrix per orientation, and most motions
+    of a held part keep the orientation."""
     assert body.held is not None
     rel, rot = body.held
     r = tool.rotation()
     offset = apply(r, rel)
     body.position = (tool.x + offset[0], tool.y + offset[1], tool.z + offset[2])
-    body.rotation = matmul(r, rot)
-    body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.nominal_yaw
+    if r is not body.turned_by:
+        body.rotation = matmul(r, rot)
+        body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.nominal_yaw
+        body.turned_by = r
 
 
 # ---- rays -----------------------------------------------------------------------------------
 
 
 def slab(o: Vector, d: Vector, bounds: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
-    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None."""
+    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None.
+
+    Every reading that traces a ray asks, so max/min are written as comparisons (they pick the same: the
+    first of equals).
+    """
     near, far = -math.inf, math.inf
-    for i in range(3):
-        low, high = bounds[i]
-        if abs(d[i]) < 1e-12:
-            if not low <= o[i] <= high:
+    for oi, di, (low, high) in zip(o, d, bounds, strict=True):
+        if -1e-12 < di < 1e-12:  # along the slab
+            if not low <= oi <= high:
                 return None
             continue
-        t0, t1 = (low - o[i]) / d[i], (high - o[i]) / d[i]
+        t0, t1 = (low - oi) / di, (high - oi) / di
         if t0 > t1:
             t0, t1 = t1, t0
-        near, far = max(near, t0), min(far, t1)
+        if t0 > near:
+            near = t0
+        if t1 < far:
+            far = t1
         if near > far:
             return None
     return near, far
@@ -230,9 +252,8 @@ def ray_hit(body: Body, origin: Vector, direction: Vector) -> float | None:
     """Distance along the ray to where it first enters the body's solid, or None if it misses."""
     if not body.plain and _far_from(body, origin, direction):
         return None
-    inverse = transpose(body.rotation)
-    o = apply(inverse, sub(origin, body.position))
-    d = apply(inverse, direction)
+    o = in_body_frame(body, origin)
+    d = apply(transpose(body.rotation), direction)
     outer = _outer_interval(body, o, d)
     if outer is None:
         return None
