@@ -69,6 +69,7 @@ class Calibration(Case2):
         self._fitted_data: DataSet | None = None  # the S it was (a replaced S is refitted)
         self._hybrid_key: tuple[DataSet, int, int] | None = None  # ESTIMATOR hybrid: the S prefix it chose on ...
         self._hybrid_isotonic = False  # ... and its choice
+        self._weights_for: tuple[int, np.ndarray | None] = (-1, None)  # FORGET's weights of the last view size
         self._last_signal: float | None = None
         self._last_estimate: float | None = None
         self.session: CorrectionSession | None = None
@@ -105,17 +106,25 @@ class Calibration(Case2):
                 view = self.data.view(window, spec.age, self.now)
                 isotonic = self._hybrid_choice(window) if spec.estimator == "hybrid" else None
                 self._estimate = fit(
-                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic
+                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
                 )
             self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
         return self._estimate
 
     def _weights(self, n: int) -> np.ndarray | None:
-        """FORGET's weights of a view of ``n`` tuples: the newest weighs 1, one k tuples older λ^k (None: all 1)."""
+        """FORGET's weights of a view of ``n`` tuples: the newest weighs 1, one k tuples older λ^k (None: all 1).
+
+        Kept for the last ``n`` asked (read-only): once S outgrows FORGET's window every refit asks the same.
+        """
+        if n == self._weights_for[0]:
+            return self._weights_for[1]
         factor = self.spec.forget_factor
+        weights = None
         if factor < 1.0 and n:
-            return factor ** np.arange(n - 1, -1, -1, dtype=float)
-        return None
+            weights = factor ** np.arange(n - 1, -1, -1, dtype=float)
+            weights.flags.writeable = False
+        self._weights_for = (n, weights)
+        return weights
 
     def _hybrid_choice(self, window: int | None) -> bool:
         """ESTIMATOR hybrid's model (True: isotonic), cross-validated on S's prefix at the last decision size.

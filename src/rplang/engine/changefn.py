@@ -44,6 +44,7 @@ it is monotone.
 
 from __future__ import annotations
 
+import bisect
 import math
 import sys
 from abc import ABC, abstractmethod
@@ -79,17 +80,29 @@ class Estimate(ABC):
     kind: str
 
     def __init__(
-        self, x: npt.ArrayLike, s: npt.ArrayLike, initial_slope: float = 1.0, weights: npt.ArrayLike | None = None
+        self,
+        x: npt.ArrayLike,
+        s: npt.ArrayLike,
+        initial_slope: float = 1.0,
+        weights: npt.ArrayLike | None = None,
+        *,
+        checked: bool = False,
     ) -> None:
+        """``checked``: x, s (and weights) are 1-D float arrays of one length, finite, weights > 0 — a
+        :class:`~rplang.engine.dataset.DataSet` view and its FORGET weights — so they are not checked again."""
         if initial_slope == 0 or not math.isfinite(initial_slope):
             raise ValueError("initial_slope must be finite and non-zero")
         self.initial_slope = initial_slope
-        xa, sa = np.asarray(x, dtype=float).reshape(-1), np.asarray(s, dtype=float).reshape(-1)
-        if xa.shape != sa.shape or not (np.isfinite(xa).all() and np.isfinite(sa).all()):
-            raise ValueError("tuples must be finite pairs (x, s)")
-        wa = np.ones(len(xa)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
-        if wa.shape != xa.shape or not (np.isfinite(wa).all() and (wa > 0).all()):
-            raise ValueError("weights must be positive, one per tuple")
+        xa, sa = np.asarray(x, dtype=float), np.asarray(s, dtype=float)
+        if checked:
+            wa = np.ones(len(xa)) if weights is None else np.asarray(weights, dtype=float)
+        else:
+            xa, sa = xa.reshape(-1), sa.reshape(-1)
+            if xa.shape != sa.shape or not (np.isfinite(xa).all() and np.isfinite(sa).all()):
+                raise ValueError("tuples must be finite pairs (x, s)")
+            wa = np.ones(len(xa)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+            if wa.shape != xa.shape or not (np.isfinite(wa).all() and (wa > 0).all()):
+                raise ValueError("weights must be positive, one per tuple")
         self.count = len(xa)  # tuples fitted, the root not counted
         self._fit(xa, sa, wa)
 
@@ -97,11 +110,22 @@ class Estimate(ABC):
     def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
         """Fit to the tuples (validated, finite); ``w`` weighs them. Knots include the root."""
 
-    def _set_knots(self, xk: FloatArray, sk: FloatArray) -> None:
-        """Keep f_est's knots (x ascending) and the inverse's (the same, by increasing s)."""
+    def _set_knots(self, xk: FloatArray, sk: FloatArray, increasing: bool | None = None) -> None:
+        """Keep f_est's knots (x ascending) and the inverse's (the same, by increasing s).
+
+        ``increasing``: the signals are strictly monotone that way (isotonic knots), so sorting them
+        is keeping or reversing them; None sorts.
+        """
         self._knots_x, self._knots_s = xk, sk
-        order = np.argsort(sk, kind="stable")
-        self._inv_s, self._inv_x = sk[order], xk[order]
+        if increasing is None:
+            order = np.argsort(sk, kind="stable")
+            self._inv_s, self._inv_x = sk[order], xk[order]
+        else:
+            step = 1 if increasing else -1
+            self._inv_s, self._inv_x = sk[::step], xk[::step]
+        # The inverse reads plain floats: bisect on a list is several times cheaper a call than numpy's.
+        self._inv_s_list: list[float] = self._inv_s.tolist()
+        self._inv_x_list: list[float] = self._inv_x.tolist()
 
     @property
     def knots_x(self) -> FloatArray:
@@ -145,7 +169,7 @@ class Estimate(ABC):
         return _interp(x, self.knots_x, self.knots_s)
 
     def _backward(self, s: float) -> float:
-        return _interp(s, self._inv_s, self._inv_x)
+        return _interp_list(s, self._inv_s_list, self._inv_x_list)
 
 
 class LinearEstimate(Estimate):
@@ -251,8 +275,8 @@ class PchipEstimate(Estimate):
     kind = "pchip"
 
     def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
-        xk, sk = _isotonic_knots(x, s, w, self.initial_slope)
-        self._set_knots(xk, sk)
+        xk, sk, increasing = _isotonic_knots(x, s, w, self.initial_slope)
+        self._set_knots(xk, sk, increasing)
         if len(xk) >= 3:
             from scipy.interpolate import PchipInterpolator
 
@@ -313,10 +337,12 @@ class HybridEstimate(Estimate):
         initial_slope: float = 1.0,
         weights: npt.ArrayLike | None = None,
         isotonic: bool | None = None,
+        *,
+        checked: bool = False,
     ) -> None:
         """``isotonic``: the model chosen already (:func:`hybrid_prefers_isotonic`); None cross-validates here."""
         self._isotonic = isotonic
-        super().__init__(x, s, initial_slope, weights)
+        super().__init__(x, s, initial_slope, weights, checked=checked)
 
     def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
         self.uses_prior = False
@@ -349,15 +375,17 @@ def fit(
     initial_slope: float = 1.0,
     weights: npt.ArrayLike | None = None,
     isotonic: bool | None = None,
+    *,
+    checked: bool = False,
 ) -> Estimate:
     """Fit the estimator called ``kind`` to tuples (x, s), optionally weighted (forgetting).
 
     ``isotonic`` is the ``hybrid``'s model, chosen already (None: cross-validated on these tuples); other
-    kinds ignore it.
+    kinds ignore it. ``checked``: the tuples are known finite and well formed (:class:`Estimate`).
     """
     if kind == "hybrid":
-        return HybridEstimate(x, s, initial_slope, weights, isotonic)
-    return ESTIMATORS[kind](x, s, initial_slope, weights)
+        return HybridEstimate(x, s, initial_slope, weights, isotonic, checked=checked)
+    return ESTIMATORS[kind](x, s, initial_slope, weights, checked=checked)
 
 
 def hybrid_schedule(size: int) -> int:
@@ -395,19 +423,46 @@ def isotonic_fit(
     Returns ``(offsets, fitted signals, weights)``, one entry per distinct
     offset, offsets ascending; the fitted signals are monotone in the given
     direction.
+
+    The hot path of every refit: each step is the cheapest numpy call that gives the same floats
+    (``a[1:] - a[:-1]`` is ``np.diff``; with no tied offsets, pooling is the identity and
+    ``add.reduceat`` over one-element groups their elements; :func:`_pava_compiled`
+    is ``isotonic_regression`` without its wrapper).
     """
     order = np.argsort(x, kind="stable")
     xs, ss, w = x[order], s[order], weights[order]
-    starts = np.flatnonzero(np.concatenate((_TRUE, np.diff(xs) > KNOT_RESOLUTION)))
-    wsum = np.add.reduceat(w, starts)
-    xu = np.add.reduceat(w * xs, starts) / wsum
-    su = np.add.reduceat(w * ss, starts) / wsum
+    apart = xs[1:] - xs[:-1] > KNOT_RESOLUTION
+    if apart.all():  # every offset distinct: each group is one tuple
+        wsum, xu, su = w, w * xs / w, w * ss / w
+    else:
+        starts = np.flatnonzero(np.concatenate((_TRUE, apart)))
+        wsum = np.add.reduceat(w, starts)
+        xu = np.add.reduceat(w * xs, starts) / wsum
+        su = np.add.reduceat(w * ss, starts) / wsum
     if len(su) > PAVA_IN_PYTHON_UP_TO or "scipy.optimize" in sys.modules:
-        from scipy.optimize import isotonic_regression  # its import (0.3 s) pays off on fits this large
-
-        return xu, isotonic_regression(su, weights=wsum, increasing=increasing).x, wsum
+        return xu, _pava_compiled(su, wsum, increasing), wsum
     fitted = pava(su.tolist(), wsum.tolist()) if increasing else pava(su[::-1].tolist(), wsum[::-1].tolist())[::-1]
     return xu, np.asarray(fitted, dtype=float), wsum
+
+
+def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool) -> FloatArray:
+    """``scipy.optimize.isotonic_regression(y, weights=w, increasing=increasing).x``, w > 0: the same kernel.
+
+    Its import (0.3 s) pays off on fits this large; the kernel is called as the public function calls it,
+    without that function's checks and result object (two thirds of its time on a FORGET window's 455 points).
+    """
+    try:
+        from scipy.optimize._pava_pybind import pava as kernel
+    except ImportError:  # a SciPy that moved its kernel: the public function, the same figures
+        from scipy.optimize import isotonic_regression
+
+        public: FloatArray = isotonic_regression(y, weights=w, increasing=increasing).x
+        return public
+    step = 1 if increasing else -1
+    values = np.array(y[::step], order="C", dtype=np.float64, copy=True)
+    weights = np.array(w[::step], order="C", dtype=np.float64, copy=True)
+    fitted: FloatArray = kernel(values, weights, np.full(len(y) + 1, -1, dtype=np.intp))[0]
+    return fitted[::step]
 
 
 def pava(y: list[float], w: list[float]) -> list[float]:
@@ -459,7 +514,11 @@ def pava(y: list[float], w: list[float]) -> list[float]:
 
 def _isotonic_knots(
     x: FloatArray, s: FloatArray, weights: FloatArray, initial_slope: float
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, bool]:
+    """The isotonic fit's knots (offsets ascending, signals) and its direction (True: increasing).
+
+    The knots' signals are strictly monotone that way: blocks are more than :data:`KNOT_RESOLUTION` apart.
+    """
     xs = np.concatenate((x, _ROOT))
     ss = np.concatenate((s, _ROOT))
     w = np.concatenate((weights, _ROOT_WEIGHT))
@@ -469,9 +528,9 @@ def _isotonic_knots(
     xu, fitted, wu = isotonic_fit(xs, ss, w, increasing)
     # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
     # The offsets are distinct, so the blocks' means are too.
-    starts = np.flatnonzero(np.concatenate((_TRUE, np.abs(np.diff(fitted)) > KNOT_RESOLUTION)))
+    starts = np.flatnonzero(np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)))
     xk = np.add.reduceat(wu * xu, starts) / np.add.reduceat(wu, starts)
-    return xk, fitted[starts]
+    return xk, fitted[starts], increasing
 
 
 def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initial_slope: float) -> bool:
@@ -496,7 +555,7 @@ def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initi
         keep = ~out
         xr, sr, wr = x[keep], s[keep], w[keep]
         curve = fit_rational(xr, sr, wr)
-        xk, sk = _isotonic_knots(xr, sr, wr, initial_slope)
+        xk, sk, _ = _isotonic_knots(xr, sr, wr, initial_slope)
         order = np.argsort(sk, kind="stable")
         held_x, held_s, held_w = x[out], s[out], w[out]
         guess = rational_inverse(*curve, held_s) if curve is not None else held_s / initial_slope
@@ -516,6 +575,12 @@ def _segment(ts: FloatArray, t: float) -> int:
     """Index i of the segment [ts[i], ts[i+1]] used for t (outer segments extend)."""
     i = int(np.searchsorted(ts, t, side="right")) - 1
     return min(max(i, 0), len(ts) - 2)
+
+
+def _interp_list(t: float, ts: list[float], vs: list[float]) -> float:
+    """:func:`_interp` on plain floats (the same segment: ``bisect_right`` is ``searchsorted(side="right")``)."""
+    i = min(max(bisect.bisect_right(ts, t) - 1, 0), len(ts) - 2)
+    return _lerp(t, ts[i], ts[i + 1], vs[i], vs[i + 1])
 
 
 def _interp(t: float, ts: FloatArray, vs: FloatArray) -> float:
