@@ -261,3 +261,78 @@ def test_a_replaced_data_set_is_refitted_not_extended() -> None:
     other.add(80.0, -20.0, 0.0, "update")
     cal.data = other.data  # as long as S only grew, versions alone could not tell
     assert cal.estimate.inverse(-3.0) == pytest.approx(40.0)
+
+
+# ---- the refit's fast paths (issue 20): each gives the very floats of the plain computation it replaces
+
+
+def _isotonic_fit_plain(
+    x: np.ndarray, s: np.ndarray, w: np.ndarray, increasing: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """isotonic_fit as written before the fast paths: np.diff, pooling always, scipy's public function."""
+    from scipy.optimize import isotonic_regression
+
+    order = np.argsort(x, kind="stable")
+    xs, ss, ws = x[order], s[order], w[order]
+    starts = np.flatnonzero(np.concatenate(([True], np.diff(xs) > 1e-9)))
+    wsum = np.add.reduceat(ws, starts)
+    xu = np.add.reduceat(ws * xs, starts) / wsum
+    su = np.add.reduceat(ws * ss, starts) / wsum
+    return xu, isotonic_regression(su, weights=wsum, increasing=increasing).x, wsum
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 500),
+    st.booleans(),
+    st.sampled_from((0.0, 0.5, 20.0)),
+    st.booleans(),
+)
+def test_the_refits_fast_isotonic_fit_gives_the_same_floats(
+    seed: int, n: int, increasing: bool, grid_mm: float, forget: bool
+) -> None:
+    """Bit for bit, not to a tolerance: the robot's decisions rest on these figures."""
+    import scipy.optimize  # noqa: F401 — with it imported every size runs the compiled kernel
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-240, 240, n)
+    if grid_mm:  # tied offsets: pooled before PAVA
+        x = np.round(x / grid_mm) * grid_mm
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, 6, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float) if forget else rng.uniform(0.05, 3.0, n)
+    for ours, plain in zip(isotonic_fit(x, s, w, increasing), _isotonic_fit_plain(x, s, w, increasing), strict=True):
+        assert ours.tobytes() == plain.tobytes()
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 300), st.sampled_from(("isotonic", "hybrid", "pchip")))
+def test_the_inverse_on_plain_floats_is_the_numpy_interpolation(seed: int, n: int, kind: str) -> None:
+    """The inverse's bisect on lists finds numpy's segment and computes its line: the same floats, ends included."""
+    from rplang.engine.changefn import _interp
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-240, 240, n)
+    s = (1 if seed % 2 else -1) * 0.3 * x + rng.normal(0, 5, n)
+    est = fit(kind, x, s, 1.0, 0.97 ** np.arange(n - 1, -1, -1, dtype=float))
+    order = np.argsort(est.knots_s, kind="stable")
+    inv_s, inv_x = est.knots_s[order], est.knots_x[order]
+    assert inv_s.tobytes() == est._inv_s.tobytes() and inv_x.tobytes() == est._inv_x.tobytes()
+    if kind == "pchip":  # its own inverse solves the cubic; only the knots' order is shared
+        return
+    probes = [*est.knots_s.tolist(), *rng.uniform(-400, 400, 40).tolist(), -1e9, 1e9, 0.0]
+    for signal in probes:
+        assert est.inverse(signal) == _interp(signal, inv_s, inv_x)
+
+
+def test_forget_weights_are_kept_per_view_size_and_cannot_be_written() -> None:
+    spec = MappingSpec(
+        name="D", position="p", kind="TRANSLATION", axis="X", sensors=LinearCombination((("Sensor1", 1.0),)),
+        snr=5.0, modifies=False, range=(-240.0, 240.0), estimator="isotonic",
+    )  # fmt: skip
+    cal = Calibration(spec)
+    for n in (5, 454, 454, 3, 454):
+        weights = cal._weights(n)
+        assert weights is not None and not weights.flags.writeable
+        assert weights.tobytes() == (spec.forget_factor ** np.arange(n - 1, -1, -1, dtype=float)).tobytes()
+    assert cal._weights(0) is None
