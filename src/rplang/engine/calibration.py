@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from rplang.engine.casetwo import Case2
+from rplang.engine.bookkeeping import Bookkeeping
 from rplang.engine.changefn import Estimate, LinearEstimate, fit, hybrid_prefers_isotonic, hybrid_schedule
 from rplang.engine.dataset import DataSet
 from rplang.engine.errors import CalibrationError
@@ -50,19 +50,14 @@ TRACK_THRESHOLD = 0.35
 REPEATABILITY = 0.1
 
 
-class Calibration(Case2):
+class Calibration(Bookkeeping[float]):
     """S, s_ref and the correction logic of one mapping."""
 
     def __init__(self, spec: MappingSpec) -> None:
-        self.spec = spec
-        self.s_ref: float | None = None
-        self.s_ref_time: float | None = None
+        super().__init__(spec)
         self.data = DataSet()
         for x, s in spec.initial_table:
             self.data.append(x, s, 0.0, "initial", 0)
-        self.execution = 0
-        self.now = 0.0
-        self.stats = ExecutionStats(case=2 if spec.modifies else 1)
         self._estimate: Estimate | None = None
         self._fitted_version = -1
         self._fitted_count = 0  # |S| at the last fit
@@ -70,12 +65,7 @@ class Calibration(Case2):
         self._hybrid_key: tuple[DataSet, int, int] | None = None  # ESTIMATOR hybrid: the S prefix it chose on ...
         self._hybrid_isotonic = False  # ... and its choice
         self._weights_for: tuple[int, np.ndarray | None] = (-1, None)  # FORGET's weights of the last view size
-        self._last_signal: float | None = None
-        self._last_estimate: float | None = None
         self.session: CorrectionSession | None = None
-        self.track_drift = 0.0  # REFERENCE TRACK: the smoothed residual of updates (kept in the store)
-        self._settled = False  # Case 2: a session just ended at the reference (atReference answers TRUE)
-        self._observed: int | None = None  # Case 2: the number of the reading the session saw last
 
     @property
     def tuples(self) -> list[DataTuple]:
@@ -148,25 +138,6 @@ class Calibration(Case2):
     def add(self, x: float, s: float, time: float, source: str) -> None:
         self.data.append(x, s, time, source, self.execution)
         self.stats.tuples_added += 1
-
-    def observed(self, time: float) -> None:
-        """A signal was read at ``time`` (s): AGE windows count back from it."""
-        self.now = time
-
-    def set_reference(self, s_ref: float, time: float) -> None:
-        self.s_ref, self.s_ref_time = s_ref, time
-
-    def start_execution(self, number: int) -> None:
-        self.execution = number
-        self.stats = ExecutionStats(case=2 if self.spec.modifies else 1)
-        self._last_signal = self._last_estimate = None
-        self.session = None
-        self._settled = False
-
-    @property
-    def last_signal(self) -> float | None:
-        """The signal the last Case 1 estimate was made for (what update pairs with its offset)."""
-        return self._last_signal
 
     def in_dead_band(self, signal: float) -> bool:
         return abs(signal) <= self.spec.snr

@@ -29,43 +29,33 @@ import math
 
 import numpy as np
 
+from rplang.engine.bookkeeping import Bookkeeping
 from rplang.engine.broyden import BroydenSession, SessionError
 from rplang.engine.calibration import FORGOTTEN, REPEATABILITY
-from rplang.engine.casetwo import Case2
 from rplang.engine.dataset import FloatArray
 from rplang.engine.errors import CalibrationError
 from rplang.engine.ndchangefn import LocalLinearEstimate, fit_nd, initial_jacobian
-from rplang.engine.record import ExecutionStats, NdTuple
+from rplang.engine.record import NdTuple
 from rplang.engine.spec import MappingSpec
 
 __all__ = ["NdCalibration"]
 
 
-class NdCalibration(Case2):
+class NdCalibration(Bookkeeping[FloatArray]):
     """S, s_ref and the correction logic of one n-D mapping."""
 
     def __init__(self, spec: MappingSpec) -> None:
         if not spec.is_nd:
             raise ValueError(f"{spec.name} is a 1-D mapping: rplang.engine.calibration.Calibration serves it")
-        self.spec = spec
+        super().__init__(spec)  # REFERENCE TRACK is 1-D only: track_drift stays 0
         self.n, self.m = len(spec.dimensions), len(spec.signals)
         self.snr = np.array(spec.snrs, dtype=float)
         self.ranges = np.array(spec.ranges, dtype=float)
         self.prior = initial_jacobian(self.m, self.n, spec.initial_slopes or spec.initial_slope)
-        self.s_ref: FloatArray | None = None
-        self.s_ref_time: float | None = None
         self.data: list[NdTuple] = []
-        self.execution = 0
-        self.now = 0.0
-        self.track_drift = 0.0  # REFERENCE TRACK is 1-D only: s_ref stays
-        self.stats = ExecutionStats(case=2 if spec.modifies else 1)
         self.session: BroydenSession | None = None
         self._estimate: LocalLinearEstimate | None = None
         self._fitted = -1  # |S| at the last fit
-        self._last_signal: FloatArray | None = None
-        self._last_estimate: FloatArray | None = None
-        self._settled = False
-        self._observed: int | None = None
 
     @property
     def tuples(self) -> list[NdTuple]:
@@ -100,23 +90,8 @@ class NdCalibration(Case2):
         self.data.append(NdTuple(tuple(map(float, x)), tuple(map(float, s)), time, source, self.execution))
         self.stats.tuples_added += 1
 
-    def observed(self, time: float) -> None:
-        """Signals were read at ``time`` (s): AGE windows count back from it."""
-        self.now = time
-
     def set_reference(self, s_ref: FloatArray, time: float) -> None:
-        self.s_ref, self.s_ref_time = np.asarray(s_ref, dtype=float), time
-
-    def start_execution(self, number: int) -> None:
-        self.execution = number
-        self.stats = ExecutionStats(case=2 if self.spec.modifies else 1)
-        self._last_signal = self._last_estimate = None
-        self.session = None
-        self._settled = False
-
-    @property
-    def last_signal(self) -> FloatArray | None:
-        return self._last_signal
+        super().set_reference(np.asarray(s_ref, dtype=float), time)
 
     def in_dead_band(self, signal: FloatArray) -> bool:
         return bool((np.abs(signal) <= self.snr).all())

@@ -16,6 +16,7 @@ the data and the curve monotone across it.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -34,20 +35,27 @@ def fit_rational(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, fl
 
     ``x`` in mm or deg, ``s`` relative to s_ref, ``w`` positive weights (one
     per tuple). With a single offset only the line (b = 0) is fitted.
+    Every refit of the ``hybrid`` on the prior runs this: each product is formed once, in the order
+    of the formulas above (the same floats as forming it where it is used).
     """
-    through_root = float(np.dot(w * x, x))
+    wx = w * x
+    through_root = float(np.dot(wx, x))
     if through_root <= 0:
         return None
-    line = float(np.dot(w * x, s)) / through_root
+    line = float(np.dot(wx, s)) / through_root
     a, b = line, 0.0
-    if len(x) >= 2 and float(np.ptp(x)) > 0:
+    low, high = float(x.min()), float(x.max())
+    if len(x) >= 2 and high - low > 0:
         root_w = np.sqrt(w)
-        design = np.column_stack((x, -x * s)) * root_w[:, None]
+        design = np.empty((len(x), 2))
+        np.multiply(x, root_w, out=design[:, 0])
+        np.multiply(-x * s, root_w, out=design[:, 1])
         (_, b_fit), *_ = np.linalg.lstsq(design, s * root_w, rcond=None)
-        limit = POLE_MARGIN / float(np.max(np.abs(x)))
-        b_fit = float(np.clip(b_fit, -limit, limit))
+        limit = POLE_MARGIN / max(high, -low)  # max|x|
+        b_fit = min(max(float(b_fit), -limit), limit)
         d = x / (1.0 + b_fit * x)
-        a_fit = float(np.dot(w * d, s)) / float(np.dot(w * d, d))
+        wd = w * d
+        a_fit = float(np.dot(wd, s)) / float(np.dot(wd, d))
         if math.isfinite(a_fit) and a_fit != 0 and math.isfinite(b_fit):
             a, b = a_fit, b_fit
     if not math.isfinite(a) or a == 0:
@@ -57,8 +65,16 @@ def fit_rational(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, fl
 
 def rational_knots(a: float, b: float, span: float) -> tuple[FloatArray, FloatArray]:
     """The curve sampled as :data:`GRID` knots over [-span, span] (x ascending, the root among them)."""
-    xk = np.linspace(-span, span, GRID)
+    xk = _grid(span)
     return xk, a * xk / (1.0 + b * xk)
+
+
+@functools.lru_cache(maxsize=8)
+def _grid(span: float) -> FloatArray:
+    """The knots' offsets for ``span`` (read-only): S's largest |x| changes seldom, so refits reuse them."""
+    xk = np.linspace(-span, span, GRID)
+    xk.flags.writeable = False
+    return xk
 
 
 def rational_inverse(a: float, b: float, s: npt.ArrayLike) -> FloatArray:
