@@ -66,6 +66,16 @@ class Calibration(Bookkeeping[float]):
         self._hybrid_isotonic = False  # ... and its choice
         self._weights_for: tuple[int, np.ndarray | None] = (-1, None)  # FORGET's weights of the last view size
         self.session: CorrectionSession | None = None
+        self._window = self._fitted_window(spec)
+
+    @staticmethod
+    def _fitted_window(spec: MappingSpec) -> int | None:
+        """How many of the newest tuples a fit sees: WINDOW, and FORGET's memory (None: all)."""
+        factor, window = spec.forget_factor, spec.window
+        if factor < 1.0:  # tuples weighing less than FORGOTTEN change nothing: a refit then costs O(1), not O(|S|)
+            memory = math.ceil(math.log(FORGOTTEN) / math.log(factor))
+            window = memory if window is None else min(window, memory)
+        return window
 
     @property
     def tuples(self) -> list[DataTuple]:
@@ -77,11 +87,7 @@ class Calibration(Bookkeeping[float]):
         """f_est over the tuples the drift rows let it see, refitted lazily after S changed."""
         spec = self.spec
         if self._estimate is None or self._fitted_version != self.data.version or spec.age is not None:
-            factor = spec.forget_factor
-            window = spec.window
-            if factor < 1.0:  # tuples weighing less than FORGOTTEN change nothing: a refit then costs O(1), not O(|S|)
-                memory = math.ceil(math.log(FORGOTTEN) / math.log(factor))
-                window = memory if window is None else min(window, memory)
+            window = self._window
             appended = len(self.data) - self._fitted_count
             if (
                 isinstance(self._estimate, LinearEstimate)

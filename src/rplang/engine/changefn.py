@@ -555,11 +555,11 @@ def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initi
         keep = ~out
         xr, sr, wr = x[keep], s[keep], w[keep]
         curve = fit_rational(xr, sr, wr)
-        xk, sk, _ = _isotonic_knots(xr, sr, wr, initial_slope)
-        order = np.argsort(sk, kind="stable")
+        xk, sk, increasing = _isotonic_knots(xr, sr, wr, initial_slope)
+        step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal is as is, or reversed
         held_x, held_s, held_w = x[out], s[out], w[out]
         guess = rational_inverse(*curve, held_s) if curve is not None else held_s / initial_slope
-        monotone = _interp_many(held_s, sk[order], xk[order]) if len(xk) >= 2 else held_s / initial_slope
+        monotone = _interp_many(held_s, sk[::step], xk[::step]) if len(xk) >= 2 else held_s / initial_slope
         missed = np.where(np.isfinite(guess), np.minimum(np.abs(guess - held_x), cap), cap)  # nan: the pole
         rational_error += float(np.dot(held_w, missed))
         isotonic_error += float(np.dot(held_w, np.minimum(np.abs(monotone - held_x), cap)))
