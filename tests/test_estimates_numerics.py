@@ -308,7 +308,7 @@ def test_the_refits_fast_isotonic_fit_gives_the_same_floats(
 @settings(max_examples=150, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(2, 300), st.sampled_from(("isotonic", "hybrid", "pchip")))
 def test_the_inverse_on_plain_floats_is_the_numpy_interpolation(seed: int, n: int, kind: str) -> None:
-    """The inverse's bisect on lists finds numpy's segment and computes its line: the same floats, ends included."""
+    """The inverse's (and the forward curve's) bisect on lists finds numpy's segment: the same floats, ends too."""
     from rplang.engine.changefn import _interp
 
     rng = np.random.default_rng(seed)
@@ -323,6 +323,8 @@ def test_the_inverse_on_plain_floats_is_the_numpy_interpolation(seed: int, n: in
     probes = [*est.knots_s.tolist(), *rng.uniform(-400, 400, 40).tolist(), -1e9, 1e9, 0.0]
     for signal in probes:
         assert est.inverse(signal) == _interp(signal, inv_s, inv_x)
+    for offset in [*est.knots_x.tolist(), *rng.uniform(-400, 400, 40).tolist(), -1e6, 1e6, 0.0]:
+        assert est(offset) == _interp(offset, est.knots_x, est.knots_s)  # the forward curve likewise
 
 
 def test_forget_weights_are_kept_per_view_size_and_cannot_be_written() -> None:

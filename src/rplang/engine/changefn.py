@@ -117,6 +117,7 @@ class Estimate(ABC):
         is keeping or reversing them; None sorts.
         """
         self._knots_x, self._knots_s = xk, sk
+        self._knots_lists: tuple[list[float], list[float]] | None = None
         if increasing is None:
             order = np.argsort(sk, kind="stable")
             self._inv_s, self._inv_x = sk[order], xk[order]
@@ -166,7 +167,9 @@ class Estimate(ABC):
         )
 
     def _forward(self, x: float) -> float:
-        return _interp(x, self.knots_x, self.knots_s)
+        if self._knots_lists is None:  # built on the first call: only REFERENCE TRACK and plots call it
+            self._knots_lists = (self._knots_x.tolist(), self._knots_s.tolist())
+        return _interp_list(x, *self._knots_lists)
 
     def _backward(self, s: float) -> float:
         return _interp_list(s, self._inv_s_list, self._inv_x_list)
