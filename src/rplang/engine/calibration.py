@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from rplang.engine.casetwo import Case2
+from rplang.engine.bookkeeping import Bookkeeping
 from rplang.engine.changefn import Estimate, LinearEstimate, fit, hybrid_prefers_isotonic, hybrid_schedule
 from rplang.engine.dataset import DataSet
 from rplang.engine.errors import CalibrationError
@@ -50,31 +50,32 @@ TRACK_THRESHOLD = 0.35
 REPEATABILITY = 0.1
 
 
-class Calibration(Case2):
+class Calibration(Bookkeeping[float]):
     """S, s_ref and the correction logic of one mapping."""
 
     def __init__(self, spec: MappingSpec) -> None:
-        self.spec = spec
-        self.s_ref: float | None = None
-        self.s_ref_time: float | None = None
+        super().__init__(spec)
         self.data = DataSet()
         for x, s in spec.initial_table:
             self.data.append(x, s, 0.0, "initial", 0)
-        self.execution = 0
-        self.now = 0.0
-        self.stats = ExecutionStats(case=2 if spec.modifies else 1)
         self._estimate: Estimate | None = None
         self._fitted_version = -1
         self._fitted_count = 0  # |S| at the last fit
         self._fitted_data: DataSet | None = None  # the S it was (a replaced S is refitted)
         self._hybrid_key: tuple[DataSet, int, int] | None = None  # ESTIMATOR hybrid: the S prefix it chose on ...
         self._hybrid_isotonic = False  # ... and its choice
-        self._last_signal: float | None = None
-        self._last_estimate: float | None = None
+        self._weights_for: tuple[int, np.ndarray | None] = (-1, None)  # FORGET's weights of the last view size
         self.session: CorrectionSession | None = None
-        self.track_drift = 0.0  # REFERENCE TRACK: the smoothed residual of updates (kept in the store)
-        self._settled = False  # Case 2: a session just ended at the reference (atReference answers TRUE)
-        self._observed: int | None = None  # Case 2: the number of the reading the session saw last
+        self._window = self._fitted_window(spec)
+
+    @staticmethod
+    def _fitted_window(spec: MappingSpec) -> int | None:
+        """How many of the newest tuples a fit sees: WINDOW, and FORGET's memory (None: all)."""
+        factor, window = spec.forget_factor, spec.window
+        if factor < 1.0:  # tuples weighing less than FORGOTTEN change nothing: a refit then costs O(1), not O(|S|)
+            memory = math.ceil(math.log(FORGOTTEN) / math.log(factor))
+            window = memory if window is None else min(window, memory)
+        return window
 
     @property
     def tuples(self) -> list[DataTuple]:
@@ -86,11 +87,7 @@ class Calibration(Case2):
         """f_est over the tuples the drift rows let it see, refitted lazily after S changed."""
         spec = self.spec
         if self._estimate is None or self._fitted_version != self.data.version or spec.age is not None:
-            factor = spec.forget_factor
-            window = spec.window
-            if factor < 1.0:  # tuples weighing less than FORGOTTEN change nothing: a refit then costs O(1), not O(|S|)
-                memory = math.ceil(math.log(FORGOTTEN) / math.log(factor))
-                window = memory if window is None else min(window, memory)
+            window = self._window
             appended = len(self.data) - self._fitted_count
             if (
                 isinstance(self._estimate, LinearEstimate)
@@ -105,17 +102,25 @@ class Calibration(Case2):
                 view = self.data.view(window, spec.age, self.now)
                 isotonic = self._hybrid_choice(window) if spec.estimator == "hybrid" else None
                 self._estimate = fit(
-                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic
+                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
                 )
             self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
         return self._estimate
 
     def _weights(self, n: int) -> np.ndarray | None:
-        """FORGET's weights of a view of ``n`` tuples: the newest weighs 1, one k tuples older λ^k (None: all 1)."""
+        """FORGET's weights of a view of ``n`` tuples: the newest weighs 1, one k tuples older λ^k (None: all 1).
+
+        Kept for the last ``n`` asked (read-only): once S outgrows FORGET's window every refit asks the same.
+        """
+        if n == self._weights_for[0]:
+            return self._weights_for[1]
         factor = self.spec.forget_factor
+        weights = None
         if factor < 1.0 and n:
-            return factor ** np.arange(n - 1, -1, -1, dtype=float)
-        return None
+            weights = factor ** np.arange(n - 1, -1, -1, dtype=float)
+            weights.flags.writeable = False
+        self._weights_for = (n, weights)
+        return weights
 
     def _hybrid_choice(self, window: int | None) -> bool:
         """ESTIMATOR hybrid's model (True: isotonic), cross-validated on S's prefix at the last decision size.
@@ -139,25 +144,6 @@ class Calibration(Case2):
     def add(self, x: float, s: float, time: float, source: str) -> None:
         self.data.append(x, s, time, source, self.execution)
         self.stats.tuples_added += 1
-
-    def observed(self, time: float) -> None:
-        """A signal was read at ``time`` (s): AGE windows count back from it."""
-        self.now = time
-
-    def set_reference(self, s_ref: float, time: float) -> None:
-        self.s_ref, self.s_ref_time = s_ref, time
-
-    def start_execution(self, number: int) -> None:
-        self.execution = number
-        self.stats = ExecutionStats(case=2 if self.spec.modifies else 1)
-        self._last_signal = self._last_estimate = None
-        self.session = None
-        self._settled = False
-
-    @property
-    def last_signal(self) -> float | None:
-        """The signal the last Case 1 estimate was made for (what update pairs with its offset)."""
-        return self._last_signal
 
     def in_dead_band(self, signal: float) -> bool:
         return abs(signal) <= self.spec.snr
