@@ -4,10 +4,11 @@ Design: the interpreter calls its ``on_statement`` hook (if one is attached)
 just before each statement runs, with a :class:`Step` — one small read-only
 view of where the run stands: the statement, the current routine's scope,
 the globals, the call stack and a side-effect-free expression evaluator.
-Nothing else of the interpreter's internals is visible, so a rewrite of its
-evaluation (closures instead of a tree walk) keeps every tool working as long
-as it builds a ``Step`` per statement. With no hook attached the interpreter
-pays one ``is not None`` test per statement (``benchmarks/overhead.py``).
+Nothing else of the interpreter's internals is visible: it compiles routines
+to closures over slots, and a ``Step``'s scope is those slots seen as a
+read-only mapping of names to values, so every tool reads variables by name.
+With no hook attached the interpreter pays one ``is not None`` test per
+statement (``benchmarks/overhead.py``).
 
 Above the interpreter, a :class:`~rplang.session.Session` runs any number of
 :class:`Listener` objects: it tells each one the program, the start of every
@@ -39,14 +40,14 @@ class Running(Protocol):
     calls: list[CallSite]  # the call sites below the entry program, outermost first
     routines: list[str]  # the routines being run, the entry program first
 
-    def eval(self, node: ast.Expr, env: dict[str, Value]) -> Value: ...
+    def eval(self, node: ast.Expr, scope: Mapping[str, Value]) -> Value: ...
 
 
 class Step:
     """Where the run stands just before ``stmt`` runs: what a statement hook receives.
 
     ``scope`` is the running routine's locals (parameters and assigned
-    variables), ``globals`` the constants, poses and mappings; ``calls`` the
+    variables, a read-only mapping of names to values), ``globals`` the constants, poses and mappings; ``calls`` the
     call sites below the entry program (outermost first; ``calls[i]`` is in
     ``routines[i]`` and calls ``routines[i + 1]``); ``depth`` is
     ``len(routines)``. All of it is live: read it, never change it.
@@ -54,7 +55,7 @@ class Step:
 
     __slots__ = ("_running", "scope", "stmt")
 
-    def __init__(self, running: Running, stmt: ast.Stmt, scope: dict[str, Value]) -> None:
+    def __init__(self, running: Running, stmt: ast.Stmt, scope: Mapping[str, Value]) -> None:
         self._running, self.stmt, self.scope = running, stmt, scope
 
     @property
@@ -81,7 +82,7 @@ class Step:
     def calibrations(self) -> Calibrations:
         return self._running.calibrations
 
-    def evaluate(self, expr: ast.Expr, scope: dict[str, Value] | None = None) -> Value:
+    def evaluate(self, expr: ast.Expr, scope: Mapping[str, Value] | None = None) -> Value:
         """The value of ``expr`` in ``scope`` (default: this statement's).
 
         The caller makes sure ``expr`` has no side effects (the debugger allows

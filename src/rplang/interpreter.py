@@ -1,9 +1,25 @@
-"""Tree-walking evaluation of a checked program.
+"""Evaluation of a checked program, compiled once to closures over slots.
 
-Scopes: each routine call gets a dictionary of locals (parameters and the
-variables it assigns); constants, poses, mappings and routines are global.
-A variable exists from its first assignment; reading it earlier is a
-runtime error at the use.
+Design: each routine is compiled, at its first call, to nested Python
+closures — one per statement and per expression node — so that running it
+walks no tree, looks nothing up by node type and resolves no name: a call
+knows its routine or built-in (the built-in's implementation, the kind of
+error it raises and the types of its parameters), a variable knows its
+*slot*. A routine call's variables are a list of slots (its parameters
+first, then every name it assigns, in source order), unassigned until the
+first assignment; constants, poses, mappings and routines are global (one
+dictionary). A variable exists from its first assignment; reading it earlier
+is a runtime error at the use.
+
+A statement's closure returns ``None``, or the :class:`_Return` of a RETURN
+that ends its routine (so a FUNCTION's result costs no exception); a block
+counts each statement against the step budget and, only when a hook is
+attached, hands it to ``on_statement`` as a :class:`~rplang.hooks.Step`
+whose scope is the call's slots seen as a read-only mapping
+(:class:`Locals`): with no hook, one ``is not None`` test per statement.
+An expression given from outside (a constant, the debugger's ``print`` or
+condition, :meth:`Interpreter.eval`) is compiled the same way against a
+mapping of names instead of slots.
 
 Safety nets, each ending with a clear error and never a Python traceback:
 
@@ -29,7 +45,7 @@ ON ERROR [KIND] { handler }`` runs the handler for an error of that kind
 (every kind without one); the backend is not stopped, and the robot is where
 the failed call left it: a refused motion did not move, a failed
 calibration call added no tuple. In the handler ``errorMessage()`` and
-``errorKind()`` read the error; ``RETRY [n];`` (a signal, as RETURN is)
+``errorKind()`` read the error; ``RETRY [n];`` (a signal, as HALT is)
 runs the body again, at most ``n`` times (default
 :data:`DEFAULT_RETRIES`) per run of the TRY statement, after which the
 error propagates with a note saying so. The safety limits above are
@@ -43,11 +59,12 @@ one of at most :data:`~rplang.builtins.MAX_LIST_LENGTH` items.
 from __future__ import annotations
 
 import contextlib
-import functools
 import math
+import operator
 import sys
-from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 from rplang import ast, messages
 from rplang.backends.base import Backend, BackendError, GuardsMotions, guards_unsupported
@@ -57,7 +74,22 @@ from rplang.checker import Program
 from rplang.errors import CallSite, LimitReached, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, AngleError, Pose
 from rplang.hooks import Step
-from rplang.values import MappingValue, Value, numbers_equal, show, type_name
+from rplang.values import (
+    ANY,
+    BOOL,
+    LIST,
+    MAPPING,
+    NONE,
+    NUMBER,
+    POSE,
+    STRING,
+    MappingValue,
+    Value,
+    numbers_equal,
+    show,
+    type_name,
+)
+from rplang.walk import walk
 
 DEFAULT_MAX_STEPS = 1_000_000
 #: The longest string a program may build, in characters.
@@ -68,15 +100,42 @@ MAX_CALL_DEPTH = 200
 #: How often ``RETRY;`` without a limit runs a TRY block again.
 DEFAULT_RETRIES = 3
 _PYTHON_RECURSION_LIMIT = 20_000
+_T = TypeVar("_T")
 
 
 class NestedTooDeeply(RpRuntimeError):
     """Python's own recursion limit was reached: the run ends (it is not one execution's failure)."""
 
 
-class _ReturnSignal(Exception):
+class _Unset:
+    """The value of a slot before its variable's first assignment (None is a value: a PROCEDURE's result)."""
+
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return "<unassigned>"
+
+
+_UNSET: Any = _Unset()
+
+#: A routine call's variables, one slot each (see :class:`_Routine`); ``_UNSET`` until assigned.
+Slots = list[Any]
+#: A compiled expression: its value, given the variables (a routine's slots, or a mapping of names).
+Eval = Callable[[Any], Value]
+
+
+class _Return:
+    """What a RETURN statement's closure gives back: the routine ends with ``value``."""
+
+    __slots__ = ("value",)
+
     def __init__(self, value: Value) -> None:
         self.value = value
+
+
+_RETURN_NONE = _Return(None)
+#: A compiled statement: None, or the RETURN that ends the routine.
+Exec = Callable[[Slots], _Return | None]
 
 
 class _RetrySignal(Exception):
@@ -90,6 +149,58 @@ class _HaltSignal(Exception):
         self.span = span
 
 
+class Locals(Mapping[str, Value]):
+    """A routine call's variables as a read-only, live mapping (name → value) over its slots: the assigned ones.
+
+    What a :class:`~rplang.hooks.Step` shows as its scope; in the order the routine declares them (parameters,
+    then assignments in source order).
+    """
+
+    __slots__ = ("_index", "_slots")
+
+    def __init__(self, index: Mapping[str, int], slots: Slots) -> None:
+        self._index, self._slots = index, slots
+
+    def __getitem__(self, name: str) -> Value:
+        value = self._slots[self._index[name]]
+        if value is _UNSET:
+            raise KeyError(name)
+        result: Value = value
+        return result
+
+    def __iter__(self) -> Iterator[str]:
+        return (name for name, i in self._index.items() if self._slots[i] is not _UNSET)
+
+    def __len__(self) -> int:
+        return sum(1 for value in self._slots if value is not _UNSET)
+
+    def __repr__(self) -> str:
+        return f"Locals({dict(self)!r})"
+
+
+@dataclass(slots=True)
+class _Routine:
+    """A routine and its slots: parameters first, then every name it assigns (FOR variables too), in source order.
+
+    ``body`` is compiled at the routine's first call (under the run's recursion guard).
+    """
+
+    node: ast.Routine
+    index: dict[str, int] = field(init=False)
+    blank: Slots = field(init=False)  # the slots after the parameters, unassigned
+    body: Exec | None = None
+
+    def __post_init__(self) -> None:
+        names = [p.name for p in self.node.params]
+        for node in walk(self.node):
+            if isinstance(node, ast.Assign):
+                names.append(node.name)
+            elif isinstance(node, ast.For | ast.ForIn):
+                names.append(node.var)
+        self.index = {name: i for i, name in enumerate(dict.fromkeys(names))}
+        self.blank = [_UNSET] * (len(self.index) - len(self.node.params))
+
+
 class Interpreter:
     """Evaluates one execution of a checked :class:`Program` at a time, on a backend.
 
@@ -97,7 +208,8 @@ class Interpreter:
     sees every statement just before it runs, as a :class:`~rplang.hooks.Step`
     (the one hook the tracer, the debugger and coverage share). The run of N
     executions, the report, the store and the trace belong to
-    :mod:`rplang.session`.
+    :mod:`rplang.session`. Backend, built-ins, output, step budget and hook are
+    fixed at construction: the compiled routines hold them.
     """
 
     def __init__(
@@ -122,7 +234,6 @@ class Interpreter:
         self.steps = 0
         self.moves = 0
         self.string_chars = 0  # characters built by concatenation in this execution
-        self.depth = 0
         self.loops: list[ast.Stmt] = []
         self.calls: list[CallSite] = []  # the call stack below the entry program, outermost first
         self.routines: list[str] = []  # the routines being run, the entry program first
@@ -130,48 +241,26 @@ class Interpreter:
         self.warnings: list[str] = []  # this execution's, e.g. "file:line: the guarded motion reached …"
         self._unmet: str | None = None  # the last guarded motion's unmet UNTIL, until stoppedEarly() asks
         self.handling: list[RpRuntimeError] = []  # the errors the running ON ERROR handlers handle, innermost last
-        self._exec: dict[type, Callable[[Any, dict[str, Value]], None]] = {
-            ast.Assign: self._assign,
-            ast.Move: self._move,
-            ast.If: self._if,
-            ast.DoWhile: self._do_while,
-            ast.While: self._while,
-            ast.For: self._for,
-            ast.CallStmt: self._call_stmt,
-            ast.Return: self._return,
-            ast.Wait: self._wait,
-            ast.Print: self._print,
-            ast.Halt: self._halt,
-            ast.ForIn: self._for_in,
-            ast.Try: self._try,
-            ast.Retry: self._retry,
-            ast.Raise: self._raise,
-        }
-        self._eval: dict[type, Callable[[Any, dict[str, Value]], Value]] = {
-            ast.Number: self._literal,
-            ast.String: self._literal,
-            ast.Bool: self._literal,
-            ast.Here: self._here,
-            ast.Var: self._var,
-            ast.Call: self._call,
-            ast.PoseLiteral: self._pose_literal,
-            ast.Component: self._component,
-            ast.Unary: self._unary,
-            ast.Binary: self._binary,
-            ast.ListLiteral: self._list,
-            ast.Index: self._index,
-        }
+        self._compiled = {name: _Routine(routine) for name, routine in program.routines.items()}
+        entry = program.entry
+        self._entry = self._compiled.get(entry.name) or _Routine(entry)
+        self.started = False  # the globals are set and do not change (the compiled routines may hold them)
 
     # ---- running
     def start(self) -> None:
         """Before the first execution: the constants and mappings (s_ref is obtained at a mapping's first use)."""
-        with self._guarded():
-            env: dict[str, Value] = {}
-            for const in self.program.constants:
-                self.globals[const.name] = self.eval(const.value, env)
-            for name, spec in self.program.mappings.items():
-                frame = self.globals.get(spec.position)
-                self.globals[name] = MappingValue(spec, frame if isinstance(frame, Pose) else None)
+        self._guarded(self._start)
+
+    def _start(self) -> None:
+        self.started = False
+        for routine in (*self._compiled.values(), self._entry):  # compiled again with the globals set below
+            routine.body = None
+        for const in self.program.constants:
+            self.globals[const.name] = self.eval(const.value, {})
+        for name, spec in self.program.mappings.items():
+            frame = self.globals.get(spec.position)
+            self.globals[name] = MappingValue(spec, frame if isinstance(frame, Pose) else None)
+        self.started = True
 
     def execute(self) -> Span | None:
         """One execution of the entry program; the span of the HALT that ended it, if one did.
@@ -179,27 +268,32 @@ class Interpreter:
         A runtime error stops the backend and propagates; ``steps`` and
         ``moves`` then count what the execution did before it.
         """
-        entry = self.program.entry
-        self.steps = self.moves = self.depth = self.string_chars = 0
+        self.steps = self.moves = self.string_chars = 0
         self.loops, self.calls, self.routines, self.handling = [], [], [], []
         self.stopped_early = self._unmet = None
         self.warnings = []
-        with self._guarded():
-            try:
-                self._invoke(entry, [], entry.span)
-            except _HaltSignal as halt:
-                return halt.span
-            finally:
-                self._flush_unmet()
+        return self._guarded(self._execute)
+
+    def _execute(self) -> Span | None:
+        try:
+            self._invoke(self._entry, [], None)
+        except _HaltSignal as halt:
+            return halt.span
+        finally:
+            self._flush_unmet()
         return None
 
-    @contextlib.contextmanager
-    def _guarded(self) -> Iterator[None]:
-        """Deep recursion allowed; on any failure the backend is stopped; Python's recursion limit is an error."""
+    def eval(self, node: ast.Expr, scope: Mapping[str, Value]) -> Value:
+        """The value of ``node`` with the variables of ``scope``, then the globals (a constant, the debugger's)."""
+        return _Compiler(self, None, None).expr(node)(scope)
+
+    def _guarded(self, run: Callable[[], _T]) -> _T:
+        """``run()`` with deep recursion allowed; on any failure the backend is stopped; Python's recursion limit
+        is an error."""
         old_limit = sys.getrecursionlimit()
         sys.setrecursionlimit(max(old_limit, _PYTHON_RECURSION_LIMIT))
         try:
-            yield
+            return run()
         except RecursionError:
             self.stop()
             raise NestedTooDeeply("the program is nested too deeply to run", self.program.entry.span) from None
@@ -215,45 +309,38 @@ class Interpreter:
             self.backend.stop()
 
     # ---- routines
-    def _invoke(self, routine: ast.Routine, args: Sequence[Value], span: Span) -> Value:
-        if self.depth >= MAX_CALL_DEPTH:
+    def _invoke(self, routine: _Routine, args: list[Value], site: CallSite | None) -> Value:
+        """Run ``routine`` with ``args``, called from ``site`` (None: the entry program, which has no call site)."""
+        node, routines = routine.node, self.routines
+        if len(routines) >= MAX_CALL_DEPTH:
             raise LimitReached(
-                f"calls nested {MAX_CALL_DEPTH} deep when calling '{routine.name}': "
+                f"calls nested {MAX_CALL_DEPTH} deep when calling '{node.name}': "
                 "does a recursive FUNCTION or PROCEDURE lack a base case?",
-                span,
+                node.span if site is None else site.span,
             )
-        env: dict[str, Value] = {p.name: a for p, a in zip(routine.params, args, strict=True)}
-        self.depth += 1
-        if self.depth > 1:  # the entry program has no call site
-            self.calls.append(CallSite(span, self.routines[-1]))
-        self.routines.append(routine.name)
+        body = routine.body
+        if body is None:
+            body = routine.body = _Compiler(self, routine.index, node.name).block(node.body)
+        if site is not None:
+            self.calls.append(site)
+        routines.append(node.name)
         try:
-            self.block(routine.body, env)
-        except _ReturnSignal as ret:
-            return ret.value
+            returned = body(args + routine.blank)
         except RpRuntimeError as error:
             if not error.calls:  # the innermost routine the error passes names the whole chain
                 error.calls = tuple(reversed(self.calls))
             raise
         finally:
-            self.depth -= 1
-            self.routines.pop()
-            if self.depth > 0:
+            routines.pop()
+            if site is not None:
                 self.calls.pop()
-        if routine.kind == "FUNCTION":
-            raise RpRuntimeError(f"FUNCTION '{routine.name}' ended without RETURN", routine.name_span)
+        if returned is not None:
+            return returned.value
+        if node.kind == "FUNCTION":
+            raise RpRuntimeError(f"FUNCTION '{node.name}' ended without RETURN", node.name_span)
         return None
 
-    # ---- statements
-    def block(self, body: tuple[ast.Stmt, ...], env: dict[str, Value]) -> None:
-        for stmt in body:
-            self.steps += 1
-            if self.steps > self.max_steps:
-                self._out_of_steps(stmt)
-            if self.on_statement is not None:
-                self.on_statement(Step(self, stmt, env))
-            self._exec[type(stmt)](stmt, env)
-
+    # ---- what statements share
     def _out_of_steps(self, stmt: ast.Stmt) -> None:
         where = self.loops[-1] if self.loops else stmt
         what = {ast.DoWhile: "DO … WHILE loop", ast.While: "WHILE loop", ast.For: "FOR loop"}.get(
@@ -265,24 +352,10 @@ class Interpreter:
             where.span,
         )
 
-    def _assign(self, node: ast.Assign, env: dict[str, Value]) -> None:
-        env[node.name] = self.eval(node.value, env)
-
-    def _move(self, node: ast.Move, env: dict[str, Value]) -> None:
-        target = self.eval(node.target, env)
-        if not isinstance(target, Pose):
-            raise RpRuntimeError(messages.needs("MOVE", "pose", type_name(target)), node.target.span)
-        if node.until is None:
-            call_out(node.span, self.backend.move, target, node.kind, kind="MOTION")
-        else:
-            self._guarded_move(node, node.until, target, env)
-        self.moves += 1
-
-    def _guarded_move(self, node: ast.Move, until: ast.Expr, target: Pose, env: dict[str, Value]) -> None:
-        """``MOVE … UNTIL cond``: the backend checks ``cond`` along the path; an unmet one is a warning."""
+    def _guarded_move(self, node: ast.Move, target: Pose, condition: Callable[[], bool]) -> None:
+        """``MOVE … UNTIL cond``: the backend checks ``condition`` along the path; an unmet one is a warning."""
         if not isinstance(self.backend, GuardsMotions):
             raise RpRuntimeError(guards_unsupported(self.backend.name), node.span)
-        condition = functools.partial(self._truth, until, env, "UNTIL")  # evaluated by the backend, along the path
         self._flush_unmet()
         self.stopped_early = call_out(node.span, self.backend.move_until, target, node.kind, condition, kind="MOTION")
         if not self.stopped_early:
@@ -301,228 +374,9 @@ class Interpreter:
             self.warnings.append(self._unmet)
             self._unmet = None
 
-    def _if(self, node: ast.If, env: dict[str, Value]) -> None:
-        if self._truth(node.condition, env, "IF"):
-            self.block(node.then, env)
-        elif node.otherwise is not None:
-            self.block(node.otherwise, env)
-
-    def _do_while(self, node: ast.DoWhile, env: dict[str, Value]) -> None:
-        self.loops.append(node)
-        try:
-            while True:
-                self.block(node.body, env)
-                if not self._truth(node.condition, env, "WHILE"):
-                    break
-                self._tick(node)
-        finally:
-            self.loops.pop()
-
-    def _while(self, node: ast.While, env: dict[str, Value]) -> None:
-        self.loops.append(node)
-        try:
-            while self._truth(node.condition, env, "WHILE"):
-                self.block(node.body, env)
-                self._tick(node)
-        finally:
-            self.loops.pop()
-
-    def _tick(self, loop: ast.Stmt) -> None:
-        """Count a loop's iteration, so an empty body still exhausts the budget."""
-        self.steps += 1
-        if self.steps > self.max_steps:
-            self._out_of_steps(loop)
-
-    def _for(self, node: ast.For, env: dict[str, Value]) -> None:
-        start = self._number(node.start, env, "FOR")
-        stop = self._number(node.stop, env, "TO")
-        step = 1.0 if node.step is None else self._number(node.step, env, "STEP")
-        if step == 0:
-            raise RpRuntimeError(messages.STEP_ZERO, node.step.span if node.step else node.span)
-        self.loops.append(node)
-        try:
-            i = start
-            while (i <= stop) if step > 0 else (i >= stop):
-                env[node.var] = i
-                self.block(node.body, env)
-                self._tick(node)
-                i += step
-        finally:
-            self.loops.pop()
-
-    def _for_in(self, node: ast.ForIn, env: dict[str, Value]) -> None:
-        items = self.eval(node.items, env)
-        if not isinstance(items, tuple):
-            raise RpRuntimeError(messages.needs("FOR … IN", "list", type_name(items)), node.items.span)
-        self.loops.append(node)
-        try:
-            for item in items:
-                env[node.var] = item
-                self.block(node.body, env)
-                self._tick(node)
-        finally:
-            self.loops.pop()
-
-    def _try(self, node: ast.Try, env: dict[str, Value]) -> None:
-        retries = 0
-        while True:
-            try:
-                self.block(node.body, env)
-                return
-            except LimitReached:
-                raise
-            except RpRuntimeError as error:
-                if node.kind is not None and error.error_kind != node.kind:
-                    raise
-                caught = error
-            self.handling.append(caught)
-            try:
-                self.block(node.handler, env)
-                return
-            except _RetrySignal as retry:
-                if retries >= retry.limit:
-                    where = f"{retry.span.line}:{retry.span.column}"
-                    times = "once" if retries == 1 else f"{retries} times"
-                    caught.notes = (
-                        *caught.notes,
-                        f"the TRY block was run again {times}, the limit of the RETRY at {where}",
-                    )
-                    raise caught from None
-                retries += 1
-            finally:
-                self.handling.pop()
-
-    def _retry(self, node: ast.Retry, env: dict[str, Value]) -> None:
-        limit = float(DEFAULT_RETRIES) if node.limit is None else self._number(node.limit, env, "RETRY")
-        if limit < 0 or not limit.is_integer():
-            raise RpRuntimeError(f"RETRY needs a whole number of times, 0 or more, got {show(limit)}", node.span)
-        raise _RetrySignal(int(min(limit, self.max_steps)), node.span)
-
-    def _raise(self, node: ast.Raise, env: dict[str, Value]) -> None:
-        raise RpRuntimeError(show(self.eval(node.message, env)), node.span, "USER")
-
     def handled_error(self) -> RpRuntimeError | None:
         """The error the innermost running ON ERROR handler handles (errorMessage(), errorKind())."""
         return self.handling[-1] if self.handling else None
-
-    def _call_stmt(self, node: ast.CallStmt, env: dict[str, Value]) -> None:
-        self._call(node.call, env)
-
-    def _return(self, node: ast.Return, env: dict[str, Value]) -> None:
-        raise _ReturnSignal(None if node.value is None else self.eval(node.value, env))
-
-    def _wait(self, node: ast.Wait, env: dict[str, Value]) -> None:
-        seconds = self._number(node.seconds, env, "WAIT")
-        if seconds < 0:
-            raise RpRuntimeError(f"WAIT needs a duration of 0 s or more, got {show(seconds)}", node.seconds.span)
-        call_out(node.span, self.backend.wait, seconds)
-
-    def _print(self, node: ast.Print, env: dict[str, Value]) -> None:
-        self.out(" ".join(show(self.eval(v, env)) for v in node.values))
-
-    def _halt(self, node: ast.Halt, env: dict[str, Value]) -> None:
-        raise _HaltSignal(node.span)
-
-    # ---- expressions
-    def eval(self, node: ast.Expr, env: dict[str, Value]) -> Value:
-        return self._eval[type(node)](node, env)
-
-    def _truth(self, node: ast.Expr, env: dict[str, Value], what: str) -> bool:
-        value = self.eval(node, env)
-        if not isinstance(value, bool):
-            raise RpRuntimeError(f"{what} needs TRUE or FALSE, got a {type_name(value)}", node.span)
-        return value
-
-    def _number(self, node: ast.Expr, env: dict[str, Value], what: str) -> float:
-        value = self.eval(node, env)
-        if isinstance(value, bool) or not isinstance(value, float | int):
-            raise RpRuntimeError(messages.needs(what, "number", type_name(value)), node.span)
-        return float(value)
-
-    def _literal(self, node: ast.Number | ast.String | ast.Bool, env: dict[str, Value]) -> Value:
-        return node.value
-
-    def _here(self, node: ast.Here, env: dict[str, Value]) -> Value:
-        pose: Pose = call_out(node.span, self.backend.pose)
-        return pose
-
-    def _var(self, node: ast.Var, env: dict[str, Value]) -> Value:
-        try:
-            return env[node.name]
-        except KeyError:
-            pass
-        try:
-            return self.globals[node.name]
-        except KeyError:
-            raise RpRuntimeError(f"variable '{node.name}' is used before it is assigned", node.span) from None
-
-    def _call(self, node: ast.Call, env: dict[str, Value]) -> Value:
-        args = [self.eval(a, env) for a in node.args]
-        routine = self.program.routines.get(node.name)
-        if routine is not None:
-            return self._invoke(routine, args, node.span)
-        builtin = self.builtins[node.name]
-        for i, (value, want) in enumerate(zip(args, builtin.params, strict=False)):
-            if want != "any" and type_name(value) != want:
-                raise RpRuntimeError(
-                    messages.argument_type(i + 1, node.name, want, type_name(value)), node.args[i].span
-                )
-        kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "RUNTIME"
-        result: Value = call_out(node.span, builtin.impl, self, args, kind=kind)
-        if isinstance(result, float) and not math.isfinite(result):  # a backend's reading, distance() of far poses
-            raise RpRuntimeError(f"{node.name}(…) gave {show(result)}, not a finite number", node.span)
-        return result
-
-    def _list(self, node: ast.ListLiteral, env: dict[str, Value]) -> Value:
-        return tuple(self.eval(item, env) for item in node.items if not isinstance(item, ast.RowTuple))
-
-    def _index(self, node: ast.Index, env: dict[str, Value]) -> Value:
-        items = self.eval(node.target, env)
-        if not isinstance(items, tuple):
-            raise RpRuntimeError(messages.needs("'[…]'", "list", type_name(items)), node.target.span)
-        i = self._number(node.index, env, "a list index")
-        if not i.is_integer():
-            raise RpRuntimeError(f"a list index is a whole number, got {show(i)}", node.index.span)
-        if not 1 <= i <= len(items):
-            raise RpRuntimeError(messages.out_of_range(show(i), len(items)), node.index.span)
-        return items[int(i) - 1]
-
-    def _pose_literal(self, node: ast.PoseLiteral, env: dict[str, Value]) -> Value:
-        parts = {f.name: self._number(f.value, env, f"component {f.name}") for f in node.fields}
-        try:
-            return Pose(**parts)
-        except AngleError as error:  # beyond the bound: an error at that component's value
-            span = next(f.value.span for f in node.fields if f.name == error.component)
-            raise RpRuntimeError(f"component {error}", span) from None
-
-    def _component(self, node: ast.Component, env: dict[str, Value]) -> Value:
-        target = self.eval(node.target, env)
-        if not isinstance(target, Pose):
-            raise RpRuntimeError(messages.needs(f"'.{node.name}'", "pose", type_name(target)), node.target.span)
-        if node.name not in COMPONENTS:  # pragma: no cover - the checker rejects it
-            raise RpRuntimeError(messages.no_component(node.name), node.name_span)
-        return target.component(node.name)
-
-    def _unary(self, node: ast.Unary, env: dict[str, Value]) -> Value:
-        if node.op == "NOT":
-            return not self._truth(node.operand, env, "NOT")
-        value = self.eval(node.operand, env)
-        if isinstance(value, Pose):
-            return -value
-        if isinstance(value, bool) or not isinstance(value, float | int):
-            raise RpRuntimeError(messages.cannot_negate(type_name(value)), node.span)
-        return -value
-
-    def _binary(self, node: ast.Binary, env: dict[str, Value]) -> Value:
-        op = node.op
-        if op == "AND":
-            return self._truth(node.left, env, "AND") and self._truth(node.right, env, "AND")
-        if op == "OR":
-            return self._truth(node.left, env, "OR") or self._truth(node.right, env, "OR")
-        left, right = self.eval(node.left, env), self.eval(node.right, env)
-        if op == "+" and (isinstance(left, str) or isinstance(right, str)):
-            return self._concatenate(show(left), show(right), node)
-        return _apply(op, left, right, node)
 
     def _concatenate(self, left: str, right: str, node: ast.Binary) -> str:
         """``left + right``, within the string length and the execution's allocation budget."""
@@ -542,57 +396,597 @@ class Interpreter:
         return left + right
 
 
-def call_out(span: Span | None, action: Callable[..., Any], *args: Any, kind: str = "RUNTIME") -> Any:
-    """Call into the backend, the calibrations or a built-in; their failures become runtime errors at ``span``.
+#: The Python types a built-in parameter's static type accepts at once (any other value is checked by type_name).
+_EXACT_TYPES: dict[str, tuple[type, ...]] = {
+    NUMBER: (float, int), BOOL: (bool,), STRING: (str,), POSE: (Pose,), MAPPING: (MappingValue,), LIST: (tuple,),
+    NONE: (type(None),),
+}  # fmt: skip
 
-    The error's kind: CALIBRATION for the calibrations', RUNTIME for a built-in's misuse, ``kind`` for the
-    backend's (what the call asked of the cell: a reading, an action or a motion).
-    """
+
+class _Compiler:
+    """Compiles one routine's statements (``index``: its slots) or one expression (``index`` None: read the
+    variables from a mapping) to closures; see the module docstring. Dispatch tables keyed by node type, as
+    the checker's."""
+
+    def __init__(self, it: Interpreter, index: dict[str, int] | None, routine: str | None) -> None:
+        self.it, self.index, self.routine = it, index, routine
+        self._stmts: dict[type, Callable[[Any], Exec]] = {
+            ast.Assign: self._assign,
+            ast.Move: self._move,
+            ast.If: self._if,
+            ast.DoWhile: self._loop,
+            ast.While: self._loop,
+            ast.For: self._for,
+            ast.CallStmt: self._call_stmt,
+            ast.Return: self._return,
+            ast.Wait: self._wait,
+            ast.Print: self._print,
+            ast.Halt: self._halt,
+            ast.ForIn: self._for_in,
+            ast.Try: self._try,
+            ast.Retry: self._retry,
+            ast.Raise: self._raise,
+        }
+        self._exprs: dict[type, Callable[[Any], Eval]] = {
+            ast.Number: self._literal,
+            ast.String: self._literal,
+            ast.Bool: self._literal,
+            ast.Here: self._here,
+            ast.Var: self._var,
+            ast.Call: self._call,
+            ast.PoseLiteral: self._pose_literal,
+            ast.Component: self._component,
+            ast.Unary: self._unary,
+            ast.Binary: self._binary,
+            ast.ListLiteral: self._list,
+            ast.Index: self._index,
+        }
+
+    # ---- statements
+    def block(self, body: tuple[ast.Stmt, ...]) -> Exec:
+        """The statements in order: each counted against the step budget and shown to the hook before it runs."""
+        it, limit, hook, index = self.it, self.it.max_steps, self.it.on_statement, self.index or {}
+        compiled = tuple((stmt, self._stmts[type(stmt)](stmt)) for stmt in body)
+
+        def run(slots: Slots) -> _Return | None:
+            for stmt, code in compiled:
+                it.steps += 1
+                if it.steps > limit:
+                    it._out_of_steps(stmt)
+                if hook is not None:
+                    hook(Step(it, stmt, Locals(index, slots)))
+                returned = code(slots)
+                if returned is not None and returned.__class__ is _Return:  # (a call's value is no RETURN)
+                    return returned
+            return None
+
+        return run
+
+    def _slot(self, name: str) -> int:
+        assert self.index is not None, "statements are compiled in a routine"
+        return self.index[name]
+
+    def _tick(self, loop: ast.Stmt) -> Callable[[], None]:
+        """Count a loop's iteration, so an empty body still exhausts the budget."""
+        it, limit = self.it, self.it.max_steps
+
+        def tick() -> None:
+            it.steps += 1
+            if it.steps > limit:
+                it._out_of_steps(loop)
+
+        return tick
+
+    def _assign(self, node: ast.Assign) -> Exec:
+        i, value = self._slot(node.name), self.expr(node.value)
+
+        def assign(slots: Slots) -> None:
+            slots[i] = value(slots)
+
+        return assign
+
+    def _move(self, node: ast.Move) -> Exec:
+        it, target, kind, span, target_span = self.it, self.expr(node.target), node.kind, node.span, node.target.span
+        move = it.backend.move
+        until = None if node.until is None else self.truth(node.until, "UNTIL")
+
+        def run(slots: Slots) -> None:
+            pose = target(slots)
+            if not isinstance(pose, Pose):
+                raise RpRuntimeError(messages.needs("MOVE", "pose", type_name(pose)), target_span)
+            if until is None:
+                try:
+                    move(pose, kind)
+                except _CALLED_OUT as error:
+                    raise _failed(error, span, "MOTION") from None
+            else:  # the condition is evaluated by the backend, along the path
+                it._guarded_move(node, pose, lambda: until(slots))
+            it.moves += 1
+
+        return run
+
+    def _if(self, node: ast.If) -> Exec:
+        condition, then = self.truth(node.condition, "IF"), self.block(node.then)
+        otherwise = None if node.otherwise is None else self.block(node.otherwise)
+
+        def run(slots: Slots) -> _Return | None:
+            if condition(slots):
+                return then(slots)
+            return None if otherwise is None else otherwise(slots)
+
+        return run
+
+    def _loop(self, node: ast.DoWhile | ast.While) -> Exec:
+        """WHILE tests its condition before each run of the body, DO … WHILE after it; each iteration is a step."""
+        it, body, condition, tick = (
+            self.it,
+            self.block(node.body),
+            self.truth(node.condition, "WHILE"),
+            self._tick(node),
+        )
+        test_first = isinstance(node, ast.While)
+
+        def run(slots: Slots) -> _Return | None:
+            it.loops.append(node)
+            try:
+                if test_first and not condition(slots):
+                    return None
+                while True:
+                    returned = body(slots)
+                    if returned is not None:
+                        return returned
+                    if test_first:
+                        tick()
+                    if not condition(slots):
+                        return None
+                    if not test_first:
+                        tick()
+            finally:
+                it.loops.pop()
+
+        return run
+
+    def _for(self, node: ast.For) -> Exec:
+        it, i, body, tick = self.it, self._slot(node.var), self.block(node.body), self._tick(node)
+        first, last = self.number(node.start, "FOR"), self.number(node.stop, "TO")
+        by = None if node.step is None else self.number(node.step, "STEP")
+        step_span = node.step.span if node.step is not None else node.span
+
+        def run(slots: Slots) -> _Return | None:
+            start, stop = first(slots), last(slots)
+            step = 1.0 if by is None else by(slots)
+            if step == 0:
+                raise RpRuntimeError(messages.STEP_ZERO, step_span)
+            it.loops.append(node)
+            try:
+                counter = start
+                while (counter <= stop) if step > 0 else (counter >= stop):
+                    slots[i] = counter
+                    returned = body(slots)
+                    if returned is not None:
+                        return returned
+                    tick()
+                    counter += step
+                return None
+            finally:
+                it.loops.pop()
+
+        return run
+
+    def _for_in(self, node: ast.ForIn) -> Exec:
+        it, i, items, body = self.it, self._slot(node.var), self.expr(node.items), self.block(node.body)
+        tick, items_span = self._tick(node), node.items.span
+
+        def run(slots: Slots) -> _Return | None:
+            values = items(slots)
+            if not isinstance(values, tuple):
+                raise RpRuntimeError(messages.needs("FOR … IN", "list", type_name(values)), items_span)
+            it.loops.append(node)
+            try:
+                for item in values:
+                    slots[i] = item
+                    returned = body(slots)
+                    if returned is not None:
+                        return returned
+                    tick()
+                return None
+            finally:
+                it.loops.pop()
+
+        return run
+
+    def _try(self, node: ast.Try) -> Exec:
+        it, body, handler, kind = self.it, self.block(node.body), self.block(node.handler), node.kind
+
+        def run(slots: Slots) -> _Return | None:
+            retries = 0
+            while True:
+                try:
+                    return body(slots)
+                except LimitReached:
+                    raise
+                except RpRuntimeError as error:
+                    if kind is not None and error.error_kind != kind:
+                        raise
+                    caught = error
+                it.handling.append(caught)
+                try:
+                    return handler(slots)
+                except _RetrySignal as retry:
+                    if retries >= retry.limit:
+                        where = f"{retry.span.line}:{retry.span.column}"
+                        times = "once" if retries == 1 else f"{retries} times"
+                        caught.notes = (
+                            *caught.notes,
+                            f"the TRY block was run again {times}, the limit of the RETRY at {where}",
+                        )
+                        raise caught from None
+                    retries += 1
+                finally:
+                    it.handling.pop()
+
+        return run
+
+    def _retry(self, node: ast.Retry) -> Exec:
+        it, span = self.it, node.span
+        limit = None if node.limit is None else self.number(node.limit, "RETRY")
+
+        def run(slots: Slots) -> None:
+            times = float(DEFAULT_RETRIES) if limit is None else limit(slots)
+            if times < 0 or not times.is_integer():
+                raise RpRuntimeError(f"RETRY needs a whole number of times, 0 or more, got {show(times)}", span)
+            raise _RetrySignal(int(min(times, it.max_steps)), span)
+
+        return run
+
+    def _raise(self, node: ast.Raise) -> Exec:
+        message, span = self.expr(node.message), node.span
+
+        def run(slots: Slots) -> None:
+            raise RpRuntimeError(show(message(slots)), span, "USER")
+
+        return run
+
+    def _call_stmt(self, node: ast.CallStmt) -> Exec:
+        return self._call(node.call)  # type: ignore[return-value]  # its value is ignored: no _Return
+
+    def _return(self, node: ast.Return) -> Exec:
+        if node.value is None:
+            return lambda slots: _RETURN_NONE
+        value = self.expr(node.value)
+        return lambda slots: _Return(value(slots))
+
+    def _wait(self, node: ast.Wait) -> Exec:
+        seconds, span, seconds_span, wait = (
+            self.number(node.seconds, "WAIT"),
+            node.span,
+            node.seconds.span,
+            self.it.backend.wait,
+        )
+
+        def run(slots: Slots) -> None:
+            duration = seconds(slots)
+            if duration < 0:
+                raise RpRuntimeError(f"WAIT needs a duration of 0 s or more, got {show(duration)}", seconds_span)
+            call_out(span, wait, duration)
+
+        return run
+
+    def _print(self, node: ast.Print) -> Exec:
+        out, values = self.it.out, tuple(self.expr(v) for v in node.values)
+
+        def run(slots: Slots) -> None:
+            out(" ".join(show(value(slots)) for value in values))
+
+        return run
+
+    def _halt(self, node: ast.Halt) -> Exec:
+        span = node.span
+
+        def run(slots: Slots) -> None:
+            raise _HaltSignal(span)
+
+        return run
+
+    # ---- expressions
+    def expr(self, node: ast.Expr) -> Eval:
+        return self._exprs[type(node)](node)
+
+    def truth(self, node: ast.Expr, what: str) -> Callable[[Any], bool]:
+        """``node`` where TRUE or FALSE is needed (a condition, an operand of NOT, AND, OR)."""
+        value, span = self.expr(node), node.span
+        if _gives_truth(node):
+            return value  # type: ignore[return-value]
+
+        def truth(slots: Any) -> bool:
+            result = value(slots)
+            if result is True or result is False:
+                return result
+            raise RpRuntimeError(f"{what} needs TRUE or FALSE, got a {type_name(result)}", span)
+
+        return truth
+
+    def number(self, node: ast.Expr, what: str) -> Callable[[Any], float]:
+        """``node`` where a number is needed (FOR's bounds, WAIT, RETRY, a list index, a pose component)."""
+        value, span = self.expr(node), node.span
+
+        def number(slots: Any) -> float:
+            result = value(slots)
+            return result if result.__class__ is float else _as_number(result, what, span)
+
+        return number
+
+    def _literal(self, node: ast.Number | ast.String | ast.Bool) -> Eval:
+        value = node.value
+        return lambda slots: value
+
+    def _here(self, node: ast.Here) -> Eval:
+        pose, span = self.it.backend.pose, node.span
+
+        def here(slots: Any) -> Value:
+            try:
+                result: Pose = pose()
+            except _CALLED_OUT as error:
+                raise _failed(error, span) from None
+            return result
+
+        return here
+
+    def _var(self, node: ast.Var) -> Eval:
+        name, span, globals_ = node.name, node.span, self.it.globals
+        unassigned = f"variable '{name}' is used before it is assigned"
+        known, fixed = self._known(node)
+        if known:
+            return lambda slots: fixed
+        if self.index is not None and name in self.index:
+            i = self.index[name]
+
+            def local(slots: Slots) -> Value:
+                value: Value = slots[i]
+                if value is _UNSET:
+                    raise RpRuntimeError(unassigned, span)
+                return value
+
+            return local
+
+        def global_(slots: Any) -> Value:
+            try:
+                return globals_[name]
+            except KeyError:
+                raise RpRuntimeError(unassigned, span) from None
+
+        if self.index is not None:
+            return global_
+
+        def scoped(scope: Mapping[str, Value]) -> Value:  # an expression from outside: the scope's, else a global
+            try:
+                return scope[name]
+            except KeyError:
+                return global_(scope)
+
+        return scoped
+
+    def _call(self, node: ast.Call) -> Eval:
+        it, args = self.it, tuple(self.expr(a) for a in node.args)
+        routine = it._compiled.get(node.name)
+        if routine is not None:
+            invoke, site = it._invoke, None if self.routine is None else CallSite(node.span, self.routine)
+            if not args:
+                return lambda slots: invoke(routine, [], site)
+            return lambda slots: invoke(routine, [arg(slots) for arg in args], site)
+        builtin = it.builtins.get(node.name)
+        if builtin is None:  # pragma: no cover - the checker resolves every call
+            raise RpRuntimeError(f"undefined procedure or function '{node.name}'", node.name_span)
+        return self._builtin(node, builtin, args)
+
+    def _builtin(self, node: ast.Call, builtin: Builtin, args: tuple[Eval, ...]) -> Eval:
+        """A call of a built-in: its arguments' types checked, its failures an error of its kind at the call."""
+        it, impl, name, span = self.it, builtin.impl, node.name, node.span
+        kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "RUNTIME"
+        checks = tuple(
+            (i, _EXACT_TYPES.get(want, ()), want, node.args[i].span)
+            for i, want in enumerate(builtin.params[: len(args)])
+            if want != ANY and self._static_type(node.args[i]) != want
+        )
+        known = [self._known(a) for a in node.args]
+        fixed = tuple(value for _, value in known) if all(k for k, _ in known) else None  # no argument to evaluate
+
+        def call(slots: Any) -> Value:
+            values = fixed if fixed is not None else [arg(slots) for arg in args]
+            for i, exact, want, arg_span in checks:
+                value = values[i]
+                if value.__class__ not in exact and type_name(value) != want:
+                    raise RpRuntimeError(messages.argument_type(i + 1, name, want, type_name(value)), arg_span)
+            try:
+                result = impl(it, values)
+            except _CALLED_OUT as error:
+                raise _failed(error, span, kind) from None
+            if isinstance(result, float) and not math.isfinite(result):  # a reading, distance() of far poses
+                raise RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
+            return result
+
+        return call
+
+    def _known(self, node: ast.Expr) -> tuple[bool, Value]:
+        """(True, its value) for an expression whose value is fixed before the routine runs: a literal, or in a
+        routine a global once :meth:`Interpreter.start` has set them (constants, poses and mappings do not
+        change after); else (False, None)."""
+        if isinstance(node, ast.Number | ast.String | ast.Bool):
+            return True, node.value
+        globals_ = self.it.globals
+        if isinstance(node, ast.Var) and self.it.started and self.index is not None and node.name in globals_:
+            return True, globals_[node.name]
+        return False, None
+
+    def _static_type(self, node: ast.Expr) -> str:
+        """The type ``node`` has whenever it has a value, where that is plain (a value fixed before the run, a pose
+        literal); else ANY. A built-in's argument of its parameter's type needs no check at run time."""
+        known, value = self._known(node)
+        if known:
+            return type_name(value)
+        return POSE if isinstance(node, ast.PoseLiteral) else ANY
+
+    def _list(self, node: ast.ListLiteral) -> Eval:
+        items = tuple(self.expr(item) for item in node.items if not isinstance(item, ast.RowTuple))
+        return lambda slots: tuple(item(slots) for item in items)
+
+    def _index(self, node: ast.Index) -> Eval:
+        target, index = self.expr(node.target), self.number(node.index, "a list index")
+        target_span, index_span = node.target.span, node.index.span
+
+        def run(slots: Any) -> Value:
+            items = target(slots)
+            if not isinstance(items, tuple):
+                raise RpRuntimeError(messages.needs("'[…]'", "list", type_name(items)), target_span)
+            i = index(slots)
+            if not i.is_integer():
+                raise RpRuntimeError(f"a list index is a whole number, got {show(i)}", index_span)
+            if not 1 <= i <= len(items):
+                raise RpRuntimeError(messages.out_of_range(show(i), len(items)), index_span)
+            item: Value = items[int(i) - 1]
+            return item
+
+        return run
+
+    def _pose_literal(self, node: ast.PoseLiteral) -> Eval:
+        fields = tuple((f.name, self.number(f.value, f"component {f.name}")) for f in node.fields)
+        spans = {f.name: f.value.span for f in node.fields}
+
+        def run(slots: Any) -> Value:
+            parts = {name: value(slots) for name, value in fields}
+            try:
+                return Pose(**parts)
+            except AngleError as error:  # beyond the bound: an error at that component's value
+                raise RpRuntimeError(f"component {error}", spans.get(error.component, node.span)) from None
+
+        return run
+
+    def _component(self, node: ast.Component) -> Eval:
+        target, name, target_span = self.expr(node.target), node.name, node.target.span
+        if name not in COMPONENTS:  # pragma: no cover - the checker rejects it
+            raise RpRuntimeError(messages.no_component(name), node.name_span)
+
+        def run(slots: Any) -> Value:
+            pose = target(slots)
+            if not isinstance(pose, Pose):
+                raise RpRuntimeError(messages.needs(f"'.{name}'", "pose", type_name(pose)), target_span)
+            return pose.component(name)
+
+        return run
+
+    def _unary(self, node: ast.Unary) -> Eval:
+        if node.op == "NOT":
+            operand = self.truth(node.operand, "NOT")
+            return lambda slots: not operand(slots)
+        value, span = self.expr(node.operand), node.span
+
+        def negate(slots: Any) -> Value:
+            result = value(slots)
+            if isinstance(result, Pose):
+                return -result
+            if isinstance(result, bool) or not isinstance(result, float | int):
+                raise RpRuntimeError(messages.cannot_negate(type_name(result)), span)
+            return -result
+
+        return negate
+
+    def _binary(self, node: ast.Binary) -> Eval:
+        op = node.op
+        if op in ("AND", "OR"):
+            left, right = self.truth(node.left, op), self.truth(node.right, op)
+            if op == "AND":
+                return lambda slots: left(slots) and right(slots)
+            return lambda slots: left(slots) or right(slots)
+        first, second, concatenate = self.expr(node.left), self.expr(node.right), self.it._concatenate
+        if op == "+":
+
+            def plus(slots: Any) -> Value:
+                a, b = first(slots), second(slots)
+                if isinstance(a, str) or isinstance(b, str):
+                    return concatenate(show(a), show(b), node)
+                return _apply(op, a, b, node)
+
+            return plus
+        return lambda slots: _apply(op, first(slots), second(slots), node)
+
+
+#: What a call into the backend, the calibrations or a built-in may raise: made a runtime error by :func:`_failed`.
+_CALLED_OUT = (BackendError, CalibrationUseError, BuiltinError)
+
+
+def _failed(error: Exception, span: Span | None, kind: str = "RUNTIME") -> RpRuntimeError:
+    """The runtime error at ``span`` for a failed call: CALIBRATION for the calibrations', RUNTIME for a
+    built-in's misuse, ``kind`` for the backend's (what the call asked of the cell: a reading, an action or a
+    motion)."""
+    if isinstance(error, CalibrationUseError):
+        kind = "CALIBRATION"
+    elif isinstance(error, BuiltinError):
+        kind = "RUNTIME"
+    return RpRuntimeError(str(error), span, kind)
+
+
+def call_out(span: Span | None, action: Callable[..., Any], *args: Any, kind: str = "RUNTIME") -> Any:
+    """Call into the backend, the calibrations or a built-in; their failures become runtime errors at ``span``
+    (of the kind :func:`_failed` says)."""
     try:
         return action(*args)
-    except BackendError as error:
-        raise RpRuntimeError(str(error), span, kind) from None
-    except CalibrationUseError as error:
-        raise RpRuntimeError(str(error), span, "CALIBRATION") from None
-    except BuiltinError as error:
-        raise RpRuntimeError(str(error), span, "RUNTIME") from None
+    except _CALLED_OUT as error:
+        raise _failed(error, span, kind) from None
+
+
+def _as_number(value: Value, what: str, span: Span) -> float:
+    """``value`` where ``what`` needs a number (the slow path: not already a float)."""
+    if isinstance(value, bool) or not isinstance(value, float | int):
+        raise RpRuntimeError(messages.needs(what, "number", type_name(value)), span)
+    return float(value)
+
+
+#: The binary operators whose result is TRUE or FALSE whatever their operands (else they are an error).
+_TRUTH_OPERATORS = frozenset(("AND", "OR", "==", "!=", "<", "<=", ">", ">="))
+
+
+def _gives_truth(node: ast.Expr) -> bool:
+    """Is ``node``'s value TRUE or FALSE whenever it has one (a comparison, AND, OR, NOT)?"""
+    if isinstance(node, ast.Binary):
+        return node.op in _TRUTH_OPERATORS
+    return isinstance(node, ast.Unary) and node.op == "NOT"
 
 
 def _is_number(value: Value) -> bool:
-    return isinstance(value, float | int) and not isinstance(value, bool)
-
-
-def _finite(result: float, a: float, op: str, b: float, node: ast.Binary) -> float:
-    """An arithmetic result, which must be finite: an overflow is an error at the operator."""
-    if not math.isfinite(result):
-        raise RpRuntimeError(messages.not_finite(f"{show(a)} {op} {show(b)}"), node.op_span)
-    return result
+    return value.__class__ is float or (isinstance(value, float | int) and not isinstance(value, bool))
 
 
 def _finite_pose(result: Pose, node: ast.Binary) -> Pose:
-    if not all(math.isfinite(v) for v in result.values()):
+    if not all(map(math.isfinite, result.values())):
         raise RpRuntimeError(messages.not_finite(f"a component of the pose {node.op} pose"), node.op_span)
     return result
 
 
+_ARITHMETIC: dict[str, Callable[[float, float], float]] = {
+    "+": operator.add, "-": operator.sub, "*": operator.mul, "/": operator.truediv,
+}  # fmt: skip
+_ORDER: dict[str, Callable[[float, float], bool]] = {
+    "<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge,
+}  # fmt: skip
+
+
 def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
-    if _is_number(left) and _is_number(right):
+    """The one function that applies a binary operator (other than AND, OR and a string's +) to run-time values."""
+    if (left.__class__ is float and right.__class__ is float) or (_is_number(left) and _is_number(right)):
         a, b = float(left), float(right)  # type: ignore[arg-type]
-        if op == "+":
-            return _finite(a + b, a, op, b, node)
-        if op == "-":
-            return _finite(a - b, a, op, b, node)
-        if op == "*":
-            return _finite(a * b, a, op, b, node)
-        if op == "/":
-            if b == 0:
+        arithmetic = _ARITHMETIC.get(op)
+        if arithmetic is not None:
+            if op == "/" and b == 0:
                 raise RpRuntimeError("division by zero", node.right.span)
-            return _finite(a / b, a, op, b, node)
+            result = arithmetic(a, b)
+            if not math.isfinite(result):  # an overflow is an error at the operator
+                raise RpRuntimeError(messages.not_finite(f"{show(a)} {op} {show(b)}"), node.op_span)
+            return result
         if op == "==":
             return numbers_equal(a, b)
         if op == "!=":
             return not numbers_equal(a, b)
-        return {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b}[op]
+        return _ORDER[op](a, b)
     if isinstance(left, Pose) and isinstance(right, Pose):
         if op == "+":
             return _finite_pose(left + right, node)

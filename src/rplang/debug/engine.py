@@ -31,6 +31,7 @@ run (the same seed gives the same report as ``rp run``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -84,7 +85,7 @@ class Frame:
     id: int  # 0 is the innermost
     routine: str
     span: Span
-    scope: dict[str, Value]
+    scope: Mapping[str, Value]  # its variables (read-only, live)
 
     def __str__(self) -> str:
         return f"#{self.id} {self.routine} at {self.span}"
@@ -118,7 +119,7 @@ class Debugger(Listener):
         self._detail = ""  # which breakpoint stopped the run (and why, if its condition failed)
         self._target: int | None = None  # run N: the execution to stop at the start of
         self._last: tuple[int, int] = (0, 0)  # (depth, line) of the statement seen last
-        self._scopes: list[dict[str, Value]] = []  # each frame's scope, outermost first
+        self._scopes: list[Mapping[str, Value]] = []  # each frame's scope, outermost first
         self._lines: set[int] = set()
         self._first_lines: dict[str, int] = {}
         self._first_files: dict[str, str] = {}
