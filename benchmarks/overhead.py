@@ -3,8 +3,10 @@
 Both run on the same engine binding and simulator, with the same seeds, so
 they take the same decisions — checked here: every execution's hits,
 corrections and tuples must agree before any time is printed. Printed: the
-median time per execution of each, over interleaved rounds, and the ratio
-interpreter / Python (target ≤ 1.3). Then the cost of the statement hook
+median CPU time per execution of each, over interleaved rounds (each round
+runs the three in the opposite order to the last, so neither side always
+follows the other on a loaded machine), and the ratio interpreter / Python
+(target ≤ 1.10, issue 20). Then the cost of the statement hook
 (rplang.hooks) when a listener is attached: the same runs with coverage
 counting every statement, beside the runs with nothing attached (which pay
 one ``is not None`` test per statement).
@@ -125,20 +127,20 @@ def main() -> None:
     same = interpreted(1, n) == by_hand(1, n)
     print(f"Interpreter overhead: programs/pickup_rod.rp, {n:,} executions per round, {rounds} interleaved rounds")
     print(f"  same decisions in every execution: {'yes' if same else 'NO — the comparison is void'}")
-    times: dict[str, list[float]] = {"interpreter": [], "python": [], "+ coverage": []}
+    times: dict[str, list[float]] = {"interpreter": [], "python": [], "+ coverage": []}  # CPU s per execution
     tasks: tuple[tuple[str, Callable[[int, int], object]], ...] = (
         ("interpreter", interpreted), ("python", by_hand),
         ("+ coverage", lambda seed, count: interpreted(seed, count, [Coverage()])),
     )  # fmt: skip
     for r in range(rounds):
-        for name, task in tasks:
-            t0 = time.perf_counter()
+        for name, task in tasks if r % 2 == 0 else tasks[::-1]:
+            t0 = time.process_time()
             task(r + 2, n)
-            times[name].append((time.perf_counter() - t0) / n)
+            times[name].append((time.process_time() - t0) / n)
     med = {k: statistics.median(v) for k, v in times.items()}
     for name, value in med.items():
-        print(f"  {name:<12} {value * 1e6:8.0f} µs per execution")
-    print(f"  ratio interpreter / python: {med['interpreter'] / med['python']:.2f}   (target <= 1.3)")
+        print(f"  {name:<12} {value * 1e6:8.0f} µs CPU per execution")
+    print(f"  ratio interpreter / python: {med['interpreter'] / med['python']:.2f}   (target <= 1.10)")
     print(
         f"  ratio with a listener attached (coverage) / nothing attached: {med['+ coverage'] / med['interpreter']:.2f}"
     )

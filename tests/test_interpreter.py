@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import pytest
@@ -216,3 +216,55 @@ def test_arithmetic_is_finite_or_an_error_at_its_operator(a: float, op: str, b: 
             assert failure.span.column == at + 3 and "beyond the range of numbers" in failure.message, failure
     else:
         assert output and all(word not in output[0] for word in ("inf", "nan"))
+
+
+def test_return_ends_its_routine_from_inside_loops_and_try(run_text: RunText) -> None:
+    ran = run_text(
+        """
+        FUNCTION first(limit) {
+          FOR i = 1 TO 10 { k = 0; DO { k = k + 1; TRY { IF i * k >= limit THEN RETURN i * 100 + k; }
+            ON ERROR { RETURN -1; } } WHILE (k < 3) }
+          RETURN 0;
+        }
+        PROCEDURE early() { WHILE TRUE { PRINT "once"; RETURN; } }
+        PROGRAM main() { PRINT first(5), first(100); early(); first(2); PRINT "after a FUNCTION as a statement"; }
+        """
+    )
+    assert ran.output == ["203 0", "once", "after a FUNCTION as a statement"]
+
+
+def test_a_variable_read_before_its_first_assignment_fails_at_the_use(run_text: RunText) -> None:
+    source = "PROGRAM main() { IF FALSE THEN late = 1; PRINT 1; PRINT late + 1; }"
+    with pytest.raises(RpRuntimeError) as caught:
+        run(load_source(source, "test.rp", backend=FakeBackend()), out=lambda _: None, stop_on_error=True)
+    assert caught.value.message == "variable 'late' is used before it is assigned"
+    assert caught.value.span is not None and caught.value.span.column == source.index("late + 1") + 1
+
+
+def test_a_steps_scope_is_a_live_read_only_mapping_of_the_assigned_variables() -> None:
+    from rplang.hooks import Listener, Step
+
+    class Keep(Listener):
+        def __init__(self) -> None:
+            self.seen: list[tuple[int, dict[str, object]]] = []
+            self.first: Mapping[str, object] | None = None
+
+        def statement(self, step: Step) -> None:
+            if self.first is None:
+                self.first = step.scope  # kept: it shows what the call assigns later
+            self.seen.append((step.stmt.span.line, dict(step.scope)))
+
+    keep = Keep()
+    source = "FUNCTION f(a) {\n  b = a + 1;\n  RETURN b;\n}\nPROGRAM main() {\n  x = 2;\n  y = f(x);\n  PRINT y;\n}\n"
+    run(load_source(source, "test.rp", backend=FakeBackend()), out=lambda _: None, listeners=[keep])
+    assert keep.seen == [
+        (6, {}),
+        (7, {"x": 2.0}),
+        (2, {"a": 2.0}),
+        (3, {"a": 2.0, "b": 3.0}),
+        (8, {"x": 2.0, "y": 3.0}),
+    ]
+    scope = keep.first
+    assert scope is not None and dict(scope) == {"x": 2.0, "y": 3.0} and len(scope) == 2 and "b" not in scope
+    with pytest.raises(TypeError):
+        scope["x"] = 5.0  # type: ignore[index]

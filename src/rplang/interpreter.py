@@ -182,15 +182,16 @@ class Locals(Mapping[str, Value]):
 class _Routine:
     """A routine and its slots: parameters first, then every name it assigns (FOR variables too), in source order.
 
-    ``body`` is compiled at the routine's first call (under the run's recursion guard).
+    ``body`` is compiled at the routine's first call (:meth:`compile`, under the run's recursion guard), so a
+    routine never called costs nothing.
     """
 
     node: ast.Routine
-    index: dict[str, int] = field(init=False)
-    blank: Slots = field(init=False)  # the slots after the parameters, unassigned
+    index: dict[str, int] = field(default_factory=dict)  # each variable's slot
+    blank: Slots = field(default_factory=list)  # the slots after the parameters, unassigned
     body: Exec | None = None
 
-    def __post_init__(self) -> None:
+    def compile(self, it: Interpreter) -> Exec:
         names = [p.name for p in self.node.params]
         for node in walk(self.node):
             if isinstance(node, ast.Assign):
@@ -199,6 +200,8 @@ class _Routine:
                 names.append(node.var)
         self.index = {name: i for i, name in enumerate(dict.fromkeys(names))}
         self.blank = [_UNSET] * (len(self.index) - len(self.node.params))
+        self.body = _Compiler(it, self.index, self.node.name).block(self.node.body)
+        return self.body
 
 
 class Interpreter:
@@ -318,9 +321,7 @@ class Interpreter:
                 "does a recursive FUNCTION or PROCEDURE lack a base case?",
                 node.span if site is None else site.span,
             )
-        body = routine.body
-        if body is None:
-            body = routine.body = _Compiler(self, routine.index, node.name).block(node.body)
+        body = routine.body or routine.compile(self)
         if site is not None:
             self.calls.append(site)
         routines.append(node.name)

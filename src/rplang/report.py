@@ -179,8 +179,12 @@ class Report:
         self.executions.append(record)
         if self.keep is not None and len(self.executions) > 2 * self.keep:
             del self.executions[: len(self.executions) - self.keep]
+        tallies = self._tallies
         for name, m in record.mappings.items():
-            self._tallies.setdefault(name, _Tally()).add(record.number, m)
+            tally = tallies.get(name)
+            if tally is None:  # (not setdefault: a _Tally made per record costs more than the tally)
+                tally = tallies[name] = _Tally()
+            tally.add(record.number, m)
         for warning in record.warnings:
             self.warnings[warning] = self.warnings.get(warning, 0) + 1
         if record.error is not None:
