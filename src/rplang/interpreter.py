@@ -451,8 +451,8 @@ class _Compiler:
 
         def run(slots: Slots) -> _Return | None:
             for stmt, code in compiled:
-                it.steps += 1
-                if it.steps > limit:
+                steps = it.steps = it.steps + 1
+                if steps > limit:
                     it._out_of_steps(stmt)
                 if hook is not None:
                     hook(Step(it, stmt, Locals(index, slots)))
@@ -472,8 +472,8 @@ class _Compiler:
         it, limit = self.it, self.it.max_steps
 
         def tick() -> None:
-            it.steps += 1
-            if it.steps > limit:
+            steps = it.steps = it.steps + 1
+            if steps > limit:
                 it._out_of_steps(loop)
 
         return tick
