@@ -450,12 +450,13 @@ class _Compiler:
         compiled = tuple((stmt, self._stmts[type(stmt)](stmt)) for stmt in body)
 
         def run(slots: Slots) -> _Return | None:
+            scope = None if hook is None else Locals(index, slots)
             for stmt, code in compiled:
                 steps = it.steps = it.steps + 1
                 if steps > limit:
                     it._out_of_steps(stmt)
-                if hook is not None:
-                    hook(Step(it, stmt, Locals(index, slots)))
+                if scope is not None:
+                    hook(Step(it, stmt, scope))  # type: ignore[misc]
                 returned = code(slots)
                 if returned is not None and returned.__class__ is _Return:  # (a call's value is no RETURN)
                     return returned
