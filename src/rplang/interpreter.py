@@ -51,6 +51,14 @@ runs the body again, at most ``n`` times (default
 error propagates with a note saying so. The safety limits above are
 :class:`~rplang.errors.LimitReached`: no handler catches them.
 
+Units: a program whose dimensions the checker proved (``Program.runtime_units``
+false, every shipped program) runs on plain floats, compiled as above.
+Otherwise its routines are compiled so that unit literals, pose components
+and dimensioned built-ins make :class:`~rplang.units.Quantity` values,
+``_apply`` refuses mixing two dimensions, a pose component or a WAIT one of
+the wrong dimension (:func:`_as_number`), and built-ins see plain floats: a
+RUNTIME error at the operand, as the checker's would be.
+
 Lists are tuples (immutable): ``items[i]`` counts from 1 and is
 bounds-checked, ``FOR item IN items`` walks one, ``append`` makes a new
 one of at most :data:`~rplang.builtins.MAX_LIST_LENGTH` items.
@@ -62,18 +70,19 @@ import contextlib
 import math
 import operator
 import sys
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-from rplang import ast, messages
+from rplang import ast, messages, units
 from rplang.backends.base import Backend, BackendError, GuardsMotions, guards_unsupported
-from rplang.builtins import Builtin, BuiltinError
+from rplang.builtins import Builtin, BuiltinError, Impl, Runtime
 from rplang.calibrations import Calibrations, CalibrationUseError
 from rplang.checker import Program
 from rplang.errors import CallSite, LimitReached, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, AngleError, Pose
 from rplang.hooks import Step
+from rplang.units import Quantity
 from rplang.values import (
     ANY,
     BOOL,
@@ -248,6 +257,7 @@ class Interpreter:
         entry = program.entry
         self._entry = self._compiled.get(entry.name) or _Routine(entry)
         self.started = False  # the globals are set and do not change (the compiled routines may hold them)
+        self.units = program.runtime_units  # values carry their dimension (rplang.units)
 
     # ---- running
     def start(self) -> None:
@@ -660,7 +670,7 @@ class _Compiler:
 
     def _wait(self, node: ast.Wait) -> Exec:
         seconds, span, seconds_span, wait = (
-            self.number(node.seconds, "WAIT"),
+            self.number(node.seconds, "WAIT", "WAIT"),
             node.span,
             node.seconds.span,
             self.it.backend.wait,
@@ -708,19 +718,27 @@ class _Compiler:
 
         return truth
 
-    def number(self, node: ast.Expr, what: str) -> Callable[[Any], float]:
-        """``node`` where a number is needed (FOR's bounds, WAIT, RETRY, a list index, a pose component)."""
+    def number(self, node: ast.Expr, what: str, where: str | None = None) -> Callable[[Any], float]:
+        """``node`` where a plain number is needed (FOR's bounds, WAIT, RETRY, a list index, a pose component);
+        ``where`` (a component's name, or "WAIT") refuses a run-time quantity of another dimension."""
         value, span = self.expr(node), node.span
 
         def number(slots: Any) -> float:
             result = value(slots)
-            return result if result.__class__ is float else _as_number(result, what, span)
+            return result if result.__class__ is float else _as_number(result, what, span, where)
 
         return number
 
     def _literal(self, node: ast.Number | ast.String | ast.Bool) -> Eval:
-        value = node.value
+        value = self._literal_value(node)
         return lambda slots: value
+
+    def _literal_value(self, node: ast.Number | ast.String | ast.Bool) -> Value:
+        """A literal's value: a number with a unit is a :class:`~rplang.units.Quantity` where units are checked
+        at run time."""
+        if isinstance(node, ast.Number) and node.unit is not None and self.it.units:
+            return units.tagged(node.value, units.DIMENSIONS[node.unit])
+        return node.value
 
     def _here(self, node: ast.Here) -> Eval:
         pose, span = self.it.backend.pose, node.span
@@ -792,6 +810,8 @@ class _Compiler:
         )
         known = [self._known(a) for a in node.args]
         fixed = tuple(value for _, value in known) if all(k for k, _ in known) else None  # no argument to evaluate
+        if it.units:
+            impl = _with_units(name, impl)
 
         def call(slots: Any) -> Value:
             values = fixed if fixed is not None else [arg(slots) for arg in args]
@@ -814,7 +834,7 @@ class _Compiler:
         routine a global once :meth:`Interpreter.start` has set them (constants, poses and mappings do not
         change after); else (False, None)."""
         if isinstance(node, ast.Number | ast.String | ast.Bool):
-            return True, node.value
+            return True, self._literal_value(node)
         globals_ = self.it.globals
         if isinstance(node, ast.Var) and self.it.started and self.index is not None and node.name in globals_:
             return True, globals_[node.name]
@@ -851,7 +871,7 @@ class _Compiler:
         return run
 
     def _pose_literal(self, node: ast.PoseLiteral) -> Eval:
-        fields = tuple((f.name, self.number(f.value, f"component {f.name}")) for f in node.fields)
+        fields = tuple((f.name, self.number(f.value, f"component {f.name}", f.name)) for f in node.fields)
         spans = {f.name: f.value.span for f in node.fields}
 
         def run(slots: Any) -> Value:
@@ -868,11 +888,13 @@ class _Compiler:
         if name not in COMPONENTS:  # pragma: no cover - the checker rejects it
             raise RpRuntimeError(messages.no_component(name), node.name_span)
 
+        dim = units.component_dimension(name) if self.it.units else None
+
         def run(slots: Any) -> Value:
             pose = target(slots)
             if not isinstance(pose, Pose):
                 raise RpRuntimeError(messages.needs(f"'.{name}'", "pose", type_name(pose)), target_span)
-            return pose.component(name)
+            return pose.component(name) if dim is None else Quantity(pose.component(name), dim)
 
         return run
 
@@ -936,10 +958,27 @@ def call_out(span: Span | None, action: Callable[..., Any], *args: Any, kind: st
         raise _failed(error, span, kind) from None
 
 
-def _as_number(value: Value, what: str, span: Span) -> float:
-    """``value`` where ``what`` needs a number (the slow path: not already a float)."""
+def _with_units(name: str, impl: Impl) -> Impl:
+    """A built-in where units are checked at run time: it sees plain numbers, its result has its dimension."""
+
+    def call(rt: Runtime, args: Sequence[Value]) -> Value:
+        plain = list(args)
+        dim = units.builtin_dim(name, plain)
+        result = impl(rt, plain)
+        return result if dim is None or not _is_number(result) else units.tagged(result, dim)  # type: ignore[arg-type]
+
+    return call
+
+
+def _as_number(value: Value, what: str, span: Span, where: str | None = None) -> float:
+    """``value`` where ``what`` needs a plain number (the slow path: not already a float); ``where`` (a pose
+    component's name, or "WAIT") refuses a run-time quantity of another dimension."""
     if isinstance(value, bool) or not isinstance(value, float | int):
         raise RpRuntimeError(messages.needs(what, "number", type_name(value)), span)
+    if where is not None and type(value) is Quantity:
+        wrong = units.misplaced(where, value)
+        if wrong is not None:
+            raise RpRuntimeError(wrong, span)
     return float(value)
 
 
@@ -974,7 +1013,15 @@ _ORDER: dict[str, Callable[[float, float], bool]] = {
 
 def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
     """The one function that applies a binary operator (other than AND, OR and a string's +) to run-time values."""
-    if (left.__class__ is float and right.__class__ is float) or (_is_number(left) and _is_number(right)):
+    tl, tr = left.__class__, right.__class__
+    if (tl is Quantity or tr is Quantity) and _is_number(left) and _is_number(right):  # unproven units (units)
+        a, b = float(left), float(right)  # type: ignore[arg-type]
+        da, db = units.dim_of(left), units.dim_of(right)
+        if units.clash(op, da, db):
+            assert da is not None and db is not None
+            raise RpRuntimeError(units.mixed(op, da, units.shown(a, da), db, units.shown(b, db)), node.right.span)
+        return units.tagged(_apply(op, a, b, node), units.result_dim(op, da, db))  # type: ignore[arg-type]
+    if ((tl is float or tl is int) and (tr is float or tr is int)) or (_is_number(left) and _is_number(right)):
         a, b = float(left), float(right)  # type: ignore[arg-type]
         arithmetic = _ARITHMETIC.get(op)
         if arithmetic is not None:
