@@ -16,6 +16,12 @@ This module does not import the store, the interpreter or the report.
 A failure here raises :class:`CalibrationUseError` (a mapping used wrongly at
 run time) or the backend's :class:`~rplang.backends.base.BackendError`; the
 interpreter attaches the call's position.
+
+Cost: every execution calls this binding a few times and each call reads
+SAMPLES times, so what a mapping's calls share is worked out once, at its
+first use: a :class:`_Bound` holds its calibration, p_ref and task axes (both
+fixed for the run), and :func:`combination_reader` its sensor combination
+as one expression per sample (no generator and ``sum`` per reading).
 """
 
 from __future__ import annotations
@@ -49,6 +55,33 @@ class _CorrectionReading:
     signal: Any  # float; an n-D mapping's: one per sensor expression
     number: int
     askers: set[str]
+
+
+@dataclass(slots=True)
+class _Bound:
+    """A 1-D mapping as its calls use it, made at its first use: what stays fixed for the run."""
+
+    cal: Calibration
+    frame: Pose  # p_ref, the pose its POSITION names
+    axes: Pose  # the frame its DIMENSION is meant in (:func:`task_axes`)
+    read: Callable[[int], list[float]]  # n readings of its sensor combination (:func:`combination_reader`)
+
+
+def combination_reader(backend: Backend, terms: Sequence[tuple[str, float]]) -> Callable[[int], list[float]]:
+    """``read(n)``: n readings of ``Σ k · sensor``, each sensor read in the order of ``terms`` per reading.
+
+    One or two terms (every shipped mapping) are one expression per reading. Each reading differs from
+    ``sum(k * read(name) ...)`` at most in the sign of a zero (``sum`` starts from 0), which the trimmed mean
+    (a ``sum`` too) takes off again, so the signal is the same float.
+    """
+    read = backend.read
+    if len(terms) == 1:
+        ((name, k),) = terms
+        return lambda n: [k * read(name) for _ in range(n)]
+    if len(terms) == 2:
+        (first, k1), (second, k2) = terms
+        return lambda n: [k1 * read(first) + k2 * read(second) for _ in range(n)]
+    return lambda n: [sum(k * read(name) for name, k in terms) for _ in range(n)]
 
 
 class CalibrationUseError(Exception):
@@ -189,6 +222,7 @@ class Calibrations:
         self._make = calibration
         self._stored: dict[str, int] = {}  # mapping name -> its id in the store
         self._committed: dict[str, int] = {}  # mapping name -> tuples of S already in the store
+        self._bound: dict[str, _Bound] = {}  # each 1-D mapping used so far, by name
         self._correction_reading: dict[str, _CorrectionReading] = {}  # Case 2: each mapping's newest reading
         self._readings_taken = 0
         self.execution: int | None = None  # the execution running (start_execution)
@@ -219,15 +253,35 @@ class Calibrations:
         s_ref is, in this order: the REFERENCE row's number; the store's; else measured now, at the
         mapping's first use, with the backend presenting the object at its reference.
         """
-        if mapping.spec.is_nd:
+        bound = self._ready(mapping)
+        if bound is None:
             raise CalibrationUseError(
                 f"{mapping.name} is an n-D mapping with {len(mapping.spec.signals)} signals: signal() is for "
                 "1-D mappings (getCorrection, update and atReference take n-D ones)"
             )
-        cal = self._made(mapping)
-        if cal.s_ref is None:
-            self.measure_reference(cal)
-        return cal
+        return bound.cal
+
+    def _ready(self, mapping: MappingValue) -> _Bound | None:
+        """:meth:`calibration`, bound (the fast path: one lookup and one test); None for an n-D mapping."""
+        bound = self._bound.get(mapping.name)
+        if bound is not None and bound.cal.s_ref is not None:
+            return bound
+        if mapping.spec.is_nd:
+            return None
+        bound = self._bind(mapping)
+        if bound.cal.s_ref is None:
+            self.measure_reference(bound.cal)
+        return bound
+
+    def _bind(self, mapping: MappingValue) -> _Bound:
+        """The mapping's :class:`_Bound`, made with its calibration on first use; s_ref only if given or stored."""
+        bound = self._bound.get(mapping.name)
+        if bound is None:
+            cal = self._made(mapping)
+            frame = self.frames[mapping.name]
+            read = combination_reader(self.backend, cal.spec.sensors.terms)
+            bound = self._bound[mapping.name] = _Bound(cal, frame, task_axes(cal.spec, frame), read)
+        return bound
 
     def _made(self, mapping: MappingValue) -> Calibration:
         """The mapping's calibration, made and restored on first use; s_ref only if given or stored."""
@@ -337,15 +391,23 @@ class Calibrations:
 
     def raw(self, cal: Calibration, samples: int) -> float:
         """The mapping's sensor combination, read now ``samples`` times and averaged (:func:`trimmed_mean`)."""
-        readings = [sum(k * self.backend.read(name) for name, k in cal.spec.sensors.terms) for _ in range(samples)]
+        return self._raw(self._bound[cal.spec.name], samples)
+
+    def _raw(self, bound: _Bound, samples: int) -> float:
+        readings = bound.read(samples)
+        cal = bound.cal
         cal.observed(self.time())
         cal.stats.readings += samples
         return trimmed_mean(readings)
 
     def signal(self, cal: Calibration) -> float:
         """The mapping's signal relative to s_ref, the trimmed mean of SAMPLES readings."""
+        return self._signal(self._bound[cal.spec.name])
+
+    def _signal(self, bound: _Bound) -> float:
+        cal = bound.cal
         assert cal.s_ref is not None
-        return self.raw(cal, cal.spec.samples) - cal.s_ref
+        return self._raw(bound, cal.spec.samples) - cal.s_ref
 
     def correction_signal(self, cal: Calibration, asker: str) -> tuple[float, int]:
         """Case 2: the signal at the pose the robot stands at — one reading per correction, as in the paper.
@@ -359,7 +421,10 @@ class Calibrations:
         Returns the signal and the reading's number (the session sees each
         reading once).
         """
-        signal, number = self.shared_reading(cal.spec.name, asker, lambda: self.signal(cal))
+        return self._correction_signal(self._bound[cal.spec.name], asker)
+
+    def _correction_signal(self, bound: _Bound, asker: str) -> tuple[float, int]:
+        signal, number = self.shared_reading(bound.cal.spec.name, asker, lambda: self._signal(bound))
         return float(signal), number
 
     def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]:
@@ -384,14 +449,15 @@ class Calibrations:
 
     def get_correction(self, mapping: MappingValue) -> Pose:
         """Case 1: p_ref moved by x_est. Case 2: HERE moved by the session's next step."""
-        if mapping.spec.is_nd:
+        bound = self._ready(mapping)
+        if bound is None:
             return self.nd.get_correction(mapping)
-        cal = self.calibration(mapping)
-        spec, frame, axes = cal.spec, self.frame(cal), self.axes(cal)
+        cal, frame, axes = bound.cal, bound.frame, bound.axes
+        spec = cal.spec
         if cal.stats.signal is None and self._truth is not None:  # the execution's first look: the truth, for reports
             cal.stats.x_true = self._truth.truth(axes, spec.kind, spec.axis)
         if not spec.modifies:
-            signal = self.signal(cal)
+            signal = self._signal(bound)
             x_est = cal.locate(signal)
             corrected = frame.moved(axes, spec.kind, spec.axis, x_est)
             if self.trace is not None:
@@ -402,7 +468,7 @@ class Calibrations:
                     world_delta=_world_delta(frame, corrected),
                 )  # fmt: skip
             return corrected
-        (signal, reading), before = self.correction_signal(cal, "getCorrection"), len(cal.data)
+        (signal, reading), before = self._correction_signal(bound, "getCorrection"), len(cal.data)
         try:
             step, done = cal.step(signal, self.time(), reading)
         except CalibrationError as error:
@@ -424,16 +490,17 @@ class Calibrations:
 
     def update(self, mapping: MappingValue, pose: Pose) -> None:
         """Case 1: the program found the object at ``pose``; the tuple (x_change, s_act) joins S."""
-        if mapping.spec.is_nd:
+        bound = self._ready(mapping)
+        if bound is None:
             return self.nd.update(mapping, pose)
-        cal = self.calibration(mapping)
-        if cal.spec.modifies:
+        cal = bound.cal
+        spec = cal.spec
+        if spec.modifies:
             raise CalibrationUseError(
                 f"update({mapping.name}, ...) is for mappings with MODIFIES FALSE; "
                 f"{mapping.name} learns from its corrective motions by itself"
             )
-        spec = cal.spec
-        x = pose.offset_along(self.axes(cal), spec.kind, spec.axis, origin=self.frame(cal))
+        x = pose.offset_along(bound.axes, spec.kind, spec.axis, origin=bound.frame)
         s_ref, before = cal.s_ref, len(cal.data)
         try:
             cal.update(x, self.time())
@@ -450,10 +517,14 @@ class Calibrations:
 
     def at_reference(self, mapping: MappingValue) -> bool:
         """Case 2: is the signal within SNR of s_ref? Closes an open correction sequence."""
-        if mapping.spec.is_nd:
+        bound = self._ready(mapping)
+        if bound is None:
             return self.nd.at_reference(mapping)
-        cal = self.calibration(mapping)
-        signal, reading = self.correction_signal(cal, "atReference") if cal.spec.modifies else (self.signal(cal), None)
+        cal = bound.cal
+        if cal.spec.modifies:
+            signal, reading = self._correction_signal(bound, "atReference")
+        else:
+            signal, reading = self._signal(bound), None
         before = len(cal.data)
         try:
             at = cal.settle(signal, self.time(), reading)
@@ -467,11 +538,11 @@ class Calibrations:
         """The program says the object is at the reference: read s_ref now, averaged (nothing measured before)."""
         if mapping.spec.is_nd:
             return self.nd.reference(mapping)
-        cal = self._made(mapping)
+        bound = self._bind(mapping)
         if mapping.spec.reference_signal is not None:
             raise CalibrationUseError(reference_given(mapping.name))
         try:
-            s_ref = self.raw(cal, REFERENCE_SAMPLES)
+            s_ref = self._raw(bound, REFERENCE_SAMPLES)
         except BackendError as error:
             raise CalibrationUseError(reference_unread(mapping.name, error)) from None
-        self._set_reference(cal, s_ref, how="read here")
+        self._set_reference(bound.cal, s_ref, how="read here")
