@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from rplang import messages
 from rplang.backends.base import ActionValue, Backend, BackendError
@@ -123,6 +123,23 @@ def _pose(value: Value) -> Pose:
     return value
 
 
+# The calibration calls every execution makes: their arguments are as the interpreter checked them (against
+# MAPPING and POSE, or known before the run), so they take them as they are, without an assert per argument.
+
+
+def _get_correction(rt: Runtime, args: Sequence[Any]) -> Value:
+    return rt.calibrations.get_correction(args[0])
+
+
+def _update(rt: Runtime, args: Sequence[Any]) -> Value:
+    rt.calibrations.update(args[0], args[1])
+    return None
+
+
+def _at_reference(rt: Runtime, args: Sequence[Any]) -> Value:
+    return rt.calibrations.at_reference(args[0])
+
+
 def _sqrt(rt: Runtime, args: Sequence[Value]) -> Value:
     x = _num(args[0])
     if x < 0:
@@ -197,21 +214,21 @@ STANDARD: tuple[Builtin, ...] = (
         "getCorrection",
         (MAPPING,),
         POSE,
-        lambda rt, a: rt.calibrations.get_correction(_mapping(a[0])),
+        _get_correction,
         "the corrected pose for the mapping's current signal",
     ),
     Builtin(
         "update",
         (MAPPING, POSE),
         NONE,
-        lambda rt, a: rt.calibrations.update(_mapping(a[0]), _pose(a[1])),
+        _update,
         "add a data tuple: the object was found at this pose (MODIFIES FALSE)",
     ),
     Builtin(
         "atReference",
         (MAPPING,),
         BOOL,
-        lambda rt, a: rt.calibrations.at_reference(_mapping(a[0])),
+        _at_reference,
         "is the mapping's signal within SNR of s_ref? (closes a correction sequence)",
     ),
     Builtin(

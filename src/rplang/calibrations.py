@@ -263,7 +263,7 @@ class Calibrations:
 
     def _ready(self, mapping: MappingValue) -> _Bound | None:
         """:meth:`calibration`, bound (the fast path: one lookup and one test); None for an n-D mapping."""
-        bound = self._bound.get(mapping.name)
+        bound = self._bound.get(mapping.spec.name)  # (not mapping.name: a property is a call)
         if bound is not None and bound.cal.s_ref is not None:
             return bound
         if mapping.spec.is_nd:
@@ -377,12 +377,15 @@ class Calibrations:
         self.execution = number  # a calibration made later in this execution starts it too
         for cal in self.calibrations.values():
             cal.start_execution(number)
-        self.nd.start_execution(number)
+        if self.nd.calibrations:
+            self.nd.start_execution(number)
 
     def records(self) -> dict[str, ExecutionStats]:
         """What the execution that just ended did with each mapping (the engine's own records, not copies)."""
         records = {name: cal.stats for name, cal in self.calibrations.items()}
-        return records | {name: cal.stats for name, cal in self.nd.calibrations.items()}
+        if self.nd.calibrations:
+            records |= {name: cal.stats for name, cal in self.nd.calibrations.items()}
+        return records
 
     def sizes(self) -> dict[str, int]:
         """|S| of each mapping."""

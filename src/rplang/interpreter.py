@@ -931,6 +931,16 @@ class _Compiler:
                 return _apply(op, a, b, node)
 
             return plus
+        order = _ORDER.get(op)
+        if order is not None:  # two plain floats (nearly every comparison) need none of _apply's tests
+
+            def compare(slots: Any) -> Value:
+                a, b = first(slots), second(slots)
+                if a.__class__ is float and b.__class__ is float:
+                    return order(a, b)
+                return _apply(op, a, b, node)
+
+            return compare
         return lambda slots: _apply(op, first(slots), second(slots), node)
 
 

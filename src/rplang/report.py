@@ -49,6 +49,7 @@ WINDOW = 20
 TARGET = 0.95
 CYCLE_TIMES = 10  # the first and last executions whose cycle times the summary averages
 MAX_FAILED = 100
+_REACHED = math.ceil(TARGET * WINDOW)  # hits of the last WINDOW that reach TARGET
 
 
 #: One mapping in one execution: the engine's own record of it, kept as it is.
@@ -108,6 +109,7 @@ class _Tally:
     judged: int = 0
     hits: int = 0
     recent: deque[bool] = field(default_factory=lambda: deque(maxlen=WINDOW))
+    recent_hits: int = 0  # the hits among ``recent`` (kept, not summed per execution)
     reached_at: int | None = None
     recognised: int = 0
     recognised_hits: int = 0
@@ -131,8 +133,12 @@ class _Tally:
             return
         self.judged += 1
         self.hits += record.hit
-        self.recent.append(record.hit)
-        if self.reached_at is None and len(self.recent) == WINDOW and sum(self.recent) >= math.ceil(TARGET * WINDOW):
+        recent = self.recent
+        if len(recent) == WINDOW:
+            self.recent_hits -= recent[0]  # it leaves the window
+        recent.append(record.hit)
+        self.recent_hits += record.hit
+        if self.reached_at is None and len(recent) == WINDOW and self.recent_hits >= _REACHED:
             self.reached_at = number
         if record.corrections > 0:
             self.recognised += 1
