@@ -119,7 +119,8 @@ class Session:
             for number in range(self.first, self.first + executions):
                 record = self._execution(number)
                 self.report.add(record)
-                self._committed(record)
+                if self.on_execution is not None:
+                    self._committed(record)
                 if self.report.halted:
                     break
             self._flush()
@@ -139,8 +140,6 @@ class Session:
 
     def _committed(self, record: ExecutionRecord) -> None:
         """``on_execution`` for each finished execution, once the store has committed it (at once without one)."""
-        if self.on_execution is None:
-            return
         self._uncommitted.append(record)
         if self.store is None or not self.store.pending:
             self._tell()
@@ -180,7 +179,7 @@ class Session:
         cycle_time = self.backend.time() - start
         record = ExecutionRecord(
             number, interpreter.steps, interpreter.moves, calibrations.records(), cycle_time, message, error,
-            warnings=list(interpreter.warnings),
+            warnings=interpreter.warnings,  # the execution's own list (execute() starts a new one)
         )  # fmt: skip
         calibrations.commit(number, message)
         return record
