@@ -147,9 +147,9 @@ def test_the_paper_cell_reads_what_a_plain_computation_gives(seed: int, executio
 class Traced(SimBackend):
     """The simulator with every distance traced afresh at every reading."""
 
-    def _distance_reading(self, spec: DistanceSensor) -> float:
+    def read(self, sensor: str) -> float:
         self._seen.clear()
-        return super()._distance_reading(spec)
+        return super().read(sensor)
 
 
 def script(backend: SimBackend, rnd: random.Random) -> list[object]:

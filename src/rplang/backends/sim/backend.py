@@ -75,13 +75,18 @@ _PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
 
 class _Stream:
     """Standard normals and uniforms in blocks from a generator made on first use (seeding one costs ~15 µs,
-    and a stream is made per sensor and execution)."""
+    and a stream is made per sensor and execution).
+
+    Each block is used from its end; the two lists are refilled in place, so that a reader may hold them and
+    pop a number itself (``normals.pop() if normals else stream.normal()``): the same numbers in the same
+    order as calling :meth:`normal` and :meth:`uniform`.
+    """
 
     def __init__(self, key: Sequence[int]) -> None:
         self.key = key
         self._rng: np.random.Generator | None = None
-        self._normal: list[float] = []
-        self._uniform: list[float] = []
+        self.normals: list[float] = []
+        self.uniforms: list[float] = []
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
@@ -91,14 +96,14 @@ class _Stream:
         return self._rng
 
     def normal(self) -> float:
-        if not self._normal:
-            self._normal = self._generator().standard_normal(_BLOCK).tolist()
-        return self._normal.pop()
+        if not self.normals:
+            self.normals.extend(self._generator().standard_normal(_BLOCK).tolist())
+        return self.normals.pop()
 
     def uniform(self) -> float:
-        if not self._uniform:
-            self._uniform = self._generator().random(_BLOCK).tolist()
-        return self._uniform.pop()
+        if not self.uniforms:
+            self.uniforms.extend(self._generator().random(_BLOCK).tolist())
+        return self.uniforms.pop()
 
 
 class _Clocked:
@@ -133,7 +138,9 @@ class _Clocked:
             assert at is not None
         if at <= now:
             at = now + self._period() * self.timing.uniform()  # phase after a long pause
-        self.next = at + (self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0))  # _period(), inline
+        uniforms = self.timing.uniforms
+        u = uniforms.pop() if uniforms else self.timing.uniform()
+        self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # _period(), inline
         return at
 
 
@@ -163,6 +170,7 @@ class SimBackend:
         self._path: tuple[Pose, Pose, float, float] | None = None  # a guarded motion's (start, target, t0, s)
         self._noise: dict[str, _Stream] = {}
         self._timers: dict[str, _Clocked] = {}
+        self._readers: dict[str, Callable[[], float]] = {}  # this execution's, made at each sensor's first read
         self._streams()
         self._bodies: dict[str, world.Body] = {}
         self._supports: dict[str, world.Body] = {}
@@ -199,7 +207,7 @@ class SimBackend:
         it but S, so 50 + 50 executions in two runs are the same as 100 in one. One stream serves every sensor
         of the execution (seeding a generator costs more than an execution's draws)."""
         stream = _Stream((self.seed, purpose, self._execution))
-        self._noise, self._timers = {}, {}
+        self._noise, self._timers, self._readers = {}, {}, {}
         peers: list[_Clocked] = []
         for s in self.cell.sensors.values():
             self._noise[s.name] = stream
@@ -237,10 +245,6 @@ class SimBackend:
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
         return placement.place(self.cell, None if execution is None else self._rng(_PLACEMENT, execution))
-
-    def _solids(self) -> list[world.Body]:
-        """Every solid of the cell: the objects (held or free), then the supports (not to be changed)."""
-        return self._all
 
     def describe(self) -> Description:
         return Description(self.seed, self.cell.file)
@@ -471,44 +475,73 @@ class SimBackend:
 
     # ---- sensors
     def read(self, sensor: str) -> float:
+        try:
+            reader = self._readers[sensor]
+        except KeyError:
+            reader = self._reader(sensor)
+        return reader()
+
+    def _reader(self, sensor: str) -> Callable[[], float]:
+        """The sensor's reading for this execution (its stream and clock bound: the noise streams change with
+        the execution and inside :meth:`presented`), made at its first reading."""
         spec = self.cell.sensors.get(sensor)
         if spec is None:
             raise BackendError(f"no sensor named '{sensor}'")
-        self._clock = self._timers[sensor].wait(self._clock)
-        if self._path is not None:
-            self._follow_path()
-        if isinstance(spec, ForceSensor):
-            return self._force(spec)
-        return self._distance_reading(spec)
+        reader = self._force_reader(spec) if isinstance(spec, ForceSensor) else self._distance_reader(spec)
+        self._readers[sensor] = reader
+        return reader
 
-    def _force(self, spec: ForceSensor) -> float:
-        noise = spec.noise * self._noise[spec.name].normal()
-        return sensing.force_reading(spec, self._pose, self._solids()) + noise
+    def _force_reader(self, spec: ForceSensor) -> Callable[[], float]:
+        """A force sensor's reading: at its next update, the noise-free reading plus noise."""
+        clock, stream, noise = self._timers[spec.name], self._noise[spec.name], spec.noise
+        normals = stream.normals
 
-    def _distance_reading(self, spec: DistanceSensor) -> float:
-        seen = self._seen.get(spec.name)
-        distance, clean = seen[1] if seen is not None and seen[0] == self._moved else self._sight(spec)
-        if clean is None:
-            raise self._out_of_range(spec, distance)
-        gain, offset = (self._units if self._units is not None else self._draw_units())[spec.name]
-        if spec.drift is not None:  # warming up since the run started
-            share = spec.drift.share(self._clock)
-            gain *= 1.0 + spec.drift.gain * share
-            offset += spec.drift.offset * share
-        stream = self._noise[spec.name]
-        volts = gain * clean + offset + spec.noise * stream.normal()
-        if spec.spike_rate and stream.uniform() < spec.spike_rate:
-            low_v, high_v = spec.spike_size
-            size = low_v + (high_v - low_v) * stream.uniform()
-            volts += size if stream.uniform() < 0.5 else -size
-        top = 2**spec.adc_bits - 1
-        level = round(volts / spec.adc_reference * top)
-        if not 0 < level < top:  # clipped: the signal is somewhere beyond the rail, its value unknown
-            rail = 0 if level <= 0 else top
-            raise BackendError(
-                f"{spec.name}: a fault: the reading is at the ADC's rail ({rail} counts): saturated, not a measurement"
-            )
-        return float(level)
+        def read() -> float:
+            self._clock = clock.wait(self._clock)
+            if self._path is not None:
+                self._follow_path()
+            z = normals.pop() if normals else stream.normal()
+            return sensing.force_reading(spec, self._pose, self._all) + noise * z
+
+        return read
+
+    def _distance_reader(self, spec: DistanceSensor) -> Callable[[], float]:
+        """A distance sensor's reading, its constants bound once (every reading of the floor runs it): at its
+        next update, the kept trace or a new one (:meth:`_sight`), the unit's gain and offset (drifting while
+        the sensor warms up), noise, a rare spike, and the ADC. The stream's lists are popped here directly:
+        the same draws in the same order as its methods."""
+        name, clock, stream = spec.name, self._timers[spec.name], self._noise[spec.name]
+        normals, uniforms, seen = stream.normals, stream.uniforms, self._seen
+        unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
+        noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
+        reference, top = spec.adc_reference, 2**spec.adc_bits - 1
+
+        def read() -> float:
+            self._clock = clock.wait(self._clock)
+            if self._path is not None:
+                self._follow_path()
+            kept = seen.get(name)
+            distance, clean = kept[1] if kept is not None and kept[0] == self._moved else self._sight(spec)
+            if clean is None:
+                raise self._out_of_range(spec, distance)
+            gain, offset = unit_gain, unit_offset
+            if drift is not None:  # warming up since the run started
+                share = drift.share(self._clock)
+                gain *= 1.0 + drift.gain * share
+                offset += drift.offset * share
+            volts = gain * clean + offset + noise * (normals.pop() if normals else stream.normal())
+            if rate and (uniforms.pop() if uniforms else stream.uniform()) < rate:
+                size = low_v + (high_v - low_v) * stream.uniform()
+                volts += size if stream.uniform() < 0.5 else -size
+            level = round(volts / reference * top)
+            if not 0 < level < top:  # clipped: the signal is somewhere beyond the rail, its value unknown
+                rail = 0 if level <= 0 else top
+                raise BackendError(
+                    f"{name}: a fault: the reading is at the ADC's rail ({rail} counts): saturated, not a measurement"
+                )
+            return float(level)
+
+        return read
 
     def _out_of_range(self, spec: DistanceSensor, distance: float | None) -> BackendError:
         """The fault of a sensor that sees nothing, or something outside its valid range."""
@@ -555,13 +588,13 @@ class SimBackend:
         """The reference's presentation: :meth:`nominal`, read on a noise stream of its own (what
         :meth:`measure_reference` reads in; a driver over the simulator, such as the UR fake controller,
         presents the reference with it too, so that both make the same decisions). The clock runs on."""
-        saved = self._noise, self._timers
+        saved = self._noise, self._timers, self._readers
         with self.nominal(position):
             self._streams(_REFERENCE)
             try:
                 yield
             finally:
-                self._noise, self._timers = saved
+                self._noise, self._timers, self._readers = saved
 
     @contextlib.contextmanager
     def nominal(self, position: Pose | None = None) -> Iterator[None]:
