@@ -13,15 +13,18 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rplang.backends.base import BackendError
-from rplang.backends.sim import SimBackend, load_cell
+from rplang.backends.sim import SimBackend, load_cell, world
 from rplang.backends.sim.cell import DistanceSensor, ForceSensor
-from rplang.geometry import Pose
+from rplang.geometry import Matrix, Pose, abc_rotation
 
 ROOT = Path(__file__).resolve().parents[1]
 DOWN = {"a": 0.0, "b": 180.0, "c": 0.0}
@@ -91,25 +94,37 @@ class Reference:
         return float(round(volts / spec.adc_reference * (2**spec.adc_bits - 1))), at
 
     def ray(self, origin: tuple[float, float, float], direction: tuple[float, float, float]) -> float | None:
-        """Where the ray enters the rod: in the rod's frame (its turn undone), the slab method on its box."""
-        r, p = self.rod_turn, self.rod_at
-        v = [origin[k] - p[k] for k in range(3)]
-        o = [r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3)]
-        d = [r[0][i] * direction[0] + r[1][i] * direction[1] + r[2][i] * direction[2] for i in range(3)]
-        w, length, h = self.rod_size
-        bounds = ((-w / 2, w / 2), (-length / 2, length / 2), (-h, 0.0))
-        near, far = -math.inf, math.inf
-        for i in range(3):
-            low, high = bounds[i]
-            if abs(d[i]) < 1e-12:
-                if not low <= o[i] <= high:
-                    return None
-                continue
-            t0, t1 = sorted(((low - o[i]) / d[i], (high - o[i]) / d[i]))
-            near, far = max(near, t0), min(far, t1)
-            if near > far:
+        """Where the ray enters the rod."""
+        return box_ray(self.rod_turn, self.rod_at, self.rod_size, origin, direction)
+
+
+Vector = tuple[float, float, float]
+
+
+def box_ray(r: Matrix, p: Vector, size: Vector, origin: Vector, direction: Vector) -> float | None:
+    """Where a ray enters a box (top centre ``p``, turned by ``r``): in its frame (the turn undone), the slab
+    method on its bounds."""
+    v = [origin[k] - p[k] for k in range(3)]
+    o = [r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3)]
+    d = [r[0][i] * direction[0] + r[1][i] * direction[1] + r[2][i] * direction[2] for i in range(3)]
+    w, length, h = size
+    inside = slab(o, d, ((-w / 2, w / 2), (-length / 2, length / 2), (-h, 0.0)))
+    return None if inside is None or inside[1] < 0 else max(inside[0], 0.0)
+
+
+def slab(o: Sequence[float], d: Sequence[float], bounds: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
+    near, far = -math.inf, math.inf
+    for i in range(3):
+        low, high = bounds[i]
+        if abs(d[i]) < 1e-12:
+            if not low <= o[i] <= high:
                 return None
-        return None if far < 0 else max(near, 0.0)
+            continue
+        t0, t1 = sorted(((low - o[i]) / d[i], (high - o[i]) / d[i]))
+        near, far = max(near, t0), min(far, t1)
+        if near > far:
+            return None
+    return near, far
 
 
 def reading(backend: SimBackend, name: str) -> float | str:
@@ -148,7 +163,7 @@ class Traced(SimBackend):
     """The simulator with every distance traced afresh at every reading."""
 
     def read(self, sensor: str) -> float:
-        self._seen.clear()
+        self._moved += 1  # a new version of the scene: nothing kept
         return super().read(sensor)
 
 
@@ -184,3 +199,41 @@ def test_a_trace_kept_between_motions_reads_as_one_made_afresh() -> None:
     assert kept == fresh
     assert sum(isinstance(x, float) for x in kept) > 300  # readings and clocks, not only faults
     assert any("grasp" not in str(x) and "fault" in str(x) for x in kept)  # faults are compared too
+
+
+coordinate = st.floats(-600.0, 600.0, allow_nan=False)
+#: Directions along an axis, or nearly, take the slab method's other branch: drawn often.
+component = st.one_of(st.sampled_from([0.0, 1.0, -1.0, 1e-13, -1e-13]), st.floats(-1.0, 1.0, allow_nan=False))
+angle = st.one_of(st.sampled_from([0.0, 90.0, 180.0]), st.floats(-180.0, 180.0, allow_nan=False))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.tuples(angle, angle, angle), st.tuples(coordinate, coordinate, coordinate),
+       st.tuples(coordinate, coordinate, coordinate), st.tuples(component, component, component))  # fmt: skip
+def test_a_plain_box_ray_is_the_slab_method_written_plainly(
+    turn: Vector, at: Vector, origin: Vector, direction: Vector
+) -> None:
+    """The rod's fast ray (written out) and the general one (shape, cavity) give a plain computation's bits."""
+    cell = load_cell(ROOT / "programs" / "pickup_rod.cell.toml")
+    rod = cell.objects["rod"]
+    body = world.Body(rod, at, abc_rotation(*turn), 0.0)
+    assert body.plain
+    expected = box_ray(body.rotation, at, rod.size, origin, direction)
+    assert world.ray_hit(body, origin, direction) == expected
+    assert world._solid_ray(body, origin, direction) == expected
+
+
+bound = st.one_of(st.just(math.inf), st.just(-math.inf), coordinate)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.tuples(coordinate, coordinate, coordinate), st.tuples(component, component, component),
+       st.tuples(coordinate, coordinate).map(sorted), st.tuples(coordinate, coordinate).map(sorted),
+       st.floats(0.0, 600.0))  # fmt: skip
+def test_the_slab_method_written_out_is_the_loop(
+    o: Vector, d: Vector, xs: list[float], ys: list[float], depth: float
+) -> None:
+    """Also with a cavity's open top (an infinite bound)."""
+    for top in (0.0, math.inf):
+        bounds = ((xs[0], xs[1]), (ys[0], ys[1]), (-depth, top))
+        assert world.slab(o, d, bounds) == slab(o, d, bounds)

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -75,18 +75,24 @@ _PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
 
 class _Stream:
     """Standard normals and uniforms in blocks from a generator made on first use (seeding one costs ~15 µs,
-    and a stream is made per sensor and execution).
+    and a stream is keyed anew for every execution: :meth:`restart`).
 
-    Each block is used from its end; the two lists are refilled in place, so that a reader may hold them and
-    pop a number itself (``normals.pop() if normals else stream.normal()``): the same numbers in the same
-    order as calling :meth:`normal` and :meth:`uniform`.
+    Each block is used from its end; the two lists are refilled in place and live as long as the stream, so
+    that a reader may hold them and pop a number itself (``normals.pop() if normals else stream.normal()``):
+    the same numbers in the same order as calling :meth:`normal` and :meth:`uniform`.
     """
 
-    def __init__(self, key: Sequence[int]) -> None:
-        self.key = key
+    def __init__(self) -> None:
+        self.key: Sequence[int] = ()
         self._rng: np.random.Generator | None = None
         self.normals: list[float] = []
         self.uniforms: list[float] = []
+
+    def restart(self, key: Sequence[int]) -> None:
+        """From now on the numbers of ``default_rng(key)``, from their first."""
+        self.key, self._rng = key, None
+        self.normals.clear()
+        self.uniforms.clear()
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
@@ -114,10 +120,11 @@ class _Clocked:
     (and numpy not even imported) to merely check a program.
     """
 
-    def __init__(self, period: tuple[float, float], timing: _Stream, now: float, peers: list[_Clocked]) -> None:
+    def __init__(self, period: tuple[float, float], timing: _Stream, peers: list[_Clocked]) -> None:
         self.mean, self.spread = period
         self.timing = timing
-        self.start = now
+        self.uniforms = timing.uniforms
+        self.start = 0.0
         self.next: float | None = None
         self.peers = peers  # the clocks sharing the stream, in sensor order (this one among them)
         peers.append(self)
@@ -138,10 +145,28 @@ class _Clocked:
             assert at is not None
         if at <= now:
             at = now + self._period() * self.timing.uniform()  # phase after a long pause
-        uniforms = self.timing.uniforms
+        uniforms = self.uniforms
         u = uniforms.pop() if uniforms else self.timing.uniform()
         self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # _period(), inline
         return at
+
+
+class _Channels:
+    """One purpose's stream (an execution's noise, or a reference's), the sensors' update schedules on it, and
+    the sensors' readers that hold them (made at a sensor's first reading): made once, restarted for every
+    execution."""
+
+    def __init__(self, sensors: Iterable[DistanceSensor | ForceSensor]) -> None:
+        self.stream = _Stream()
+        peers: list[_Clocked] = []
+        self.clocks = {s.name: _Clocked(s.update_period, self.stream, peers) for s in sensors}
+        self.readers: dict[str, Callable[[], float]] = {}
+
+    def restart(self, key: Sequence[int], now: float) -> None:
+        """The stream keyed ``key``, every schedule's first update yet to be drawn, from ``now`` on."""
+        self.stream.restart(key)
+        for clock in self.clocks.values():
+            clock.start, clock.next = now, None
 
 
 class SimBackend:
@@ -168,19 +193,18 @@ class SimBackend:
         self._gripped = False  # has this execution tried a grip yet?
         self.stopped = False
         self._path: tuple[Pose, Pose, float, float] | None = None  # a guarded motion's (start, target, t0, s)
-        self._noise: dict[str, _Stream] = {}
-        self._timers: dict[str, _Clocked] = {}
-        self._readers: dict[str, Callable[[], float]] = {}  # this execution's, made at each sensor's first read
+        self._channels: dict[int, _Channels] = {}  # by purpose: _NOISE, _REFERENCE
+        self._live = self._channels[_NOISE] = _Channels(self.cell.sensors.values())
+        self._readers = self._live.readers
         self._streams()
         self._bodies: dict[str, world.Body] = {}
         self._supports: dict[str, world.Body] = {}
         self._all: list[world.Body] = []
         # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world,
-        # the only places that change them), and what each distance sensor saw at which version.
+        # the only places that change them); a distance sensor's reader keeps what it saw at which version.
         self._moved = 0
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
-        self._seen: dict[str, tuple[int, tuple[float | None, float | None]]] = {}
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
@@ -202,16 +226,17 @@ class SimBackend:
                 self._units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
         return self._units
 
-    def _streams(self, purpose: int = _NOISE) -> None:
+    def _streams(self, purpose: int = _NOISE, keep: _Channels | None = None) -> None:
         """Noise and update phases drawn afresh from (seed, execution): an execution depends on nothing before
         it but S, so 50 + 50 executions in two runs are the same as 100 in one. One stream serves every sensor
-        of the execution (seeding a generator costs more than an execution's draws)."""
-        stream = _Stream((self.seed, purpose, self._execution))
-        self._noise, self._timers, self._readers = {}, {}, {}
-        peers: list[_Clocked] = []
-        for s in self.cell.sensors.values():
-            self._noise[s.name] = stream
-            self._timers[s.name] = _Clocked(s.update_period, stream, self._clock, peers)
+        of the execution (seeding a generator costs more than an execution's draws). The purpose's channels
+        are restarted, unless they are ``keep`` (to be restored afterwards): then new ones."""
+        channels = self._channels.get(purpose)
+        if channels is None or channels is keep:
+            channels = _Channels(self.cell.sensors.values())
+            self._channels.setdefault(purpose, channels)
+        channels.restart((self.seed, purpose, self._execution), self._clock)
+        self._live, self._readers = channels, channels.readers
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
@@ -493,7 +518,7 @@ class SimBackend:
 
     def _force_reader(self, spec: ForceSensor) -> Callable[[], float]:
         """A force sensor's reading: at its next update, the noise-free reading plus noise."""
-        clock, stream, noise = self._timers[spec.name], self._noise[spec.name], spec.noise
+        clock, stream, noise = self._live.clocks[spec.name], self._live.stream, spec.noise
         normals = stream.normals
 
         def read() -> float:
@@ -507,29 +532,37 @@ class SimBackend:
 
     def _distance_reader(self, spec: DistanceSensor) -> Callable[[], float]:
         """A distance sensor's reading, its constants bound once (every reading of the floor runs it): at its
-        next update, the kept trace or a new one (:meth:`_sight`), the unit's gain and offset (drifting while
-        the sensor warms up), noise, a rare spike, and the ADC. The stream's lists are popped here directly:
-        the same draws in the same order as its methods."""
-        name, clock, stream = spec.name, self._timers[spec.name], self._noise[spec.name]
-        normals, uniforms, seen = stream.normals, stream.uniforms, self._seen
+        next update, the trace kept from the last reading or a new one (:meth:`_sight`), the unit's gain and
+        offset (drifting while the sensor warms up), noise, a rare spike, and the ADC. The stream's lists are
+        popped here directly: the same draws in the same order as its methods.
+
+        A trace is kept with the scene's version (``_moved``) and, without drift, with the unit's signal at
+        it (``gain * clean + offset``: the sum's first terms, the same bits)."""
+        name, clock, stream = spec.name, self._live.clocks[spec.name], self._live.stream
+        normals, uniforms = stream.normals, stream.uniforms
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
+        version, distance, clean, signal = -1, None, None, 0.0
 
         def read() -> float:
+            nonlocal version, distance, clean, signal
             self._clock = clock.wait(self._clock)
             if self._path is not None:
                 self._follow_path()
-            kept = seen.get(name)
-            distance, clean = kept[1] if kept is not None and kept[0] == self._moved else self._sight(spec)
+            if version != self._moved:
+                distance, clean = self._sight(spec)
+                version = self._moved
+                if clean is not None:
+                    signal = unit_gain * clean + unit_offset
             if clean is None:
                 raise self._out_of_range(spec, distance)
-            gain, offset = unit_gain, unit_offset
-            if drift is not None:  # warming up since the run started
+            if drift is None:
+                volts = signal + noise * (normals.pop() if normals else stream.normal())
+            else:  # warming up since the run started
                 share = drift.share(self._clock)
-                gain *= 1.0 + drift.gain * share
-                offset += drift.offset * share
-            volts = gain * clean + offset + noise * (normals.pop() if normals else stream.normal())
+                gain = unit_gain * (1.0 + drift.gain * share)
+                volts = gain * clean + (unit_offset + drift.offset * share) + noise * stream.normal()
             if rate and (uniforms.pop() if uniforms else stream.uniform()) < rate:
                 size = low_v + (high_v - low_v) * stream.uniform()
                 volts += size if stream.uniform() < 0.5 else -size
@@ -561,15 +594,14 @@ class SimBackend:
 
     def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
         """The distance the sensor sees (:func:`sensing.distance`, mm) and its characteristic's output there
-        (V; None outside the valid range), kept with the scene's version. A reading traces again only when the
-        scene has moved since (the tool or a solid: ``_moved``): a mapping's SAMPLES read at one pose, and so do
-        readings between motions."""
+        (V; None outside the valid range). A reader traces again only when the scene has moved since its last
+        trace (the tool or a solid: ``_moved``): a mapping's SAMPLES read at one pose, and so do readings
+        between motions."""
         distance = sensing.distance(spec, self._pose, self._all)
         low, high = spec.characteristic.valid
         clean = None
         if distance is not None and low <= distance <= high:
             clean = output_volts(spec.characteristic, distance)
-        self._seen[spec.name] = (self._moved, (distance, clean))
         return distance, clean
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
@@ -588,13 +620,13 @@ class SimBackend:
         """The reference's presentation: :meth:`nominal`, read on a noise stream of its own (what
         :meth:`measure_reference` reads in; a driver over the simulator, such as the UR fake controller,
         presents the reference with it too, so that both make the same decisions). The clock runs on."""
-        saved = self._noise, self._timers, self._readers
+        saved = self._live
         with self.nominal(position):
-            self._streams(_REFERENCE)
+            self._streams(_REFERENCE, keep=saved)
             try:
                 yield
             finally:
-                self._noise, self._timers, self._readers = saved
+                self._live, self._readers = saved, saved.readers
 
     @contextlib.contextmanager
     def nominal(self, position: Pose | None = None) -> Iterator[None]:

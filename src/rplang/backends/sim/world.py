@@ -160,12 +160,22 @@ def carry(body: Body, tool: Pose) -> None:
 def slab(o: Vector, d: Vector, bounds: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
     """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None.
 
-    Every reading that traces a ray asks, so max/min are written as comparisons (they pick the same: the
-    first of equals).
+    Every reading that traces a ray asks, so the first axis is written out (the interval is its own there)
+    and max/min are comparisons (they pick the same: the first of equals).
     """
+    (x0, x1), (y0, y1), (z0, z1) = bounds
+    ox, oy, oz = o
+    dx, dy, dz = d
     near, far = -math.inf, math.inf
-    for oi, di, (low, high) in zip(o, d, bounds, strict=True):
-        if -1e-12 < di < 1e-12:  # along the slab
+    if -1e-12 < dx < 1e-12:  # along the slab
+        if not x0 <= ox <= x1:
+            return None
+    else:
+        near, far = (x0 - ox) / dx, (x1 - ox) / dx
+        if near > far:
+            near, far = far, near
+    for oi, di, low, high in ((oy, dy, y0, y1), (oz, dz, z0, z1)):
+        if -1e-12 < di < 1e-12:
             if not low <= oi <= high:
                 return None
             continue
@@ -250,8 +260,31 @@ def _far_from(body: Body, origin: Vector, direction: Vector) -> bool:
 
 def ray_hit(body: Body, origin: Vector, direction: Vector) -> float | None:
     """Distance along the ray to where it first enters the body's solid, or None if it misses."""
-    if not body.plain and _far_from(body, origin, direction):
+    if body.plain:
+        return _box_ray(body, origin, direction)
+    if _far_from(body, origin, direction):
         return None
+    return _solid_ray(body, origin, direction)
+
+
+def _box_ray(body: Body, origin: Vector, direction: Vector) -> float | None:
+    """:func:`_solid_ray` for a plain box (the paper's rod, every reading it traces), written out: the ray in
+    the body's frame and the slab method on its bounds, the same operations in the same order (the same bits)."""
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = body.rotation
+    px, py, pz = origin
+    bx, by, bz = body.position
+    x, y, z = px - bx, py - by, pz - bz
+    u, v, w = direction
+    o = (r0 * x + r3 * y + r6 * z, r1 * x + r4 * y + r7 * z, r2 * x + r5 * y + r8 * z)
+    inside = slab(o, (r0 * u + r3 * v + r6 * w, r1 * u + r4 * v + r7 * w, r2 * u + r5 * v + r8 * w), body.bounds)
+    if inside is None or inside[1] < 0:
+        return None
+    near = inside[0]
+    return 0.0 if near < 0.0 else near  # max(near, 0.0), the same pick among zeros
+
+
+def _solid_ray(body: Body, origin: Vector, direction: Vector) -> float | None:
+    """:func:`ray_hit` for any solid: its outer shape's interval, less its cavity's."""
     o = in_body_frame(body, origin)
     d = apply(transpose(body.rotation), direction)
     outer = _outer_interval(body, o, d)
