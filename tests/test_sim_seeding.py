@@ -64,3 +64,44 @@ def test_the_words_seed_a_pcg64_only() -> None:
     words = seeding._Words(np.zeros(4, dtype=np.uint64))
     with pytest.raises(NotImplementedError):
         np.random.MT19937(words)  # type: ignore[arg-type]
+
+
+def same_doubles(
+    mine: seeding.Doubles | np.random.Generator, key: list[int], bounds: list[tuple[float, float]]
+) -> None:
+    theirs = np.random.default_rng(key)
+    for low, high in bounds:
+        assert mine.uniform(low, high) == theirs.uniform(low, high)
+        assert mine.random() == theirs.random()
+
+
+BOUNDS = [(-240.0, 240.0), (-10.0, 10.0), (0.0, 1.0), (-1e-300, 1e-300), (3.0, 3.0), (-1e300, 1e300)]
+
+
+@pytest.mark.parametrize("seed", EDGES)
+@pytest.mark.parametrize("execution", EDGES)
+def test_a_placement_draws_default_rngs_doubles_in_python(seed: int, execution: int) -> None:
+    """PCG64 on Python integers draws numpy's uniforms and doubles, from the first (the paper's two offsets)."""
+    mine = seeding.doubles((seed, 0, execution, 0), vary=2)
+    assert isinstance(mine, seeding.Doubles) == (execution < 2**63 - seeding.BLOCK)  # beyond: numpy's own
+    same_doubles(mine, [seed, 0, execution, 0], BOUNDS * 20)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.integers(0, 2**70), min_size=1, max_size=7),
+    st.data(),
+    st.lists(st.tuples(st.floats(-1e6, 1e6), st.floats(0.0, 1e6)), min_size=1, max_size=40),
+)
+def test_any_key_draws_default_rngs_doubles(
+    key: list[int], data: st.DataObject, spans: list[tuple[float, float]]
+) -> None:
+    vary = data.draw(st.integers(0, len(key) - 1))
+    same_doubles(seeding.doubles(tuple(key), vary), key, [(low, low + width) for low, width in spans])
+
+
+def test_doubles_draw_no_normals_and_refused_keys_are_numpys() -> None:
+    with pytest.raises(NotImplementedError):
+        seeding.Doubles([1, 2, 3, 4]).normal(0.0, 1.0)
+    with pytest.raises(ValueError, match="negative"):
+        seeding.doubles((1, -3), vary=1)

@@ -56,6 +56,7 @@ from rplang.backends.sim.cell import (
     DistanceSensor,
     Distribution,
     ForceSensor,
+    Support,
     WorldObject,
     load_cell,
 )
@@ -205,6 +206,8 @@ class SimBackend:
         self._moved = 0
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
+        solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
+        self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
@@ -258,8 +261,16 @@ class SimBackend:
         self._place(nominal=False)
 
     def _place(self, nominal: bool) -> None:
-        rng = None if nominal else self._rng(_PLACEMENT, self._execution)
-        self._set_world(*placement.place(self.cell, rng))
+        self._set_world(*placement.place(self.cell, None if nominal else self._placement(self._execution)))
+
+    def _placement(self, execution: int) -> placement.Draws:
+        """The placement's stream of execution ``execution``: ``_rng(_PLACEMENT, execution)``, or its doubles
+        drawn in plain Python (:class:`seeding.Doubles`) when the cell's offsets are all uniform (the paper's)."""
+        if not self._uniform_offsets:
+            return self._rng(_PLACEMENT, execution)
+        from rplang.backends.sim import seeding
+
+        return seeding.doubles((self.seed, _PLACEMENT, execution, 0), vary=2)
 
     def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
         """The objects and supports from now on (a placement, or the saved one back)."""
@@ -269,7 +280,7 @@ class SimBackend:
 
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
-        return placement.place(self.cell, None if execution is None else self._rng(_PLACEMENT, execution))
+        return placement.place(self.cell, None if execution is None else self._placement(execution))
 
     def describe(self) -> Description:
         return Description(self.seed, self.cell.file)

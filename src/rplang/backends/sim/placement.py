@@ -8,19 +8,26 @@ before supports existed, so its executions stay the same bit for bit.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from rplang.backends.sim.model import Cell, Distribution, Support, WorldObject
 from rplang.backends.sim.world import Body, add, apply
 from rplang.geometry import Matrix, abc_rotation, matmul, rotation_z
 
-if TYPE_CHECKING:
-    import numpy as np
+
+class Draws(Protocol):
+    """What a placement draws from: a :class:`numpy.random.Generator`, or :class:`~rplang.backends.sim.seeding.
+    Doubles` for a cell whose offsets are all uniform."""
+
+    def uniform(self, low: float, high: float) -> float: ...
+
+    def normal(self, loc: float, scale: float) -> float: ...
+
 
 _KEYS = ("x", "y", "z", "a", "b", "c")
 
 
-def place(cell: Cell, rng: np.random.Generator | None) -> tuple[dict[str, Body], dict[str, Body]]:
+def place(cell: Cell, rng: Draws | None) -> tuple[dict[str, Body], dict[str, Body]]:
     """The objects and the supports of one execution (``rng`` None: every offset zero, the reference)."""
     supports = {name: _body(spec, _draw(spec.offsets, rng), None) for name, spec in cell.supports.items()}
     objects = {
@@ -30,7 +37,7 @@ def place(cell: Cell, rng: np.random.Generator | None) -> tuple[dict[str, Body],
     return objects, supports
 
 
-def _draw(offsets: Mapping[str, Distribution], rng: np.random.Generator | None) -> dict[str, float]:
+def _draw(offsets: Mapping[str, Distribution], rng: Draws | None) -> dict[str, float]:
     drawn = dict.fromkeys(_KEYS, 0.0)
     if rng is not None:
         for k, dist in offsets.items():

@@ -16,6 +16,13 @@ compares them for keys at the 32-bit word boundaries and for random keys.
 
 Blocks are aligned to multiples of ``BLOCK`` (a power of two below 2³²), so the varying number has the same
 count of 32-bit words throughout a block, as the hash's input must.
+
+A stream that only draws a few doubles (an execution's placement: two uniform offsets) need not be a numpy
+generator at all: :class:`Doubles` is PCG64 itself on Python integers (numpy's ``pcg64.h``: the 128-bit LCG
+step, then the XSL-RR output), seeded from the same four words as ``pcg64_set_seed`` seeds it, and its
+:meth:`~Doubles.random` and :meth:`~Doubles.uniform` are numpy's ``next_double`` and ``random_uniform``.
+Made in ~1 µs and drawn in ~0.5 µs, where numpy's generator takes ~10 µs to make (its bit generator, lock
+and capsule) and a scalar ``uniform`` call ~4 µs. The test compares its draws with ``default_rng(key)``'s.
 """
 
 from __future__ import annotations
@@ -76,6 +83,56 @@ def generator(key: Sequence[int], vary: int) -> np.random.Generator:
         return np.random.default_rng(list(key))
     # numpy's stub names SeedSequence alone; a bit generator takes any ISeedSequence (its documentation).
     return np.random.Generator(np.random.PCG64(_Words(block[k - start])))  # type: ignore[arg-type]
+
+
+def doubles(key: Sequence[int], vary: int) -> Doubles | np.random.Generator:
+    """``default_rng(list(key))`` for a stream that draws only :meth:`~Doubles.random` and scalar
+    :meth:`~Doubles.uniform`: a :class:`Doubles` (numpy's own generator for a key the blocks do not serve)."""
+    k = key[vary]
+    start = k - k % BLOCK
+    words = _block_words((*key[:vary], start, *key[vary + 1 :]), vary)
+    if words is None:
+        return np.random.default_rng(list(key))
+    return Doubles(words[k - start])
+
+
+#: PCG64's multiplier (PCG_DEFAULT_MULTIPLIER_128) and its 128- and 64-bit words.
+_PCG_MULT = 0x2360ED051FC65DA44385DF649FCCF645
+_MASK_128 = (1 << 128) - 1
+_MASK_64 = (1 << 64) - 1
+
+
+class Doubles:
+    """PCG64's doubles on Python integers: a generator seeded with ``words`` (the four uint64 words
+    SeedSequence makes) draws the same :meth:`random` and :meth:`uniform` numbers as this does."""
+
+    def __init__(self, words: Sequence[int]) -> None:
+        increment = ((words[2] << 64 | words[3]) << 1 | 1) & _MASK_128
+        state = (increment + (words[0] << 64 | words[1])) & _MASK_128  # the state 0 stepped, plus the seed's
+        self._increment = increment
+        self._state = (state * _PCG_MULT + increment) & _MASK_128
+
+    def random(self) -> float:
+        """``Generator.random()``: the top 53 bits of the next output over 2⁵³."""
+        state = self._state = (self._state * _PCG_MULT + self._increment) & _MASK_128
+        word, turn = (state >> 64 ^ state) & _MASK_64, state >> 122
+        word = (word >> turn | word << (64 - turn)) & _MASK_64
+        return (word >> 11) * (1.0 / 9007199254740992.0)
+
+    def uniform(self, low: float, high: float) -> float:
+        """``Generator.uniform(low, high)`` for two finite floats."""
+        return low + (high - low) * self.random()
+
+    def normal(self, loc: float, scale: float) -> float:
+        """Not drawn here (numpy's ziggurat): a stream that draws normals is a numpy generator."""
+        raise NotImplementedError("Doubles draw uniform numbers only; normals come from numpy's generator")
+
+
+@lru_cache(maxsize=8)
+def _block_words(template: tuple[int, ...], vary: int) -> list[list[int]] | None:
+    """:func:`_block` as Python integers."""
+    block = _block(template, vary)
+    return None if block is None else block.tolist()
 
 
 class _Words(ISeedSequence):
