@@ -10,12 +10,11 @@ real robot check every target against it the same way.
 
 from __future__ import annotations
 
-import functools
 import math
 import re
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -211,22 +210,22 @@ class Workspace:
         if why:
             raise BackendError(f"{kind} motion refused: {why}; {robot}")
 
-    @functools.cached_property
-    def _bounds(self) -> tuple[float, ...]:
-        return (*self.x, *self.y, *self.z, *self.a, *self.b, *self.c)
+    _limits: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # What _inside compares, once (a plain attribute: a cached_property's is looked up the slow way): the
+        # box, and each angle's start and span with its tolerance.
+        turns = [(low, (high - low) + 1e-9) for low, high in (self.a, self.b, self.c)]
+        object.__setattr__(self, "_limits", (*self.x, *self.y, *self.z, *turns[0], *turns[1], *turns[2]))
 
     def _inside(self, pose: Pose) -> bool:
         """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: ask them why)."""
-        x0, x1, y0, y1, z0, z1, a0, a1, b0, b1, c0, c1 = self._bounds
+        x0, x1, y0, y1, z0, z1, a0, a_span, b0, b_span, c0, c_span = self._limits
         if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
             return False
         if not math.isfinite(pose.x + pose.y + pose.z):  # within infinite bounds; a pose's angles are finite
             return False
-        return (
-            (pose.a - a0) % 360.0 <= (a1 - a0) + 1e-9
-            and (pose.b - b0) % 360.0 <= (b1 - b0) + 1e-9
-            and (pose.c - c0) % 360.0 <= (c1 - c0) + 1e-9
-        )
+        return (pose.a - a0) % 360.0 <= a_span and (pose.b - b0) % 360.0 <= b_span and (pose.c - c0) % 360.0 <= c_span
 
     def violation(self, pose: Pose) -> str | None:
         """Why ``pose`` is outside, or None."""

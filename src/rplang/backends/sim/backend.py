@@ -63,7 +63,7 @@ from rplang.backends.sim.cell import (
 from rplang.backends.sim.characteristics import output_volts
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
-from rplang.geometry import Pose, matmul, transpose
+from rplang.geometry import Matrix, Pose, matmul, transpose
 
 if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, not to check a program
     import numpy as np
@@ -206,6 +206,7 @@ class SimBackend:
         self._moved = 0
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
+        self._turned: tuple[Pose | None, Matrix] = (None, self._pose.rotation())  # _put_tool's pose and rotation
         solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
         self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
         self._place(nominal=True)
@@ -365,12 +366,13 @@ class SimBackend:
         return self._pose
 
     def move(self, target: Pose, kind: str) -> None:
-        self._check_target(target, kind)
+        self.cell.workspace.refuse(target, kind, "the robot has stopped")
         why = self._collision(target)
         if why:
             raise BackendError(f"{kind} motion refused: {why}; the robot has stopped")
-        self._clock += self._duration(self._pose, target) + self.cell.motion.settle
-        self._put_tool(target)
+        rotation = target.rotation()
+        self._clock += self._duration(target, rotation) + self.cell.motion.settle
+        self._put_tool(target, rotation)
 
     def move_until(self, target: Pose, kind: str, until: Callable[[], bool]) -> bool:
         """A guarded motion: the tool travels the straight path to ``target`` (LIN and PTP alike: no joint
@@ -379,9 +381,9 @@ class SimBackend:
         shortest update period. The tool stops where the condition first held: within one update period's
         travel of where it became true. A path that would drive the tool into an object before then stops
         there with an error."""
-        self._check_target(target, kind)
+        self.cell.workspace.refuse(target, kind, "the robot has stopped")
         start, started = self._pose, self._clock
-        duration = self._duration(start, target)
+        duration = self._duration(target, target.rotation())
         step = min((s.update_period[0] for s in self.cell.sensors.values()), default=0.01)
         self._path = (start, target, started, duration)
         try:
@@ -404,30 +406,34 @@ class SimBackend:
         self._clock += self.cell.motion.settle
         return met
 
-    def _check_target(self, target: Pose, kind: str) -> None:
-        self.cell.workspace.refuse(target, kind, "the robot has stopped")
-
-    def _duration(self, start: Pose, target: Pose) -> float:
-        """Seconds of travel: the length over the speed or the turn over the rotation speed, the longer.
+    def _duration(self, target: Pose, rotation: Matrix) -> float:
+        """Seconds of travel from the tool's pose to ``target`` (whose rotation is ``rotation``): the length over
+        the speed or the turn over the rotation speed, the longer.
 
         Most motions keep the orientation: a pose's rotation is then the same cached matrix at both ends, and
-        its angle (a rounding's worth, not always 0) is kept from the last such motion."""
-        motion = self.cell.motion
-        turn, rotation = start.rotation(), target.rotation()
+        its angle (a rounding's worth, not always 0) is kept from the last such motion. The tool's rotation
+        is the one :meth:`_put_tool` was given with its pose."""
+        motion, start = self.cell.motion, self._pose
+        placed, turn = self._turned
+        if placed is not start:
+            turn = start.rotation()
         if turn is rotation and self._kept[0] is turn:
             angle = self._kept[1]
         else:
             angle = world.angle_between(turn, rotation)
             if turn is rotation:
                 self._kept = (turn, angle)
-        return max(start.distance_to(target) / motion.speed, angle / motion.rotation_speed)
+        length = math.dist((start.x, start.y, start.z), (target.x, target.y, target.z))  # start.distance_to(target)
+        return max(length / motion.speed, angle / motion.rotation_speed)
 
-    def _put_tool(self, pose: Pose) -> None:
-        """The tool at ``pose``, and what it holds with it."""
+    def _put_tool(self, pose: Pose, rotation: Matrix | None = None) -> None:
+        """The tool at ``pose`` (whose rotation is ``rotation``, if the caller has it), and what it holds with it."""
         self._pose = pose
+        r = pose.rotation() if rotation is None else rotation
+        self._turned = (pose, r)
         for body in self._bodies.values():
             if body.held is not None:
-                world.carry(body, pose)
+                world.carry(body, pose, r)
         self._moved += 1
 
     def _path_share(self) -> float:

@@ -139,13 +139,14 @@ def to_world(body: Body, local: Vector) -> Vector:
     return add(body.position, apply(body.rotation, local))
 
 
-def carry(body: Body, tool: Pose) -> None:
-    """A held body where the tool at ``tool`` has it. Its rotation is made again only when the tool's is
-    another matrix than last time: a pose's rotation is one cached matrix per orientation, and most motions
-    of a held part keep the orientation."""
+def carry(body: Body, tool: Pose, r: Matrix | None = None) -> None:
+    """A held body where the tool at ``tool`` (rotation ``r``, if the caller has it) has it. Its rotation is
+    made again only when the tool's is another matrix than last time: a pose's rotation is one cached matrix
+    per orientation, and most motions of a held part keep the orientation."""
     assert body.held is not None
     rel, rot = body.held
-    r = tool.rotation()
+    if r is None:
+        r = tool.rotation()
     offset = apply(r, rel)
     body.position = (tool.x + offset[0], tool.y + offset[1], tool.z + offset[2])
     if r is not body.turned_by:
