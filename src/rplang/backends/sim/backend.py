@@ -144,10 +144,11 @@ class _Clocked:
                 clock._phase()
             at = self.next
             assert at is not None
-        if at <= now:
-            at = now + self._period() * self.timing.uniform()  # phase after a long pause
-        uniforms = self.uniforms
-        u = uniforms.pop() if uniforms else self.timing.uniform()
+        uniforms, timing = self.uniforms, self.timing
+        if at <= now:  # a phase after a long pause: now + _period() * uniform(), inline
+            u = uniforms.pop() if uniforms else timing.uniform()
+            at = now + (self.mean + self.spread * (2.0 * u - 1.0)) * (uniforms.pop() if uniforms else timing.uniform())
+        u = uniforms.pop() if uniforms else timing.uniform()
         self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # _period(), inline
         return at
 
@@ -549,9 +550,9 @@ class SimBackend:
 
     def _distance_reader(self, spec: DistanceSensor) -> Callable[[], float]:
         """A distance sensor's reading, its constants bound once (every reading of the floor runs it): at its
-        next update, the trace kept from the last reading or a new one (:meth:`_sight`), the unit's gain and
-        offset (drifting while the sensor warms up), noise, a rare spike, and the ADC. The stream's lists are
-        popped here directly: the same draws in the same order as its methods.
+        next update (:meth:`_Clocked.wait`), the trace kept from the last reading or a new one (:meth:`_sight`),
+        the unit's gain and offset (drifting while the sensor warms up), noise, a rare spike, and the ADC. The
+        stream's lists are popped here directly: the same draws in the same order as its methods.
 
         A trace is kept with the scene's version (``_moved``) and, without drift, with the unit's signal at
         it (``gain * clean + offset``: the sum's first terms, the same bits)."""
@@ -560,11 +561,18 @@ class SimBackend:
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
+        mean, spread = spec.update_period
         version, distance, clean, signal = -1, None, None, 0.0
 
         def read() -> float:
             nonlocal version, distance, clean, signal
-            self._clock = clock.wait(self._clock)
+            at = clock.next
+            if at is None or at <= self._clock:  # the first reading, or one after a pause
+                at = clock.wait(self._clock)
+            else:  # the update due next: clock.wait, inline
+                u = uniforms.pop() if uniforms else stream.uniform()
+                clock.next = at + (mean + spread * (2.0 * u - 1.0))
+            self._clock = at
             if self._path is not None:
                 self._follow_path()
             if version != self._moved:
