@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from rplang.backends.tomlfile import Interval, Vector, Workspace
 from rplang.geometry import Pose
@@ -136,6 +137,15 @@ class Shape:
     size: Vector = (1.0, 1.0, 1.0)
     axis: int = 2
     cavity: Cavity | None = None
+
+    @cached_property
+    def frame(self) -> tuple[tuple[Interval, Interval, Interval], bool, float]:
+        """Its bounding box (own frame); whether it is a plain box (the paper's rod: the simulator's fast
+        paths); its bounding sphere's radius. Made once per shape, not at every placement of a body."""
+        w, length, h = self.size
+        bounds = ((-w / 2, w / 2), (-length / 2, length / 2), (-h, 0.0))
+        reach = math.sqrt(w * w + length * length + h * h) / 2 * (1 + 1e-9) + 1e-9
+        return bounds, self.kind == "box" and self.cavity is None, reach
 
 
 @dataclass(frozen=True)

@@ -61,10 +61,7 @@ class Body:
 
     def __post_init__(self) -> None:
         self.shape: Shape = self.spec.shape
-        w, length, h = self.shape.size
-        self.bounds = ((-w / 2, w / 2), (-length / 2, length / 2), (-h, 0.0))  # its bounding box, own frame
-        self.plain = self.shape.kind == "box" and self.shape.cavity is None  # the paper's rod: the fast paths
-        self.reach = math.sqrt(w * w + length * length + h * h) / 2 * (1 + 1e-9) + 1e-9  # bounding sphere radius
+        self.bounds, self.plain, self.reach = self.shape.frame  # its bounding box, a plain box?, sphere radius
 
     def centre(self) -> Vector:
         """The centre of its bounding box, in the world (the bounding sphere's centre)."""
