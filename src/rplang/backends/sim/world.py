@@ -257,17 +257,13 @@ def _far_from(body: Body, origin: Vector, direction: Vector) -> bool:
 
 
 def ray_hit(body: Body, origin: Vector, direction: Vector) -> float | None:
-    """Distance along the ray to where it first enters the body's solid, or None if it misses."""
-    if body.plain:
-        return _box_ray(body, origin, direction)
-    if _far_from(body, origin, direction):
-        return None
-    return _solid_ray(body, origin, direction)
+    """Distance along the ray to where it first enters the body's solid, or None if it misses.
 
-
-def _box_ray(body: Body, origin: Vector, direction: Vector) -> float | None:
-    """:func:`_solid_ray` for a plain box (the paper's rod, every reading it traces), written out: the ray in
-    the body's frame and the slab method on its bounds, the same operations in the same order (the same bits)."""
+    A plain box (the paper's rod: every reading it traces) is :func:`_solid_ray` written out here: the ray in
+    the body's frame and the slab method on its bounds, the same operations in the same order (the same bits).
+    """
+    if not body.plain:
+        return None if _far_from(body, origin, direction) else _solid_ray(body, origin, direction)
     (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = body.rotation
     px, py, pz = origin
     bx, by, bz = body.position
