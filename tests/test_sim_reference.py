@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,8 @@ from hypothesis import strategies as st
 
 from rplang.backends.base import BackendError
 from rplang.backends.sim import SimBackend, load_cell, world
-from rplang.backends.sim.cell import DistanceSensor, ForceSensor
+from rplang.backends.sim.cell import Cell, DistanceSensor, ForceSensor
+from rplang.backends.sim.model import Drift
 from rplang.geometry import Matrix, Pose, abc_rotation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,6 +89,9 @@ class Reference:
         if distance is None or not low <= distance <= high:
             return f"{name}: a fault", at
         gain, offset = self.units[name]
+        if spec.drift is not None:  # warming up from the run's start: the share of the way at this reading
+            share = 1.0 - math.exp(-max(0.0, at) / spec.drift.tau)
+            gain, offset = gain * (1.0 + spec.drift.gain * share), offset + spec.drift.offset * share
         volts = gain * (29.04 / (distance / 10.0 + 2.19) + 0.0716) + offset + spec.noise * self.normal()
         if self.uniform() < spec.spike_rate:
             size = spec.spike_size[0] + (spec.spike_size[1] - spec.spike_size[0]) * self.uniform()
@@ -134,10 +139,19 @@ def reading(backend: SimBackend, name: str) -> float | str:
         return str(error).split(":")[0] + ": a fault"
 
 
+def drifting() -> Cell:
+    """The paper's cell with sensors that warm up (a gain and an offset drifting over 30 s)."""
+    cell = load_cell(ROOT / "programs" / "pickup_rod.cell.toml")
+    warm = Drift(offset=0.08, gain=0.03, tau=30.0)
+    sensors = {n: replace(s, drift=warm) if isinstance(s, DistanceSensor) else s for n, s in cell.sensors.items()}
+    return replace(cell, sensors=sensors)
+
+
 @pytest.mark.parametrize("execution", [1, 2, 1023, 1024, 70_001])
 @pytest.mark.parametrize("seed", [1, 2**40 + 3])
-def test_the_paper_cell_reads_what_a_plain_computation_gives(seed: int, execution: int) -> None:
-    backend = SimBackend(seed=seed)
+@pytest.mark.parametrize("drift", [False, True])
+def test_the_paper_cell_reads_what_a_plain_computation_gives(seed: int, execution: int, drift: bool) -> None:
+    backend = SimBackend(drifting() if drift else None, seed=seed)
     backend.wait(3.0)  # a clock that does not start at zero
     backend.reset(execution)
     ref = Reference(backend, execution)
