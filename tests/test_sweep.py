@@ -218,6 +218,46 @@ def test_resume_refuses_the_results_of_another_sweep(tmp_path: Path) -> None:
     assert out.read_bytes() == before  # nothing lost
 
 
+def test_resume_refuses_runs_made_from_another_version_of_the_program(tmp_path: Path) -> None:
+    from rplang.errors import ConfigError
+
+    program = tmp_path / "pickup_rod.rp"
+    text = Path(PROGRAM).read_text(encoding="utf-8")
+    program.write_text(text, encoding="utf-8")
+    sweep = Sweep(str(program), executions=3, seeds=2)
+    whole = tmp_path / "whole.jsonl"
+    run_sweep(sweep, workers=1, output=whole)
+    out = tmp_path / "r.jsonl"
+    out.write_text(whole.read_text().splitlines(keepends=True)[0])  # one of two runs finished
+    program.write_text(text.replace("CONST searchstep   = 20 mm;", "CONST searchstep   = 15 mm;"), encoding="utf-8")
+    before = out.read_bytes()
+    with pytest.raises(ConfigError, match=r"run 1 .* was made from another version of the program"):
+        run_sweep(sweep, workers=1, output=out, resume=True)
+    assert out.read_bytes() == before  # nothing lost
+    program.write_text(text, encoding="utf-8")  # the program as it was: the same sweep, resumed
+    run_sweep(sweep, workers=1, output=out, resume=True)
+    assert out.read_bytes() == whole.read_bytes()
+
+
+def test_resume_refuses_runs_of_another_cell(tmp_path: Path) -> None:
+    from rplang.errors import ConfigError
+
+    cell = (ROOT / "programs" / "pickup_rod.cell.toml").read_text(encoding="utf-8")
+    program = tmp_path / "pickup_rod.rp"
+    program.write_text(Path(PROGRAM).read_text(encoding="utf-8"), encoding="utf-8")
+    (tmp_path / "pickup_rod.cell.toml").write_text(cell, encoding="utf-8")
+    out = tmp_path / "r.jsonl"
+    run_sweep(Sweep(str(program), executions=2, seeds=1), workers=1, output=out)
+    assert '"made": "' in out.read_text()
+    (tmp_path / "pickup_rod.cell.toml").write_text(cell + "\n# a comment: the same tables\n", encoding="utf-8")
+    run_sweep(Sweep(str(program), executions=2, seeds=1), workers=1, output=out, resume=True)
+    changed = cell.replace("noise = 0.010 ", "noise = 0.020 ", 1)
+    assert changed != cell
+    (tmp_path / "pickup_rod.cell.toml").write_text(changed, encoding="utf-8")
+    with pytest.raises(ConfigError, match="was made from another version of the program, a file it imports, the cell"):
+        run_sweep(Sweep(str(program), executions=2, seeds=1), workers=1, output=out, resume=True)
+
+
 def test_an_existing_results_file_needs_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "r.jsonl"
     out.write_text("keep me\n")

@@ -3,7 +3,7 @@
 Each line is one run (:data:`SCHEMA`)::
 
     {"schema": "rplang.sweep/1", "point": 2, "replicate": 0, "seed": 1234, "executions": 100,
-     "label": {"configuration": "paper", "sensors.Sensor1.noise": 0.02},
+     "label": {"configuration": "paper", "sensors.Sensor1.noise": 0.02}, "made": "5c0f3e9a2d41b7e8",
      "error": null, "failed": 0, "first_failure": null, "halted": null, "cycle_time": [5.1, 5.0],
      "mappings": {"Distance": {"case": 1, "hit_rate": 0.93, "last": 1.0, ...}, ...}}
 
@@ -12,7 +12,9 @@ summary rates are those of :mod:`rplang.report`. Lines are appended as runs
 finish (so an interrupted sweep keeps them), and the file is rewritten in
 run order when the sweep ends: the same sweep gives the same file, however
 it was distributed or resumed. A run is known by its label, seed and
-executions; ``--resume`` keeps the runs that finished without an error.
+executions; ``made`` fingerprints what made it (the program's and its
+imports' texts, the cell, the settings, rplang's version), and ``--resume``
+keeps the runs that finished without an error and were made the same way.
 """
 
 from __future__ import annotations
@@ -34,10 +36,12 @@ COLUMN = 14  # characters per rate in the table ("92.6% ± 12.7%")
 RunKey = tuple[str, int, int]
 
 
-def row(point: Point, replicate: int, seed: int, executions: int, outcome: Mapping[str, Any]) -> dict[str, Any]:
-    """One results line."""
+def row(
+    point: Point, replicate: int, seed: int, executions: int, outcome: Mapping[str, Any], made: str
+) -> dict[str, Any]:
+    """One results line; ``made`` is the job's :meth:`~rplang.sweep.runs.Job.fingerprint`."""
     head = {"schema": SCHEMA, "point": point.index, "replicate": replicate, "seed": seed, "executions": executions}
-    return {**head, "label": point.label(), **outcome}
+    return {**head, "label": point.label(), "made": made, **outcome}
 
 
 def run_key(label: Mapping[str, Any], seed: int, executions: int) -> RunKey:

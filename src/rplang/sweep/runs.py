@@ -47,6 +47,25 @@ class Job:
     block: int | None = None  # executions per block of the learning curve (None: no curve)
     imports: tuple[tuple[str, str], ...] = ()  # (path, text) of every file the program imports, as planned
 
+    def fingerprint(self) -> str:
+        """What makes the runs' results: the texts, the cell's tables, the settings and rplang's version, hashed.
+
+        A results file's runs carry it, so ``--resume`` can refuse runs made from another version of the
+        program, a file it imports or the cell (the runs' labels, seeds and counts alone would match).
+        The paths are left out: the same files moved make the same runs.
+        """
+        import hashlib
+
+        from rplang import __version__
+
+        made = {
+            "source": self.source, "imports": [text for _, text in self.imports], "cell": self.cell,
+            "entry": self.entry, "backend": self.backend, "max_steps": self.max_steps, "block": self.block,
+            "rplang": __version__,
+        }  # fmt: skip
+        text = json.dumps(made, sort_keys=True, default=str, ensure_ascii=False)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
     def read(self, path: str) -> str:
         """An imported file's text, from the job: the worker's own files are not read."""
         for known, text in self.imports:

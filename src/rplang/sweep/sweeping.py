@@ -62,7 +62,8 @@ def run_sweep(
         start_pool_server()
     ready = sweep if isinstance(sweep, Plan) else plan(sweep)
     order = {run_key(ready.points[r.point].label(), r.seed, ready.job.executions): i for i, r in enumerate(ready.runs)}
-    kept = _resumed(Path(output), order) if (resume and output is not None and Path(output).exists()) else []
+    made = ready.job.fingerprint()
+    kept = _resumed(Path(output), order, made) if (resume and output is not None and Path(output).exists()) else []
     done = {run_key(r["label"], r["seed"], r["executions"]) for r in kept}
     todo = [r for r in ready.runs if run_key(ready.points[r.point].label(), r.seed, ready.job.executions) not in done]
     if on_runs is not None and kept:
@@ -73,7 +74,7 @@ def run_sweep(
     try:
         for batch in _engine(ready, todo, workers, dask):
             for point, replicate, outcome in batch:
-                line = row(ready.points[point], replicate, ready.seeds[replicate], ready.job.executions, outcome)
+                line = row(ready.points[point], replicate, ready.seeds[replicate], ready.job.executions, outcome, made)
                 rows.append(line)
                 if results is not None:
                     results.add(line)
@@ -99,8 +100,12 @@ def _engine(ready: Plan, todo: Sequence[Any], workers: int | None, dask: str | N
     return engines.pool(ready.job, todo, min(count, len(todo)))
 
 
-def _resumed(path: Path, order: dict[Any, int]) -> list[dict[str, Any]]:
-    """The finished runs of ``path``; a run of another sweep there is refused (resume with the same grid)."""
+def _resumed(path: Path, order: dict[Any, int], made: str) -> list[dict[str, Any]]:
+    """The finished runs of ``path``; a run of another sweep there is refused (resume with the same grid).
+
+    So is a run of this grid made another way (``made``: another version of the program, a file it imports,
+    the cell or rplang): its results would be mixed with the new ones under the same labels.
+    """
     kept = []
     for line, data in enumerate(read(path), 1):
         try:
@@ -112,6 +117,13 @@ def _resumed(path: Path, order: dict[Any, int]) -> list[dict[str, Any]]:
                 f"{path}: run {line} ({key[0]}, seed {key[1]}, {key[2]} executions) is not a run of this sweep: "
                 "resume with the same program, grid, seeds and executions, or write to another file (-o)"
             )
-        if data.get("error") is None:
-            kept.append(data)
+        if data.get("error") is not None:  # run again
+            continue
+        if data.get("made") != made:
+            raise ConfigError(
+                f"{path}: run {line} ({key[0]}, seed {key[1]}) was made from another version of the program, a file "
+                "it imports, the cell file or rplang: resume continues only the same sweep; write to another file "
+                "(-o) or remove this one"
+            )
+        kept.append(data)
     return kept
