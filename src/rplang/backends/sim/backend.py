@@ -60,7 +60,7 @@ from rplang.backends.sim.cell import (
     WorldObject,
     load_cell,
 )
-from rplang.backends.sim.characteristics import output_volts
+from rplang.backends.sim.characteristics import curve, output_volts
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
 from rplang.geometry import Matrix, Pose, matmul, transpose
@@ -130,11 +130,13 @@ class _Clocked:
         self.peers = peers  # the clocks sharing the stream, in sensor order (this one among them)
         peers.append(self)
 
-    def _period(self) -> float:
-        return self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0)
-
     def _phase(self) -> None:
-        self.next = self.start + self._period() * self.timing.uniform()
+        """The first update: a period's uniform share after the start (``start + period * uniform``)."""
+        uniforms, timing = self.uniforms, self.timing
+        u = uniforms.pop() if uniforms else timing.uniform()
+        self.next = self.start + (self.mean + self.spread * (2.0 * u - 1.0)) * (
+            uniforms.pop() if uniforms else timing.uniform()
+        )
 
     def wait(self, now: float) -> float:
         """The time of the first update after ``now``."""
@@ -145,11 +147,11 @@ class _Clocked:
             at = self.next
             assert at is not None
         uniforms, timing = self.uniforms, self.timing
-        if at <= now:  # a phase after a long pause: now + _period() * uniform(), inline
+        if at <= now:  # a phase after a long pause: as _phase, from now
             u = uniforms.pop() if uniforms else timing.uniform()
             at = now + (self.mean + self.spread * (2.0 * u - 1.0)) * (uniforms.pop() if uniforms else timing.uniform())
         u = uniforms.pop() if uniforms else timing.uniform()
-        self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # _period(), inline
+        self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # a period later
         return at
 
 
@@ -562,6 +564,8 @@ class SimBackend:
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
         mean, spread = spec.update_period
+        (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
+        fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
         version, distance, clean, signal = -1, None, None, 0.0
 
         def read() -> float:
@@ -575,10 +579,15 @@ class SimBackend:
             self._clock = at
             if self._path is not None:
                 self._follow_path()
-            if version != self._moved:
-                distance, clean = self._sight(spec)
+            if version != self._moved:  # _sight, its cases chosen once
+                if fixed:  # the paper's sensors: one ray fixed in the world
+                    distance = sensing.first_hit(self._all, mount, direction)
+                else:
+                    distance = sensing.distance(spec, self._pose, self._all)
                 version = self._moved
-                if clean is not None:
+                clean = None
+                if distance is not None and low <= distance <= high:
+                    clean = volts_at(distance)
                     signal = unit_gain * clean + unit_offset
             if clean is None:
                 raise self._out_of_range(spec, distance)

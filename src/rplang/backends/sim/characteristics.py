@@ -10,7 +10,9 @@ counts.
 
 from __future__ import annotations
 
+import functools
 import itertools
+from collections.abc import Callable
 from typing import TYPE_CHECKING, TypeVar
 
 if TYPE_CHECKING:  # numpy only where arrays are used: the simulator reads one value at a time
@@ -31,6 +33,18 @@ def gp2d12(d_cm: Distances) -> Distances:
     return 29.04 / (d_cm + 2.19) + 0.0716
 
 
+def gp2d12_mm(d_mm: float) -> float:
+    """:func:`gp2d12` at ``d_mm`` (mm), written out (a simulated reading's curve): the same operations."""
+    return 29.04 / (d_mm / 10.0 + 2.19) + 0.0716
+
+
+def curve(ch: Characteristic) -> Callable[[float], float]:
+    """:func:`output_volts` of ``ch`` as a function of the distance (mm) alone, its kind chosen once."""
+    if ch.kind == "gp2d12":
+        return gp2d12_mm
+    return functools.partial(output_volts, ch)
+
+
 def adc_counts(volts: npt.ArrayLike, bits: int = 10, reference: float = 5.0) -> npt.NDArray[np.float64]:
     """An ideal ADC's reading of ``volts`` (rounded, clipped to 0 … 2^bits − 1)."""
     import numpy as np
@@ -43,7 +57,7 @@ def adc_counts(volts: npt.ArrayLike, bits: int = 10, reference: float = 5.0) -> 
 def output_volts(ch: Characteristic, distance_mm: float) -> float:
     """A characteristic's output (V) at ``distance_mm``: the GP2D12 curve, a line, or a table interpolated."""
     if ch.kind == "gp2d12":
-        return gp2d12(distance_mm / 10.0)
+        return gp2d12_mm(distance_mm)
     if ch.kind == "linear":
         return ch.linear[0] + ch.linear[1] * distance_mm
     points = ch.points

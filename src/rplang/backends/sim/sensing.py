@@ -37,9 +37,9 @@ def distance(spec: DistanceSensor, tool: Pose, bodies: Sequence[Body]) -> float 
     "mean"``) their mean, the centroid of the spot a triangulation sensor's detector sees.
     """
     if spec.beam is None and spec.frame == "world":  # the paper's sensors: one fixed ray
-        return _first_hit(bodies, spec.mount, spec.direction)
+        return first_hit(bodies, spec.mount, spec.direction)
     origin, directions = rays(spec, tool)
-    hits = [t for t in (_first_hit(bodies, origin, d) for d in directions) if t is not None]
+    hits = [t for t in (first_hit(bodies, origin, d) for d in directions) if t is not None]
     if not hits:
         return None
     if spec.beam is not None and spec.beam.reading == "mean":
@@ -47,7 +47,8 @@ def distance(spec: DistanceSensor, tool: Pose, bodies: Sequence[Body]) -> float 
     return min(hits)
 
 
-def _first_hit(bodies: Sequence[Body], origin: Vector, direction: Vector) -> float | None:
+def first_hit(bodies: Sequence[Body], origin: Vector, direction: Vector) -> float | None:
+    """The distance along one ray to the nearest solid it enters, or None."""
     nearest: float | None = None
     for body in bodies:
         t = world.ray_hit(body, origin, direction)
