@@ -13,7 +13,7 @@ from typing import Protocol
 
 from rplang.backends.sim.model import Cell, Distribution, Support, WorldObject
 from rplang.backends.sim.world import Body, add, apply
-from rplang.geometry import Matrix, Pose, abc_rotation, matmul, rotation_z
+from rplang.geometry import Matrix, abc_rotation, matmul, rotation_z
 
 
 class Draws(Protocol):
@@ -51,10 +51,9 @@ def _rotation(a: float, b: float, c: float) -> Matrix:
     return rotation_z(a) if b == 0.0 and c == 0.0 else abc_rotation(a, b, c)
 
 
-@lru_cache(maxsize=64)
-def _nominal_rotation(pose: Pose) -> Matrix:
-    """A solid's rotation with every offset zero: made once per pose of the cell, not at every placement."""
-    return _rotation(pose.a, pose.b, pose.c)
+#: A solid's rotation with every offset zero: made once per orientation of the cell, not at every placement
+#: (keyed by the three angles: a Pose's own hash and equality are Python code).
+_nominal_rotation = lru_cache(maxsize=64)(_rotation)
 
 
 def _tilts(spec: WorldObject | Support) -> bool:
@@ -66,7 +65,7 @@ def _body(spec: WorldObject | Support, offset: dict[str, float], support: Body |
     position = (p.x + offset["x"], p.y + offset["y"], p.z + offset["z"])
     rotation = _rotation(p.a + offset["a"], p.b + offset["b"], p.c + offset["c"])
     nominal = (p.x, p.y, p.z)
-    nominal_rotation = _nominal_rotation(p)
+    nominal_rotation = _nominal_rotation(p.a, p.b, p.c)
     yaw, tilted, nominal_yaw = offset["a"], _tilts(spec), p.a
     if support is not None:
         position = add(support.position, apply(support.rotation, position))

@@ -144,8 +144,14 @@ def carry(body: Body, tool: Pose, r: Matrix | None = None) -> None:
     rel, rot = body.held
     if r is None:
         r = tool.rotation()
-    offset = apply(r, rel)
-    body.position = (tool.x + offset[0], tool.y + offset[1], tool.z + offset[2])
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = r
+    x, y, z = rel
+    # the tool's point plus apply(r, rel), written out (every motion of a held part)
+    body.position = (
+        tool.x + (r0 * x + r1 * y + r2 * z),
+        tool.y + (r3 * x + r4 * y + r5 * z),
+        tool.z + (r6 * x + r7 * y + r8 * z),
+    )
     if r is not body.turned_by:
         body.rotation = matmul(r, rot)
         body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.nominal_yaw
