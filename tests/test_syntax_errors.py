@@ -6,8 +6,9 @@ import pytest
 from lark.exceptions import UnexpectedInput
 
 from rplang.errors import RpSyntaxError
+from rplang.lexis import KEYWORDS
 from rplang.parser import _lark, parse
-from rplang.syntax_errors import MISTAKES, explain
+from rplang.syntax_errors import KEYWORD_ROLES, MISTAKES, explain
 
 EXAMPLES = [(m.label, example) for m in MISTAKES for example in m.examples]
 
@@ -40,3 +41,21 @@ def test_program_text_quoted_in_a_message_is_cut(source: str) -> None:
     with pytest.raises(RpSyntaxError) as failure:
         parse(source)
     assert len(failure.value.message) < 200 and "…" in failure.value.message
+
+
+def test_every_reserved_word_says_what_it_is_for() -> None:
+    assert set(KEYWORD_ROLES) == KEYWORDS
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "PROGRAM p() {\n  IF x == THEN PRINT 1;\n}",  # a missing operand, not a name
+        "PROGRAM p() {\n  x = 1\n  step = 2;\n}",  # a missing ';' comes first
+        "PROGRAM p() {\n  MOVE HERE;\n\nPROGRAM q() { }",  # a declaration inside a block
+    ],
+)
+def test_a_keyword_used_as_a_keyword_is_not_called_a_name(source: str) -> None:
+    with pytest.raises(RpSyntaxError) as failure:
+        parse(source, "p.rp")
+    assert "reserved word" not in failure.value.message

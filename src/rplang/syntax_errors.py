@@ -246,6 +246,51 @@ def _is_keyword(value: Any) -> bool:
     )
 
 
+#: What each reserved word is for, as the message for one written as a name says it (issue 19: a user who
+#: wrote ``step = 3`` needs to know why the name is taken, not which token the parser expected).
+KEYWORD_ROLES = {
+    "PROGRAM": "PROGRAM declarations", "PROCEDURE": "PROCEDURE declarations", "FUNCTION": "FUNCTION declarations",
+    "CONST": "CONST declarations", "POSE": "POSE declarations", "MAPPING": "MAPPING declarations",
+    "IMPORT": "IMPORT of a library file", "MOVE": "the MOVE statement", "LIN": "MOVE LIN", "PTP": "MOVE PTP",
+    "UNTIL": "MOVE … UNTIL", "IF": "IF … THEN … ELSE", "THEN": "IF … THEN … ELSE", "ELSE": "IF … THEN … ELSE",
+    "DO": "DO … WHILE loops", "WHILE": "WHILE and DO … WHILE loops", "FOR": "FOR loops", "TO": "TO in FOR loops",
+    "STEP": "STEP in FOR loops", "IN": "IN in FOR … IN loops", "RETURN": "the RETURN statement",
+    "WAIT": "the WAIT statement", "PRINT": "the PRINT statement", "HALT": "the HALT statement",
+    "TRY": "TRY … ON ERROR", "ON": "ON ERROR after a TRY block", "ERROR": "ON ERROR after a TRY block",
+    "RETRY": "RETRY in an ON ERROR handler", "RAISE": "the RAISE statement", "TRUE": "a truth value",
+    "FALSE": "a truth value", "HERE": "HERE, the robot's current pose", "AND": "the operator AND",
+    "OR": "the operator OR", "NOT": "the operator NOT",
+}  # fmt: skip
+#: What may follow a name where an expression is expected: a keyword followed by one of them was meant as a name.
+_AFTER_A_NAME = re.compile(r"\s*(?:[;,)\]+\-*/<>.\[]|[=!]=)")
+_ASSIGNMENT = re.compile(r"\s*=(?!=)")
+
+
+def _reserved(word: str) -> str:
+    """``'step' is a reserved word (STEP in FOR loops); choose another name``."""
+    return f"'{_cut(word)}' is a reserved word ({KEYWORD_ROLES[word.upper()]}); choose another name"
+
+
+def _keyword_as_name(s: Situation) -> Token | None:
+    """The keyword written where a name belongs, if the failure is one.
+
+    Either the parser took the keyword and failed at the ``=`` or ``(`` after it (``while = 1``), or it failed
+    at the keyword itself in a slot only a name fills (``PROCEDURE step(``, ``FOR to = …``), at the start of a
+    statement that assigns to it (``step = 3``), or in an expression, followed by what follows a name
+    (``x = step + 1``).
+    """
+    if _is_keyword(s.last) and s.kind in ("EQUAL", "LPAR") and str(s.last).upper() in KEYWORD_ROLES:
+        return s.last  # type: ignore[no-any-return]
+    token = s.token
+    if token is None or token.type not in KEYWORD_ROLES or token.end_pos is None:
+        return None
+    after = s.text[token.end_pos :]
+    name_slot = "NAME" in s.expected and not s.expected & {"NUMBER", "LBRACE", "MOVE", "PROGRAM"}  # not a statement
+    assigned = {"MOVE", "IF"} <= s.expected and _ASSIGNMENT.match(after) is not None
+    used = s.expected >= _EXPRESSION_START and _AFTER_A_NAME.match(after) is not None
+    return token if name_slot or assigned or used else None
+
+
 #: The keywords a statement starts with: a name near one of them, where a statement begins, is a misspelling.
 STATEMENT_KEYWORDS = ("MOVE", "IF", "DO", "WHILE", "FOR", "RETURN", "WAIT", "PRINT", "HALT", "TRY", "RETRY", "RAISE")
 
@@ -381,9 +426,20 @@ MISTAKES: tuple[Mistake, ...] = (
     ),
     Mistake(
         "keyword as a name",
-        ("PROGRAM p() {\n  while = 1;\n}", "PROGRAM p() { x = 1; halt = 2; }"),
-        lambda s: _is_keyword(s.last) and s.kind in ("EQUAL", "LPAR"),
-        lambda s: (f"'{s.last}' is a keyword and cannot be used as a name", token_span(s.file, s.last)),
+        (
+            "PROGRAM p() {\n  while = 1;\n}",
+            "PROGRAM p() { x = 1; halt = 2; }",
+            "PROGRAM p() {\n  step = 3;\n}",
+            "PROGRAM p() { x = step + 1; }",
+            "PROGRAM p() { PRINT in; }",
+            "PROCEDURE on(x) { }",
+            "PROCEDURE f(a, step) { }",
+            "PROGRAM p() { FOR to = 1 TO 3 { } }",
+            "CONST error = 1;",
+            "PROGRAM p() { mapping = 1; }",
+        ),
+        lambda s: _keyword_as_name(s) is not None,
+        lambda s: (_reserved(str(_keyword_as_name(s))), token_span(s.file, _keyword_as_name(s))),
     ),
     Mistake(
         "misspelt keyword",
