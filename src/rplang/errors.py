@@ -163,6 +163,9 @@ class ErrorList(ProgramError):
 
 #: A shown source line longer than this is cut to a window around the caret.
 MAX_SHOWN_LINE = 160
+#: A shown line keeps one character per column, and none that a terminal obeys: a tab is a space, any other
+#: control character (a binary file's NUL, an escape sequence) the replacement character U+FFFD.
+_SHOWN = {c: "\ufffd" for c in (*range(0x20), *range(0x7F, 0xA0))} | {0x09: " "}
 
 
 class SourceLines:
@@ -211,7 +214,7 @@ def _diagnostic(error: RpError, source: str | SourceLines | None) -> str:
     found = lines.line(span.line)
     if found is None:
         return head
-    text = found.replace("\t", " ")
+    text = found.translate(_SHOWN)
     number = str(span.line)
     gutter = " " * len(number)
     if span.end_line == span.line and span.end_column > span.column:
@@ -265,7 +268,9 @@ def format_error(error: RpError, sources: dict[str, str] | None = None, limit: i
 def _source(file: str, sources: dict[str, str]) -> str | None:
     if file not in sources:
         try:
-            sources[file] = Path(file).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
+            # A file that is not UTF-8 is shown all the same, its bad bytes as U+FFFD: one stands under the caret
+            # of rplang.source's error, at the column it counts.
+            sources[file] = Path(file).read_text(encoding="utf-8", errors="replace")
+        except OSError:
             return None
     return sources[file]
