@@ -456,8 +456,9 @@ class _Scope:
             if left == right == POSE and node.op in ("+", "-"):
                 return POSE
             if {left, right} == {POSE, NUMBER} and node.op in ("+", "-"):
-                pose, number = (node.left, node.right) if left == POSE else (node.right, node.left)
-                self.c.error(_pose_and_number(node.op, pose, number, self.dim(number)), number.span)
+                number = node.right if left == POSE else node.left
+                message = messages.pose_and_number(node.op, _show_number(number), self.dim(number))
+                self.c.error(message, number.span)
                 return ANY
             if node.op == "+" and STRING in (left, right):
                 return STRING
@@ -893,17 +894,6 @@ def _show_number(node: ast.Expr) -> str:
     if isinstance(node, ast.Number):
         return f"{node.value:g}" + (f" {node.unit}" if node.unit else "")
     return ""
-
-
-def _pose_and_number(op: str, pose: ast.Expr, number: ast.Expr, dim: str | None) -> str:
-    """``p + 20``: which component the number was meant for cannot be known; say how to write it."""
-    example = "c" if dim == "angle" else "z"
-    shown = _show_number(number) or "…"
-    verb = "add" if op == "+" else "subtract"
-    return (
-        f"cannot {verb} a number {'to' if op == '+' else 'from'} a pose: "
-        f"name the component, as in {op} {{{example}: {shown}}}"
-    )
 
 
 #: Built-ins that read the error an ON ERROR block handles.

@@ -1051,4 +1051,8 @@ def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
     elif op in ("==", "!="):
         same = type_name(left) == type_name(right) and left == right
         return same if op == "==" else not same
+    elif op in ("+", "-") and isinstance(left, Pose) != isinstance(right, Pose):  # worded as the checker's
+        number, at = (right, node.right) if isinstance(left, Pose) else (left, node.left)
+        if isinstance(number, float | int) and not isinstance(number, bool):
+            raise RpRuntimeError(messages.pose_and_number(op, show(float(number)), units.dim_of(number)), at.span)
     raise RpRuntimeError(messages.cannot_apply(op, type_name(left), type_name(right)), node.op_span)

@@ -27,6 +27,16 @@ def cannot_apply(op: str, left: str, right: str) -> str:
     return f"cannot apply '{op}' to a {left} and a {right}"
 
 
+def pose_and_number(op: str, shown: str, dim: str | None) -> str:
+    """``p + 20``: which component the number was meant for cannot be known; say how to write it.
+
+    ``shown`` is the number as written or its value ("" if neither is known), ``dim`` its dimension if it has one.
+    """
+    example = "c" if dim == "angle" else "z"
+    verb, prep = ("add", "to") if op == "+" else ("subtract", "from")
+    return f"cannot {verb} a number {prep} a pose: name the component, as in {op} {{{example}: {shown or '…'}}}"
+
+
 def cannot_negate(got: str) -> str:
     return f"cannot negate a {got}"
 
