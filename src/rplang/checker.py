@@ -225,7 +225,7 @@ class _Checker:
             if want is not None and want[0] != got:
                 where = f"{want[1].line}:{want[1].column}"
                 self.error(
-                    f"argument {i + 1} of '{callee}': {units.is_(got, _show_number(arg))}, but '{callee}' uses "
+                    f"argument {i + 1} of '{callee}': {units.is_(got, _show_operand(arg))}, but '{callee}' uses "
                     f"its parameter '{param}' as {dimension_name(want[0])} (at {where})",
                     arg.span,
                 )
@@ -402,7 +402,7 @@ class _Scope:
         if got is None:
             self.demand(f.value, want)
         elif got != want:
-            self.c.error(units.wrong_component(f.name, got, _show_number(f.value)), f.value.span)
+            self.c.error(units.wrong_component(f.name, got, _show_operand(f.value)), f.value.span)
 
     def _list(self, node: ast.ListLiteral) -> StaticType:
         kinds: set[StaticType] = set()
@@ -477,7 +477,7 @@ class _Scope:
         a, b = self.dim(node.left), self.dim(node.right)
         if units.clash(node.op, a, b):
             assert a is not None and b is not None
-            message = units.mixed(node.op, a, _show_number(node.left), b, _show_number(node.right))
+            message = units.mixed(node.op, a, _show_operand(node.left), b, _show_operand(node.right))
             self.c.error(message, node.right.span)
             self._set_dim(node, None)
             return
@@ -766,7 +766,7 @@ class _RoutineChecker(_Scope):
             self.demand(node.seconds, "time")
         elif got != "time":
             hint = f": did you mean {node.seconds.value:g} s?" if isinstance(node.seconds, ast.Number) else ""
-            self.c.error(units.wrong_wait(got, _show_number(node.seconds), hint), node.seconds.span)
+            self.c.error(units.wrong_wait(got, _show_operand(node.seconds), hint), node.seconds.span)
 
     def _for_in(self, node: ast.ForIn) -> None:
         self.expect(node.items, LIST, "FOR … IN")
@@ -894,6 +894,16 @@ def _show_number(node: ast.Expr) -> str:
     if isinstance(node, ast.Number):
         return f"{node.value:g}" + (f" {node.unit}" if node.unit else "")
     return ""
+
+
+def _show_operand(node: ast.Expr) -> str:
+    """An operand a unit message names: a literal, a name (``'lift'``) or a name's component (``'p.z'``), else ""
+    (the caret shows it: "this is a length")."""
+    if isinstance(node, ast.Var):
+        return f"'{node.name}'"
+    if isinstance(node, ast.Component) and isinstance(node.target, ast.Var):
+        return f"'{node.target.name}.{node.name}'"
+    return _show_number(node)
 
 
 #: Built-ins that read the error an ON ERROR block handles.

@@ -67,7 +67,7 @@ def quantity(dim: str, shown: str) -> str:
 
 
 def is_(dim: str, shown: str) -> str:
-    """``30 deg is an angle``, or ``this is a length``."""
+    """``30 deg is an angle``, ``'d' is an angle``, or ``this is a length`` (an operand shown by no text)."""
     return f"{shown or 'this'} is {dimension_name(dim)}"
 
 
