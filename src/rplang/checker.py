@@ -267,7 +267,11 @@ class _Checker:
             )
             return None
         if not programs:
-            self.error("no PROGRAM in this file: nothing to run", Span(self.module.file, 1, 1, 1, 1))
+            self.error(
+                "no PROGRAM in this file: nothing to run (a library is checked by a program that IMPORTs it, "
+                "or by a test PROGRAM of its own)",
+                Span(self.module.file, 1, 1, 1, 1),
+            )
             return None
         return programs[0]
 
