@@ -4,6 +4,8 @@ Directives, each in a ``//`` comment of the program:
 
 * ``// expect: TEXT`` — the next line PRINT must produce;
 * ``// expect error: LINE:COL message`` — a syntax or check error (exit 65);
+  ``// expect error: lib/x.rp:LINE:COL message`` — one in a file the case imports (the path relative to the
+  case's folder; without one, the error must be in the case's own file);
 * ``// expect runtime error: LINE:COL message`` — a runtime error (exit 70);
 * ``// executions: N`` — run N executions (default 1);
 * ``// sensor NAME: v1, v2, ...`` — scripted readings on the fake backend
@@ -16,6 +18,7 @@ set of errors must match exactly. The runner drives the same code path as
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,7 +40,7 @@ _DIRECTIVE = re.compile(
 @dataclass
 class Expectation:
     output: list[str] = field(default_factory=list)
-    errors: list[tuple[int, int, str]] = field(default_factory=list)
+    errors: list[tuple[str, int, int, str]] = field(default_factory=list)  # file ("" the case's own), line, col
     exit_code: int = EX_OK
     executions: int = 1
     sensors: dict[str, list[float | None]] = field(default_factory=dict)
@@ -54,9 +57,9 @@ def parse_expectations(text: str) -> Expectation:
         if kind == "expect":
             exp.output.append(rest)
         elif kind in ("expect error", "expect runtime error"):
-            where = re.match(r"(\d+):(\d+)\s+(.*)", rest)
+            where = re.match(r"(?:(\S+\.rp):)?(\d+):(\d+)\s+(.*)", rest)
             assert where, f"malformed directive: {line}"
-            exp.errors.append((int(where.group(1)), int(where.group(2)), where.group(3)))
+            exp.errors.append((where.group(1) or "", int(where.group(2)), int(where.group(3)), where.group(4)))
             exp.exit_code = EX_DATAERR if kind == "expect error" else EX_SOFTWARE
         elif kind == "executions":
             exp.executions = int(rest)
@@ -79,7 +82,7 @@ def test_program(path: Path) -> None:
     scripts.update(exp.sensors)
     backend = FakeBackend(scripts, reference=exp.reference)  # type: ignore[arg-type]
     output: list[str] = []
-    errors: list[tuple[int, int, str]] = []
+    errors: list[tuple[str, int, int, str]] = []
     code = EX_OK
     try:
         loaded = load_source(text, str(path), backend=backend)
@@ -88,14 +91,15 @@ def test_program(path: Path) -> None:
         code = error.exit_code
         for item in error.diagnostics():
             assert item.span is not None, f"error without a position: {item.message}"
-            errors.append((item.span.line, item.span.column, item.message))
+            file = "" if item.span.file == str(path) else os.path.relpath(item.span.file, path.parent)
+            errors.append((file, item.span.line, item.span.column, item.message))
         if code == EX_SOFTWARE:
             assert backend.stopped, "the backend was not stopped after a runtime error"
     assert output == exp.output
     got = sorted(errors)
     want = sorted(exp.errors)
     assert len(got) == len(want), f"errors: {got}"
-    for (gl, gc, gm), (wl, wc, wm) in zip(got, want, strict=True):
-        assert (gl, gc) == (wl, wc), f"error at {gl}:{gc} ({gm}), expected {wl}:{wc} ({wm})"
-        assert wm in gm, f"at {gl}:{gc}: {gm!r} does not contain {wm!r}"
+    for (gf, gl, gc, gm), (wf, wl, wc, wm) in zip(got, want, strict=True):
+        assert (gf, gl, gc) == (wf, wl, wc), f"error at {gf}:{gl}:{gc} ({gm}), expected {wf}:{wl}:{wc} ({wm})"
+        assert wm in gm, f"at {gf}:{gl}:{gc}: {gm!r} does not contain {wm!r}"
     assert code == exp.exit_code

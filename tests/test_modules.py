@@ -59,7 +59,7 @@ def test_a_cycle_names_both_imports(tmp_path: Path, capsys: pytest.CaptureFixtur
     )
     code, out = _check(tmp_path, capsys)
     assert code == EX_DATAERR
-    assert f"{tmp_path / 'b.rp'}:1:8: error: import cycle: 'a.rp' imports a file that imports this one" in out
+    assert f"{tmp_path / 'b.rp'}:1:8: error: import cycle: 'a.rp' imports 'b.rp', which imports 'a.rp' here" in out
     assert f"the cycle begins at {tmp_path / 'a.rp'}:2:8" in out
 
 

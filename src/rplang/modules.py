@@ -68,6 +68,9 @@ def link(
                 continue
             if len(active) > MAX_IMPORT_DEPTH:
                 raise ProgramError(f"imports nested more than {MAX_IMPORT_DEPTH} files deep", imp.path_span)
+            if imp.path == "" or file.endswith(".toml"):  # read_source's advice (--cell) is for the command line
+                what = "an empty path" if imp.path == "" else "a cell file, not a program"
+                raise ProgramError(f"cannot import '{imp.path}': {what} (IMPORT takes a .rp file)", imp.path_span)
             if os.path.exists(file) and not os.path.isfile(file) and not os.path.isdir(file):
                 raise ProgramError(f"cannot import '{imp.path}': not a regular file (looked for {file})", imp.path_span)
             try:
@@ -93,10 +96,11 @@ def _cycle(closing: ast.Import, chain: list[tuple[str, ast.Import | None]]) -> s
     """The message for ``closing``, which imports a file that ``chain`` (its imports since) is importing."""
     if not chain:
         return f"import cycle: '{closing.path}' is this file itself"
-    began = chain[0][1]
-    assert began is not None
+    imports = [imp for _, imp in chain if imp is not None]  # the start's IMPORT of the next file, and so on
+    steps = "".join(f"'{imp.path}', which imports " for imp in imports)
     return (
-        f"import cycle: '{closing.path}' imports a file that imports this one (the cycle begins at {began.path_span})"
+        f"import cycle: '{closing.path}' imports {steps}'{closing.path}' here "
+        f"(the cycle begins at {imports[0].path_span})"
     )
 
 
