@@ -229,6 +229,22 @@ def _rightmost(value: Any) -> Any:
     return value
 
 
+def _is_token(value: Any, kind: str) -> bool:
+    return isinstance(value, Token) and value.type == kind
+
+
+def _after_kind(stack: Sequence[Any]) -> bool:
+    """The stack ends ``ON ERROR KIND``: what follows is the handler's block."""
+    return len(stack) >= 2 and _is_token(stack[-1], "NAME") and _is_token(stack[-2], "ERROR")
+
+
+def _after_handler(stack: Sequence[Any]) -> bool:
+    """The stack ends with a TRY's handler: ``ON ERROR [KIND] { … }``."""
+    if not stack or isinstance(stack[-1], Token):
+        return False
+    return _is_token(stack[-2] if len(stack) > 1 else None, "ERROR") or _after_kind(stack[:-1])
+
+
 def _unclosed_brace(stack: Sequence[Any]) -> Token | None:
     for value in reversed(stack):
         if isinstance(value, Token) and value.type == "LBRACE":
@@ -493,6 +509,26 @@ MISTAKES: tuple[Mistake, ...] = (
         ("PROGRAM p() {\n  TRY { HALT; }\n}", "PROGRAM p() { TRY { } ON { } }"),
         lambda s: bool(s.expected) and s.expected <= {"ON", "ERROR"},
         lambda s: (f"expected ON ERROR after the TRY block, found {_describe_token(_tok(s))}", s.at),
+    ),
+    Mistake(
+        "a second handler or kind",
+        (
+            "PROGRAM p() {\n  TRY { HALT; } ON ERROR SENSOR { } ON ERROR USER { }\n}",
+            "PROGRAM p() {\n  TRY { HALT; } ON ERROR { }\n  ON ERROR USER { }\n}",
+            "PROGRAM p() { TRY { HALT; } ON ERROR USER, SENSOR { } }",
+        ),
+        lambda s: (s.kind == "ON" and _after_handler(s.stack)) or (s.kind == "COMMA" and _after_kind(s.stack)),
+        lambda s: (
+            "a TRY has one ON ERROR handler, for one kind or (without a kind) for every kind: "
+            "to handle two kinds, nest one TRY in another (a kind each), or leave the kind out and test errorKind()",
+            s.at,
+        ),
+    ),
+    Mistake(
+        "RAISE without a message",
+        ("PROGRAM p() { RAISE; }",),
+        lambda s: s.kind == "SEMICOLON" and isinstance(s.last, Token) and s.last.type == "RAISE",
+        lambda s: ('RAISE needs a message: RAISE "the grasp failed";', s.at),
     ),
     Mistake(
         "missing ';'",
