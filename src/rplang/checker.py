@@ -280,7 +280,10 @@ class _Checker:
         scope = _ConstScope(self, decl)
         type_ = scope.type_of(decl.value)
         if decl.kind == "POSE" and type_ not in (POSE, ANY):
-            self.error(f"POSE '{decl.name}' needs a pose such as {{x: 600, z: 150}}, got a {type_}", decl.value.span)
+            hint = f" (a list of poses is a CONST: CONST {decl.name} = [...];)" if type_ == LIST else ""
+            self.error(
+                f"POSE '{decl.name}' needs a pose such as {{x: 600, z: 150}}, got a {type_}{hint}", decl.value.span
+            )
         elif decl.kind == "CONST":
             self.globals[decl.name] = _Global(Kind.CONST, type_, decl.name_span)
             dim = scope.dim(decl.value)

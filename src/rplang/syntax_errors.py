@@ -487,6 +487,15 @@ MISTAKES: tuple[Mistake, ...] = (
         lambda s: ("a comparison ('==') is not a statement; to assign, write a single '='", s.at),
     ),
     Mistake(
+        "assignment to a list's item",
+        ("PROGRAM p() {\n  items[1] = 5;\n}", "PROGRAM p() { items[1][2] = 5; }"),
+        lambda s: s.kind == "INDEX_LSQB" and s.expected == {"EQUAL", "LPAR"},
+        lambda s: (
+            "a list's item cannot be assigned: lists are immutable; build the new list (append returns one)",
+            s.at,
+        ),
+    ),
+    Mistake(
         "space before an index",
         ("PROGRAM p() {\n  PRINT items [1];\n}", "PROGRAM p() { x = f(2) [1]; }"),
         lambda s: s.kind == "LSQB" and _spaced_after_value(s),
