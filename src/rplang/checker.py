@@ -904,10 +904,12 @@ def _show_number(node: ast.Expr) -> str:
 
 
 def _show_operand(node: ast.Expr) -> str:
-    """An operand a unit message names: a literal, a name (``'lift'``) or a name's component (``'p.z'``), else ""
-    (the caret shows it: "this is a length")."""
+    """An operand a unit message names: a literal, a name (``'lift'``), a name's component (``'p.z'``) or a call
+    (``distance(…)``), else "" (the caret shows it: "this is a length")."""
     if isinstance(node, ast.Var):
         return f"'{node.name}'"
+    if isinstance(node, ast.Call):
+        return f"{node.name}(…)"
     if isinstance(node, ast.Component) and isinstance(node.target, ast.Var):
         return f"'{node.target.name}.{node.name}'"
     return _show_number(node)
