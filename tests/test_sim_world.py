@@ -348,9 +348,9 @@ def test_the_examples_in_docs_cell_md_load() -> None:
             for name in names:  # drop the bench's table of that name, if any
                 base = re.sub(rf"^\[{re.escape(name)}\].*?(?=^\[|\Z)", "", base, flags=re.DOTALL | re.MULTILINE)
             cell = parse_cell(base + "\n" + block, "doc.cell.toml")
-            for name in names:
-                table, key = name.split(".", 1)
-                assert key in getattr(cell, table), name
+            for name in names:  # [sensors.Spot]: that sensor; [poses]: the table, not empty
+                table, _, key = name.partition(".")
+                assert (key in getattr(cell, table)) if key else getattr(cell, table), name
         else:
             for line in block.strip().splitlines():
                 parse_cell(edited("beam = { angle = 6, rays = 9 }", line.split("#")[0].strip()), "doc.cell.toml")
