@@ -115,3 +115,53 @@ def test_a_quantity_keeps_its_dimension_through_the_operators() -> None:
     assert out == ["5", "1", "2"]
     with pytest.raises(RpError, match="component a is an angle"):
         _run("PROGRAM main() { xs = [10 mm, 2]; d = -xs[1] * xs[2] / 4; MOVE HERE + {a: d}; }")
+
+
+def _call_verdicts(call: str) -> tuple[str | None, str | None]:
+    """The checker's and the run's message for ``call`` (its arguments literal, then hidden in a list)."""
+    static = dynamic = None
+    try:
+        load_source(f"PROGRAM main() {{ PRINT {call}; }}", "u.rp", backend=_fake())
+    except ErrorList as errors:
+        static = errors.errors[0].message
+    name, arguments = call.split("(", 1)
+    hidden = ", ".join(f"xs[{i + 1}]" for i in range(arguments.count(",") + 1))
+    try:
+        _run(f"PROGRAM main() {{ xs = [{arguments[:-1]}]; PRINT {name}({hidden}); }}")
+    except RpRuntimeError as error:
+        dynamic = error.message
+    return static, dynamic
+
+
+@pytest.mark.parametrize("a", list(LITERALS))
+@pytest.mark.parametrize("name", ["sin", "cos", "tan", "sqrt", "abs", "floor"])
+def test_a_builtin_refuses_at_run_time_what_the_checker_refuses(name: str, a: str | None) -> None:
+    static, dynamic = _call_verdicts(f"{name}({LITERALS[a]})")
+    refused = (name in ("sin", "cos", "tan") and a not in (None, "angle")) or (name == "sqrt" and a is not None)
+    assert (static is not None) == (dynamic is not None) == refused, (static, dynamic)
+    assert static == dynamic
+
+
+@pytest.mark.parametrize(("a", "b"), list(itertools.product(LITERALS, LITERALS)))
+@pytest.mark.parametrize("name", ["min", "max", "atan2"])
+def test_two_argument_builtins_take_one_dimension(name: str, a: str | None, b: str | None) -> None:
+    static, dynamic = _call_verdicts(f"{name}({LITERALS[a]}, {LITERALS[b]})")
+    refused = a is not None and b is not None and a != b
+    assert (static is not None) == (dynamic is not None) == refused, (static, dynamic)
+    assert static == dynamic
+
+
+def test_products_keep_their_dimensions_and_sqrt_takes_a_square() -> None:
+    assert units.result_dim("*", "length", "length") == "length^2"
+    assert units.result_dim("/", "length", "time") == "length/time"
+    assert units.result_dim("/", None, "length") == "1/length"
+    assert units.result_dim("/", "length", "length") is None
+    assert units.result_dim("*", "length/time", "time") == "length"
+    assert units.call_dim("sqrt", ["length^2"], [""]) == ("length", None)
+    assert units.unit_of("length/time") == "mm/s"
+    out = _run(
+        "PROGRAM main() { xs = [3 mm, 4 mm]; d = sqrt(xs[1] * xs[1] + xs[2] * xs[2]); MOVE HERE + {x: d}; PRINT d; }"
+    )
+    assert out == ["5"]
+    with pytest.raises(RpError, match=r"component x is a length .mm., but 12 mm\^2 is not a length"):
+        _run("PROGRAM main() { xs = [3 mm, 4 mm]; MOVE HERE + {x: xs[1] * xs[2]}; }")

@@ -39,7 +39,7 @@ from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
-from rplang.units import CALL_DIMS, DIMENSIONS, SAME_DIM, component_dimension, dimension_name
+from rplang.units import DIMENSIONS, component_dimension, dimension_name
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
 
 _ARITHMETIC = {"+", "-", "*", "/"}
@@ -507,8 +507,11 @@ class _Scope:
         g = self.c.globals.get(node.name)
         args = [self.type_of(a) for a in node.args]
         if g is not None and g.kind == Kind.BUILTIN:
-            same = self.dim(node.args[0]) if node.name in SAME_DIM and node.args else None
-            self._set_dim(node, CALL_DIMS.get(node.name) or same)
+            dims = [self.dim(a) for a in node.args]
+            result, wrong = units.call_dim(node.name, dims, [_show_operand(a) for a in node.args])
+            if wrong is not None:
+                self.c.error(wrong[1], node.args[wrong[0]].span)
+            self._set_dim(node, result)
             self._builtin_units(node, args)
         elif g is not None and g.kind == Kind.FUNCTION:
             self._set_dim(node, self.c.func_dims.get(node.name))
@@ -654,12 +657,14 @@ class _RoutineChecker(_Scope):
             self.c.unproven()
 
     def _assigned_types(
-        self, assigns: list[tuple[str, ast.Expr | StaticType | _Each]]
+        self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]]
     ) -> Iterator[tuple[str, StaticType, str | None, StaticType | None]]:
         """Each assignment's (name, type, dimension, item type)."""
         for name, value in assigns:
             if isinstance(value, StaticType):
                 yield name, value, None, None
+            elif isinstance(value, ast.For):  # the counter: a number in its bounds' dimension
+                yield name, NUMBER, self._counter_dim(value), None
             elif isinstance(value, _Each):  # FOR name IN items: the items' type
                 self.type_of(value.items)
                 yield name, self.item_type(value.items), None, None
@@ -708,7 +713,9 @@ class _RoutineChecker(_Scope):
             self.dims.clear()
             self.items.clear()
 
-    def _gather(self, assigns: list[tuple[str, ast.Expr | StaticType | _Each]], given: dict[str, str]) -> None:
+    def _gather(
+        self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]], given: dict[str, str]
+    ) -> None:
         """One optimistic pass of :meth:`_infer`: the one type (dimension, item type) each local's assignments give."""
         types: dict[str, set[StaticType]] = {}
         dims: dict[str, set[str | None]] = {}
@@ -764,7 +771,31 @@ class _RoutineChecker(_Scope):
             self.expect(node.step, NUMBER, "STEP")
             if isinstance(node.step, ast.Number) and node.step.value == 0:
                 self.c.error(messages.STEP_ZERO, node.step.span)
+        self._counter_dim(node, report=True)
         self.block(node.body)
+
+    def _counter_dim(self, node: ast.For, report: bool = False) -> str | None:
+        """A FOR counter's dimension: its bounds' (and step's), which must agree where they have one."""
+        bounds = [b for b in (node.start, node.stop, node.step) if b is not None]
+        first: ast.Expr | None = None
+        for bound in bounds:
+            self.type_of(bound)
+            got = self.dim(bound)
+            if got is None:
+                continue
+            if first is None:
+                first = bound
+            elif got != self.dim(first):
+                if report:
+                    want = self.dim(first)
+                    assert want is not None
+                    self.c.error(
+                        f"FOR counts in one dimension, but {units.is_(want, _show_operand(first))} and "
+                        f"{units.is_(got, _show_operand(bound))}",
+                        bound.span,
+                    )
+                return None
+        return None if first is None else self.dim(first)
 
     def _wait(self, node: ast.Wait) -> None:
         self.expect(node.seconds, NUMBER, "WAIT")
@@ -868,14 +899,14 @@ class _Each:
     items: ast.Expr
 
 
-def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | StaticType | _Each]]:
+def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | ast.For | StaticType | _Each]]:
     """Every assignment of a block, nested blocks included: (name, value), or what a loop gives its variable
-    (a FOR counter is a number; a FOR … IN variable an item of its list)."""
+    (a FOR counter is a number in its bounds' dimension, the loop given; a FOR … IN variable an item of its list)."""
     for stmt in body:
         if isinstance(stmt, ast.Assign):
             yield stmt.name, stmt.value
         elif isinstance(stmt, ast.For):
-            yield stmt.var, NUMBER
+            yield stmt.var, stmt
         elif isinstance(stmt, ast.ForIn):
             yield stmt.var, _Each(stmt.items)
         yield from _assignments(_NESTED.get(type(stmt), _no_blocks)(stmt))

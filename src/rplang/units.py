@@ -20,6 +20,17 @@ two of them, with the checker's rules and wording (the messages below are
 shared). A program the checker proved builds no Quantity, so it runs exactly
 as before. Anything that reaches the robot, a WAIT or a built-in is a plain
 ``float`` again.
+
+Products and quotients keep their dimensions: ``2 mm * 3 mm`` is a length
+squared (``length^2``, shown in mm^2), ``d / t`` a length per duration, and
+only ``sqrt`` of a square is a length again — so ``sqrt(dx * dx + dy * dy)``
+is a length, while ``a * b`` with two lengths stands for no pose component.
+A dimension is a string: ``length``, ``angle``, ``time`` or such a compound
+(:func:`compound`, canonical, so two are equal when their exponents are).
+Built-ins check their arguments' dimensions where it matters
+(:func:`call_dim`, shared by the checker and the run): ``sin``, ``cos`` and
+``tan`` take an angle (or a bare number of degrees), ``sqrt`` a square,
+``min``, ``max`` and ``atan2`` two values of one dimension.
 """
 
 from __future__ import annotations
@@ -46,6 +57,33 @@ UNIT_OF: dict[str, str] = {dimension: unit for unit, dimension in DIMENSIONS.ite
 #: Built-ins whose result has a dimension of its own, and those whose result has their first argument's.
 CALL_DIMS = {"distance": "length", "atan2": "angle", "time": "time"}
 SAME_DIM = ("abs", "min", "max", "round", "floor")
+#: Built-ins that take an angle (or a bare number of degrees) and give a bare number.
+TRIGONOMETRY = ("sin", "cos", "tan")
+#: Built-ins whose two arguments must have one dimension (where both have one).
+ALIKE = ("min", "max", "atan2")
+
+#: The base dimensions, in the order a compound names them.
+BASE = ("length", "angle", "time")
+Exponents = tuple[int, int, int]
+#: Dimension -> its exponents of BASE; compounds join it as :func:`compound` makes them.
+_EXPONENTS: dict[str, Exponents] = {"length": (1, 0, 0), "angle": (0, 1, 0), "time": (0, 0, 1)}
+
+
+def compound(exponents: Exponents) -> str | None:
+    """The dimension with these exponents of :data:`BASE` (None: none, a bare number): ``length^2/time``."""
+    if not any(exponents):
+        return None
+    up = [_power(b, e) for b, e in zip(BASE, exponents, strict=True) if e > 0]
+    down = [_power(b, -e) for b, e in zip(BASE, exponents, strict=True) if e < 0]
+    name = "*".join(up) or "1"
+    if down:
+        name += "/" + "/".join(down)
+    _EXPONENTS.setdefault(name, exponents)
+    return name
+
+
+def _power(base: str, e: int) -> str:
+    return base if e == 1 else f"{base}^{e}"
 
 
 def component_dimension(component: str) -> str:
@@ -54,8 +92,19 @@ def component_dimension(component: str) -> str:
 
 
 def dimension_name(dimension: str) -> str:
-    """``a length``, ``an angle``, ``a duration``."""
-    return {"length": "a length", "angle": "an angle", "time": "a duration"}[dimension]
+    """``a length``, ``an angle``, ``a duration``; a compound: ``a quantity in mm^2``."""
+    base = {"length": "a length", "angle": "an angle", "time": "a duration"}.get(dimension)
+    return base if base is not None else f"a quantity in {unit_of(dimension)}"
+
+
+def unit_of(dimension: str) -> str:
+    """The base unit messages name a dimension by: ``mm``; a compound's from its parts: ``mm^2``, ``mm/s``."""
+    unit = UNIT_OF.get(dimension)
+    if unit is not None:
+        return unit
+    for base, u in UNIT_OF.items():
+        dimension = dimension.replace(base, u)
+    return dimension
 
 
 # ---- the wording the checker and the run share ("shown" is a literal as written, or a value; "" if neither)
@@ -67,8 +116,16 @@ def quantity(dim: str, shown: str) -> str:
 
 
 def is_(dim: str, shown: str) -> str:
-    """``30 deg is an angle``, ``'d' is an angle``, or ``this is a length`` (an operand shown by no text)."""
-    return f"{shown or 'this'} is {dimension_name(dim)}"
+    """``30 deg is an angle``, ``'d' is an angle``, or ``this is a length`` (an operand shown by no text).
+
+    A compound: ``'a' is in mm^2``, or ``6 mm^2 is not a length, an angle or a duration`` (shown in its unit).
+    """
+    if dim in UNIT_OF:
+        return f"{shown or 'this'} is {dimension_name(dim)}"
+    unit = unit_of(dim)
+    if shown.endswith(unit):
+        return f"{shown} is not a length, an angle or a duration"
+    return f"{shown or 'this'} is in {unit}"
 
 
 def mixed(op: str, left: str, left_shown: str, right: str, right_shown: str) -> str:
@@ -95,14 +152,48 @@ def wrong_wait(got: str, shown: str, hint: str = "") -> str:
 
 
 def result_dim(op: str, a: str | None, b: str | None) -> str | None:
-    """The dimension of ``a op b`` where the two agree (None: bare); mixing two is :func:`clash`'s."""
-    if op == "*":
-        return a if b is None else b if a is None else None
-    if op == "/":
-        return a if b is None else None
+    """The dimension of ``a op b`` (None: bare): a product's or a quotient's exponents add or subtract; a sum's
+    is its operands' where they agree (mixing two is :func:`clash`'s); a comparison's none."""
+    if op in ("*", "/"):
+        if b is None:
+            return a
+        sign = 1 if op == "*" else -1
+        ea, eb = _EXPONENTS[a] if a is not None else (0, 0, 0), _EXPONENTS[b]
+        return compound((ea[0] + sign * eb[0], ea[1] + sign * eb[1], ea[2] + sign * eb[2]))
     if op in ("+", "-"):
         return a or b
     return None
+
+
+def call_dim(name: str, dims: list[str | None], shown: list[str]) -> tuple[str | None, tuple[int, str] | None]:
+    """A built-in call's result dimension from its arguments' (``shown``: each as a message shows it, or "").
+
+    Returns ``(dimension, None)``, or ``(dimension, (index, message))`` when argument ``index`` has a dimension
+    the built-in cannot take: the checker reports it at that argument, the run raises it.
+    """
+    first = dims[0] if dims else None
+    if name in TRIGONOMETRY:
+        if first is not None and first != "angle":
+            wrong = f"{name} takes an angle (deg, rad) or a bare number of degrees, but {is_(first, shown[0])}"
+            return None, (0, wrong)
+        return None, None
+    if name == "sqrt":
+        if first is None:
+            return None, None
+        exponents = _EXPONENTS[first]
+        if any(e % 2 for e in exponents):
+            wrong = (
+                f"sqrt of {quantity(first, shown[0])} has no unit: take it of a bare number or of a square, "
+                "such as a length times a length"
+            )
+            return None, (0, wrong)
+        return compound((exponents[0] // 2, exponents[1] // 2, exponents[2] // 2)), None
+    if name in ALIKE and len(dims) >= 2 and dims[0] is not None and dims[1] is not None and dims[0] != dims[1]:
+        wrong = f"{name} takes two values of one dimension, but {is_(dims[0], shown[0])} and {is_(dims[1], shown[1])}"
+        return CALL_DIMS.get(name), (1, wrong)
+    if name in ("min", "max"):
+        return first or (dims[1] if len(dims) > 1 else None), None
+    return CALL_DIMS.get(name) or (first if name in SAME_DIM else None), None
 
 
 def clash(op: str, a: str | None, b: str | None) -> bool:
@@ -151,16 +242,26 @@ def misplaced(where: str, value: Quantity) -> str | None:
 
 
 def builtin_dim(name: str, args: list[Any]) -> str | None:
-    """A built-in's result's dimension at run time; its arguments are made plain floats (in place)."""
-    first = dim_of(args[0]) if args else None
+    """A built-in's result's dimension at run time; its arguments are made plain floats (in place).
+
+    An argument of a dimension the built-in cannot take (:func:`call_dim`) raises
+    :class:`~rplang.builtins.BuiltinError` with the checker's message.
+    """
+    dims = [dim_of(a) for a in args]
+    texts = [shown(a, d) if d is not None else "" for a, d in zip(args, dims, strict=True)]
+    result, wrong = call_dim(name, dims, texts)
+    if wrong is not None:
+        from rplang.builtins import BuiltinError
+
+        raise BuiltinError(wrong[1])
     for i, a in enumerate(args):
         if type(a) is Quantity:
             args[i] = float(a)
-    return CALL_DIMS.get(name) or (first if name in SAME_DIM else None)
+    return result
 
 
 def shown(value: float, dim: str) -> str:
     """A run-time quantity as messages show it: ``30 deg`` (in its base unit)."""
     from rplang.values import show
 
-    return f"{show(float(value))} {UNIT_OF[dim]}"
+    return f"{show(float(value))} {unit_of(dim)}"
