@@ -290,3 +290,18 @@ def test_a_report_is_valid_json_whatever_the_numbers(tmp_path: Path, capsys: pyt
     assert data["executions"][0]["error"].endswith("would run the cell's clock past the range of numbers")
     assert "Traceback" not in err and "wait.rp:1:27:" in err
     assert json.loads(dumps({"t": [math.inf, 1.5, {"s": -math.nan}]})) == {"t": [None, 1.5, {"s": None}]}
+
+
+def test_rp_check_checks_a_library_alone_and_rp_run_refuses_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    lib = tmp_path / "search.rp"
+    lib.write_text("CONST pitch = 20 mm;\nPROCEDURE probe(p) {\n  MOVE LIN p + {z: 30};\n}\n")
+    assert main(["check", str(lib)]) == 0
+    assert capsys.readouterr().out == f"{lib}: ok (a library: no PROGRAM to run)\n"
+    assert main(["run", str(lib), "--no-store"]) == 65
+    assert "no PROGRAM in this file: nothing to run" in capsys.readouterr().err
+    lib.write_text("PROCEDURE probe(p) {\n  MOVE HERE + 5;\n}\n")  # a library with a mistake: only the mistake
+    assert main(["check", str(lib)]) == 65
+    err = capsys.readouterr().err
+    assert f"{lib}:2:15: error: cannot add a number to a pose" in err and "no PROGRAM" not in err

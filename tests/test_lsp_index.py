@@ -119,3 +119,16 @@ def test_the_kinds_of_error_complete_after_on_error() -> None:
     doc = Document("file:///t.rp", analyse(text, "t.rp"))
     items = completion(doc, tokenize(text), lsp.Position(1, 25))
     assert [i.label for i in items.items] == ["SENSOR", "ACTION", "MOTION", "CALIBRATION", "USER", "RUNTIME"]
+
+
+def test_a_library_is_a_note_in_the_editor_not_an_error() -> None:
+    from lsprotocol import types as lsp
+
+    from rplang.lsp.features import Document, diagnostics
+
+    index = analyse("PROCEDURE probe(p) {\n  MOVE p;\n}\n", "lib.rp")
+    (found,) = diagnostics(Document("file:///lib.rp", index))
+    assert found.severity == lsp.DiagnosticSeverity.Information and found.message.startswith("a library")
+    index = analyse("PROCEDURE probe(p) {\n  MOVE HERE + 5;\n}\n", "lib.rp")
+    severities = sorted(d.severity for d in diagnostics(Document("file:///lib.rp", index)))
+    assert severities == [lsp.DiagnosticSeverity.Error, lsp.DiagnosticSeverity.Information]

@@ -34,7 +34,7 @@ from rplang import ast, messages, units
 from rplang.backends.base import Taught
 from rplang.builtins import Builtin
 from rplang.engine.spec import MappingSpec
-from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, Span
+from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.suggestions import Budget, NameIndex, Suggester
@@ -266,11 +266,13 @@ class _Checker:
                 where,
             )
             return None
-        if not programs:
-            self.error(
-                "no PROGRAM in this file: nothing to run (a library is checked by a program that IMPORTs it, "
-                "or by a test PROGRAM of its own)",
-                Span(self.module.file, 1, 1, 1, 1),
+        if not programs:  # a library: rp check takes it as checked (NoProgram), rp run refuses it
+            self.errors.append(
+                NoProgram(
+                    "no PROGRAM in this file: nothing to run (a library runs in a program that IMPORTs it; "
+                    "`rp check` checks it alone)",
+                    Span(self.module.file, 1, 1, 1, 1),
+                )
             )
             return None
         return programs[0]

@@ -21,7 +21,9 @@ from rplang.errors import (
     EX_OK,
     EX_SOFTWARE,
     ConfigError,
+    ErrorList,
     NameNotFound,
+    NoProgram,
     RpError,
     UsageError,
     format_error,
@@ -327,6 +329,12 @@ def _check(args: argparse.Namespace) -> int:
             backend = _backend(args.backend, file, args.cell)
             loaded = load_source(sources[file], file, backend=backend)
         except RpError as error:
+            if isinstance(error, ErrorList) and any(isinstance(e, NoProgram) for e in error.errors):
+                wrong = [e for e in error.errors if not isinstance(e, NoProgram)]
+                if not wrong:  # a library, checked alone
+                    print(f"{file}: ok (a library: no PROGRAM to run)")
+                    continue
+                error = ErrorList(wrong)
             _note_cell(error, file, backend, args.cell)
             _report(error, sources)
             worst = max(worst, error.exit_code)

@@ -105,6 +105,10 @@ class NameNotFound(CheckError):
     """
 
 
+class NoProgram(CheckError):
+    """The file declares no PROGRAM: a library. ``rp check`` checks it and says so; only running it is wrong."""
+
+
 class ConfigError(RpError):
     """A configuration (cell file, store, backend option) is wrong (exit 65)."""
 

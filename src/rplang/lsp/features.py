@@ -17,7 +17,7 @@ from lsprotocol import types as lsp
 
 from rplang import ast
 from rplang.engine.spec import ROWS
-from rplang.errors import ERROR_KINDS, RpError, Span
+from rplang.errors import ERROR_KINDS, NoProgram, RpError, Span
 from rplang.geometry import Pose
 from rplang.lexis import KEYWORDS, Token
 from rplang.lsp.index import USER_KINDS, Index, Occurrence, Symbol, cell_table, comment_above, decl_of, source_of
@@ -124,6 +124,9 @@ def _diagnostic(doc: Document, error: RpError) -> lsp.Diagnostic:
         message = str(error)
     else:
         where, message = doc.range(span), error.message
+    if isinstance(error, NoProgram):  # a library being written: nothing wrong, nothing to run
+        message = "a library: no PROGRAM to run (a program that IMPORTs it runs it)"
+        return lsp.Diagnostic(range=where, message=message, severity=lsp.DiagnosticSeverity.Information, source="rp")
     return lsp.Diagnostic(range=where, message=message, severity=lsp.DiagnosticSeverity.Error, source="rp")
 
 
