@@ -262,9 +262,9 @@ class Retry(Node):
 
 @dataclass(frozen=True, slots=True, eq=False, repr=False)
 class Raise(Node):
-    """``RAISE "message";``: a runtime error of kind USER."""
+    """``RAISE "message";``: a runtime error of kind USER; ``RAISE;`` (no message) in a handler: the error on."""
 
-    message: Expr
+    message: Expr | None
     span: Span
 
 

@@ -622,7 +622,7 @@ class _RoutineChecker(_Scope):
             ast.ForIn: self._for_in,
             ast.Try: self._try,
             ast.Retry: self._retry,
-            ast.Raise: lambda node: self.expect(node.message, STRING, "RAISE"),
+            ast.Raise: self._raise,
         }
         self.handlers = 0  # how many ON ERROR blocks enclose the statement being checked
         self.local_types: dict[str, StaticType] = {}  # locals whose every assignment has this one type
@@ -824,6 +824,16 @@ class _RoutineChecker(_Scope):
             self.block(node.handler)
         finally:
             self.handlers -= 1
+
+    def _raise(self, node: ast.Raise) -> None:
+        if node.message is not None:
+            self.expect(node.message, STRING, "RAISE")
+        elif not self.handlers:
+            self.c.error(
+                'RAISE; without a message passes on the error being handled, so it belongs in an ON ERROR block; '
+                'elsewhere give the error a message: RAISE "the grasp failed";',
+                node.span,
+            )
 
     def _retry(self, node: ast.Retry) -> None:
         if not self.handlers:

@@ -652,7 +652,14 @@ class _Compiler:
         return run
 
     def _raise(self, node: ast.Raise) -> Exec:
-        message, span = self.expr(node.message), node.span
+        it, span = self.it, node.span
+        if node.message is None:  # in a handler (the checker saw to it): the error being handled, as it was
+
+            def again(slots: Slots) -> None:
+                raise it.handling[-1] from None
+
+            return again
+        message = self.expr(node.message)
 
         def run(slots: Slots) -> None:
             raise RpRuntimeError(show(message(slots)), span, "USER")

@@ -351,7 +351,8 @@ class _ToAst:
         return ast.Retry(values[0] if values else None, self._span(children))
 
     def raise_stmt(self, children: list[Any]) -> ast.Raise:
-        return ast.Raise(_values(children)[0], self._span(children))
+        values = _values(children)
+        return ast.Raise(values[0] if values else None, self._span(children))
 
     def for_stmt(self, children: list[Any]) -> ast.For:
         values = _values(children)

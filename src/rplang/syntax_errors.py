@@ -534,12 +534,6 @@ MISTAKES: tuple[Mistake, ...] = (
         ),
     ),
     Mistake(
-        "RAISE without a message",
-        ("PROGRAM p() { RAISE; }",),
-        lambda s: s.kind == "SEMICOLON" and isinstance(s.last, Token) and s.last.type == "RAISE",
-        lambda s: ('RAISE needs a message: RAISE "the grasp failed";', s.at),
-    ),
-    Mistake(
         "missing ';'",
         ("PROGRAM p() {\n  x = 1\n  y = 2;\n}", "PROGRAM p() {\n  MOVE HERE\n}", "PROGRAM p() { PRINT 1 2; }"),
         lambda s: "SEMICOLON" in s.expected,
