@@ -83,3 +83,32 @@ def test_a_cache_file_for_another_grammar_or_layout_or_broken_is_not_used(
     assert lalr.cached_tables(grammar) is None  # same file name (same CRC) but not this grammar: not used
     path.write_bytes(marshal.dumps({**tables, "lark": [*tables["lark"][:2], tables["lark"][2] + 1]}))
     assert lalr.cached_tables(grammar) is None  # another lark (reinstalled or upgraded) made them: not used
+
+
+def test_the_first_process_on_a_fresh_machine_keeps_the_tables(tmp_path: Path) -> None:
+    """No lark cache and no kept tables (a fresh machine, a new grammar): lark builds the grammar from its text,
+    naming rules by its Tokens, and the tables kept must still be plain data (once, marshal refused them: an
+    internal error on every fresh machine's first rp check)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    program = str(ROOT / "programs" / "pickup_rod.rp")
+    for _ in range(2):  # the first builds and keeps the tables, the second reads them
+        result = subprocess.run(
+            [sys.executable, "-m", "rplang", "check", program], capture_output=True, text=True, env=env, check=False
+        )
+        assert result.returncode == 0, result.stderr
+        assert "internal error" not in result.stderr
+    kept = [p.name for p in tmp_path.iterdir() if p.name.startswith(".rplang_lalr_")]
+    assert len(kept) == 1 and not kept[0].endswith(".partial"), kept
+
+
+def test_tables_that_marshal_cannot_keep_cost_only_the_next_start(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    tables = {**parser._runtime_tables(), "odd": object()}
+    lalr.keep_tables(tables)  # no exception
+    assert list(tmp_path.iterdir()) == []

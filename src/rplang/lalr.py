@@ -116,9 +116,11 @@ def tables_of(parser: Any, grammar: str, keywords: dict[str, str]) -> dict[str, 
         nones = nones or [0] * (len(expansion) + 1)
         include = [(i, not sym.is_term and sym.name.startswith("_"), nones[i]) for i, sym in enumerate(expansion)]
         filtered = bool(empty) or any(expand for _, expand, _ in include)
-        name = rule.alias or rule.options.template_source or rule.origin.name
+        # str(): a grammar lark built from its text (no cache of lark's yet) names rules by its Tokens, which
+        # marshal cannot keep; from lark's cache they are plain strings
+        name = str(rule.alias or rule.options.template_source or rule.origin.name)
         shapes.append(
-            (rule.origin.name, len(expansion), name, bool(rule.options.expand1 and not rule.alias), filtered,
+            (str(rule.origin.name), len(expansion), name, bool(rule.options.expand1 and not rule.alias), filtered,
              include, nones[len(expansion)])
         )  # fmt: skip
     lexer = frontend.lexer
@@ -218,8 +220,12 @@ def keep_tables(tables: dict[str, Any]) -> None:
     path = cache_file(tables["grammar"])
     partial = f"{path}.{os.getpid()}.partial"
     try:
+        data = marshal.dumps(tables)
+    except ValueError:  # an object marshal cannot keep: a bug of tables_of, which costs only the next start
+        return
+    try:
         with open(partial, "wb") as file:
-            file.write(marshal.dumps(tables))
+            file.write(data)
         os.replace(partial, path)
     except OSError:
         with contextlib.suppress(OSError):
