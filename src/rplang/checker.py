@@ -830,7 +830,7 @@ class _RoutineChecker(_Scope):
             self.expect(node.message, STRING, "RAISE")
         elif not self.handlers:
             self.c.error(
-                'RAISE; without a message passes on the error being handled, so it belongs in an ON ERROR block; '
+                "RAISE; without a message passes on the error being handled, so it belongs in an ON ERROR block; "
                 'elsewhere give the error a message: RAISE "the grasp failed";',
                 node.span,
             )
