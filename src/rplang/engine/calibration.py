@@ -67,6 +67,7 @@ class Calibration(Bookkeeping[float]):
         self._weights_for: tuple[int, np.ndarray | None] = (-1, None)  # FORGET's weights of the last view size
         self.session: CorrectionSession | None = None
         self._window = self._fitted_window(spec)
+        self._ageless = spec.age is None  # AGE's view moves with the clock: refitted at every ask
 
     @staticmethod
     def _fitted_window(spec: MappingSpec) -> int | None:
@@ -85,26 +86,32 @@ class Calibration(Bookkeeping[float]):
     @property
     def estimate(self) -> Estimate:
         """f_est over the tuples the drift rows let it see, refitted lazily after S changed."""
+        estimate = self._estimate
+        if estimate is not None and self._fitted_version == self.data.version and self._ageless:
+            return estimate  # the common case (4.6 asks an execution, 1.6 refits): one comparison
+        return self._refit()
+
+    def _refit(self) -> Estimate:
+        """Fit f_est to S as it is now (or take the new tuples into the paper's estimate), and keep it."""
         spec = self.spec
-        if self._estimate is None or self._fitted_version != self.data.version or spec.age is not None:
-            window = self._window
-            appended = len(self.data) - self._fitted_count
-            if (
-                isinstance(self._estimate, LinearEstimate)
-                and self._fitted_data is self.data
-                and window is None
-                and spec.age is None
-                and appended == self.data.version - self._fitted_version >= 0  # S only grew: no clear
-            ):  # the paper's estimate over all of S takes the new tuples in O(log |S|) each, not a refit
-                new = self.data.view(appended)
-                self._estimate.extend(new.x, new.s)
-            else:
-                view = self.data.view(window, spec.age, self.now)
-                isotonic = self._hybrid_choice(window) if spec.estimator == "hybrid" else None
-                self._estimate = fit(
-                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
-                )
-            self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
+        window = self._window
+        appended = len(self.data) - self._fitted_count
+        if (
+            isinstance(self._estimate, LinearEstimate)
+            and self._fitted_data is self.data
+            and window is None
+            and spec.age is None
+            and appended == self.data.version - self._fitted_version >= 0  # S only grew: no clear
+        ):  # the paper's estimate over all of S takes the new tuples in O(log |S|) each, not a refit
+            new = self.data.view(appended)
+            self._estimate.extend(new.x, new.s)
+        else:
+            view = self.data.view(window, spec.age, self.now)
+            isotonic = self._hybrid_choice(window) if spec.estimator == "hybrid" else None
+            self._estimate = fit(
+                spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
+            )
+        self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
         return self._estimate
 
     def _weights(self, n: int) -> np.ndarray | None:

@@ -1,0 +1,123 @@
+"""The engine alone on the shipped task: programs/pickup_rod.rp's calls into its calibrations, recorded and replayed.
+
+A run of the shipped program on the simulator is made once with every call
+the run makes into a :class:`~rplang.engine.calibration.Calibration`
+recorded (``start_execution``, ``observed``, ``set_reference``, ``locate``,
+``update``, ``step``, ``settle``: what ``calibrations.py`` asks of the
+engine). The calls are then replayed on fresh calibrations of the same
+mappings, with nothing else around them, and each answer is checked equal
+to the recorded one (so the figure is of the very decisions the run made).
+Printed: CPU time per execution (``time.process_time``: the load of the
+shared machine enters it least), the median of ``--rounds`` replays, split
+by mapping; ``--profile`` adds a cProfile of one more replay.
+
+Usage: ``python benchmarks/engine_replay.py [-n 3000] [--seed 1] [--rounds 3] [--profile]``. Nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from rplang.api import load, run  # noqa: E402
+from rplang.backends.sim import SimBackend  # noqa: E402
+from rplang.engine.calibration import Calibration  # noqa: E402
+
+PROGRAM = ROOT / "programs" / "pickup_rod.rp"
+#: The calls calibrations.py makes into a 1-D calibration during a run.
+CALLS = ("start_execution", "observed", "set_reference", "locate", "update", "step", "settle")
+
+Call = tuple[int, str, tuple[Any, ...], Any]  # which calibration, the method, its arguments, its answer
+
+
+def record(executions: int, seed: int) -> tuple[list[Calibration], list[Call]]:
+    """The calibrations of a run of the shipped program, and every call the run made into them, in order."""
+    calls: list[Call] = []
+    made: dict[int, int] = {}
+    calibrations: list[Calibration] = []
+    originals = {name: getattr(Calibration, name) for name in CALLS}
+    depth = [0]
+
+    def recording(name: str) -> Callable[..., Any]:
+        method = originals[name]
+
+        def wrapper(self: Calibration, *args: Any) -> Any:
+            depth[0] += 1
+            try:
+                answer = method(self, *args)
+            finally:
+                depth[0] -= 1
+            if depth[0] == 0:  # the run's own call, not one a calibration makes of itself
+                if id(self) not in made:
+                    made[id(self)] = len(calibrations)
+                    calibrations.append(self)
+                calls.append((made[id(self)], name, args, answer))
+            return answer
+
+        return wrapper
+
+    for name in CALLS:
+        setattr(Calibration, name, recording(name))
+    try:
+        run(load(PROGRAM, backend=SimBackend(seed=seed)), executions, out=lambda _: None, keep=100)
+    finally:
+        for name, method in originals.items():
+            setattr(Calibration, name, method)
+    return calibrations, calls
+
+
+def replay(calibrations: list[Calibration], calls: list[Call]) -> tuple[dict[str, float], list[Calibration]]:
+    """CPU seconds per mapping the calls take on fresh calibrations; each answer checked against the recorded."""
+    fresh = [Calibration(c.spec) for c in calibrations]
+    names = [c.spec.name for c in fresh]
+    spent = dict.fromkeys(names, 0.0)
+    clock = time.process_time
+    for index, name, args, answer in calls:
+        method = getattr(fresh[index], name)
+        t0 = clock()
+        got = method(*args)
+        spent[names[index]] += clock() - t0
+        if got != answer:
+            raise SystemExit(f"the replay answered {got!r} where the run had {answer!r} ({names[index]}.{name})")
+    return spent, fresh
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-n", type=int, default=3000, help="executions recorded (default 3000)")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--profile", action="store_true", help="a cProfile of one more replay")
+    args = parser.parse_args()
+    import scipy.optimize  # noqa: F401 — as in a long run: every isotonic fit runs scipy's kernel
+
+    calibrations, calls = record(args.n, args.seed)
+    rounds = []
+    for _ in range(args.rounds):
+        spent, fresh = replay(calibrations, calls)
+        rounds.append(spent)
+    print(f"The engine alone: {args.n:,} executions of pickup_rod.rp (seed {args.seed}), {len(calls):,} calls;")
+    print(f"  every answer equal to the run's. CPU µs per execution, median of {args.rounds} replays:")
+    total = statistics.median(sum(s.values()) for s in rounds) / args.n * 1e6
+    parts = "  ".join(f"{name} {statistics.median(s[name] for s in rounds) / args.n * 1e6:,.0f}" for name in rounds[0])
+    print(f"  all {total:,.0f}   {parts}   (|S| at the end: {', '.join(str(len(c.data)) for c in fresh)})")
+    if args.profile:
+        profile = cProfile.Profile()
+        profile.enable()
+        replay(calibrations, calls)
+        profile.disable()
+        pstats.Stats(profile).sort_stats("tottime").print_stats(30)
+
+
+if __name__ == "__main__":
+    main()
