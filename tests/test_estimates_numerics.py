@@ -338,3 +338,48 @@ def test_forget_weights_are_kept_per_view_size_and_cannot_be_written() -> None:
         assert weights is not None and not weights.flags.writeable
         assert weights.tobytes() == (spec.forget_factor ** np.arange(n - 1, -1, -1, dtype=float)).tobytes()
     assert cal._weights(0) is None
+
+
+def _linearised_b_plain(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float:
+    """The rational curve's linearised b as fit_rational found it before its closed form: LAPACK's lstsq."""
+    root_w = np.sqrt(w)
+    design = np.column_stack((x * root_w, -x * s * root_w))
+    return float(np.linalg.lstsq(design, s * root_w, rcond=None)[0][1])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(2, 500),
+    st.sampled_from((0.0, 20.0)),
+    st.booleans(),
+    st.sampled_from((0.1, 4.0, 40.0)),
+)
+def test_the_closed_form_linearised_b_is_lapacks_least_squares(
+    seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
+) -> None:
+    """Not bit for bit (the one place floats may move, in their last bits): within 1e-11 of lstsq's b."""
+    from rplang.engine.rational import _linearised_b
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0 if one_sided else -240, 240, n)
+    if grid_mm:
+        x = np.round(x / grid_mm) * grid_mm
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, sigma, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    wx = w * x
+    through_root = float(np.dot(wx, x))
+    if np.ptp(x) == 0 or through_root <= 0:
+        return
+    assert _linearised_b(x, s, w, wx, through_root) == pytest.approx(_linearised_b_plain(x, s, w), rel=1e-11)
+
+
+@pytest.mark.parametrize("signal", [7.0, -3.0])
+def test_parallel_columns_are_left_to_lapack(signal: float) -> None:
+    """Equal signals make −x·s parallel to x: the projection is rounding alone, so lstsq's answer is kept."""
+    from rplang.engine.rational import _linearised_b
+
+    x = np.array([-120.0, -10.0, 35.0, 200.0])
+    s, w = np.full(4, signal), 0.97 ** np.arange(3, -1, -1, dtype=float)
+    wx = w * x
+    assert _linearised_b(x, s, w, wx, float(np.dot(wx, x))) == _linearised_b_plain(x, s, w)

@@ -26,6 +26,9 @@ from rplang.engine.dataset import FloatArray
 
 #: |b·x| stays below this over the tuples' offsets: the pole at x = -1/b stays clear of the data.
 POLE_MARGIN = 0.9
+#: The closed-form b holds while −x·s keeps more than this share of its squared weighted norm off x (1e-12:
+#: its rounding then stays below 1e-10 of b); below it the columns are nearly parallel and lstsq solves.
+PARALLEL = 1e-12
 #: The curve is handed to the estimate as this many knots over [-max|x|, max|x|] (one every 6 mm at ±240 mm).
 GRID = 81
 
@@ -46,13 +49,8 @@ def fit_rational(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, fl
     a, b = line, 0.0
     low, high = float(x.min()), float(x.max())
     if len(x) >= 2 and high - low > 0:
-        root_w = np.sqrt(w)
-        design = np.empty((len(x), 2))
-        np.multiply(x, root_w, out=design[:, 0])
-        np.multiply(-x * s, root_w, out=design[:, 1])
-        (_, b_fit), *_ = np.linalg.lstsq(design, s * root_w, rcond=None)
         limit = POLE_MARGIN / max(high, -low)  # max|x|
-        b_fit = min(max(float(b_fit), -limit), limit)
+        b_fit = min(max(_linearised_b(x, s, w, wx, through_root), -limit), limit)
         d = x / (1.0 + b_fit * x)
         wd = w * d
         a_fit = float(np.dot(wd, s)) / float(np.dot(wd, d))
@@ -61,6 +59,32 @@ def fit_rational(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, fl
     if not math.isfinite(a) or a == 0:
         return None
     return a, b
+
+
+def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, wx: FloatArray, through_root: float) -> float:
+    """b of the weighted least squares s ≈ a·x − b·(x·s), by projection: the part of −x·s orthogonal to x.
+
+    The closed form of the two-column problem (lstsq's SVD cost 60-90 µs a fit, this about a tenth): with
+    ⟨u, v⟩ = Σ w·u·v, the column u = −x·s less its projection on x, v = u − (⟨u, x⟩/⟨x, x⟩)·x, gives
+    b = ⟨v, s⟩/⟨v, v⟩. Projecting (not the normal equations' determinant) keeps the rounding at a few ulps
+    of b while the columns are not nearly parallel; where they are (v's share of u below
+    :data:`PARALLEL`, e.g. equal signals), LAPACK's least squares decides, as it did for every fit before.
+    b differs from LAPACK's in its last bits, so the curve's floats (and a correction's digits) may too.
+    """
+    u = -x * s
+    wu = w * u
+    along = float(np.dot(wu, x)) / through_root
+    v = u - along * x
+    wv = w * v
+    orthogonal = float(np.dot(wv, v))
+    if orthogonal > PARALLEL * float(np.dot(wu, u)):
+        return float(np.dot(wv, s)) / orthogonal
+    root_w = np.sqrt(w)
+    design = np.empty((len(x), 2))
+    np.multiply(x, root_w, out=design[:, 0])
+    np.multiply(u, root_w, out=design[:, 1])
+    (_, b), *_ = np.linalg.lstsq(design, s * root_w, rcond=None)
+    return float(b)
 
 
 def rational_knots(a: float, b: float, span: float) -> tuple[FloatArray, FloatArray]:
