@@ -31,6 +31,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from rplang.api import load, run  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
+from rplang.engine import calibration as calibration_module  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
 
 PROGRAM = ROOT / "programs" / "pickup_rod.rp"
@@ -77,18 +78,32 @@ def record(executions: int, seed: int) -> tuple[list[Calibration], list[Call]]:
 
 
 def replay(calibrations: list[Calibration], calls: list[Call]) -> tuple[dict[str, float], list[Calibration]]:
-    """CPU seconds per mapping the calls take on fresh calibrations; each answer checked against the recorded."""
+    """CPU seconds per mapping the calls take on fresh calibrations, and in the hybrid's cross-validations
+    (key ``choice``); each answer checked against the recorded."""
     fresh = [Calibration(c.spec) for c in calibrations]
     names = [c.spec.name for c in fresh]
-    spent = dict.fromkeys(names, 0.0)
+    spent = dict.fromkeys([*names, "choice"], 0.0)
     clock = time.process_time
-    for index, name, args, answer in calls:
-        method = getattr(fresh[index], name)
+    choose = calibration_module.hybrid_prefers_isotonic
+
+    def timed_choice(*args: Any) -> bool:
         t0 = clock()
-        got = method(*args)
-        spent[names[index]] += clock() - t0
-        if got != answer:
-            raise SystemExit(f"the replay answered {got!r} where the run had {answer!r} ({names[index]}.{name})")
+        try:
+            return choose(*args)
+        finally:
+            spent["choice"] += clock() - t0
+
+    calibration_module.hybrid_prefers_isotonic = timed_choice  # type: ignore[assignment]
+    try:
+        for index, name, args, answer in calls:
+            method = getattr(fresh[index], name)
+            t0 = clock()
+            got = method(*args)
+            spent[names[index]] += clock() - t0
+            if got != answer:
+                raise SystemExit(f"the replay answered {got!r} where the run had {answer!r} ({names[index]}.{name})")
+    finally:
+        calibration_module.hybrid_prefers_isotonic = choose
     return spent, fresh
 
 
@@ -108,9 +123,10 @@ def main() -> None:
         rounds.append(spent)
     print(f"The engine alone: {args.n:,} executions of pickup_rod.rp (seed {args.seed}), {len(calls):,} calls;")
     print(f"  every answer equal to the run's. CPU µs per execution, median of {args.rounds} replays:")
-    total = statistics.median(sum(s.values()) for s in rounds) / args.n * 1e6
+    total = statistics.median(sum(v for k, v in s.items() if k != "choice") for s in rounds) / args.n * 1e6
     parts = "  ".join(f"{name} {statistics.median(s[name] for s in rounds) / args.n * 1e6:,.0f}" for name in rounds[0])
-    print(f"  all {total:,.0f}   {parts}   (|S| at the end: {', '.join(str(len(c.data)) for c in fresh)})")
+    sizes = ", ".join(str(len(c.data)) for c in fresh)
+    print(f"  all {total:,.0f}   {parts} (of them, in the cross-validations)   |S| at the end: {sizes}")
     if args.profile:
         profile = cProfile.Profile()
         profile.enable()

@@ -383,3 +383,23 @@ def test_parallel_columns_are_left_to_lapack(signal: float) -> None:
     s, w = np.full(4, signal), 0.97 ** np.arange(3, -1, -1, dtype=float)
     wx = w * x
     assert _linearised_b(x, s, w, wx, float(np.dot(wx, x))) == _linearised_b_plain(x, s, w)
+
+
+def test_a_view_of_s_is_read_only_and_follows_appends_growth_and_copies() -> None:
+    """Views are slices of read-only views of the columns (issue 20): they must still see S as it is now."""
+    import copy
+    import pickle
+
+    from rplang.engine.dataset import DataSet
+
+    data = DataSet(capacity=2)
+    for i in range(5):  # grows twice
+        data.append(float(i), -2.0 * i, 0.1 * i, "update", i)
+        view = data.view(3)
+        assert view.x.tolist() == [float(k) for k in range(max(0, i - 2), i + 1)]
+        assert not (view.x.flags.writeable or view.s.flags.writeable or view.time.flags.writeable)
+    assert data.view(age=0.25, now=0.4).s.tolist() == [-4.0, -6.0, -8.0]
+    for again in (copy.deepcopy(data), pickle.loads(pickle.dumps(data))):
+        again.append(9.0, -18.0, 0.9, "update", 5)
+        assert again.view(2).x.tolist() == [4.0, 9.0] and data.view(2).x.tolist() == [3.0, 4.0]
+        assert not again.view().x.flags.writeable

@@ -45,9 +45,12 @@ it is monotone.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 import sys
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -118,6 +121,7 @@ class Estimate(ABC):
         """
         self._knots_x, self._knots_s = xk, sk
         self._knots_lists: tuple[list[float], list[float]] | None = None
+        self._increasing = increasing
         if increasing is None:
             order = np.argsort(sk, kind="stable")
             self._inv_s, self._inv_x = sk[order], xk[order]
@@ -168,7 +172,11 @@ class Estimate(ABC):
 
     def _forward(self, x: float) -> float:
         if self._knots_lists is None:  # built on the first call: only REFERENCE TRACK and plots call it
-            self._knots_lists = (self._knots_x.tolist(), self._knots_s.tolist())
+            if self._increasing is None:
+                self._knots_lists = (self._knots_x.tolist(), self._knots_s.tolist())
+            else:  # the inverse's lists are the knots' own floats, kept or reversed: no second tolist
+                step = 1 if self._increasing else -1
+                self._knots_lists = (self._inv_x_list[::step], self._inv_s_list[::step])
         return _interp_list(x, *self._knots_lists)
 
     def _backward(self, s: float) -> float:
@@ -454,9 +462,8 @@ def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool) -> FloatArray
     Its import (0.3 s) pays off on fits this large; the kernel is called as the public function calls it,
     without that function's checks and result object (two thirds of its time on a FORGET window's 455 points).
     """
-    try:
-        from scipy.optimize._pava_pybind import pava as kernel
-    except ImportError:  # a SciPy that moved its kernel: the public function, the same figures
+    kernel = _pava_kernel()
+    if kernel is None:  # a SciPy that moved its kernel: the public function, the same figures
         from scipy.optimize import isotonic_regression
 
         public: FloatArray = isotonic_regression(y, weights=w, increasing=increasing).x
@@ -466,6 +473,16 @@ def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool) -> FloatArray
     weights = np.array(w[::step], order="C", dtype=np.float64, copy=True)
     fitted: FloatArray = kernel(values, weights, np.full(len(y) + 1, -1, dtype=np.intp))[0]
     return fitted[::step]
+
+
+@functools.cache
+def _pava_kernel() -> Callable[..., tuple[FloatArray, ...]] | None:
+    """scipy's compiled PAVA kernel, looked up once (an import statement per refit costs a dictionary walk)."""
+    try:
+        from scipy.optimize._pava_pybind import pava as kernel
+    except ImportError:
+        return None
+    return cast("Callable[..., tuple[FloatArray, ...]]", kernel)
 
 
 def pava(y: list[float], w: list[float]) -> list[float]:

@@ -66,6 +66,18 @@ class DataSet:
         self._source = np.empty(capacity, dtype=np.int8)
         self._n = 0
         self.version = 0
+        self._readonly()
+
+    def __getstate__(self) -> dict[str, Any]:  # the read-only views are views of the columns: rebuilt, not copied
+        return {k: v for k, v in self.__dict__.items() if k not in ("_x_ro", "_s_ro", "_t_ro")}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._readonly()
+
+    def _readonly(self) -> None:
+        """Read-only views of the columns: a view's slices of them are read-only already (no flag set a view)."""
+        self._x_ro, self._s_ro, self._t_ro = _frozen(self._x), _frozen(self._s), _frozen(self._t)
 
     def __len__(self) -> int:
         return self._n
@@ -139,6 +151,7 @@ class DataSet:
             new = np.empty(size, dtype=old.dtype)
             new[: self._n] = old[: self._n]
             setattr(self, name, new)
+        self._readonly()
 
     def clear(self) -> None:
         self._n = 0
@@ -153,11 +166,11 @@ class DataSet:
         """
         stop = self._n if end is None else min(max(end, 0), self._n)
         start = 0 if window is None else max(0, stop - window)
-        x, s, t = self._x[start:stop], self._s[start:stop], self._t[start:stop]
+        x, s, t = self._x_ro[start:stop], self._s_ro[start:stop], self._t_ro[start:stop]
         if age is not None and now is not None:
             keep = t >= now - age
-            x, s, t = x[keep], s[keep], t[keep]
-        return View(_frozen(x), _frozen(s), _frozen(t))
+            x, s, t = _frozen(x[keep]), _frozen(s[keep]), _frozen(t[keep])
+        return View(x, s, t)
 
 
 def _frozen(a: FloatArray) -> FloatArray:
