@@ -13,6 +13,7 @@ relative to s_ref, time in seconds of the backend's clock.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -108,7 +109,7 @@ class DataSet:
 
     def append(self, x: float, s: float, time: float, source: str, execution: int) -> None:
         """Record one tuple. ``x`` and ``s`` must be finite."""
-        if not (np.isfinite(x) and np.isfinite(s)):
+        if not (math.isfinite(x) and math.isfinite(s)):  # not numpy's: a ufunc call on a float costs 1 µs
             raise ValueError(f"a data tuple must be finite, got ({x}, {s})")
         if self._n == len(self._x):
             self._grow()
