@@ -403,3 +403,38 @@ def test_a_view_of_s_is_read_only_and_follows_appends_growth_and_copies() -> Non
         again.append(9.0, -18.0, 0.9, "update", 5)
         assert again.view(2).x.tolist() == [4.0, 9.0] and data.view(2).x.tolist() == [3.0, 4.0]
         assert not again.view().x.flags.writeable
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(3, 500),
+    st.sampled_from((0.0, 20.0, 240.0)),
+    st.booleans(),
+)
+def test_a_folds_isotonic_fit_sorted_once_gives_the_same_floats(seed: int, n: int, grid_mm: float, zeros: bool) -> None:
+    """The cross-validation sorts S once; each fold's knots must be those of sorting the fold itself, bit for bit.
+
+    Offsets on a grid tie (a 240 mm grid: three offsets, ties everywhere), and offsets at 0 tie with the root.
+    """
+    from rplang.engine.changefn import _ROOT, _ROOT_WEIGHT, FOLDS, LEAVE_ONE_OUT, _isotonic_knots
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-240, 240, n)
+    if grid_mm:
+        x = np.round(x / grid_mm) * grid_mm
+    if zeros:
+        x[rng.integers(0, n, max(1, n // 10))] = rng.choice([0.0, -0.0])
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, 6, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    folds = n if n < LEAVE_ONE_OUT else FOLDS
+    fold = np.arange(n) % folds
+    xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
+    order = np.argsort(xe, kind="stable")
+    for k in {0, int(rng.integers(0, folds)), folds - 1}:
+        keep = fold != k
+        kept = order[np.append(fold, -1)[order] != k]
+        sorted_once = _isotonic_knots(x[keep], s[keep], w[keep], 1.0, (xe[kept], se[kept], we[kept]))
+        plain = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
+        assert sorted_once[2] == plain[2]
+        assert sorted_once[0].tobytes() == plain[0].tobytes() and sorted_once[1].tobytes() == plain[1].tobytes()

@@ -423,7 +423,11 @@ def hybrid_prefers_isotonic(x: FloatArray, s: FloatArray, w: FloatArray, initial
 
 
 def isotonic_fit(
-    x: FloatArray, s: FloatArray, weights: FloatArray, increasing: bool
+    x: FloatArray,
+    s: FloatArray,
+    weights: FloatArray,
+    increasing: bool,
+    by_offset: tuple[FloatArray, FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The weighted isotonic least-squares fit of s over x, tied offsets pooled first.
 
@@ -438,10 +442,14 @@ def isotonic_fit(
     The hot path of every refit: each step is the cheapest numpy call that gives the same floats
     (``a[1:] - a[:-1]`` is ``np.diff``; with no tied offsets, pooling is the identity and
     ``add.reduceat`` over one-element groups their elements; :func:`_pava_compiled`
-    is ``isotonic_regression`` without its wrapper).
+    is ``isotonic_regression`` without its wrapper). ``by_offset``: (x, s, weights) already in the stable
+    order of x (the cross-validation sorts once for all its folds).
     """
-    order = np.argsort(x, kind="stable")
-    xs, ss, w = x[order], s[order], weights[order]
+    if by_offset is None:
+        order = np.argsort(x, kind="stable")
+        xs, ss, w = x[order], s[order], weights[order]
+    else:
+        xs, ss, w = by_offset
     apart = xs[1:] - xs[:-1] > KNOT_RESOLUTION
     if apart.all():  # every offset distinct: each group is one tuple
         wsum, xu, su = w, w * xs / w, w * ss / w
@@ -533,11 +541,16 @@ def pava(y: list[float], w: list[float]) -> list[float]:
 
 
 def _isotonic_knots(
-    x: FloatArray, s: FloatArray, weights: FloatArray, initial_slope: float
+    x: FloatArray,
+    s: FloatArray,
+    weights: FloatArray,
+    initial_slope: float,
+    by_offset: tuple[FloatArray, FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, bool]:
     """The isotonic fit's knots (offsets ascending, signals) and its direction (True: increasing).
 
     The knots' signals are strictly monotone that way: blocks are more than :data:`KNOT_RESOLUTION` apart.
+    ``by_offset``: the tuples and the root already sorted (:func:`isotonic_fit`).
     """
     xs = np.concatenate((x, _ROOT))
     ss = np.concatenate((s, _ROOT))
@@ -545,7 +558,7 @@ def _isotonic_knots(
     # The direction: the sign of the least-squares slope through the root, else the initial slope's.
     trend = float(np.dot(w * xs, ss))
     increasing = trend > 0 if trend != 0 else initial_slope > 0
-    xu, fitted, wu = isotonic_fit(xs, ss, w, increasing)
+    xu, fitted, wu = isotonic_fit(xs, ss, w, increasing, by_offset)
     # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
     # The offsets are distinct, so the blocks' means are too.
     starts = np.flatnonzero(np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)))
@@ -569,13 +582,19 @@ def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initi
     folds = n if n < LEAVE_ONE_OUT else FOLDS
     fold = np.arange(n) % folds
     cap = 2.0 * float(np.max(np.abs(x))) + 1.0
+    # Sorted once: a fold's stable order by offset is the whole one's without the held-out tuples (ties keep
+    # their order by index either way, the root last), so each fold's isotonic fit gets the very same arrays.
+    xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
+    order = np.argsort(xe, kind="stable")
+    fold_by_offset = np.append(fold, -1)[order]  # the root is in no fold
     rational_error = isotonic_error = 0.0
     for k in range(folds):
         out = fold == k
         keep = ~out
         xr, sr, wr = x[keep], s[keep], w[keep]
         curve = fit_rational(xr, sr, wr)
-        xk, sk, increasing = _isotonic_knots(xr, sr, wr, initial_slope)
+        kept = order[fold_by_offset != k]
+        xk, sk, increasing = _isotonic_knots(xr, sr, wr, initial_slope, (xe[kept], se[kept], we[kept]))
         step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal is as is, or reversed
         held_x, held_s, held_w = x[out], s[out], w[out]
         guess = rational_inverse(*curve, held_s) if curve is not None else held_s / initial_slope
