@@ -12,6 +12,11 @@ The fit is linearised least squares, s = a·x − b·(x·s), then a refitted for
 the b found (the linearised a is biased by the noise in s). ``b`` is held to
 |b| ≤ :data:`POLE_MARGIN` / max|x|, which keeps the pole 1 + b·x = 0 outside
 the data and the curve monotone across it.
+
+The linearised b is found in closed form (:func:`_linearised_b`), not by LAPACK's least squares as
+before issue 20: the same b but for its last bits (within 1e-11 relative of ``lstsq``'s in a
+property test), so the curve's knots — and a correction made from them — may differ from an
+earlier version's in their last bits. Nothing else in the engine moves floats.
 """
 
 from __future__ import annotations
