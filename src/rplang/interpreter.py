@@ -652,7 +652,14 @@ class _Compiler:
         return run
 
     def _raise(self, node: ast.Raise) -> Exec:
-        message, span = self.expr(node.message), node.span
+        it, span = self.it, node.span
+        if node.message is None:  # in a handler (the checker saw to it): the error being handled, as it was
+
+            def again(slots: Slots) -> None:
+                raise it.handling[-1] from None
+
+            return again
+        message = self.expr(node.message)
 
         def run(slots: Slots) -> None:
             raise RpRuntimeError(show(message(slots)), span, "USER")
@@ -1051,4 +1058,8 @@ def _apply(op: str, left: Value, right: Value, node: ast.Binary) -> Value:
     elif op in ("==", "!="):
         same = type_name(left) == type_name(right) and left == right
         return same if op == "==" else not same
+    elif op in ("+", "-") and isinstance(left, Pose) != isinstance(right, Pose):  # worded as the checker's
+        number, at = (right, node.right) if isinstance(left, Pose) else (left, node.left)
+        if isinstance(number, float | int) and not isinstance(number, bool):
+            raise RpRuntimeError(messages.pose_and_number(op, show(float(number)), units.dim_of(number)), at.span)
     raise RpRuntimeError(messages.cannot_apply(op, type_name(left), type_name(right)), node.op_span)
