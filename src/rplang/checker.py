@@ -34,12 +34,12 @@ from rplang import ast, messages, units
 from rplang.backends.base import Taught
 from rplang.builtins import Builtin
 from rplang.engine.spec import MappingSpec
-from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, Span
+from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
-from rplang.units import CALL_DIMS, DIMENSIONS, SAME_DIM, component_dimension, dimension_name
+from rplang.units import DIMENSIONS, component_dimension, dimension_name
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
 
 _ARITHMETIC = {"+", "-", "*", "/"}
@@ -225,7 +225,7 @@ class _Checker:
             if want is not None and want[0] != got:
                 where = f"{want[1].line}:{want[1].column}"
                 self.error(
-                    f"argument {i + 1} of '{callee}': {units.is_(got, _show_number(arg))}, but '{callee}' uses "
+                    f"argument {i + 1} of '{callee}': {units.is_(got, _show_operand(arg))}, but '{callee}' uses "
                     f"its parameter '{param}' as {dimension_name(want[0])} (at {where})",
                     arg.span,
                 )
@@ -266,8 +266,14 @@ class _Checker:
                 where,
             )
             return None
-        if not programs:
-            self.error("no PROGRAM in this file: nothing to run", Span(self.module.file, 1, 1, 1, 1))
+        if not programs:  # a library: rp check takes it as checked (NoProgram), rp run refuses it
+            self.errors.append(
+                NoProgram(
+                    "no PROGRAM in this file: nothing to run (a library runs in a program that IMPORTs it; "
+                    "`rp check` checks it alone)",
+                    Span(self.module.file, 1, 1, 1, 1),
+                )
+            )
             return None
         return programs[0]
 
@@ -276,7 +282,10 @@ class _Checker:
         scope = _ConstScope(self, decl)
         type_ = scope.type_of(decl.value)
         if decl.kind == "POSE" and type_ not in (POSE, ANY):
-            self.error(f"POSE '{decl.name}' needs a pose such as {{x: 600, z: 150}}, got a {type_}", decl.value.span)
+            hint = f" (a list of poses is a CONST: CONST {decl.name} = [...];)" if type_ == LIST else ""
+            self.error(
+                f"POSE '{decl.name}' needs a pose such as {{x: 600, z: 150}}, got a {type_}{hint}", decl.value.span
+            )
         elif decl.kind == "CONST":
             self.globals[decl.name] = _Global(Kind.CONST, type_, decl.name_span)
             dim = scope.dim(decl.value)
@@ -402,7 +411,7 @@ class _Scope:
         if got is None:
             self.demand(f.value, want)
         elif got != want:
-            self.c.error(units.wrong_component(f.name, got, _show_number(f.value)), f.value.span)
+            self.c.error(units.wrong_component(f.name, got, _show_operand(f.value)), f.value.span)
 
     def _list(self, node: ast.ListLiteral) -> StaticType:
         kinds: set[StaticType] = set()
@@ -456,8 +465,9 @@ class _Scope:
             if left == right == POSE and node.op in ("+", "-"):
                 return POSE
             if {left, right} == {POSE, NUMBER} and node.op in ("+", "-"):
-                pose, number = (node.left, node.right) if left == POSE else (node.right, node.left)
-                self.c.error(_pose_and_number(node.op, pose, number, self.dim(number)), number.span)
+                number = node.right if left == POSE else node.left
+                message = messages.pose_and_number(node.op, _show_number(number), self.dim(number))
+                self.c.error(message, number.span)
                 return ANY
             if node.op == "+" and STRING in (left, right):
                 return STRING
@@ -476,7 +486,7 @@ class _Scope:
         a, b = self.dim(node.left), self.dim(node.right)
         if units.clash(node.op, a, b):
             assert a is not None and b is not None
-            message = units.mixed(node.op, a, _show_number(node.left), b, _show_number(node.right))
+            message = units.mixed(node.op, a, _show_operand(node.left), b, _show_operand(node.right))
             self.c.error(message, node.right.span)
             self._set_dim(node, None)
             return
@@ -499,8 +509,11 @@ class _Scope:
         g = self.c.globals.get(node.name)
         args = [self.type_of(a) for a in node.args]
         if g is not None and g.kind == Kind.BUILTIN:
-            same = self.dim(node.args[0]) if node.name in SAME_DIM and node.args else None
-            self._set_dim(node, CALL_DIMS.get(node.name) or same)
+            dims = [self.dim(a) for a in node.args]
+            result, wrong = units.call_dim(node.name, dims, [_show_operand(a) for a in node.args])
+            if wrong is not None:
+                self.c.error(wrong[1], node.args[wrong[0]].span)
+            self._set_dim(node, result)
             self._builtin_units(node, args)
         elif g is not None and g.kind == Kind.FUNCTION:
             self._set_dim(node, self.c.func_dims.get(node.name))
@@ -609,7 +622,7 @@ class _RoutineChecker(_Scope):
             ast.ForIn: self._for_in,
             ast.Try: self._try,
             ast.Retry: self._retry,
-            ast.Raise: lambda node: self.expect(node.message, STRING, "RAISE"),
+            ast.Raise: self._raise,
         }
         self.handlers = 0  # how many ON ERROR blocks enclose the statement being checked
         self.local_types: dict[str, StaticType] = {}  # locals whose every assignment has this one type
@@ -646,12 +659,14 @@ class _RoutineChecker(_Scope):
             self.c.unproven()
 
     def _assigned_types(
-        self, assigns: list[tuple[str, ast.Expr | StaticType | _Each]]
+        self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]]
     ) -> Iterator[tuple[str, StaticType, str | None, StaticType | None]]:
         """Each assignment's (name, type, dimension, item type)."""
         for name, value in assigns:
             if isinstance(value, StaticType):
                 yield name, value, None, None
+            elif isinstance(value, ast.For):  # the counter: a number in its bounds' dimension
+                yield name, NUMBER, self._counter_dim(value), None
             elif isinstance(value, _Each):  # FOR name IN items: the items' type
                 self.type_of(value.items)
                 yield name, self.item_type(value.items), None, None
@@ -700,7 +715,9 @@ class _RoutineChecker(_Scope):
             self.dims.clear()
             self.items.clear()
 
-    def _gather(self, assigns: list[tuple[str, ast.Expr | StaticType | _Each]], given: dict[str, str]) -> None:
+    def _gather(
+        self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]], given: dict[str, str]
+    ) -> None:
         """One optimistic pass of :meth:`_infer`: the one type (dimension, item type) each local's assignments give."""
         types: dict[str, set[StaticType]] = {}
         dims: dict[str, set[str | None]] = {}
@@ -756,7 +773,31 @@ class _RoutineChecker(_Scope):
             self.expect(node.step, NUMBER, "STEP")
             if isinstance(node.step, ast.Number) and node.step.value == 0:
                 self.c.error(messages.STEP_ZERO, node.step.span)
+        self._counter_dim(node, report=True)
         self.block(node.body)
+
+    def _counter_dim(self, node: ast.For, report: bool = False) -> str | None:
+        """A FOR counter's dimension: its bounds' (and step's), which must agree where they have one."""
+        bounds = [b for b in (node.start, node.stop, node.step) if b is not None]
+        first: ast.Expr | None = None
+        for bound in bounds:
+            self.type_of(bound)
+            got = self.dim(bound)
+            if got is None:
+                continue
+            if first is None:
+                first = bound
+            elif got != self.dim(first):
+                if report:
+                    want = self.dim(first)
+                    assert want is not None
+                    self.c.error(
+                        f"FOR counts in one dimension, but {units.is_(want, _show_operand(first))} and "
+                        f"{units.is_(got, _show_operand(bound))}",
+                        bound.span,
+                    )
+                return None
+        return None if first is None else self.dim(first)
 
     def _wait(self, node: ast.Wait) -> None:
         self.expect(node.seconds, NUMBER, "WAIT")
@@ -765,7 +806,7 @@ class _RoutineChecker(_Scope):
             self.demand(node.seconds, "time")
         elif got != "time":
             hint = f": did you mean {node.seconds.value:g} s?" if isinstance(node.seconds, ast.Number) else ""
-            self.c.error(units.wrong_wait(got, _show_number(node.seconds), hint), node.seconds.span)
+            self.c.error(units.wrong_wait(got, _show_operand(node.seconds), hint), node.seconds.span)
 
     def _for_in(self, node: ast.ForIn) -> None:
         self.expect(node.items, LIST, "FOR … IN")
@@ -783,6 +824,16 @@ class _RoutineChecker(_Scope):
             self.block(node.handler)
         finally:
             self.handlers -= 1
+
+    def _raise(self, node: ast.Raise) -> None:
+        if node.message is not None:
+            self.expect(node.message, STRING, "RAISE")
+        elif not self.handlers:
+            self.c.error(
+                "RAISE; without a message passes on the error being handled, so it belongs in an ON ERROR block; "
+                'elsewhere give the error a message: RAISE "the grasp failed";',
+                node.span,
+            )
 
     def _retry(self, node: ast.Retry) -> None:
         if not self.handlers:
@@ -860,14 +911,14 @@ class _Each:
     items: ast.Expr
 
 
-def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | StaticType | _Each]]:
+def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | ast.For | StaticType | _Each]]:
     """Every assignment of a block, nested blocks included: (name, value), or what a loop gives its variable
-    (a FOR counter is a number; a FOR … IN variable an item of its list)."""
+    (a FOR counter is a number in its bounds' dimension, the loop given; a FOR … IN variable an item of its list)."""
     for stmt in body:
         if isinstance(stmt, ast.Assign):
             yield stmt.name, stmt.value
         elif isinstance(stmt, ast.For):
-            yield stmt.var, NUMBER
+            yield stmt.var, stmt
         elif isinstance(stmt, ast.ForIn):
             yield stmt.var, _Each(stmt.items)
         yield from _assignments(_NESTED.get(type(stmt), _no_blocks)(stmt))
@@ -895,15 +946,16 @@ def _show_number(node: ast.Expr) -> str:
     return ""
 
 
-def _pose_and_number(op: str, pose: ast.Expr, number: ast.Expr, dim: str | None) -> str:
-    """``p + 20``: which component the number was meant for cannot be known; say how to write it."""
-    example = "c" if dim == "angle" else "z"
-    shown = _show_number(number) or "…"
-    verb = "add" if op == "+" else "subtract"
-    return (
-        f"cannot {verb} a number {'to' if op == '+' else 'from'} a pose: "
-        f"name the component, as in {op} {{{example}: {shown}}}"
-    )
+def _show_operand(node: ast.Expr) -> str:
+    """An operand a unit message names: a literal, a name (``'lift'``), a name's component (``'p.z'``) or a call
+    (``distance(…)``), else "" (the caret shows it: "this is a length")."""
+    if isinstance(node, ast.Var):
+        return f"'{node.name}'"
+    if isinstance(node, ast.Call):
+        return f"{node.name}(…)"
+    if isinstance(node, ast.Component) and isinstance(node.target, ast.Var):
+        return f"'{node.target.name}.{node.name}'"
+    return _show_number(node)
 
 
 #: Built-ins that read the error an ON ERROR block handles.
