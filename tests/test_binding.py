@@ -1,0 +1,55 @@
+"""The calibration binding's fast paths give what the plain computations give, bit for bit."""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections import deque
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from rplang.calibrations import combination_reader, trimmed_mean
+from rplang.engine.record import ExecutionStats
+from rplang.report import TARGET, WINDOW, _Tally
+
+readings = st.one_of(st.floats(allow_nan=False, allow_infinity=False, width=64), st.sampled_from([0.0, -0.0]))
+coefficients = st.sampled_from([1.0, -1.0, 0.5, 2.0, -0.0])
+
+
+class _Scripted:
+    """Answers read(name) from a script, in order, and keeps which sensor was asked."""
+
+    def __init__(self, values: list[float]) -> None:
+        self.values, self.asked = iter(values), []
+
+    def read(self, name: str) -> float:
+        self.asked.append(name)
+        return next(self.values)
+
+
+def _bits(x: float) -> bytes:
+    return struct.pack("<d", x)
+
+
+@given(st.lists(st.tuples(st.sampled_from(["S1", "S2", "S3"]), coefficients), min_size=1, max_size=3),
+       st.integers(1, 9), st.data())  # fmt: skip
+def test_combination_reader_gives_the_sums_trimmed_mean(terms, samples, data):
+    values = data.draw(st.lists(readings, min_size=samples * len(terms), max_size=samples * len(terms)))
+    fast, plain = _Scripted(values), _Scripted(values)
+    mine = trimmed_mean(combination_reader(fast, terms)(samples))  # type: ignore[arg-type]
+    theirs = trimmed_mean([sum(k * plain.read(name) for name, k in terms) for _ in range(samples)])
+    assert fast.asked == plain.asked  # the same sensors, in the same order
+    assert _bits(mine) == _bits(theirs) or (math.isnan(mine) and math.isnan(theirs))
+
+
+@given(st.lists(st.booleans(), max_size=80))
+def test_rolling_window_reached_where_the_sum_says(hits):
+    tally, recent, reached = _Tally(), deque(maxlen=WINDOW), None
+    for number, hit in enumerate(hits, start=1):
+        tally.add(number, ExecutionStats(case=1, hit=hit))
+        recent.append(hit)
+        if reached is None and len(recent) == WINDOW and sum(recent) >= math.ceil(TARGET * WINDOW):
+            reached = number
+        assert tally.recent_hits == sum(recent)
+    assert tally.reached_at == reached
