@@ -1,82 +1,64 @@
-"""The abstract syntax tree: frozen dataclasses, each with its :class:`Span`.
+"""The abstract syntax tree: frozen records (dataclasses to :mod:`dataclasses`), each with its :class:`Span`.
 
 The parser builds these from lark's tree; the checker and the interpreter
 walk them. Nothing here knows lark. Lists are tuples so that nodes are
 hashable and cannot be changed behind the checker's back.
 
-Equality, hashing and ``repr`` are :class:`Node`'s, the same as a
-dataclass's (the fields' tuple, in order), written once instead of being
-generated for every class: that halves what importing this module costs,
-which every ``rp`` start-up pays.
+The classes are :func:`rplang.records.record`'s, not ``@dataclass``'s: the
+same ``==``, ``hash``, ``repr``, fields and frozenness, for a sixth of what
+defining 37 dataclasses costs every ``rp`` start-up.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, TypeAlias
+from typing import TypeAlias
 
 from rplang.errors import Span
+from rplang.records import record
 
 
 class Node:
-    """What every node shares: a dataclass's ``==``, ``hash`` and ``repr`` over its fields, in order."""
+    """What every node is: a frozen, slotted record (``==``, ``hash`` and ``repr`` over its fields, in order)."""
 
     __slots__ = ()
-    __match_args__: tuple[str, ...] = ()  # the fields, in order (each dataclass sets its own)
-
-    def _values(self) -> tuple[Any, ...]:
-        return tuple(getattr(self, name) for name in self.__match_args__)
-
-    def __eq__(self, other: object) -> bool:
-        if other.__class__ is self.__class__:
-            assert isinstance(other, Node)
-            return self._values() == other._values()
-        return NotImplemented
-
-    def __hash__(self) -> int:
-        return hash(self._values())
-
-    def __repr__(self) -> str:
-        fields = ", ".join(f"{name}={getattr(self, name)!r}" for name in self.__match_args__)
-        return f"{type(self).__qualname__}({fields})"
 
 
 # ---- expressions -------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Number(Node):
     value: float  # normalised to mm, deg or s where a unit was written
     unit: str | None
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class String(Node):
     value: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Bool(Node):
     value: bool
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Here(Node):
     """The robot's current pose."""
 
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Var(Node):
     name: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Call(Node):
     name: str
     args: tuple[Expr, ...]
@@ -84,20 +66,20 @@ class Call(Node):
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Field(Node):
     name: str
     value: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class PoseLiteral(Node):
     fields: tuple[Field, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Component(Node):
     """``pose.x``: one component of a pose."""
 
@@ -107,14 +89,14 @@ class Component(Node):
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Unary(Node):
     op: str  # "-" or "NOT"
     operand: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Binary(Node):
     op: str  # + - * / < <= > >= == != AND OR
     left: Expr
@@ -123,7 +105,7 @@ class Binary(Node):
     op_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class ListLiteral(Node):
     """``[a, b, c]``: a list value; in a mapping row, the parser makes it a :class:`RowList`.
 
@@ -134,7 +116,7 @@ class ListLiteral(Node):
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Index(Node):
     """``items[i]``: the i-th item of a list, counted from 1."""
 
@@ -150,7 +132,7 @@ Expr: TypeAlias = (
 # ---- statements --------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Assign(Node):
     name: str
     value: Expr
@@ -158,7 +140,7 @@ class Assign(Node):
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Move(Node):
     """``MOVE [LIN|PTP] target [UNTIL condition];`` — with a condition, a guarded motion."""
 
@@ -168,7 +150,7 @@ class Move(Node):
     until: Expr | None = None
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class If(Node):
     condition: Expr
     then: tuple[Stmt, ...]
@@ -176,21 +158,21 @@ class If(Node):
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class DoWhile(Node):
     body: tuple[Stmt, ...]
     condition: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class While(Node):
     condition: Expr
     body: tuple[Stmt, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class For(Node):
     var: str
     start: Expr
@@ -201,36 +183,36 @@ class For(Node):
     var_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class CallStmt(Node):
     call: Call
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Return(Node):
     value: Expr | None
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Wait(Node):
     seconds: Expr
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Print(Node):
     values: tuple[Expr, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Halt(Node):
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class ForIn(Node):
     """``FOR item IN items { … }``: the body once per item of a list, in order."""
 
@@ -241,7 +223,7 @@ class ForIn(Node):
     var_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Try(Node):
     """``TRY { body } ON ERROR [KIND] { handler }``: a runtime error of the kind in ``body`` runs ``handler``."""
 
@@ -252,7 +234,7 @@ class Try(Node):
     kind_span: Span | None = None
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Retry(Node):
     """``RETRY [limit];`` in a handler: run the TRY block again, at most ``limit`` times (default 3)."""
 
@@ -260,7 +242,7 @@ class Retry(Node):
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Raise(Node):
     """``RAISE "message";``: a runtime error of kind USER."""
 
@@ -276,13 +258,13 @@ LOOPS = (DoWhile, While, For, ForIn)
 # ---- declarations --------------------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Param(Node):
     name: str
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Routine(Node):
     """A PROGRAM, PROCEDURE or FUNCTION."""
 
@@ -294,7 +276,7 @@ class Routine(Node):
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Const(Node):
     kind: str  # "CONST" or "POSE"
     name: str
@@ -303,7 +285,7 @@ class Const(Node):
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class RowList(Node):
     """``[a, b, ...]`` in a mapping row."""
 
@@ -311,7 +293,7 @@ class RowList(Node):
     span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class RowTuple(Node):
     """``(a, b, ...)`` in a mapping row."""
 
@@ -322,7 +304,7 @@ class RowTuple(Node):
 RowValue: TypeAlias = Expr | RowList | RowTuple
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class MappingRow(Node):
     key: str  # upper-cased
     values: tuple[RowValue, ...]
@@ -331,7 +313,7 @@ class MappingRow(Node):
     groups: tuple[int, ...] = ()  # where each value group after a comma starts (an n-D mapping's rows)
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Mapping(Node):
     name: str
     rows: tuple[MappingRow, ...]
@@ -339,7 +321,7 @@ class Mapping(Node):
     name_span: Span
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Import(Node):
     """``IMPORT "lib/search.rp";``: the path as written, relative to the importing file."""
 
@@ -351,7 +333,7 @@ class Import(Node):
 Decl: TypeAlias = Routine | Const | Mapping
 
 
-@dataclass(frozen=True, slots=True, eq=False, repr=False)
+@record(slots=True)
 class Module(Node):
     """One parsed ``.rp`` file."""
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Protocol
 
 from rplang import messages
@@ -26,6 +25,7 @@ from rplang.backends.base import ActionValue, Backend, BackendError
 from rplang.calibrations import Calibrations
 from rplang.errors import RpRuntimeError
 from rplang.geometry import Pose
+from rplang.records import record
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, MappingValue, Value, show
 
 #: The most items a list may hold (``append`` refuses more).
@@ -82,7 +82,7 @@ def _stopped_early(rt: Runtime, args: Sequence[Value]) -> Value:
 Impl = Callable[[Runtime, Sequence[Value]], Value]
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class Builtin:
     """A callable name: arity, static types, implementation, doc."""
 

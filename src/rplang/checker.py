@@ -37,6 +37,7 @@ from rplang.engine.spec import MappingSpec
 from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
+from rplang.records import record
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
 from rplang.units import CALL_DIMS, DIMENSIONS, SAME_DIM, component_dimension, dimension_name
@@ -80,7 +81,7 @@ class Program:
         return self.module.file
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class _Global:
     kind: Kind
     type: StaticType
@@ -853,7 +854,7 @@ def _assigned(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
         yield from _assigned(_NESTED.get(type(stmt), _no_blocks)(stmt))
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class _Each:
     """What ``FOR name IN items`` assigns: an item of ``items``."""
 

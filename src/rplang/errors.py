@@ -14,8 +14,9 @@ shell's code for Ctrl-C) when a run was interrupted.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
+
+from rplang.records import record
 
 EX_OK = 0
 EX_USAGE = 64
@@ -24,7 +25,7 @@ EX_SOFTWARE = 70
 EX_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a command ended by Ctrl-C
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class Span:
     """A region of a source file: 1-based lines and columns, end exclusive."""
 
@@ -38,7 +39,7 @@ class Span:
         return f"{self.file}:{self.line}:{self.column}"
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class CallSite:
     """Where a routine was called from: the call's span and the routine the call is in."""
 

@@ -15,7 +15,8 @@ exclusive, as in :class:`~rplang.errors.Span`.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+
+from rplang.records import record
 
 #: The reserved words (case-insensitive), as the grammar spells them.
 KEYWORDS = frozenset(
@@ -43,7 +44,7 @@ _PATTERN = re.compile(
 )
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class Token:
     """One token. ``kind`` is keyword, name, unit, number, string, comment, operator, punctuation or error."""
 

@@ -27,7 +27,6 @@ Design:
 from __future__ import annotations
 
 from contextvars import ContextVar
-from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -35,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 from rplang import ast
 from rplang.errors import Span
 from rplang.lalr import Fallback, Runtime, Token, cached_tables, keep_tables, tables_of, token_span
+from rplang.records import record
 from rplang.resources import data_path
 from rplang.source import MAX_SOURCE_BYTES, too_large
 from rplang.units import UNITS as UNITS  # the parser's units, as the tests and tools know them
@@ -178,13 +178,13 @@ _SYNTAX: set[str] = {
 }  # fmt: skip
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class _Block:
     statements: tuple[ast.Stmt, ...]
     span: Span
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class _Until:
     """A MOVE's ``UNTIL condition``, until its statement takes it."""
 

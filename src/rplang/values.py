@@ -11,14 +11,14 @@ purpose: ``TRUE + 1`` is a type error, not 2.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from enum import StrEnum
 
 from rplang.engine.spec import MappingSpec
 from rplang.geometry import Pose, _fmt
+from rplang.records import record
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class MappingValue:
     """A reference to a declared MAPPING, with its frame: the pose its POSITION names (None if it names none)."""
 

@@ -12,10 +12,10 @@ sensor's own unit (ADC counts for the paper's distance sensors).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from rplang.geometry import Pose
+from rplang.records import record
 
 #: What an action may take and return: numbers, truth values, strings, poses.
 ActionValue = float | bool | str | Pose | None
@@ -41,7 +41,7 @@ class BackendError(Exception):
     """The cell refused or failed (a sensor fault, a workspace violation, a failed grasp)."""
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class SensorInfo:
     """A sensor as programs see it: ``name()`` returns a reading in ``unit``.
 
@@ -70,7 +70,7 @@ class SensorInfo:
         }
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class ActionInfo:
     """An action as programs see it: ``name(arg, ...)`` with ``arity`` arguments."""
 
@@ -158,7 +158,7 @@ class GuardsMotions(Protocol):
         ...
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class Description:
     """Where a run's numbers came from: the random seed and the cell file, where the backend has them."""
 

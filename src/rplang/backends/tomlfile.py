@@ -15,13 +15,13 @@ import math
 import re
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.errors import ConfigError, Span
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
+from rplang.records import record
 
 T = TypeVar("T")
 Interval = tuple[float, float]
@@ -188,7 +188,7 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         raise ConfigError(f"not valid TOML: {message}", Span(file, line, column, line, column + 1)) from None
 
 
-@dataclass(frozen=True)
+@record
 class Workspace:
     """Where the tool may go: a box in mm, and A/B/C intervals in degrees (an interval may wrap past 180)."""
 

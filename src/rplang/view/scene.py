@@ -16,6 +16,7 @@ from rplang.backends.sim import sensing, world
 from rplang.backends.sim.model import Cell, DistanceSensor, ForceSensor, Shape
 from rplang.backends.sim.world import Body, Vector
 from rplang.geometry import Matrix, Pose
+from rplang.records import record
 
 Triangle = tuple[int, int, int]
 
@@ -23,7 +24,7 @@ Triangle = tuple[int, int, int]
 _ROUND = 24
 
 
-@dataclass(frozen=True)
+@record
 class Mesh:
     """A solid in the world: its corners and triangles (indices into ``points``)."""
 
@@ -33,7 +34,7 @@ class Mesh:
     triangles: tuple[Triangle, ...]
 
 
-@dataclass(frozen=True)
+@record
 class Ray:
     """One ray of a distance sensor: from ``origin`` to ``end``; ``hit`` False means it meets nothing within the
     sensor's range (drawn dashed to the range, in a warning colour); ``valid`` False a hit outside the valid range."""
@@ -46,7 +47,7 @@ class Ray:
     axis: bool  # the beam's axis (the sensor's label goes there)
 
 
-@dataclass(frozen=True)
+@record
 class Frame:
     """A pose as a small frame: origin and its x, y, z axes (unit vectors, world)."""
 
@@ -56,7 +57,7 @@ class Frame:
     role: str  # "taught", "position" (a mapping's reference), "home" or "force" (a force sensor at the tool)
 
 
-@dataclass(frozen=True)
+@record
 class Step:
     """A motion of the tool's path: ``kind`` PTP/LIN, ``mark`` "", "probe", "correction" or "grasp"."""
 

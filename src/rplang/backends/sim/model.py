@@ -8,20 +8,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from rplang.backends.tomlfile import Interval, Vector, Workspace
 from rplang.geometry import Pose
+from rplang.records import record
 
 
-@dataclass(frozen=True)
+@record
 class Motion:
     speed: float  # mm/s
     rotation_speed: float  # deg/s
     settle: float  # s after every motion
 
 
-@dataclass(frozen=True)
+@record
 class Characteristic:
     """Output voltage over distance. ``points`` are (mm, V) for ``table``; ``linear`` is (V at 0, V per mm)."""
 
@@ -31,7 +32,7 @@ class Characteristic:
     linear: tuple[float, float] = (0.0, 0.0)
 
 
-@dataclass(frozen=True)
+@record
 class Drift:
     """Warm-up: the gain and offset move from their start towards start + change with time constant ``tau``."""
 
@@ -44,7 +45,7 @@ class Drift:
         return 1.0 - math.exp(-max(0.0, t) / self.tau)
 
 
-@dataclass(frozen=True)
+@record
 class Beam:
     """A distance sensor's beam: a cone of full opening ``angle`` (degrees, 0 < angle < 180) sampled by
     ``rays`` rays (the axis among them); the reading is the nearest hit."""
@@ -54,7 +55,7 @@ class Beam:
     reading: str = "nearest"  # or "mean": the mean distance of the rays that hit (the spot's centroid)
 
 
-@dataclass(frozen=True)
+@record
 class DistanceSensor:
     """A ray (or a beam) from ``mount`` along ``direction``: in the world frame, or in the tool frame when
     ``frame`` is ``"tool"`` (then the sensor moves with every motion)."""
@@ -77,7 +78,7 @@ class DistanceSensor:
     beam: Beam | None = None
 
 
-@dataclass(frozen=True)
+@record
 class ForceSensor:
     """One axis of a force/torque sensor in the tool frame (``axis``: Fx … Tz).
 
@@ -97,7 +98,7 @@ class ForceSensor:
     mount: Vector = (0.0, 0.0, 0.0)  # mm, tool frame: the point torques are taken about
 
 
-@dataclass(frozen=True)
+@record
 class Action:
     name: str
     does: str  # "grip" or "release"
@@ -106,14 +107,14 @@ class Action:
     first_grasp_fails: float = 0.0  # share of executions whose first grip fails although the cup is placed right
 
 
-@dataclass(frozen=True)
+@record
 class Distribution:
     kind: str  # "uniform" [low, high] or "normal" [mean, sigma]
     a: float
     b: float
 
 
-@dataclass(frozen=True)
+@record
 class Cavity:
     """A pocket or hole open at the top face: a box (``size`` = width, length, depth) or a round hole
     (``size`` = diameter, diameter, depth), centred at ``at`` (mm, x and y in the object's top face).
@@ -124,7 +125,7 @@ class Cavity:
     at: tuple[float, float]
 
 
-@dataclass(frozen=True)
+@record
 class Shape:
     """A solid in its own frame: origin at the centre of its top, z up, the solid below (z from -height to 0).
 
@@ -138,7 +139,7 @@ class Shape:
     cavity: Cavity | None = None
 
 
-@dataclass(frozen=True)
+@record
 class WorldObject:
     """An object of the task. ``pose`` is the nominal centre of its top face (the grasp point) and its
     orientation, in the world or, with ``on``, in the frame of a support's top face; ``offsets`` draw any of
@@ -153,7 +154,7 @@ class WorldObject:
     on: str | None = None  # the support it stands on
 
 
-@dataclass(frozen=True)
+@record
 class Support:
     """What objects stand on (a belt, a table, a lift, a fixture): a solid that is never grasped, with its
     own offsets per execution, which move everything standing on it."""
@@ -164,7 +165,7 @@ class Support:
     shape: Shape
 
 
-@dataclass(frozen=True)
+@record
 class Cell:
     file: str
     name: str
