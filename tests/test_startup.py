@@ -11,6 +11,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -75,3 +76,27 @@ def test_rplang_sweep_plan_is_the_function_whichever_module_came_first() -> None
     assert rplang.sweep.run_sweep.__module__ == "rplang.sweep.sweeping"
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         rplang.sweep.nothing  # noqa: B018
+
+
+def _subparsers(parser: Any) -> dict[str, Any]:
+    (action,) = (a for a in parser._actions if a.dest == "command")
+    return dict(action.choices)
+
+
+def test_a_subcommand_built_alone_parses_and_helps_as_among_all() -> None:
+    from rplang import cli
+
+    everything = _subparsers(cli._parser())
+    assert tuple(everything) == cli.COMMANDS  # a new subcommand is named in COMMANDS too
+    for name in cli.COMMANDS:
+        alone = _subparsers(cli._parser(name))
+        assert list(alone) == [name]
+        assert alone[name].format_help() == everything[name].format_help()
+
+
+def test_the_subcommand_is_the_first_word_unless_help_comes_first() -> None:
+    from rplang.cli import _command_of
+
+    assert _command_of(["run", "p.rp", "-n", "3"]) == "run"
+    assert _command_of(["--version"]) is None and _command_of([]) is None
+    assert _command_of(["-h", "check"]) is None and _command_of(["nothing", "check"]) is None

@@ -51,7 +51,30 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
 
-def _parser() -> argparse.ArgumentParser:
+#: The subcommands, in the order ``rp --help`` lists them.
+COMMANDS = ("check", "run", "debug", "plot", "calib", "fmt", "lsp", "sweep", "view")
+
+
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names, if it names one before any help option (None: build them all)."""
+    for arg in argv:
+        if arg in ("-h", "--help"):
+            return None
+        if not arg.startswith("-"):
+            return arg if arg in COMMANDS else None
+    return None
+
+
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; given ``command``, only that subcommand's arguments are defined.
+
+    Defining all of them (~110 arguments, ~15 parsers) is a tenth of ``rp check``'s start-up; a subcommand's
+    parsing, help and errors depend only on its own parser, and an unknown name or ``rp --help`` gets all.
+    """
+
+    def wanted(name: str) -> bool:
+        return command is None or command == name
+
     parser = _Parser(
         prog="rp",
         description="Run and check rp robot programs that calibrate their sensors while they run.",
@@ -59,55 +82,71 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    check = sub.add_parser(
-        "check",
-        help="check programs without running them",
-        description=("Parse and check programs; report every error at once. Exit 0 if all are fine, 65 otherwise."),
-    )
-    check.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
-    check.add_argument("--backend", default=None, help="check against this backend's sensors and actions")
-    check.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    if wanted("check"):
+        check = sub.add_parser(
+            "check",
+            help="check programs without running them",
+            description=("Parse and check programs; report every error at once. Exit 0 if all are fine, 65 otherwise."),
+        )
+        check.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
+        check.add_argument("--backend", default=None, help="check against this backend's sensors and actions")
+        check.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    if wanted("run"):
+        run = sub.add_parser(
+            "run",
+            help="run a program",
+            description=("Run a program's entry PROGRAM N times (executions) on a backend."),
+        )
+        run.add_argument("file", metavar="FILE", help="the .rp program")
+        _run_options(run)
+    if wanted("debug"):
+        debug = sub.add_parser(
+            "debug",
+            help="run a program under the debugger (docs/debugging.md)",
+            description=(
+                "Run a program as rp run does, stopping at breakpoints to step and look at variables, poses and "
+                "mappings; --dap serves VS Code's Debug Adapter Protocol on stdio instead."
+            ),
+        )
+        debug.add_argument(
+            "file", metavar="FILE", nargs="?", help="the .rp program (with --dap: from the launch request)"
+        )
+        debug.add_argument("--dap", action="store_true", help="speak the Debug Adapter Protocol on stdio (editors)")
+        _run_options(debug)
+    if wanted("plot"):
+        plot = sub.add_parser(
+            "plot",
+            help="plot a report",
+            description="Write PNG plots of a run's report (rp run --report FILE.json): estimates, hits, cycle times.",
+        )
+        plot.add_argument("report", metavar="REPORT.json")
+        plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
+    if wanted("calib"):
+        _calib_parser(sub)
+    if wanted("fmt"):
+        fmt = sub.add_parser("fmt", help="format programs in place (docs/editor.md)")
+        fmt.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
+        fmt.add_argument(
+            "--check", action="store_true", help="change nothing: print a diff, exit 1 if a file would change"
+        )
+    if wanted("lsp"):
+        sub.add_parser("lsp", help="the language server for editors, on stdio (docs/editor.md)")
+    if wanted("sweep"):
+        from rplang.sweep.command import add_parser
 
-    run = sub.add_parser(
-        "run", help="run a program", description=("Run a program's entry PROGRAM N times (executions) on a backend.")
-    )
-    run.add_argument("file", metavar="FILE", help="the .rp program")
-    _run_options(run)
-    debug = sub.add_parser(
-        "debug",
-        help="run a program under the debugger (docs/debugging.md)",
-        description=(
-            "Run a program as rp run does, stopping at breakpoints to step and look at variables, poses and "
-            "mappings; --dap serves VS Code's Debug Adapter Protocol on stdio instead."
-        ),
-    )
-    debug.add_argument("file", metavar="FILE", nargs="?", help="the .rp program (with --dap: from the launch request)")
-    debug.add_argument("--dap", action="store_true", help="speak the Debug Adapter Protocol on stdio (editors)")
-    _run_options(debug)
-    plot = sub.add_parser(
-        "plot",
-        help="plot a report",
-        description="Write PNG plots of a run's report (rp run --report FILE.json): estimates, hits, cycle times.",
-    )
-    plot.add_argument("report", metavar="REPORT.json")
-    plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
-    _calib_parser(sub)
-    fmt = sub.add_parser("fmt", help="format programs in place (docs/editor.md)")
-    fmt.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
-    fmt.add_argument("--check", action="store_true", help="change nothing: print a diff, exit 1 if a file would change")
-    sub.add_parser("lsp", help="the language server for editors, on stdio (docs/editor.md)")
-    from rplang.sweep.command import add_parser
-
-    add_parser(sub, CELL_HELP, _positive)
-    view = sub.add_parser("view", help="draw the cell: solids, beams, frames, the tool's path (docs/cell.md)")
-    view.add_argument("file", metavar="FILE", help="a .rp program or a .cell.toml cell file")
-    view.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
-    view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
-    view.add_argument("--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K")
-    view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
-    view.add_argument(
-        "--zoom", action="store_true", help="PNG: frame the task (objects, beams, poses), not the whole workspace"
-    )
+        add_parser(sub, CELL_HELP, _positive)
+    if wanted("view"):
+        view = sub.add_parser("view", help="draw the cell: solids, beams, frames, the tool's path (docs/cell.md)")
+        view.add_argument("file", metavar="FILE", help="a .rp program or a .cell.toml cell file")
+        view.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+        view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
+        view.add_argument(
+            "--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K"
+        )
+        view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
+        view.add_argument(
+            "--zoom", action="store_true", help="PNG: frame the task (objects, beams, poses), not the whole workspace"
+        )
     return parser
 
 
@@ -607,7 +646,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     try:
-        args = _parser().parse_args(argv)
+        words = sys.argv[1:] if argv is None else argv
+        args = _parser(_command_of(words)).parse_args(words)
         if args.command == "check":
             return _check(args)
         if args.command == "run":
