@@ -84,13 +84,17 @@ class Token(str):
 
 def token_span(file: str, token: Any) -> Span:
     """Where a token (this module's or lark's) lies."""
-    return Span(
-        file,
-        token.line or 1,
-        token.column or 1,
-        token.end_line or token.line or 1,
-        token.end_column or (token.column or 1) + len(token),
-    )
+    return Span(file, *token_start(token), *token_end(token))
+
+
+def token_start(token: Any) -> tuple[int, int]:
+    """A token's line and column (1, 1 where lark gave none)."""
+    return token.line or 1, token.column or 1
+
+
+def token_end(token: Any) -> tuple[int, int]:
+    """A token's end line and column (from its start and length where lark gave none)."""
+    return token.end_line or token.line or 1, token.end_column or (token.column or 1) + len(token)
 
 
 # ---- the tables, from lark ------------------------------------------------------------
@@ -313,8 +317,10 @@ class Runtime:
             raise ValueError("the lexer callbacks differ from those the tables were made with")
         self.lexers = [_Lexer(data, flags, callbacks) for data in tables["lexers"]]
         self.root = re.compile("|".join(f"(?P<{n}>{r})" for n, r in tables["root"]), flags)
-        self.rules = [(origin, size, _callback(builder, shape)) for shape in tables["rules"] for origin, size in
-                      [shape[:2]]]  # fmt: skip
+        # a ?rule of one child that lark inlines (no placeholders, no helper) keeps that child as its value: its
+        # reduction only moves the state (build None), no call and no list: 77 % of the reductions of a program
+        self.rules = [(shape[0], shape[1], None if _passes_through(shape) else _callback(builder, shape))
+                      for shape in tables["rules"]]  # fmt: skip
 
     def parse(self, text: str) -> Any:
         """The builder's value for ``text``; :class:`Fallback` where lark would fail (or might differ)."""
@@ -367,16 +373,24 @@ class Runtime:
                     values.append(token)
                     break
                 origin, size, build = rules[arg]
-                if size:
+                if build is None:  # the one child is the value: only the state changes
+                    del states[-1]
+                elif size:
                     children = values[-size:]
                     del states[-size:]
                     del values[-size:]
+                    values.append(build(children))
                 else:
-                    children = []
-                values.append(build(children))
+                    values.append(build([]))
                 states.append(actions[states[-1]][origin][1])
                 if token is None and states[-1] == self.end:
                     return values[-1]
+
+
+def _passes_through(shape: Any) -> bool:
+    """A rule whose value is its one child, as lark's callback would return it (``?rule`` of one symbol)."""
+    _, size, _, expand1, filtered, _, _ = shape
+    return bool(expand1 and size == 1 and not filtered)
 
 
 def _callback(builder: Any, shape: Any) -> Callable[[list[Any]], Any]:

@@ -31,7 +31,7 @@ from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from rplang import ast
+from rplang import ast, lalr
 from rplang.errors import Span
 from rplang.lalr import Fallback, Runtime, Token, cached_tables, keep_tables, tables_of, token_span
 from rplang.records import record
@@ -234,11 +234,23 @@ class _ToAst:
         return token_span(_FILE.get(), token)
 
     def _span(self, children: list[Any]) -> Span:
-        first = next(c for c in children if c is not None)
-        last = next(c for c in reversed(children) if c is not None)
-        a = self._tok(first) if isinstance(first, str) else first.span  # a token, lark's or ours (str both)
-        b = self._tok(last) if isinstance(last, str) else last.span
-        return Span(a.file, a.line, a.column, b.end_line, b.end_column)
+        """From the first child's start to the last's end (placeholders skipped): a token's (lark's or ours, str
+        both) as :func:`~rplang.lalr.token_span` has it, a node's as its span; one Span made, not three."""
+        for first in children:
+            if first is not None:
+                break
+        for last in reversed(children):
+            if last is not None:
+                break
+        if isinstance(first, str):
+            line, column = lalr.token_start(first)
+        else:
+            line, column = first.span.line, first.span.column
+        if isinstance(last, str):
+            end_line, end_column = lalr.token_end(last)
+        else:
+            end_line, end_column = last.span.end_line, last.span.end_column
+        return Span(_FILE.get(), line, column, end_line, end_column)
 
     # -- declarations
     def start(self, children: list[Any]) -> ast.Module:
