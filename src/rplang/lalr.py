@@ -326,6 +326,7 @@ class Runtime:
         """The builder's value for ``text``; :class:`Fallback` where lark would fail (or might differ)."""
         actions, rules, lexers, of_state = self.actions, self.rules, self.lexers, self.of_state
         root = self.root.match
+        new_str = str.__new__
         states: list[int] = [self.start]
         values: list[Any] = []
         pos, line, line_start, end = 0, 1, 0, len(text)
@@ -341,17 +342,23 @@ class Runtime:
                 assert kind is not None
                 value = match.group(0)
                 ignored = kind in lexer.ignore
-                token = None
-                if not ignored or kind in lexer.callbacks:
-                    token = Token(kind, value, pos, line, pos - line_start + 1)
+                start, start_line, column = pos, line, pos - line_start + 1
                 if kind in lexer.newline:  # lark's LineCounter.feed
                     newlines = value.count("\n")
                     if newlines:
                         line += newlines
                         line_start = pos + value.rindex("\n") + 1
                 pos += len(value)
-                if token is None:
+                if ignored and kind not in lexer.callbacks:
                     continue
+                token = new_str(Token, value)  # Token(…) written out: a call less for every token
+                token.type, token.value, token.start_pos, token.line, token.column = (
+                    kind,
+                    value,
+                    start,
+                    start_line,
+                    column,
+                )
                 token.end_line, token.end_column, token.end_pos = line, pos - line_start + 1, pos
                 callback = lexer.callbacks.get(kind)
                 if callback is not None:
