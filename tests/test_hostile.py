@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rplang import errors, suggestions
+from rplang import errors
 from rplang.api import load_source
 from rplang.backends.fake import FakeBackend
 from rplang.cli import MAX_PRINTED_ERRORS, main
@@ -39,7 +39,7 @@ class _CountingMatcher(difflib.SequenceMatcher[str]):
 
 
 def test_did_you_mean_spends_a_bounded_number_of_comparisons(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(suggestions, "SequenceMatcher", _CountingMatcher)
+    monkeypatch.setattr(difflib, "SequenceMatcher", _CountingMatcher)  # suggestions imports it when it asks
     _CountingMatcher.compared = 0
     lines = 3000  # every name against every name: 9 million comparisons
     source = "PROGRAM p() {\n" + "".join(f"  speed{i} = sped{i};\n" for i in range(lines)) + "}\n"
@@ -51,7 +51,7 @@ def test_did_you_mean_spends_a_bounded_number_of_comparisons(monkeypatch: pytest
 
 
 def test_the_same_misspelling_is_searched_once(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(suggestions, "SequenceMatcher", _CountingMatcher)
+    monkeypatch.setattr(difflib, "SequenceMatcher", _CountingMatcher)  # suggestions imports it when it asks
     _CountingMatcher.compared = 0
     once = Suggester(["speed", "count", "total"])
     assert once("sped") == " (did you mean 'speed'?)"

@@ -26,15 +26,18 @@ NEVER = (
     "rplang.backends.ur", "rplang.sweep.grid", "rplang.sweep.planning", "rplang.sweep.sweeping",
     "rplang.sweep.results", "rplang.sweep.runs", "rplang.sweep.engines", "rplang.sweep.plots",
 )  # fmt: skip
-#: Not on rp check's path either: numerics (the check runs nothing), the store (it opens none), and lark (a
-#: correct program is parsed by rplang.lalr on lark's kept tables; lark words errors and makes the tables).
-NOT_FOR_CHECK = ("numpy", "scipy", "sqlite3", "rplang.store", "rplang.engine.calibration", "lark")
+#: Not on rp check's path either: numerics (the check runs nothing), the store (it opens none), lark (a
+#: correct program is parsed by rplang.lalr on lark's kept tables; lark words errors and makes the tables),
+#: json (only some commands' output) and difflib (only a misspelt name's suggestion).
+NOT_FOR_CHECK = ("numpy", "scipy", "sqlite3", "rplang.store", "rplang.engine.calibration", "lark", "json", "difflib")
 
 _PROBE = """
-import json, sys
+import sys
 from rplang.cli import main
 code = main(sys.argv[1:])
-print(json.dumps([code, sorted(sys.modules)]))
+modules = sorted(sys.modules)
+import json  # after the command: whether it imported json is asked too
+print(json.dumps([code, modules]))
 """
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -570,6 +569,8 @@ def _plot(data: dict[str, Any] | None, folder: str) -> list[Path]:
 
 
 def _plot_command(args: argparse.Namespace) -> int:
+    import json
+
     from rplang.report import SCHEMA
 
     try:

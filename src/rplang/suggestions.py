@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterable
-from difflib import SequenceMatcher
 
 #: How close a name must be to be suggested (difflib's ratio).
 CUTOFF = 0.7
@@ -80,6 +79,8 @@ class Suggester:
         size = sum(len(bucket) for bucket in buckets)  # counted before any comparison, so the budget holds
         if not size or not self.budget.take(size):
             return ""
+        from difflib import SequenceMatcher  # only for a misspelt name: not on a correct program's path
+
         matcher = SequenceMatcher()
         matcher.set_seq2(name)
         best: tuple[float, str] | None = None

@@ -20,7 +20,6 @@ interpreter's ``on_statement`` hook (all passed at construction).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -40,6 +39,10 @@ class Tracer:
     ) -> None:
         self.text, self.jsonl = text, jsonl
         self.execution = 0
+        if jsonl is not None:  # json only where JSON lines are written (not on rp check's path, which imports this)
+            import json
+
+            self._dumps = json.dumps
         # Split as the error messages split (at "\n" only, as lark counts lines), so a form feed in a
         # program does not shift the line a statement is shown with.
         self._lines = {file: SourceLines(source) for file, source in (sources or {}).items()}
@@ -56,7 +59,7 @@ class Tracer:
     def emit(self, event: Event) -> None:
         event = {"event": event.pop("event"), "execution": self.execution, **event}
         if self.jsonl is not None:
-            self.jsonl.write(json.dumps(event, allow_nan=False, default=_plain) + "\n")
+            self.jsonl.write(self._dumps(event, allow_nan=False, default=_plain) + "\n")
         if self.text is not None:
             self.text.write(format_event(event) + "\n")
 
