@@ -226,7 +226,7 @@ class _Checker:
             if want is not None and want[0] != got:
                 where = f"{want[1].line}:{want[1].column}"
                 self.error(
-                    f"argument {i + 1} of '{callee}': {units.is_(got, _show_number(arg))}, but '{callee}' uses "
+                    f"argument {i + 1} of '{callee}': {units.is_(got, _show_operand(arg))}, but '{callee}' uses "
                     f"its parameter '{param}' as {dimension_name(want[0])} (at {where})",
                     arg.span,
                 )
@@ -268,7 +268,11 @@ class _Checker:
             )
             return None
         if not programs:
-            self.error("no PROGRAM in this file: nothing to run", Span(self.module.file, 1, 1, 1, 1))
+            self.error(
+                "no PROGRAM in this file: nothing to run (a library is checked by a program that IMPORTs it, "
+                "or by a test PROGRAM of its own)",
+                Span(self.module.file, 1, 1, 1, 1),
+            )
             return None
         return programs[0]
 
@@ -277,7 +281,10 @@ class _Checker:
         scope = _ConstScope(self, decl)
         type_ = scope.type_of(decl.value)
         if decl.kind == "POSE" and type_ not in (POSE, ANY):
-            self.error(f"POSE '{decl.name}' needs a pose such as {{x: 600, z: 150}}, got a {type_}", decl.value.span)
+            hint = f" (a list of poses is a CONST: CONST {decl.name} = [...];)" if type_ == LIST else ""
+            self.error(
+                f"POSE '{decl.name}' needs a pose such as {{x: 600, z: 150}}, got a {type_}{hint}", decl.value.span
+            )
         elif decl.kind == "CONST":
             self.globals[decl.name] = _Global(Kind.CONST, type_, decl.name_span)
             dim = scope.dim(decl.value)
@@ -403,7 +410,7 @@ class _Scope:
         if got is None:
             self.demand(f.value, want)
         elif got != want:
-            self.c.error(units.wrong_component(f.name, got, _show_number(f.value)), f.value.span)
+            self.c.error(units.wrong_component(f.name, got, _show_operand(f.value)), f.value.span)
 
     def _list(self, node: ast.ListLiteral) -> StaticType:
         kinds: set[StaticType] = set()
@@ -457,8 +464,9 @@ class _Scope:
             if left == right == POSE and node.op in ("+", "-"):
                 return POSE
             if {left, right} == {POSE, NUMBER} and node.op in ("+", "-"):
-                pose, number = (node.left, node.right) if left == POSE else (node.right, node.left)
-                self.c.error(_pose_and_number(node.op, pose, number, self.dim(number)), number.span)
+                number = node.right if left == POSE else node.left
+                message = messages.pose_and_number(node.op, _show_number(number), self.dim(number))
+                self.c.error(message, number.span)
                 return ANY
             if node.op == "+" and STRING in (left, right):
                 return STRING
@@ -477,7 +485,7 @@ class _Scope:
         a, b = self.dim(node.left), self.dim(node.right)
         if units.clash(node.op, a, b):
             assert a is not None and b is not None
-            message = units.mixed(node.op, a, _show_number(node.left), b, _show_number(node.right))
+            message = units.mixed(node.op, a, _show_operand(node.left), b, _show_operand(node.right))
             self.c.error(message, node.right.span)
             self._set_dim(node, None)
             return
@@ -766,7 +774,7 @@ class _RoutineChecker(_Scope):
             self.demand(node.seconds, "time")
         elif got != "time":
             hint = f": did you mean {node.seconds.value:g} s?" if isinstance(node.seconds, ast.Number) else ""
-            self.c.error(units.wrong_wait(got, _show_number(node.seconds), hint), node.seconds.span)
+            self.c.error(units.wrong_wait(got, _show_operand(node.seconds), hint), node.seconds.span)
 
     def _for_in(self, node: ast.ForIn) -> None:
         self.expect(node.items, LIST, "FOR … IN")
@@ -896,15 +904,16 @@ def _show_number(node: ast.Expr) -> str:
     return ""
 
 
-def _pose_and_number(op: str, pose: ast.Expr, number: ast.Expr, dim: str | None) -> str:
-    """``p + 20``: which component the number was meant for cannot be known; say how to write it."""
-    example = "c" if dim == "angle" else "z"
-    shown = _show_number(number) or "…"
-    verb = "add" if op == "+" else "subtract"
-    return (
-        f"cannot {verb} a number {'to' if op == '+' else 'from'} a pose: "
-        f"name the component, as in {op} {{{example}: {shown}}}"
-    )
+def _show_operand(node: ast.Expr) -> str:
+    """An operand a unit message names: a literal, a name (``'lift'``), a name's component (``'p.z'``) or a call
+    (``distance(…)``), else "" (the caret shows it: "this is a length")."""
+    if isinstance(node, ast.Var):
+        return f"'{node.name}'"
+    if isinstance(node, ast.Call):
+        return f"{node.name}(…)"
+    if isinstance(node, ast.Component) and isinstance(node.target, ast.Var):
+        return f"'{node.target.name}.{node.name}'"
+    return _show_number(node)
 
 
 #: Built-ins that read the error an ON ERROR block handles.

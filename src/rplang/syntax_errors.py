@@ -229,6 +229,22 @@ def _rightmost(value: Any) -> Any:
     return value
 
 
+def _is_token(value: Any, kind: str) -> bool:
+    return isinstance(value, Token) and value.type == kind
+
+
+def _after_kind(stack: Sequence[Any]) -> bool:
+    """The stack ends ``ON ERROR KIND``: what follows is the handler's block."""
+    return len(stack) >= 2 and _is_token(stack[-1], "NAME") and _is_token(stack[-2], "ERROR")
+
+
+def _after_handler(stack: Sequence[Any]) -> bool:
+    """The stack ends with a TRY's handler: ``ON ERROR [KIND] { … }``."""
+    if not stack or isinstance(stack[-1], Token):
+        return False
+    return _is_token(stack[-2] if len(stack) > 1 else None, "ERROR") or _after_kind(stack[:-1])
+
+
 def _unclosed_brace(stack: Sequence[Any]) -> Token | None:
     for value in reversed(stack):
         if isinstance(value, Token) and value.type == "LBRACE":
@@ -244,6 +260,51 @@ def _is_keyword(value: Any) -> bool:
         and str(value).isalpha()
         and value.type not in ("NAME", "NUMBER", "STRING", "UNIT")
     )
+
+
+#: What each reserved word is for, as the message for one written as a name says it (issue 19: a user who
+#: wrote ``step = 3`` needs to know why the name is taken, not which token the parser expected).
+KEYWORD_ROLES = {
+    "PROGRAM": "PROGRAM declarations", "PROCEDURE": "PROCEDURE declarations", "FUNCTION": "FUNCTION declarations",
+    "CONST": "CONST declarations", "POSE": "POSE declarations", "MAPPING": "MAPPING declarations",
+    "IMPORT": "IMPORT of a library file", "MOVE": "the MOVE statement", "LIN": "MOVE LIN", "PTP": "MOVE PTP",
+    "UNTIL": "MOVE … UNTIL", "IF": "IF … THEN … ELSE", "THEN": "IF … THEN … ELSE", "ELSE": "IF … THEN … ELSE",
+    "DO": "DO … WHILE loops", "WHILE": "WHILE and DO … WHILE loops", "FOR": "FOR loops", "TO": "TO in FOR loops",
+    "STEP": "STEP in FOR loops", "IN": "IN in FOR … IN loops", "RETURN": "the RETURN statement",
+    "WAIT": "the WAIT statement", "PRINT": "the PRINT statement", "HALT": "the HALT statement",
+    "TRY": "TRY … ON ERROR", "ON": "ON ERROR after a TRY block", "ERROR": "ON ERROR after a TRY block",
+    "RETRY": "RETRY in an ON ERROR handler", "RAISE": "the RAISE statement", "TRUE": "a truth value",
+    "FALSE": "a truth value", "HERE": "HERE, the robot's current pose", "AND": "the operator AND",
+    "OR": "the operator OR", "NOT": "the operator NOT",
+}  # fmt: skip
+#: What may follow a name where an expression is expected: a keyword followed by one of them was meant as a name.
+_AFTER_A_NAME = re.compile(r"\s*(?:[;,)\]+\-*/<>.\[]|[=!]=)")
+_ASSIGNMENT = re.compile(r"\s*=(?!=)")
+
+
+def _reserved(word: str) -> str:
+    """``'step' is a reserved word (STEP in FOR loops); choose another name``."""
+    return f"'{_cut(word)}' is a reserved word ({KEYWORD_ROLES[word.upper()]}); choose another name"
+
+
+def _keyword_as_name(s: Situation) -> Token | None:
+    """The keyword written where a name belongs, if the failure is one.
+
+    Either the parser took the keyword and failed at the ``=`` or ``(`` after it (``while = 1``), or it failed
+    at the keyword itself in a slot only a name fills (``PROCEDURE step(``, ``FOR to = …``), at the start of a
+    statement that assigns to it (``step = 3``), or in an expression, followed by what follows a name
+    (``x = step + 1``).
+    """
+    if _is_keyword(s.last) and s.kind in ("EQUAL", "LPAR") and str(s.last).upper() in KEYWORD_ROLES:
+        return s.last  # type: ignore[no-any-return]
+    token = s.token
+    if token is None or token.type not in KEYWORD_ROLES or token.end_pos is None:
+        return None
+    after = s.text[token.end_pos :]
+    name_slot = "NAME" in s.expected and not s.expected & {"NUMBER", "LBRACE", "MOVE", "PROGRAM"}  # not a statement
+    assigned = {"MOVE", "IF"} <= s.expected and _ASSIGNMENT.match(after) is not None
+    used = s.expected >= _EXPRESSION_START and _AFTER_A_NAME.match(after) is not None
+    return token if name_slot or assigned or used else None
 
 
 #: The keywords a statement starts with: a name near one of them, where a statement begins, is a misspelling.
@@ -381,9 +442,20 @@ MISTAKES: tuple[Mistake, ...] = (
     ),
     Mistake(
         "keyword as a name",
-        ("PROGRAM p() {\n  while = 1;\n}", "PROGRAM p() { x = 1; halt = 2; }"),
-        lambda s: _is_keyword(s.last) and s.kind in ("EQUAL", "LPAR"),
-        lambda s: (f"'{s.last}' is a keyword and cannot be used as a name", token_span(s.file, s.last)),
+        (
+            "PROGRAM p() {\n  while = 1;\n}",
+            "PROGRAM p() { x = 1; halt = 2; }",
+            "PROGRAM p() {\n  step = 3;\n}",
+            "PROGRAM p() { x = step + 1; }",
+            "PROGRAM p() { PRINT in; }",
+            "PROCEDURE on(x) { }",
+            "PROCEDURE f(a, step) { }",
+            "PROGRAM p() { FOR to = 1 TO 3 { } }",
+            "CONST error = 1;",
+            "PROGRAM p() { mapping = 1; }",
+        ),
+        lambda s: _keyword_as_name(s) is not None,
+        lambda s: (_reserved(str(_keyword_as_name(s))), token_span(s.file, _keyword_as_name(s))),
     ),
     Mistake(
         "misspelt keyword",
@@ -415,6 +487,15 @@ MISTAKES: tuple[Mistake, ...] = (
         lambda s: ("a comparison ('==') is not a statement; to assign, write a single '='", s.at),
     ),
     Mistake(
+        "assignment to a list's item",
+        ("PROGRAM p() {\n  items[1] = 5;\n}", "PROGRAM p() { items[1][2] = 5; }"),
+        lambda s: s.kind == "INDEX_LSQB" and s.expected == {"EQUAL", "LPAR"},
+        lambda s: (
+            "a list's item cannot be assigned: lists are immutable; build the new list (append returns one)",
+            s.at,
+        ),
+    ),
+    Mistake(
         "space before an index",
         ("PROGRAM p() {\n  PRINT items [1];\n}", "PROGRAM p() { x = f(2) [1]; }"),
         lambda s: s.kind == "LSQB" and _spaced_after_value(s),
@@ -437,6 +518,26 @@ MISTAKES: tuple[Mistake, ...] = (
         ("PROGRAM p() {\n  TRY { HALT; }\n}", "PROGRAM p() { TRY { } ON { } }"),
         lambda s: bool(s.expected) and s.expected <= {"ON", "ERROR"},
         lambda s: (f"expected ON ERROR after the TRY block, found {_describe_token(_tok(s))}", s.at),
+    ),
+    Mistake(
+        "a second handler or kind",
+        (
+            "PROGRAM p() {\n  TRY { HALT; } ON ERROR SENSOR { } ON ERROR USER { }\n}",
+            "PROGRAM p() {\n  TRY { HALT; } ON ERROR { }\n  ON ERROR USER { }\n}",
+            "PROGRAM p() { TRY { HALT; } ON ERROR USER, SENSOR { } }",
+        ),
+        lambda s: (s.kind == "ON" and _after_handler(s.stack)) or (s.kind == "COMMA" and _after_kind(s.stack)),
+        lambda s: (
+            "a TRY has one ON ERROR handler, for one kind or (without a kind) for every kind: "
+            "to handle two kinds, nest one TRY in another (a kind each), or leave the kind out and test errorKind()",
+            s.at,
+        ),
+    ),
+    Mistake(
+        "RAISE without a message",
+        ("PROGRAM p() { RAISE; }",),
+        lambda s: s.kind == "SEMICOLON" and isinstance(s.last, Token) and s.last.type == "RAISE",
+        lambda s: ('RAISE needs a message: RAISE "the grasp failed";', s.at),
     ),
     Mistake(
         "missing ';'",
