@@ -98,6 +98,8 @@ def time_processes(repeats: int) -> dict[str, tuple[float, float]]:
     # With bytecode, as an installed rplang starts (pip compiles it): where PYTHONDONTWRITEBYTECODE is set (this
     # machine's shells set it), every process would compile ~40 modules again, 0.15-0.5 s of each start-up.
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    # this tree's rplang, as the in-process figure uses: not whichever one is installed (main against a branch)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT / "src"), env.get("PYTHONPATH")) if p)
     for command in commands.values():  # warm the disk cache, lark's table cache and __pycache__
         subprocess.run(command, check=True, capture_output=True, env=env)
     times: dict[str, list[float]] = {name: [] for name in commands}
