@@ -338,3 +338,103 @@ def test_forget_weights_are_kept_per_view_size_and_cannot_be_written() -> None:
         assert weights is not None and not weights.flags.writeable
         assert weights.tobytes() == (spec.forget_factor ** np.arange(n - 1, -1, -1, dtype=float)).tobytes()
     assert cal._weights(0) is None
+
+
+def _linearised_b_plain(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float:
+    """The rational curve's linearised b as fit_rational found it before its closed form: LAPACK's lstsq."""
+    root_w = np.sqrt(w)
+    design = np.column_stack((x * root_w, -x * s * root_w))
+    return float(np.linalg.lstsq(design, s * root_w, rcond=None)[0][1])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(2, 500),
+    st.sampled_from((0.0, 20.0)),
+    st.booleans(),
+    st.sampled_from((0.1, 4.0, 40.0)),
+)
+def test_the_closed_form_linearised_b_is_lapacks_least_squares(
+    seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
+) -> None:
+    """Not bit for bit (the one place floats may move, in their last bits): within 1e-11 of lstsq's b."""
+    from rplang.engine.rational import _linearised_b
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0 if one_sided else -240, 240, n)
+    if grid_mm:
+        x = np.round(x / grid_mm) * grid_mm
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, sigma, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    wx = w * x
+    through_root = float(np.dot(wx, x))
+    if np.ptp(x) == 0 or through_root <= 0:
+        return
+    assert _linearised_b(x, s, w, wx, through_root) == pytest.approx(_linearised_b_plain(x, s, w), rel=1e-11)
+
+
+@pytest.mark.parametrize("signal", [7.0, -3.0])
+def test_parallel_columns_are_left_to_lapack(signal: float) -> None:
+    """Equal signals make −x·s parallel to x: the projection is rounding alone, so lstsq's answer is kept."""
+    from rplang.engine.rational import _linearised_b
+
+    x = np.array([-120.0, -10.0, 35.0, 200.0])
+    s, w = np.full(4, signal), 0.97 ** np.arange(3, -1, -1, dtype=float)
+    wx = w * x
+    assert _linearised_b(x, s, w, wx, float(np.dot(wx, x))) == _linearised_b_plain(x, s, w)
+
+
+def test_a_view_of_s_is_read_only_and_follows_appends_growth_and_copies() -> None:
+    """Views are slices of read-only views of the columns (issue 20): they must still see S as it is now."""
+    import copy
+    import pickle
+
+    from rplang.engine.dataset import DataSet
+
+    data = DataSet(capacity=2)
+    for i in range(5):  # grows twice
+        data.append(float(i), -2.0 * i, 0.1 * i, "update", i)
+        view = data.view(3)
+        assert view.x.tolist() == [float(k) for k in range(max(0, i - 2), i + 1)]
+        assert not (view.x.flags.writeable or view.s.flags.writeable or view.time.flags.writeable)
+    assert data.view(age=0.25, now=0.4).s.tolist() == [-4.0, -6.0, -8.0]
+    for again in (copy.deepcopy(data), pickle.loads(pickle.dumps(data))):
+        again.append(9.0, -18.0, 0.9, "update", 5)
+        assert again.view(2).x.tolist() == [4.0, 9.0] and data.view(2).x.tolist() == [3.0, 4.0]
+        assert not again.view().x.flags.writeable
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(3, 500),
+    st.sampled_from((0.0, 20.0, 240.0)),
+    st.booleans(),
+)
+def test_a_folds_isotonic_fit_sorted_once_gives_the_same_floats(seed: int, n: int, grid_mm: float, zeros: bool) -> None:
+    """The cross-validation sorts S once; each fold's knots must be those of sorting the fold itself, bit for bit.
+
+    Offsets on a grid tie (a 240 mm grid: three offsets, ties everywhere), and offsets at 0 tie with the root.
+    """
+    from rplang.engine.changefn import _ROOT, _ROOT_WEIGHT, FOLDS, LEAVE_ONE_OUT, _isotonic_knots
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-240, 240, n)
+    if grid_mm:
+        x = np.round(x / grid_mm) * grid_mm
+    if zeros:
+        x[rng.integers(0, n, max(1, n // 10))] = rng.choice([0.0, -0.0])
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, 6, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    folds = n if n < LEAVE_ONE_OUT else FOLDS
+    fold = np.arange(n) % folds
+    xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
+    order = np.argsort(xe, kind="stable")
+    for k in {0, int(rng.integers(0, folds)), folds - 1}:
+        keep = fold != k
+        kept = order[np.append(fold, -1)[order] != k]
+        sorted_once = _isotonic_knots(x[keep], s[keep], w[keep], 1.0, (xe[kept], se[kept], we[kept]))
+        plain = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
+        assert sorted_once[2] == plain[2]
+        assert sorted_once[0].tobytes() == plain[0].tobytes() and sorted_once[1].tobytes() == plain[1].tobytes()

@@ -244,9 +244,9 @@ class Retry(Node):
 
 @record(slots=True)
 class Raise(Node):
-    """``RAISE "message";``: a runtime error of kind USER."""
+    """``RAISE "message";``: a runtime error of kind USER; ``RAISE;`` (no message) in a handler: the error on."""
 
-    message: Expr
+    message: Expr | None
     span: Span
 
 

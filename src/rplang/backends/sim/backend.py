@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -56,13 +56,14 @@ from rplang.backends.sim.cell import (
     DistanceSensor,
     Distribution,
     ForceSensor,
+    Support,
     WorldObject,
     load_cell,
 )
-from rplang.backends.sim.characteristics import output_volts
+from rplang.backends.sim.characteristics import curve, output_volts
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
-from rplang.geometry import Pose, matmul, transpose
+from rplang.geometry import Matrix, Pose, matmul, transpose
 
 if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, not to check a program
     import numpy as np
@@ -75,13 +76,24 @@ _PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
 
 class _Stream:
     """Standard normals and uniforms in blocks from a generator made on first use (seeding one costs ~15 µs,
-    and a stream is made per sensor and execution)."""
+    and a stream is keyed anew for every execution: :meth:`restart`).
 
-    def __init__(self, key: Sequence[int]) -> None:
-        self.key = key
+    Each block is used from its end; the two lists are refilled in place and live as long as the stream, so
+    that a reader may hold them and pop a number itself (``normals.pop() if normals else stream.normal()``):
+    the same numbers in the same order as calling :meth:`normal` and :meth:`uniform`.
+    """
+
+    def __init__(self) -> None:
+        self.key: Sequence[int] = ()
         self._rng: np.random.Generator | None = None
-        self._normal: list[float] = []
-        self._uniform: list[float] = []
+        self.normals: list[float] = []
+        self.uniforms: list[float] = []
+
+    def restart(self, key: Sequence[int]) -> None:
+        """From now on the numbers of ``default_rng(key)``, from their first."""
+        self.key, self._rng = key, None
+        self.normals.clear()
+        self.uniforms.clear()
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
@@ -91,14 +103,14 @@ class _Stream:
         return self._rng
 
     def normal(self) -> float:
-        if not self._normal:
-            self._normal = self._generator().standard_normal(_BLOCK).tolist()
-        return self._normal.pop()
+        if not self.normals:
+            self.normals.extend(self._generator().standard_normal(_BLOCK).tolist())
+        return self.normals.pop()
 
     def uniform(self) -> float:
-        if not self._uniform:
-            self._uniform = self._generator().random(_BLOCK).tolist()
-        return self._uniform.pop()
+        if not self.uniforms:
+            self.uniforms.extend(self._generator().random(_BLOCK).tolist())
+        return self.uniforms.pop()
 
 
 class _Clocked:
@@ -109,19 +121,22 @@ class _Clocked:
     (and numpy not even imported) to merely check a program.
     """
 
-    def __init__(self, period: tuple[float, float], timing: _Stream, now: float, peers: list[_Clocked]) -> None:
+    def __init__(self, period: tuple[float, float], timing: _Stream, peers: list[_Clocked]) -> None:
         self.mean, self.spread = period
         self.timing = timing
-        self.start = now
+        self.uniforms = timing.uniforms
+        self.start = 0.0
         self.next: float | None = None
         self.peers = peers  # the clocks sharing the stream, in sensor order (this one among them)
         peers.append(self)
 
-    def _period(self) -> float:
-        return self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0)
-
     def _phase(self) -> None:
-        self.next = self.start + self._period() * self.timing.uniform()
+        """The first update: a period's uniform share after the start (``start + period * uniform``)."""
+        uniforms, timing = self.uniforms, self.timing
+        u = uniforms.pop() if uniforms else timing.uniform()
+        self.next = self.start + (self.mean + self.spread * (2.0 * u - 1.0)) * (
+            uniforms.pop() if uniforms else timing.uniform()
+        )
 
     def wait(self, now: float) -> float:
         """The time of the first update after ``now``."""
@@ -131,10 +146,31 @@ class _Clocked:
                 clock._phase()
             at = self.next
             assert at is not None
-        if at <= now:
-            at = now + self._period() * self.timing.uniform()  # phase after a long pause
-        self.next = at + (self.mean + self.spread * (2.0 * self.timing.uniform() - 1.0))  # _period(), inline
+        uniforms, timing = self.uniforms, self.timing
+        if at <= now:  # a phase after a long pause: as _phase, from now
+            u = uniforms.pop() if uniforms else timing.uniform()
+            at = now + (self.mean + self.spread * (2.0 * u - 1.0)) * (uniforms.pop() if uniforms else timing.uniform())
+        u = uniforms.pop() if uniforms else timing.uniform()
+        self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # a period later
         return at
+
+
+class _Channels:
+    """One purpose's stream (an execution's noise, or a reference's), the sensors' update schedules on it, and
+    the sensors' readers that hold them (made at a sensor's first reading): made once, restarted for every
+    execution."""
+
+    def __init__(self, sensors: Iterable[DistanceSensor | ForceSensor]) -> None:
+        self.stream = _Stream()
+        peers: list[_Clocked] = []
+        self.clocks = {s.name: _Clocked(s.update_period, self.stream, peers) for s in sensors}
+        self.readers: dict[str, Callable[[], float]] = {}
+
+    def restart(self, key: Sequence[int], now: float) -> None:
+        """The stream keyed ``key``, every schedule's first update yet to be drawn, from ``now`` on."""
+        self.stream.restart(key)
+        for clock in self.clocks.values():
+            clock.start, clock.next = now, None
 
 
 class SimBackend:
@@ -161,18 +197,21 @@ class SimBackend:
         self._gripped = False  # has this execution tried a grip yet?
         self.stopped = False
         self._path: tuple[Pose, Pose, float, float] | None = None  # a guarded motion's (start, target, t0, s)
-        self._noise: dict[str, _Stream] = {}
-        self._timers: dict[str, _Clocked] = {}
+        self._channels: dict[int, _Channels] = {}  # by purpose: _NOISE, _REFERENCE
+        self._live = self._channels[_NOISE] = _Channels(self.cell.sensors.values())
+        self._readers = self._live.readers
         self._streams()
         self._bodies: dict[str, world.Body] = {}
         self._supports: dict[str, world.Body] = {}
         self._all: list[world.Body] = []
         # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world,
-        # the only places that change them), and what each distance sensor saw at which version.
+        # the only places that change them); a distance sensor's reader keeps what it saw at which version.
         self._moved = 0
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
-        self._seen: dict[str, tuple[int, tuple[float | None, float | None]]] = {}
+        self._turned: tuple[Pose | None, Matrix] = (None, self._pose.rotation())  # _put_tool's pose and rotation
+        solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
+        self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
@@ -194,16 +233,17 @@ class SimBackend:
                 self._units[s.name] = (1.0 + s.gain_spread * float(u[0]), s.offset_spread * float(u[1]))
         return self._units
 
-    def _streams(self, purpose: int = _NOISE) -> None:
+    def _streams(self, purpose: int = _NOISE, keep: _Channels | None = None) -> None:
         """Noise and update phases drawn afresh from (seed, execution): an execution depends on nothing before
         it but S, so 50 + 50 executions in two runs are the same as 100 in one. One stream serves every sensor
-        of the execution (seeding a generator costs more than an execution's draws)."""
-        stream = _Stream((self.seed, purpose, self._execution))
-        self._noise, self._timers = {}, {}
-        peers: list[_Clocked] = []
-        for s in self.cell.sensors.values():
-            self._noise[s.name] = stream
-            self._timers[s.name] = _Clocked(s.update_period, stream, self._clock, peers)
+        of the execution (seeding a generator costs more than an execution's draws). The purpose's channels
+        are restarted, unless they are ``keep`` (to be restored afterwards): then new ones."""
+        channels = self._channels.get(purpose)
+        if channels is None or channels is keep:
+            channels = _Channels(self.cell.sensors.values())
+            self._channels.setdefault(purpose, channels)
+        channels.restart((self.seed, purpose, self._execution), self._clock)
+        self._live, self._readers = channels, channels.readers
 
     # ---- declarations
     def sensors(self) -> Mapping[str, SensorInfo]:
@@ -225,8 +265,16 @@ class SimBackend:
         self._place(nominal=False)
 
     def _place(self, nominal: bool) -> None:
-        rng = None if nominal else self._rng(_PLACEMENT, self._execution)
-        self._set_world(*placement.place(self.cell, rng))
+        self._set_world(*placement.place(self.cell, None if nominal else self._placement(self._execution)))
+
+    def _placement(self, execution: int) -> placement.Draws:
+        """The placement's stream of execution ``execution``: ``_rng(_PLACEMENT, execution)``, or its doubles
+        drawn in plain Python (:class:`seeding.Doubles`) when the cell's offsets are all uniform (the paper's)."""
+        if not self._uniform_offsets:
+            return self._rng(_PLACEMENT, execution)
+        from rplang.backends.sim import seeding
+
+        return seeding.doubles((self.seed, _PLACEMENT, execution, 0), vary=2)
 
     def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
         """The objects and supports from now on (a placement, or the saved one back)."""
@@ -236,11 +284,7 @@ class SimBackend:
 
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
-        return placement.place(self.cell, None if execution is None else self._rng(_PLACEMENT, execution))
-
-    def _solids(self) -> list[world.Body]:
-        """Every solid of the cell: the objects (held or free), then the supports (not to be changed)."""
-        return self._all
+        return placement.place(self.cell, None if execution is None else self._placement(execution))
 
     def describe(self) -> Description:
         return Description(self.seed, self.cell.file)
@@ -325,12 +369,13 @@ class SimBackend:
         return self._pose
 
     def move(self, target: Pose, kind: str) -> None:
-        self._check_target(target, kind)
+        self.cell.workspace.refuse(target, kind, "the robot has stopped")
         why = self._collision(target)
         if why:
             raise BackendError(f"{kind} motion refused: {why}; the robot has stopped")
-        self._clock += self._duration(self._pose, target) + self.cell.motion.settle
-        self._put_tool(target)
+        rotation = target.rotation()
+        self._clock += self._duration(target, rotation) + self.cell.motion.settle
+        self._put_tool(target, rotation)
 
     def move_until(self, target: Pose, kind: str, until: Callable[[], bool]) -> bool:
         """A guarded motion: the tool travels the straight path to ``target`` (LIN and PTP alike: no joint
@@ -339,9 +384,9 @@ class SimBackend:
         shortest update period. The tool stops where the condition first held: within one update period's
         travel of where it became true. A path that would drive the tool into an object before then stops
         there with an error."""
-        self._check_target(target, kind)
+        self.cell.workspace.refuse(target, kind, "the robot has stopped")
         start, started = self._pose, self._clock
-        duration = self._duration(start, target)
+        duration = self._duration(target, target.rotation())
         step = min((s.update_period[0] for s in self.cell.sensors.values()), default=0.01)
         self._path = (start, target, started, duration)
         try:
@@ -364,30 +409,34 @@ class SimBackend:
         self._clock += self.cell.motion.settle
         return met
 
-    def _check_target(self, target: Pose, kind: str) -> None:
-        self.cell.workspace.refuse(target, kind, "the robot has stopped")
-
-    def _duration(self, start: Pose, target: Pose) -> float:
-        """Seconds of travel: the length over the speed or the turn over the rotation speed, the longer.
+    def _duration(self, target: Pose, rotation: Matrix) -> float:
+        """Seconds of travel from the tool's pose to ``target`` (whose rotation is ``rotation``): the length over
+        the speed or the turn over the rotation speed, the longer.
 
         Most motions keep the orientation: a pose's rotation is then the same cached matrix at both ends, and
-        its angle (a rounding's worth, not always 0) is kept from the last such motion."""
-        motion = self.cell.motion
-        turn, rotation = start.rotation(), target.rotation()
+        its angle (a rounding's worth, not always 0) is kept from the last such motion. The tool's rotation
+        is the one :meth:`_put_tool` was given with its pose."""
+        motion, start = self.cell.motion, self._pose
+        placed, turn = self._turned
+        if placed is not start:
+            turn = start.rotation()
         if turn is rotation and self._kept[0] is turn:
             angle = self._kept[1]
         else:
             angle = world.angle_between(turn, rotation)
             if turn is rotation:
                 self._kept = (turn, angle)
-        return max(start.distance_to(target) / motion.speed, angle / motion.rotation_speed)
+        length = math.dist((start.x, start.y, start.z), (target.x, target.y, target.z))  # start.distance_to(target)
+        return max(length / motion.speed, angle / motion.rotation_speed)
 
-    def _put_tool(self, pose: Pose) -> None:
-        """The tool at ``pose``, and what it holds with it."""
+    def _put_tool(self, pose: Pose, rotation: Matrix | None = None) -> None:
+        """The tool at ``pose`` (whose rotation is ``rotation``, if the caller has it), and what it holds with it."""
         self._pose = pose
+        r = pose.rotation() if rotation is None else rotation
+        self._turned = (pose, r)
         for body in self._bodies.values():
             if body.held is not None:
-                world.carry(body, pose)
+                world.carry(body, pose, r)
         self._moved += 1
 
     def _path_share(self) -> float:
@@ -471,44 +520,95 @@ class SimBackend:
 
     # ---- sensors
     def read(self, sensor: str) -> float:
+        try:
+            reader = self._readers[sensor]
+        except KeyError:
+            reader = self._reader(sensor)
+        return reader()
+
+    def _reader(self, sensor: str) -> Callable[[], float]:
+        """The sensor's reading for this execution (its stream and clock bound: the noise streams change with
+        the execution and inside :meth:`presented`), made at its first reading."""
         spec = self.cell.sensors.get(sensor)
         if spec is None:
             raise BackendError(f"no sensor named '{sensor}'")
-        self._clock = self._timers[sensor].wait(self._clock)
-        if self._path is not None:
-            self._follow_path()
-        if isinstance(spec, ForceSensor):
-            return self._force(spec)
-        return self._distance_reading(spec)
+        reader = self._force_reader(spec) if isinstance(spec, ForceSensor) else self._distance_reader(spec)
+        self._readers[sensor] = reader
+        return reader
 
-    def _force(self, spec: ForceSensor) -> float:
-        noise = spec.noise * self._noise[spec.name].normal()
-        return sensing.force_reading(spec, self._pose, self._solids()) + noise
+    def _force_reader(self, spec: ForceSensor) -> Callable[[], float]:
+        """A force sensor's reading: at its next update, the noise-free reading plus noise."""
+        clock, stream, noise = self._live.clocks[spec.name], self._live.stream, spec.noise
+        normals = stream.normals
 
-    def _distance_reading(self, spec: DistanceSensor) -> float:
-        seen = self._seen.get(spec.name)
-        distance, clean = seen[1] if seen is not None and seen[0] == self._moved else self._sight(spec)
-        if clean is None:
-            raise self._out_of_range(spec, distance)
-        gain, offset = (self._units if self._units is not None else self._draw_units())[spec.name]
-        if spec.drift is not None:  # warming up since the run started
-            share = spec.drift.share(self._clock)
-            gain *= 1.0 + spec.drift.gain * share
-            offset += spec.drift.offset * share
-        stream = self._noise[spec.name]
-        volts = gain * clean + offset + spec.noise * stream.normal()
-        if spec.spike_rate and stream.uniform() < spec.spike_rate:
-            low_v, high_v = spec.spike_size
-            size = low_v + (high_v - low_v) * stream.uniform()
-            volts += size if stream.uniform() < 0.5 else -size
-        top = 2**spec.adc_bits - 1
-        level = round(volts / spec.adc_reference * top)
-        if not 0 < level < top:  # clipped: the signal is somewhere beyond the rail, its value unknown
-            rail = 0 if level <= 0 else top
-            raise BackendError(
-                f"{spec.name}: a fault: the reading is at the ADC's rail ({rail} counts): saturated, not a measurement"
-            )
-        return float(level)
+        def read() -> float:
+            self._clock = clock.wait(self._clock)
+            if self._path is not None:
+                self._follow_path()
+            z = normals.pop() if normals else stream.normal()
+            return sensing.force_reading(spec, self._pose, self._all) + noise * z
+
+        return read
+
+    def _distance_reader(self, spec: DistanceSensor) -> Callable[[], float]:
+        """A distance sensor's reading, its constants bound once (every reading of the floor runs it): at its
+        next update (:meth:`_Clocked.wait`), the trace kept from the last reading or a new one (:meth:`_sight`),
+        the unit's gain and offset (drifting while the sensor warms up), noise, a rare spike, and the ADC. The
+        stream's lists are popped here directly: the same draws in the same order as its methods.
+
+        A trace is kept with the scene's version (``_moved``) and, without drift, with the unit's signal at
+        it (``gain * clean + offset``: the sum's first terms, the same bits)."""
+        name, clock, stream = spec.name, self._live.clocks[spec.name], self._live.stream
+        normals, uniforms = stream.normals, stream.uniforms
+        unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
+        noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
+        reference, top = spec.adc_reference, 2**spec.adc_bits - 1
+        mean, spread = spec.update_period
+        (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
+        fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
+        version, distance, clean, signal = -1, None, None, 0.0
+
+        def read() -> float:
+            nonlocal version, distance, clean, signal
+            at = clock.next
+            if at is None or at <= self._clock:  # the first reading, or one after a pause
+                at = clock.wait(self._clock)
+            else:  # the update due next: clock.wait, inline
+                u = uniforms.pop() if uniforms else stream.uniform()
+                clock.next = at + (mean + spread * (2.0 * u - 1.0))
+            self._clock = at
+            if self._path is not None:
+                self._follow_path()
+            if version != self._moved:  # _sight, its cases chosen once
+                if fixed:  # the paper's sensors: one ray fixed in the world
+                    distance = sensing.first_hit(self._all, mount, direction)
+                else:
+                    distance = sensing.distance(spec, self._pose, self._all)
+                version = self._moved
+                clean = None
+                if distance is not None and low <= distance <= high:
+                    clean = volts_at(distance)
+                    signal = unit_gain * clean + unit_offset
+            if clean is None:
+                raise self._out_of_range(spec, distance)
+            if drift is None:
+                volts = signal + noise * (normals.pop() if normals else stream.normal())
+            else:  # warming up since the run started
+                share = drift.share(self._clock)
+                gain = unit_gain * (1.0 + drift.gain * share)
+                volts = gain * clean + (unit_offset + drift.offset * share) + noise * stream.normal()
+            if rate and (uniforms.pop() if uniforms else stream.uniform()) < rate:
+                size = low_v + (high_v - low_v) * stream.uniform()
+                volts += size if stream.uniform() < 0.5 else -size
+            level = round(volts / reference * top)
+            if not 0 < level < top:  # clipped: the signal is somewhere beyond the rail, its value unknown
+                rail = 0 if level <= 0 else top
+                raise BackendError(
+                    f"{name}: a fault: the reading is at the ADC's rail ({rail} counts): saturated, not a measurement"
+                )
+            return float(level)
+
+        return read
 
     def _out_of_range(self, spec: DistanceSensor, distance: float | None) -> BackendError:
         """The fault of a sensor that sees nothing, or something outside its valid range."""
@@ -528,15 +628,14 @@ class SimBackend:
 
     def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
         """The distance the sensor sees (:func:`sensing.distance`, mm) and its characteristic's output there
-        (V; None outside the valid range), kept with the scene's version. A reading traces again only when the
-        scene has moved since (the tool or a solid: ``_moved``): a mapping's SAMPLES read at one pose, and so do
-        readings between motions."""
+        (V; None outside the valid range). A reader traces again only when the scene has moved since its last
+        trace (the tool or a solid: ``_moved``): a mapping's SAMPLES read at one pose, and so do readings
+        between motions."""
         distance = sensing.distance(spec, self._pose, self._all)
         low, high = spec.characteristic.valid
         clean = None
         if distance is not None and low <= distance <= high:
             clean = output_volts(spec.characteristic, distance)
-        self._seen[spec.name] = (self._moved, (distance, clean))
         return distance, clean
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
@@ -555,13 +654,13 @@ class SimBackend:
         """The reference's presentation: :meth:`nominal`, read on a noise stream of its own (what
         :meth:`measure_reference` reads in; a driver over the simulator, such as the UR fake controller,
         presents the reference with it too, so that both make the same decisions). The clock runs on."""
-        saved = self._noise, self._timers
+        saved = self._live
         with self.nominal(position):
-            self._streams(_REFERENCE)
+            self._streams(_REFERENCE, keep=saved)
             try:
                 yield
             finally:
-                self._noise, self._timers = saved
+                self._live, self._readers = saved, saved.readers
 
     @contextlib.contextmanager
     def nominal(self, position: Pose | None = None) -> Iterator[None]:

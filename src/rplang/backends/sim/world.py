@@ -61,10 +61,7 @@ class Body:
 
     def __post_init__(self) -> None:
         self.shape: Shape = self.spec.shape
-        w, length, h = self.shape.size
-        self.bounds = ((-w / 2, w / 2), (-length / 2, length / 2), (-h, 0.0))  # its bounding box, own frame
-        self.plain = self.shape.kind == "box" and self.shape.cavity is None  # the paper's rod: the fast paths
-        self.reach = math.sqrt(w * w + length * length + h * h) / 2 * (1 + 1e-9) + 1e-9  # bounding sphere radius
+        self.bounds, self.plain, self.reach = self.shape.frame  # its bounding box, a plain box?, sphere radius
 
     def centre(self) -> Vector:
         """The centre of its bounding box, in the world (the bounding sphere's centre)."""
@@ -139,15 +136,22 @@ def to_world(body: Body, local: Vector) -> Vector:
     return add(body.position, apply(body.rotation, local))
 
 
-def carry(body: Body, tool: Pose) -> None:
-    """A held body where the tool at ``tool`` has it. Its rotation is made again only when the tool's is
-    another matrix than last time: a pose's rotation is one cached matrix per orientation, and most motions
-    of a held part keep the orientation."""
+def carry(body: Body, tool: Pose, r: Matrix | None = None) -> None:
+    """A held body where the tool at ``tool`` (rotation ``r``, if the caller has it) has it. Its rotation is
+    made again only when the tool's is another matrix than last time: a pose's rotation is one cached matrix
+    per orientation, and most motions of a held part keep the orientation."""
     assert body.held is not None
     rel, rot = body.held
-    r = tool.rotation()
-    offset = apply(r, rel)
-    body.position = (tool.x + offset[0], tool.y + offset[1], tool.z + offset[2])
+    if r is None:
+        r = tool.rotation()
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = r
+    x, y, z = rel
+    # the tool's point plus apply(r, rel), written out (every motion of a held part)
+    body.position = (
+        tool.x + (r0 * x + r1 * y + r2 * z),
+        tool.y + (r3 * x + r4 * y + r5 * z),
+        tool.z + (r6 * x + r7 * y + r8 * z),
+    )
     if r is not body.turned_by:
         body.rotation = matmul(r, rot)
         body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.nominal_yaw
@@ -160,12 +164,22 @@ def carry(body: Body, tool: Pose) -> None:
 def slab(o: Vector, d: Vector, bounds: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
     """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None.
 
-    Every reading that traces a ray asks, so max/min are written as comparisons (they pick the same: the
-    first of equals).
+    Every reading that traces a ray asks, so the first axis is written out (the interval is its own there)
+    and max/min are comparisons (they pick the same: the first of equals).
     """
+    (x0, x1), (y0, y1), (z0, z1) = bounds
+    ox, oy, oz = o
+    dx, dy, dz = d
     near, far = -math.inf, math.inf
-    for oi, di, (low, high) in zip(o, d, bounds, strict=True):
-        if -1e-12 < di < 1e-12:  # along the slab
+    if -1e-12 < dx < 1e-12:  # along the slab
+        if not x0 <= ox <= x1:
+            return None
+    else:
+        near, far = (x0 - ox) / dx, (x1 - ox) / dx
+        if near > far:
+            near, far = far, near
+    for oi, di, low, high in ((oy, dy, y0, y1), (oz, dz, z0, z1)):
+        if -1e-12 < di < 1e-12:
             if not low <= oi <= high:
                 return None
             continue
@@ -249,9 +263,28 @@ def _far_from(body: Body, origin: Vector, direction: Vector) -> bool:
 
 
 def ray_hit(body: Body, origin: Vector, direction: Vector) -> float | None:
-    """Distance along the ray to where it first enters the body's solid, or None if it misses."""
-    if not body.plain and _far_from(body, origin, direction):
+    """Distance along the ray to where it first enters the body's solid, or None if it misses.
+
+    A plain box (the paper's rod: every reading it traces) is :func:`_solid_ray` written out here: the ray in
+    the body's frame and the slab method on its bounds, the same operations in the same order (the same bits).
+    """
+    if not body.plain:
+        return None if _far_from(body, origin, direction) else _solid_ray(body, origin, direction)
+    (r0, r1, r2), (r3, r4, r5), (r6, r7, r8) = body.rotation
+    px, py, pz = origin
+    bx, by, bz = body.position
+    x, y, z = px - bx, py - by, pz - bz
+    u, v, w = direction
+    o = (r0 * x + r3 * y + r6 * z, r1 * x + r4 * y + r7 * z, r2 * x + r5 * y + r8 * z)
+    inside = slab(o, (r0 * u + r3 * v + r6 * w, r1 * u + r4 * v + r7 * w, r2 * u + r5 * v + r8 * w), body.bounds)
+    if inside is None or inside[1] < 0:
         return None
+    near = inside[0]
+    return 0.0 if near < 0.0 else near  # max(near, 0.0), the same pick among zeros
+
+
+def _solid_ray(body: Body, origin: Vector, direction: Vector) -> float | None:
+    """:func:`ray_hit` for any solid: its outer shape's interval, less its cavity's."""
     o = in_body_frame(body, origin)
     d = apply(transpose(body.rotation), direction)
     outer = _outer_interval(body, o, d)
