@@ -11,6 +11,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -25,15 +26,18 @@ NEVER = (
     "rplang.backends.ur", "rplang.sweep.grid", "rplang.sweep.planning", "rplang.sweep.sweeping",
     "rplang.sweep.results", "rplang.sweep.runs", "rplang.sweep.engines", "rplang.sweep.plots",
 )  # fmt: skip
-#: Not on rp check's path either: numerics (the check runs nothing), the store (it opens none), and lark (a
-#: correct program is parsed by rplang.lalr on lark's kept tables; lark words errors and makes the tables).
-NOT_FOR_CHECK = ("numpy", "scipy", "sqlite3", "rplang.store", "rplang.engine.calibration", "lark")
+#: Not on rp check's path either: numerics (the check runs nothing), the store (it opens none), lark (a
+#: correct program is parsed by rplang.lalr on lark's kept tables; lark words errors and makes the tables),
+#: json (only some commands' output) and difflib (only a misspelt name's suggestion).
+NOT_FOR_CHECK = ("numpy", "scipy", "sqlite3", "rplang.store", "rplang.engine.calibration", "lark", "json", "difflib")
 
 _PROBE = """
-import json, sys
+import sys
 from rplang.cli import main
 code = main(sys.argv[1:])
-print(json.dumps([code, sorted(sys.modules)]))
+modules = sorted(sys.modules)
+import json  # after the command: whether it imported json is asked too
+print(json.dumps([code, modules]))
 """
 
 
@@ -75,3 +79,27 @@ def test_rplang_sweep_plan_is_the_function_whichever_module_came_first() -> None
     assert rplang.sweep.run_sweep.__module__ == "rplang.sweep.sweeping"
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         rplang.sweep.nothing  # noqa: B018
+
+
+def _subparsers(parser: Any) -> dict[str, Any]:
+    (action,) = (a for a in parser._actions if a.dest == "command")
+    return dict(action.choices)
+
+
+def test_a_subcommand_built_alone_parses_and_helps_as_among_all() -> None:
+    from rplang import cli
+
+    everything = _subparsers(cli._parser())
+    assert tuple(everything) == cli.COMMANDS  # a new subcommand is named in COMMANDS too
+    for name in cli.COMMANDS:
+        alone = _subparsers(cli._parser(name))
+        assert list(alone) == [name]
+        assert alone[name].format_help() == everything[name].format_help()
+
+
+def test_the_subcommand_is_the_first_word_unless_help_comes_first() -> None:
+    from rplang.cli import _command_of
+
+    assert _command_of(["run", "p.rp", "-n", "3"]) == "run"
+    assert _command_of(["--version"]) is None and _command_of([]) is None
+    assert _command_of(["-h", "check"]) is None and _command_of(["nothing", "check"]) is None

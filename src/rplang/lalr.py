@@ -84,13 +84,17 @@ class Token(str):
 
 def token_span(file: str, token: Any) -> Span:
     """Where a token (this module's or lark's) lies."""
-    return Span(
-        file,
-        token.line or 1,
-        token.column or 1,
-        token.end_line or token.line or 1,
-        token.end_column or (token.column or 1) + len(token),
-    )
+    return Span(file, *token_start(token), *token_end(token))
+
+
+def token_start(token: Any) -> tuple[int, int]:
+    """A token's line and column (1, 1 where lark gave none)."""
+    return token.line or 1, token.column or 1
+
+
+def token_end(token: Any) -> tuple[int, int]:
+    """A token's end line and column (from its start and length where lark gave none)."""
+    return token.end_line or token.line or 1, token.end_column or (token.column or 1) + len(token)
 
 
 # ---- the tables, from lark ------------------------------------------------------------
@@ -319,13 +323,16 @@ class Runtime:
             raise ValueError("the lexer callbacks differ from those the tables were made with")
         self.lexers = [_Lexer(data, flags, callbacks) for data in tables["lexers"]]
         self.root = re.compile("|".join(f"(?P<{n}>{r})" for n, r in tables["root"]), flags)
-        self.rules = [(origin, size, _callback(builder, shape)) for shape in tables["rules"] for origin, size in
-                      [shape[:2]]]  # fmt: skip
+        # a ?rule of one child that lark inlines (no placeholders, no helper) keeps that child as its value: its
+        # reduction only moves the state (build None), no call and no list: 77 % of the reductions of a program
+        self.rules = [(shape[0], shape[1], None if _passes_through(shape) else _callback(builder, shape))
+                      for shape in tables["rules"]]  # fmt: skip
 
     def parse(self, text: str) -> Any:
         """The builder's value for ``text``; :class:`Fallback` where lark would fail (or might differ)."""
         actions, rules, lexers, of_state = self.actions, self.rules, self.lexers, self.of_state
         root = self.root.match
+        new_str = str.__new__
         states: list[int] = [self.start]
         values: list[Any] = []
         pos, line, line_start, end = 0, 1, 0, len(text)
@@ -341,17 +348,23 @@ class Runtime:
                 assert kind is not None
                 value = match.group(0)
                 ignored = kind in lexer.ignore
-                token = None
-                if not ignored or kind in lexer.callbacks:
-                    token = Token(kind, value, pos, line, pos - line_start + 1)
+                start, start_line, column = pos, line, pos - line_start + 1
                 if kind in lexer.newline:  # lark's LineCounter.feed
                     newlines = value.count("\n")
                     if newlines:
                         line += newlines
                         line_start = pos + value.rindex("\n") + 1
                 pos += len(value)
-                if token is None:
+                if ignored and kind not in lexer.callbacks:
                     continue
+                token = new_str(Token, value)  # Token(…) written out: a call less for every token
+                token.type, token.value, token.start_pos, token.line, token.column = (
+                    kind,
+                    value,
+                    start,
+                    start_line,
+                    column,
+                )
                 token.end_line, token.end_column, token.end_pos = line, pos - line_start + 1, pos
                 callback = lexer.callbacks.get(kind)
                 if callback is not None:
@@ -373,16 +386,24 @@ class Runtime:
                     values.append(token)
                     break
                 origin, size, build = rules[arg]
-                if size:
+                if build is None:  # the one child is the value: only the state changes
+                    del states[-1]
+                elif size:
                     children = values[-size:]
                     del states[-size:]
                     del values[-size:]
+                    values.append(build(children))
                 else:
-                    children = []
-                values.append(build(children))
+                    values.append(build([]))
                 states.append(actions[states[-1]][origin][1])
                 if token is None and states[-1] == self.end:
                     return values[-1]
+
+
+def _passes_through(shape: Any) -> bool:
+    """A rule whose value is its one child, as lark's callback would return it (``?rule`` of one symbol)."""
+    _, size, _, expand1, filtered, _, _ = shape
+    return bool(expand1 and size == 1 and not filtered)
 
 
 def _callback(builder: Any, shape: Any) -> Callable[[list[Any]], Any]:

@@ -187,7 +187,7 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         raise ConfigError(f"not valid TOML: {message}", Span(file, line, column, line, column + 1)) from None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True)  # a dataclass, not a record: its _limits is a field(init=False, compare=False)
 class Workspace:
     """Where the tool may go: a box in mm, and A/B/C intervals in degrees (an interval may wrap past 180)."""
 
