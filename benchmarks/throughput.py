@@ -4,11 +4,12 @@ Prints, measured in one run:
 
 * executions per second, single process, calibration store off (target
   ≥ 4,000 on the reference machine) and on (≥ 3,000; one transaction per
-  execution), the median of three rounds after a
-  warm-up, for the project default and for the paper's ``ESTIMATOR linear``
-  (whose refit grows with |S|), beside the *floor*: the same rounds' backend
-  calls, recorded, replayed on a fresh simulator with no interpreter and no
-  engine — what the simulator alone costs — and the ratio of the two;
+  execution), the median of three rounds after a warm-up, for the program as
+  shipped (``ESTIMATOR hybrid``), the project's default engine (its ESTIMATOR
+  rows replaced by ``isotonic``) and the paper's ``ESTIMATOR linear``, beside
+  the *floor*: the same rounds' backend calls, recorded, replayed on a fresh
+  simulator with no interpreter and no engine — what the simulator alone
+  costs — and the ratio of the two;
 * peak traced memory (``tracemalloc``) of runs of increasing length with the
   store off and on, beside the bytes S itself holds: memory must not grow
   with executions beyond S (the report keeps only its newest records, as the
@@ -164,10 +165,15 @@ def main() -> None:
         floor_only(n)
         return
     print(f"Throughput: programs/pickup_rod.rp on the simulator, median of 3 rounds of {n:,}")
-    for label, estimator in (("as shipped (hybrid; Distance SAMPLES 8)", None), ("paper (ESTIMATOR linear)", "linear")):
+    configurations = (
+        ("as shipped (hybrid; Distance SAMPLES 8)", None),
+        ("default engine (isotonic, FORGET 0.97)", "isotonic"),
+        ("paper (ESTIMATOR linear)", "linear"),
+    )
+    for label, estimator in configurations:
         executions, stored, floor = rate(n, estimator)
         print(
-            f"  {label:<34} {executions:>8,.0f} executions/s   (target >= 4,000); "
+            f"  {label:<40} {executions:>8,.0f} executions/s   (target >= 4,000); "
             f"floor {floor:,.0f}/s, {executions / floor:.0%} of it (target >= 60 %); "
             f"store on {stored:,.0f}/s (target >= 3,000)"
         )
