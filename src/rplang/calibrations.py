@@ -392,11 +392,8 @@ class Calibrations:
         sizes = {name: len(cal.data) for name, cal in self.calibrations.items()}
         return sizes | {name: len(cal.data) for name, cal in self.nd.calibrations.items()}
 
-    def raw(self, cal: Calibration, samples: int) -> float:
-        """The mapping's sensor combination, read now ``samples`` times and averaged (:func:`trimmed_mean`)."""
-        return self._raw(self._bound[cal.spec.name], samples)
-
     def _raw(self, bound: _Bound, samples: int) -> float:
+        """The mapping's sensor combination, read now ``samples`` times and averaged (:func:`trimmed_mean`)."""
         readings = bound.read(samples)
         cal = bound.cal
         cal.observed(self.time())
@@ -412,7 +409,7 @@ class Calibrations:
         assert cal.s_ref is not None
         return self._raw(bound, cal.spec.samples) - cal.s_ref
 
-    def correction_signal(self, cal: Calibration, asker: str) -> tuple[float, int]:
+    def _correction_signal(self, bound: _Bound, asker: str) -> tuple[float, int]:
         """Case 2: the signal at the pose the robot stands at — one reading per correction, as in the paper.
 
         ``getCorrection`` and ``atReference`` (``asker``) each answer from the
@@ -424,14 +421,11 @@ class Calibrations:
         Returns the signal and the reading's number (the session sees each
         reading once).
         """
-        return self._correction_signal(self._bound[cal.spec.name], asker)
-
-    def _correction_signal(self, bound: _Bound, asker: str) -> tuple[float, int]:
         signal, number = self.shared_reading(bound.cal.spec.name, asker, lambda: self._signal(bound))
         return float(signal), number
 
     def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]:
-        """:meth:`correction_signal` for mapping ``name`` whose signal ``read`` reads (an n-D one: a vector)."""
+        """:meth:`_correction_signal` for mapping ``name`` whose signal ``read`` reads (an n-D one: a vector)."""
         pose = self.backend.pose()
         last = self._correction_reading.get(name)
         if last is not None and last.pose == pose and asker not in last.askers:
