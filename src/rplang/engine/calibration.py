@@ -28,11 +28,21 @@ import math
 import numpy as np
 
 from rplang.engine.bookkeeping import Bookkeeping
-from rplang.engine.changefn import Estimate, LinearEstimate, fit, hybrid_prefers_isotonic, hybrid_schedule
+from rplang.engine.changefn import (
+    REFERENCE_WEIGHT,
+    Estimate,
+    HybridEstimate,
+    IsotonicEstimate,
+    LinearEstimate,
+    fit,
+    hybrid_prefers_isotonic,
+    hybrid_schedule,
+)
 from rplang.engine.dataset import DataSet
 from rplang.engine.errors import CalibrationError
 from rplang.engine.record import DataTuple, ExecutionStats
 from rplang.engine.secant import CorrectionSession, SessionError
+from rplang.engine.sliding import SlidingIsotonic
 from rplang.engine.spec import MappingSpec
 
 __all__ = ["Calibration", "CalibrationError", "DataTuple", "ExecutionStats"]
@@ -68,6 +78,17 @@ class Calibration(Bookkeeping[float]):
         self.session: CorrectionSession | None = None
         self._window = self._fitted_window(spec)
         self._ageless = spec.age is None  # AGE's view moves with the clock: refitted at every ask
+        self._sliding = self._sliding_fit(spec, self._window)
+
+    @staticmethod
+    def _sliding_fit(spec: MappingSpec, window: int | None) -> SlidingIsotonic | None:
+        """The isotonic fit kept as FORGET's (or WINDOW's) window slides, where the estimate may be isotonic.
+
+        Not under AGE (its view follows the clock) nor without a window (S unbounded: the batch refit).
+        """
+        if window is None or spec.age is not None or spec.estimator not in ("isotonic", "hybrid"):
+            return None
+        return SlidingIsotonic(spec.forget_factor, window, REFERENCE_WEIGHT, spec.initial_slope)
 
     @staticmethod
     def _fitted_window(spec: MappingSpec) -> int | None:
@@ -106,11 +127,18 @@ class Calibration(Bookkeeping[float]):
             new = self.data.view(appended)
             self._estimate.extend(new.x, new.s)
         else:
-            view = self.data.view(window, spec.age, self.now)
             isotonic = self._hybrid_choice(window) if spec.estimator == "hybrid" else None
-            self._estimate = fit(
-                spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
-            )
+            sliding = self._sliding
+            if sliding is not None and window is not None and (isotonic or spec.estimator == "isotonic"):
+                # The window's isotonic fit repaired where the new tuples changed it, not refitted.
+                kind = HybridEstimate if isotonic else IsotonicEstimate
+                count = min(len(self.data), window)
+                self._estimate = kind.from_knots(*sliding.knots(self.data), count, spec.initial_slope)
+            else:
+                view = self.data.view(window, spec.age, self.now)
+                self._estimate = fit(
+                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
+                )
         self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
         return self._estimate
 

@@ -50,7 +50,7 @@ import math
 import sys
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import cast
+from typing import Self, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -120,6 +120,7 @@ class Estimate(ABC):
         is keeping or reversing them; None sorts.
         """
         self._knots_x, self._knots_s = xk, sk
+        self._arrays_made = True
         self._knots_lists: tuple[list[float], list[float]] | None = None
         self._increasing = increasing
         if increasing is None:
@@ -132,20 +133,54 @@ class Estimate(ABC):
         self._inv_s_list: list[float] = self._inv_s.tolist()
         self._inv_x_list: list[float] = self._inv_x.tolist()
 
+    @classmethod
+    def from_knots(
+        cls, xk: list[float], sk: list[float], increasing: bool, count: int, initial_slope: float = 1.0
+    ) -> Self:
+        """An estimate through knots fitted already (:class:`~rplang.engine.sliding.SlidingIsotonic`'s), copied.
+
+        ``xk`` ascending, ``sk`` strictly monotone the way ``increasing`` says; ``count`` tuples fitted. Plain
+        floats in, plain floats kept: the arrays :attr:`knots_x` and :attr:`knots_s` are made only if asked.
+        """
+        estimate = cls.__new__(cls)
+        estimate.initial_slope, estimate.count = initial_slope, count
+        estimate._from_knots()
+        step = 1 if increasing else -1
+        estimate._arrays_made = False
+        estimate._knots_lists = None
+        estimate._increasing = increasing
+        estimate._inv_s_list, estimate._inv_x_list = sk[::step], xk[::step]
+        return estimate
+
+    def _from_knots(self) -> None:
+        """What a subclass sets, besides the knots, when made by :meth:`from_knots` (it fits nothing)."""
+        raise TypeError(f"a {self.kind} estimate is not made from isotonic knots")
+
+    def _make_arrays(self) -> None:
+        """The knots as arrays, from the inverse's lists (an estimate made by :meth:`from_knots`)."""
+        step = 1 if self._increasing else -1
+        self._inv_s, self._inv_x = np.array(self._inv_s_list), np.array(self._inv_x_list)
+        self._knots_x, self._knots_s = self._inv_x[::step], self._inv_s[::step]
+        self._arrays_made = True
+
     @property
     def knots_x(self) -> FloatArray:
         """f_est's knots' offsets, ascending (mm or deg)."""
+        if not self._arrays_made:
+            self._make_arrays()
         return self._knots_x
 
     @property
     def knots_s(self) -> FloatArray:
         """f_est's knots' signals, in the order of :attr:`knots_x`."""
+        if not self._arrays_made:
+            self._make_arrays()
         return self._knots_s
 
     @property
     def fitted(self) -> bool:
         """False while the estimate is still the initial line."""
-        return len(self.knots_x) >= 2
+        return len(self._inv_s_list) >= 2
 
     def __call__(self, x: float) -> float:
         """f_est(x): the signal expected at offset x."""
@@ -163,12 +198,9 @@ class Estimate(ABC):
         """dx/ds of the inverse at signal s (a secant step's fallback slope)."""
         if not self.fitted:
             return 1.0 / self.initial_slope
-        ts, vs = self._inv_s, self._inv_x
-        i = _segment(ts, s)
-        t0, t1, v0, v1 = float(ts[i]), float(ts[i + 1]), float(vs[i]), float(vs[i + 1])
-        return _chord_slope(
-            t0, t1, v0, v1, float(ts[0]), float(ts[-1]), float(vs[0]), float(vs[-1]), self.initial_slope
-        )
+        ts, vs = self._inv_s_list, self._inv_x_list
+        i = min(max(bisect.bisect_right(ts, s) - 1, 0), len(ts) - 2)  # _segment's, on plain floats
+        return _chord_slope(ts[i], ts[i + 1], vs[i], vs[i + 1], ts[0], ts[-1], vs[0], vs[-1], self.initial_slope)
 
     def _forward(self, x: float) -> float:
         if self._knots_lists is None:  # built on the first call: only REFERENCE TRACK and plots call it
@@ -274,6 +306,9 @@ class IsotonicEstimate(Estimate):
     def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
         self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope))
 
+    def _from_knots(self) -> None:
+        pass
+
 
 class PchipEstimate(Estimate):
     """A monotone cubic through the isotonic knots; linear beyond the outer knots.
@@ -369,6 +404,9 @@ class HybridEstimate(Estimate):
             return
         self.uses_prior = True
         self._set_knots(*rational_knots(*rational, float(np.max(np.abs(x)))))
+
+    def _from_knots(self) -> None:
+        self._isotonic, self.uses_prior = True, False
 
 
 ESTIMATORS: dict[str, type[Estimate]] = {

@@ -1,0 +1,127 @@
+"""The isotonic fit kept as FORGET's window slides (engine/sliding.py): the batch fit's, and a pure function of S."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rplang.engine.calibration import Calibration
+from rplang.engine.changefn import REFERENCE_WEIGHT, HybridEstimate, IsotonicEstimate, _isotonic_knots
+from rplang.engine.dataset import DataSet
+from rplang.engine.sliding import ANCHOR_EVERY, SlidingIsotonic
+from rplang.engine.spec import LinearCombination, MappingSpec
+
+
+def stream(seed: int, n: int, grid_mm: float, turns: bool) -> tuple[list[float], list[float]]:
+    """Tuples of a 1/distance sensor with noise; on a grid (tied offsets), some at 0 (tied with the root);
+    ``turns``: the curve's sign flips every 150 tuples (the fit's direction with it)."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-240, 240, n)
+    if grid_mm:
+        x = np.round(x / grid_mm) * grid_mm
+        x[rng.random(n) < 0.1] = rng.choice([0.0, -0.0])
+        x[rng.random(n) < 0.05] += 1e-10  # within KNOT_RESOLUTION of the grid: a chain of tied offsets
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, 6, n)
+    if grid_mm:
+        s = np.round(s * 6) / 6  # quantised signals: blocks whose means tie but for rounding
+    if turns:
+        s = np.where((np.arange(n) // 150) % 2 == 1, -s, s)
+    return x.tolist(), s.tolist()
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 1100),
+    st.sampled_from((0.97, 0.9, 1.0)),
+    st.sampled_from((454, 100, 7)),
+    st.sampled_from((0.0, 20.0, 240.0)),
+    st.booleans(),
+)
+def test_the_sliding_fit_is_a_rebuild_bit_for_bit_and_the_batch_fit_to_rounding(
+    seed: int, n: int, factor: float, window: int, grid_mm: float, turns: bool
+) -> None:
+    xs, ss = stream(seed, n, grid_mm, turns)
+    data = DataSet()
+    live = SlidingIsotonic(factor, window, REFERENCE_WEIGHT, 1.0)
+    asks = np.random.default_rng(seed + 1).random(n) < 0.3  # asked after some tuples only, as a live run asks
+    for i, (x, s) in enumerate(zip(xs, ss, strict=True)):
+        data.append(x, s, float(i), "update", i)
+        if not (asks[i] or i == n - 1):
+            continue
+        kx, ks, increasing = (list(k) if isinstance(k, list) else k for k in live.knots(data))
+        size = len(data)
+        # Bit for bit: a state built from scratch at |S| with the same anchor (what a restored S builds).
+        assert live.rebuilt(data, size - size % ANCHOR_EVERY).knots(data) == (kx, ks, increasing)
+        # To rounding: the batch fit (weights anchored at the newest tuple, numpy's sums).
+        view = data.view(window)
+        w = factor ** np.arange(len(view) - 1, -1, -1, dtype=float)
+        bx, bs, batch_increasing = _isotonic_knots(view.x, view.s, w, 1.0)
+        assert batch_increasing == increasing and len(bx) == len(kx)
+        np.testing.assert_allclose(kx, bx, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(ks, bs, rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 900), st.sampled_from((0.0, 20.0)), st.booleans())
+def test_a_fit_continued_from_any_size_is_the_unsplit_fit(seed: int, split: int, grid_mm: float, turns: bool) -> None:
+    """A run continued from the store: a fresh state given S at any size gives the live state's knots, bit for bit."""
+    xs, ss = stream(seed, 1000, grid_mm, turns)
+    data = DataSet()
+    live = SlidingIsotonic(0.97, 454, REFERENCE_WEIGHT, 1.0)
+    for i, (x, s) in enumerate(zip(xs, ss, strict=True)):
+        data.append(x, s, float(i), "update", i)
+        live.knots(data)
+        if i + 1 == split:
+            restored = DataSet()
+            restored.extend(list(data))
+            fresh = SlidingIsotonic(0.97, 454, REFERENCE_WEIGHT, 1.0)
+            assert fresh.knots(restored) == live.knots(data)
+    fresh = SlidingIsotonic(0.97, 454, REFERENCE_WEIGHT, 1.0)
+    assert fresh.knots(data) == live.knots(data)
+
+
+def _calibration(estimator: str, forget: float = 0.97) -> Calibration:
+    spec = MappingSpec(
+        name="Distance", position="p", kind="TRANSLATION", axis="X", sensors=LinearCombination((("S1", 1.0),)),
+        snr=5.0, modifies=False, range=(-240.0, 240.0), estimator=estimator, forget=forget,
+    )  # fmt: skip
+    return Calibration(spec)
+
+
+def test_a_live_calibration_keeps_the_window_s_fit_and_a_restored_one_fits_the_same_bits() -> None:
+    xs, ss = stream(5, 700, 20.0, False)
+    live = _calibration("isotonic")
+    estimates = []
+    for i, (x, s) in enumerate(zip(xs, ss, strict=True)):
+        live.add(x, s, float(i), "update")
+        if i % 2:  # two tuples between asks at times, as a Case 2 session's close adds several
+            continue
+        estimate = live.estimate
+        assert isinstance(estimate, IsotonicEstimate) and estimate.count == min(i + 1, 454)
+        estimates.append(estimate)
+        if i % 97 == 0:
+            restored = _calibration("isotonic")
+            restored.data.extend(live.tuples)
+            again = restored.estimate
+            assert again.knots_x.tobytes() == estimate.knots_x.tobytes()
+            assert again.knots_s.tobytes() == estimate.knots_s.tobytes()
+            assert [again.inverse(v) for v in (-40.0, 3.0, 70.0)] == [estimate.inverse(v) for v in (-40.0, 3.0, 70.0)]
+    # An estimate handed out earlier (a Case 2 session holds one) is not changed by later repairs.
+    first = estimates[50]
+    assert first.count == 101 and len(first.knots_x) < len(estimates[-1].knots_x)
+
+
+def test_only_a_bounded_window_slides() -> None:
+    """S unbounded (FORGET 1, no WINDOW) is refitted in batch, and the hybrid's prior is never kept so."""
+    assert _calibration("isotonic", forget=1.0)._sliding is None
+    assert _calibration("linear")._sliding is None
+    hybrid = _calibration("hybrid")
+    assert hybrid._sliding is not None
+    xs, ss = stream(2, 60, 0.0, False)
+    for i, (x, s) in enumerate(zip(xs, ss, strict=True)):
+        hybrid.add(x, s, float(i), "update")
+        estimate = hybrid.estimate
+        assert isinstance(estimate, HybridEstimate)
+        assert estimate.fitted
