@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rplang.engine.calibration import Calibration
+from rplang.engine.calibration import FORGOTTEN, Calibration
 from rplang.engine.changefn import REFERENCE_WEIGHT, HybridEstimate, IsotonicEstimate, _isotonic_knots
 from rplang.engine.dataset import DataSet
-from rplang.engine.sliding import ANCHOR_EVERY, SlidingIsotonic
+from rplang.engine.sliding import SlidingIsotonic
 from rplang.engine.spec import LinearCombination, MappingSpec
 
 
@@ -43,6 +45,8 @@ def test_the_sliding_fit_is_a_rebuild_bit_for_bit_and_the_batch_fit_to_rounding(
     seed: int, n: int, factor: float, window: int, grid_mm: float, turns: bool
 ) -> None:
     xs, ss = stream(seed, n, grid_mm, turns)
+    if factor < 1:  # as a calibration bounds it: tuples weighing less than FORGOTTEN are out
+        window = min(window, math.ceil(math.log(FORGOTTEN) / math.log(factor)))
     data = DataSet()
     live = SlidingIsotonic(factor, window, REFERENCE_WEIGHT, 1.0)
     asks = np.random.default_rng(seed + 1).random(n) < 0.3  # asked after some tuples only, as a live run asks
@@ -53,7 +57,7 @@ def test_the_sliding_fit_is_a_rebuild_bit_for_bit_and_the_batch_fit_to_rounding(
         kx, ks, increasing = (list(k) if isinstance(k, list) else k for k in live.knots(data))
         size = len(data)
         # Bit for bit: a state built from scratch at |S| with the same anchor (what a restored S builds).
-        assert live.rebuilt(data, size - size % ANCHOR_EVERY).knots(data) == (kx, ks, increasing)
+        assert live.rebuilt(data, size - size % live.every).knots(data) == (kx, ks, increasing)
         # To rounding: the batch fit (weights anchored at the newest tuple, numpy's sums).
         view = data.view(window)
         w = factor ** np.arange(len(view) - 1, -1, -1, dtype=float)

@@ -13,8 +13,9 @@ scale-invariant (multiplying every weight by one factor leaves the fit
 unchanged), so tuple i is weighed λ^(A-1-i) from an anchor A on, and only
 the root's weight moves: it stays :data:`~rplang.engine.changefn.REFERENCE_WEIGHT`
 times the newest tuple's, 10·λ^(A-n). The anchor is |S| rounded down to a
-multiple of :data:`ANCHOR_EVERY` (weights stay within λ^±(window + 256));
-at each multiple the state is rebuilt from the window as it is then.
+multiple of :data:`ANCHOR_EVERY` = 1,024 (fewer for a small λ, so that the
+weights stay within 2^±400: :func:`anchor_every`); at each multiple the
+state is rebuilt from the window as it is then (a few ms at 455 tuples).
 
 Local repair is exact PAVA. The final blocks left of a block B are the PAVA
 stack of that prefix, and the blocks right of B a valid pre-pooling of the
@@ -29,7 +30,7 @@ A pure function of S. A block's mean is its members' Σw·s / Σw, each sum by
 order in which blocks were pooled), and the state at |S| = n is, by
 construction, the rebuild at the anchor A(n) followed by one step per tuple
 from A(n) to n (a fresh calibration given S — a run continued from the store
-— takes exactly that path: at most ANCHOR_EVERY - 1 steps). The tests hold it
+— takes exactly that path: at most 1,023 steps, ~20 ms). The tests hold it
 bit for bit to a rebuild at n with the same anchor (:meth:`SlidingIsotonic.rebuilt`).
 
 What it returns is what :func:`~rplang.engine.changefn.isotonic_fit`'s knots
@@ -55,12 +56,23 @@ import numpy as np
 
 from rplang.engine.dataset import DataSet
 
-#: The anchor of the weights is |S| rounded down to a multiple of this; the state is rebuilt there.
-ANCHOR_EVERY = 256
+#: The anchor of the weights is |S| rounded down to a multiple of this (:func:`anchor_every`); rebuilt there.
+ANCHOR_EVERY = 1024
+#: ... or of a smaller power of two for a small FORGET factor: anchored weights stay below 2^±RANGE_BITS.
+RANGE_BITS = 400
 #: Offsets (and block means) closer than this are one point (one knot): as changefn.KNOT_RESOLUTION.
 RESOLUTION = 1e-9
 
 _ROOT = -1  # the root's id among the tuples' (theirs are their indices in S)
+
+
+def anchor_every(factor: float, window: int) -> int:
+    """The anchors' spacing for FORGET's ``factor`` over a ``window``: the largest power of two at most
+    :data:`ANCHOR_EVERY` whose weights λ^-(spacing) … λ^(window) stay within 2^±RANGE_BITS."""
+    every = ANCHOR_EVERY
+    while every > 1 and factor < 1 and max(every, window) * -math.log2(factor) > RANGE_BITS:
+        every //= 2
+    return every
 
 
 class SlidingIsotonic:
@@ -78,6 +90,7 @@ class SlidingIsotonic:
         self._key: tuple[DataSet, int] | None = None  # the S it follows; version - len changes when S is cleared
         self.size = 0  # |S| the state is of
         self.anchor = 0
+        self.every = anchor_every(factor, window)
 
     # -- the public path
     def knots(self, data: DataSet) -> tuple[list[float], list[float], bool]:
@@ -87,7 +100,7 @@ class SlidingIsotonic:
         """
         n = len(data)
         key = (data, data.version - n)
-        anchor = n - n % ANCHOR_EVERY
+        anchor = n - n % self.every
         if self._key != key or not self.anchor == anchor <= self.size <= n:
             self._build(data, anchor, anchor)
             self._key = key
@@ -232,19 +245,22 @@ class SlidingIsotonic:
         xs, w, ws = self._x, self._w, self._ws
         mean = self._mean
         increasing = self.increasing
+        fsum = math.fsum
         left = first  # blocks [0, left) of the old lists are the bottom of the stack ...
-        starts: list[int] = []  # ... and these its top: the new blocks' first positions
+        starts: list[int] = []  # ... and these its top: the new blocks' first positions, means and Σw
         means: list[float] = []
+        sums: list[float] = []
         p, right, count = start, stop, len(mean)
         while True:
             if p < end:  # the region's next point
                 q = p + 1
                 while q < end and xs[q] - xs[q - 1] <= RESOLUTION:
                     q += 1
-                block, m, unit = p, math.fsum(ws[p:q]) / math.fsum(w[p:q]), False
+                total = fsum(w[p:q])
+                block, m, unit = p, fsum(ws[p:q]) / total, False
                 p = q
             elif right < count:  # a block right of the region, whole
-                q, block, m, unit = self._start(right + 1), -1, mean[right], True
+                block, m, unit, q = -1, mean[right], True, -1
             else:
                 break
             pooled = False
@@ -260,10 +276,14 @@ class SlidingIsotonic:
                 if starts:
                     block = starts.pop()
                     means.pop()
+                    sums.pop()
                 else:
                     left -= 1
                     block = self._start(left)
-                m = math.fsum(ws[block:q]) / math.fsum(w[block:q])
+                if q < 0:
+                    q = self._start(right + 1)
+                total = fsum(w[block:q])
+                m = fsum(ws[block:q]) / total
                 pooled = True
             if unit:
                 if not pooled:  # it and every block after it stay as they were
@@ -271,9 +291,10 @@ class SlidingIsotonic:
                 right += 1
             starts.append(block)
             means.append(m)
+            sums.append(total)
         wx = self._wx
         ends = [*starts[1:], self._start(right)] if starts else []
-        mean_x = [math.fsum(wx[a:b]) / math.fsum(w[a:b]) for a, b in zip(starts, ends, strict=True)]
+        mean_x = [fsum(wx[a:b]) / total for a, b, total in zip(starts, ends, sums, strict=True)]
         old_links = self._links_around(left, right)
         self._lo[left:right] = [xs[a] for a in starts]
         mean[left:right] = means
