@@ -128,14 +128,14 @@ class SlidingIsotonic:
         factor = self.factor
         weights = [factor ** (anchor - 1 - i) for i in range(start, size)]
         self._ring: deque[tuple[int, float, float]] = deque()  # (id, x, w·x·s) of the window's tuples, oldest first
-        rows = []
+        root_w = self._root_weight()
+        rows = [(0.0, _ROOT, root_w, 0.0, 0.0)]
         for i, x, s, w in zip(range(start, size), xs, ss, weights, strict=True):
             wx = w * x
             self._ring.append((i, x, wx * s))
             rows.append((x, i, w, w * s, wx))
-        root_w = self._root_weight()
-        rows.append((0.0, _ROOT, root_w, 0.0, 0.0))
-        rows.sort(key=lambda row: row[0])  # stable: equal offsets by id, the root last
+        # Stable: the root first among equal offsets, then by age, as insertions keep them (found at once).
+        rows.sort(key=lambda row: row[0])
         self._x = [r[0] for r in rows]
         self._id = [r[1] for r in rows]
         self._w = [r[2] for r in rows]
@@ -246,11 +246,33 @@ class SlidingIsotonic:
         mean = self._mean
         increasing = self.increasing
         fsum = math.fsum
+        count = len(mean)
+        if stop == first + 1 and start < end:
+            q = start + 1
+            while q < end and xs[q] - xs[q - 1] <= RESOLUTION:
+                q += 1
+            if q == end:  # one block of one point: unless it pools, a new mean for it (the common case)
+                total = fsum(w[start:end])
+                m = fsum(ws[start:end]) / total
+                below = mean[first - 1] if first else None
+                above = mean[stop] if stop < count else None
+                if (below is None or ((below < m) if increasing else (below > m))) and (
+                    above is None or ((m < above) if increasing else (m > above))
+                ):
+                    was = mean[first]
+                    if below is not None:
+                        self._links += (abs(m - below) <= RESOLUTION) - (abs(was - below) <= RESOLUTION)
+                    if above is not None:
+                        self._links += (abs(above - m) <= RESOLUTION) - (abs(above - was) <= RESOLUTION)
+                    self._lo[first] = xs[start]
+                    mean[first] = m
+                    self._mean_x[first] = fsum(self._wx[start:end]) / total
+                    return
         left = first  # blocks [0, left) of the old lists are the bottom of the stack ...
         starts: list[int] = []  # ... and these its top: the new blocks' first positions, means and Σw
         means: list[float] = []
         sums: list[float] = []
-        p, right, count = start, stop, len(mean)
+        p, right = start, stop
         while True:
             if p < end:  # the region's next point
                 q = p + 1
