@@ -86,10 +86,10 @@ def test_a_fit_continued_from_any_size_is_the_unsplit_fit(seed: int, split: int,
     assert fresh.knots(data) == live.knots(data)
 
 
-def _calibration(estimator: str, forget: float = 0.97) -> Calibration:
+def _calibration(estimator: str, forget: float = 0.97, modifies: bool = False) -> Calibration:
     spec = MappingSpec(
         name="Distance", position="p", kind="TRANSLATION", axis="X", sensors=LinearCombination((("S1", 1.0),)),
-        snr=5.0, modifies=False, range=(-240.0, 240.0), estimator=estimator, forget=forget,
+        snr=5.0, modifies=modifies, range=(-240.0, 240.0), estimator=estimator, forget=forget,
     )  # fmt: skip
     return Calibration(spec)
 
@@ -118,8 +118,10 @@ def test_a_live_calibration_keeps_the_window_s_fit_and_a_restored_one_fits_the_s
 
 
 def test_only_a_bounded_window_slides() -> None:
-    """S unbounded (FORGET 1, no WINDOW) is refitted in batch, and the hybrid's prior is never kept so."""
+    """S unbounded (FORGET 1, no WINDOW) is refitted in batch, and Case 2 (its secant reads the piecewise-constant
+    inverse slope, where a knot's last bit picks a segment) too; the hybrid's prior is never kept so."""
     assert _calibration("isotonic", forget=1.0)._sliding is None
+    assert _calibration("isotonic", modifies=True)._sliding is None
     assert _calibration("linear")._sliding is None
     hybrid = _calibration("hybrid")
     assert hybrid._sliding is not None

@@ -103,6 +103,11 @@ class DataSet:
             raise IndexError(i)
         return float(self._t[i % self._n])
 
+    def pairs(self, start: int, stop: int) -> tuple[list[float], list[float]]:
+        """Offsets and signals of tuples [start, stop) as plain floats (an incremental fit's new tuples)."""
+        stop = min(stop, self._n)
+        return self._x[start:stop].tolist(), self._s[start:stop].tolist()
+
     def since(self, start: int) -> list[DataTuple]:
         """The tuples from index ``start`` on (what an execution added, to commit)."""
         return [self[i] for i in range(start, self._n)]

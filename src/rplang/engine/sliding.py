@@ -105,8 +105,7 @@ class SlidingIsotonic:
             self._build(data, anchor, anchor)
             self._key = key
         if self.size < n:
-            view = data.view(end=n)
-            for x, s in zip(view.x[self.size :].tolist(), view.s[self.size :].tolist(), strict=True):
+            for x, s in zip(*data.pairs(self.size, n), strict=True):
                 self._step(data, x, s)
         return self._knots()
 
@@ -123,8 +122,7 @@ class SlidingIsotonic:
         """The fit to S's first ``size`` tuples from scratch, weights anchored at ``anchor``."""
         self.anchor, self.size = anchor, size
         start = max(0, size - self.window)
-        view = data.view(end=size)
-        xs, ss = view.x[start:].tolist(), view.s[start:].tolist()
+        xs, ss = data.pairs(start, size)
         factor = self.factor
         weights = [factor ** (anchor - 1 - i) for i in range(start, size)]
         self._ring: deque[tuple[int, float, float]] = deque()  # (id, x, w·x·s) of the window's tuples, oldest first
