@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rplang.engine.calibration import FORGOTTEN, Calibration
+from rplang.engine.calibration import FORGOTTEN, SLIDES_UP_TO, Calibration
 from rplang.engine.changefn import REFERENCE_WEIGHT, HybridEstimate, IsotonicEstimate, _isotonic_knots
 from rplang.engine.dataset import DataSet
 from rplang.engine.sliding import SlidingIsotonic
@@ -122,6 +123,9 @@ def test_only_a_bounded_window_slides() -> None:
     inverse slope, where a knot's last bit picks a segment) too; the hybrid's prior is never kept so."""
     assert _calibration("isotonic", forget=1.0)._sliding is None
     assert _calibration("isotonic", modifies=True)._sliding is None
+    wide = dataclasses.replace(_calibration("isotonic", forget=1.0).spec, window=SLIDES_UP_TO + 1)
+    assert Calibration(wide)._sliding is None  # its lists would outweigh the batch refit's arrays
+    assert Calibration(dataclasses.replace(wide, window=SLIDES_UP_TO))._sliding is not None
     assert _calibration("linear")._sliding is None
     hybrid = _calibration("hybrid")
     assert hybrid._sliding is not None

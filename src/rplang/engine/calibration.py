@@ -58,6 +58,8 @@ TRACK_THRESHOLD = 0.35
 #: Case 1: an update within this distance (mm or deg) of x_est happened at the estimate's pose — a hit. It is
 #: a robot's repeatability: far below the 20 mm of a search probe, far above the rounding of a pose's offset.
 REPEATABILITY = 0.1
+#: The isotonic fit of a window of at most this many tuples is kept as it slides (:class:`SlidingIsotonic`).
+SLIDES_UP_TO = 100_000
 
 
 class Calibration(Bookkeeping[float]):
@@ -90,9 +92,12 @@ class Calibration(Bookkeeping[float]):
         piecewise constant: a signal of whole counts often lies exactly on a knot of whole-count tuples,
         and a knot at 17.000000000000004 instead of 17.0 gives the other segment's slope (found with
         ``ESTIMATOR isotonic``, seed 2, execution 722: 2 corrections became 4) — there the batch refit stays.
-        Not under AGE (its view follows the clock) nor without a window (S unbounded: the batch refit).
+        Not under AGE (its view follows the clock), nor without a window (S unbounded: the batch refit) or with
+        one over :data:`SLIDES_UP_TO` tuples (the state keeps five lists of Python floats: ~160 B a tuple).
         """
-        if window is None or spec.age is not None or spec.modifies or spec.estimator not in ("isotonic", "hybrid"):
+        if window is None or window > SLIDES_UP_TO or spec.age is not None or spec.modifies:
+            return None
+        if spec.estimator not in ("isotonic", "hybrid"):
             return None
         return SlidingIsotonic(spec.forget_factor, window, REFERENCE_WEIGHT, spec.initial_slope)
 
