@@ -30,8 +30,9 @@ A pure function of S. A block's mean is its members' Σw·s / Σw, each sum by
 order in which blocks were pooled), and the state at |S| = n is, by
 construction, the rebuild at the anchor A(n) followed by one step per tuple
 from A(n) to n (a fresh calibration given S — a run continued from the store
-— takes exactly that path: at most 1,023 steps, ~20 ms). The tests hold it
-bit for bit to a rebuild at n with the same anchor (:meth:`SlidingIsotonic.rebuilt`).
+— takes exactly that path: at most 1,023 steps, ~20 ms). The tests also hold
+it bit for bit to a rebuild at n with the same anchor (:meth:`SlidingIsotonic.rebuilt`), which is
+what makes it *the* isotonic fit of the window; purity does not rest on that equality.
 
 What it returns is what :func:`~rplang.engine.changefn.isotonic_fit`'s knots
 are: tied offsets (within :data:`~rplang.engine.changefn.KNOT_RESOLUTION`
