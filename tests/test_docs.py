@@ -80,8 +80,12 @@ def blocks(path: Path) -> list[Block]:
 ALL = [b for path in DOCS for b in blocks(path)]
 
 
+#: What runs leave in ``programs/`` (.gitignore's): a user's store there must not make a documented run continue it.
+RUN_LEFTOVERS = shutil.ignore_patterns("*.calib.sqlite*", "*.sweep.jsonl", "*.sweep-plots", "__pycache__")
+
+
 def _scratch(tmp_path: Path, block: Block) -> Path:
-    shutil.copytree(ROOT / "programs", tmp_path / "programs")
+    shutil.copytree(ROOT / "programs", tmp_path / "programs", ignore=RUN_LEFTOVERS)
     for pair in filter(None, (p.strip() for p in (block.mark("files") or "").split(","))):
         name, source = pair.split("=", 1)
         shutil.copy(ROOT / source.strip(), tmp_path / name.strip())
@@ -197,6 +201,17 @@ def _code_lines(text: str) -> list[str]:
     from rplang.trace import without_comments
 
     return [c for c in (" ".join(without_comments(line).split()) for line in text.split("\n")) if c]
+
+
+def test_a_scratch_copy_leaves_out_what_runs_left_behind(tmp_path: Path) -> None:
+    # A new user's first command (the README's) leaves programs/pickup_rod.calib.sqlite in the checkout; the
+    # documented `rp run ... --fresh` then printed an extra warning and store.md's counts grew.
+    made = tmp_path / "made"
+    for name in ("task.rp", "task.cell.toml", "task.calib.sqlite", "task.calib.sqlite-wal", "task.sweep.jsonl"):
+        (made / name).parent.mkdir(exist_ok=True)
+        (made / name).write_text("", encoding="utf-8")
+    shutil.copytree(made, tmp_path / "copy", ignore=RUN_LEFTOVERS)
+    assert sorted(p.name for p in (tmp_path / "copy").iterdir()) == ["task.cell.toml", "task.rp"]
 
 
 def _rewritable(block: Block) -> bool:
