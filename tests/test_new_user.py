@@ -76,6 +76,22 @@ def test_cell_with_the_fake_backend_is_refused(capsys: pytest.CaptureFixture[str
     assert "the fake backend has no cell (drop --cell)" in capsys.readouterr().err
 
 
+def test_the_fake_backend_leaves_the_programs_store_alone(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # `rp run FILE --backend fake` (the README's synopsis) added the fake's scripted readings to FILE's store,
+    # which the next simulated (or real) run then continued from: Distance 99 -> 101 tuples, unannounced.
+    program = tmp_path / "pickup_rod.rp"
+    program.write_text(PICKUP.read_text())
+    (tmp_path / "pickup_rod.cell.toml").write_text(PICKUP.with_suffix(".cell.toml").read_text())
+    assert main(["run", str(program), "-n", "2", "--backend", "fake"]) == 0
+    assert "calibration: in memory only (--backend fake; --store FILE keeps it)" in capsys.readouterr().out
+    assert not (tmp_path / "pickup_rod.calib.sqlite").exists()
+    assert main(["run", str(program), "--backend", "fake", "--fresh"]) == 64
+    assert "--backend fake learns in memory unless you name a --store" in capsys.readouterr().err
+    named = tmp_path / "fake.sqlite"  # asked for by name, it is kept
+    main(["run", str(program), "-n", "2", "--backend", "fake", "--store", str(named)])
+    assert named.exists() and f"calibration store: {named} (new calibration)" in capsys.readouterr().out
+
+
 def test_a_closed_pipe_keeps_the_failure_status(tmp_path: Path) -> None:
     # The reader is gone before rp writes a byte: every write fails, deterministically (`rp check bad.rp | head -1`).
     bad = tmp_path / "bad.rp"

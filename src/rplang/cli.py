@@ -607,9 +607,9 @@ def _open_store(args: argparse.Namespace, program: Program) -> contextlib.Abstra
     """The run's store; none with --no-store or --dry-run, and none for a program without a MAPPING."""
     if not program.mappings:  # nothing to keep: no file is made
         return contextlib.nullcontext(None)
-    if args.no_store or args.dry_run:  # a dry run's simulated readings must never reach the robot's S
+    if args.no_store or args.dry_run or _fake_in_memory(args):  # simulated or scripted readings never reach an S
         if args.fresh:
-            raise UsageError("--fresh needs a store (it archives the stored calibration); drop --no-store")
+            raise UsageError(f"--fresh needs a store (it archives the stored calibration); {_why_no_store(args)}")
         return contextlib.nullcontext(None)
     from rplang.paths import store_path_for
     from rplang.store import Store
@@ -622,10 +622,24 @@ def _open_store(args: argparse.Namespace, program: Program) -> contextlib.Abstra
     return store
 
 
+def _fake_in_memory(args: argparse.Namespace) -> bool:
+    """The fake's scripted readings learn in memory unless a --store is named: never into the program's own S."""
+    return bool(args.backend == "fake" and not args.store)
+
+
+def _why_no_store(args: argparse.Namespace) -> str:
+    if args.dry_run:
+        return "a --dry-run learns in memory only"
+    if args.no_store:
+        return "drop --no-store"
+    return "--backend fake learns in memory unless you name a --store"
+
+
 def _no_store_line(args: argparse.Namespace, program: Program) -> str:
     if not program.mappings:
         return "  calibration: none to keep (the program has no MAPPING; no store was made)"
-    return f"  calibration: in memory only ({'--dry-run' if args.dry_run else '--no-store'})"
+    why = "--dry-run" if args.dry_run else "--no-store" if args.no_store else "--backend fake; --store FILE keeps it"
+    return f"  calibration: in memory only ({why})"
 
 
 def _store_line(store: Store, before: int) -> str:
