@@ -157,6 +157,14 @@ class _Checker:
         decl = next((c for c in self.constants if c.name == name), None)
         return _fold(decl.value, self.constant) if decl is not None else None
 
+    def dimension(self, value: ast.RowValue) -> tuple[str | None, str]:
+        """A mapping row's literal or CONST name: its dimension (None: a bare number) and how a message shows it."""
+        if isinstance(value, ast.Number):
+            return (DIMENSIONS.get(value.unit) if value.unit else None), _show_number(value)
+        if isinstance(value, ast.Var):
+            return self.const_dims.get(value.name), f"'{value.name}'"
+        return None, ""
+
     def suggest_callable(self, name: str) -> str:
         if self._callables is None:
             names = (n for n, g in self.globals.items() if g.kind in _CALLABLE)

@@ -10,7 +10,7 @@ result is the validated :class:`~rplang.engine.spec.MappingSpec`, or errors.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any, Protocol
 
 from rplang import ast
@@ -28,6 +28,7 @@ from rplang.engine.spec import (
 from rplang.engine.spec import Value as RowNeutral
 from rplang.errors import Span
 from rplang.suggestions import suggest
+from rplang.units import DIMENSIONS, UNIT_OF, UNITS, is_
 
 
 class Names(Protocol):
@@ -46,6 +47,11 @@ class Names(Protocol):
     def constant(self, name: str) -> float | bool | str | None:
         """The value of the CONST ``name`` where it is known before the run (a literal or arithmetic of
         literals and earlier constants), else None."""
+        ...
+
+    def dimension(self, value: ast.RowValue) -> tuple[str | None, str]:
+        """A row's literal or CONST name: its dimension (``length``, ``angle``, ``time``; None: a bare number)
+        and how a message shows it (``60 deg``, ``'band'``)."""
         ...
 
 
@@ -95,10 +101,69 @@ def check_mapping(decl: ast.Mapping, names: Names) -> MappingSpec | None:
     if not ok:
         return None
     try:
-        return build_spec(decl.name, rows)
+        spec = build_spec(decl.name, rows)
     except SpecError as error:  # rows that are right alone but not together
         names.error(error.message, decl.name_span)
         return None
+    return spec if _units_agree(decl, spec, names) else None
+
+
+# ---- the units a row's numbers are written in ---------------------------------------------
+
+#: Rows whose numbers are in the DIMENSION's unit (mm or deg), and in seconds; every other row's are bare numbers
+#: (signal units, counts, factors): a unit there is a mistake, not a conversion.
+_AXIS_ROWS, _TIME_ROWS = ("RANGE", "TOLERANCE", "INITIAL"), ("AGE",)
+_BARE_MEANS = {"SNR": " (signal units)", "REFERENCE": " (signal units)", "INITIAL": " (signal units)"}
+
+
+def _units_agree(decl: ast.Mapping, spec: MappingSpec, names: Names) -> bool:
+    """Each number written with a unit (or CONST that has one) in a row is of the dimension the row means it in:
+    ``RANGE [-60 mm, 60 deg]`` on a TRANSLATION and ``SNR 3 mm`` are errors at the number, as a component's are.
+    """
+    axes = tuple(DIMENSIONS[UNITS[unit][1]] for unit in spec.units)  # each DIMENSION's: length or angle
+    ok = True
+    for row in decl.rows:
+        for group, values in enumerate(_grouped(row)):
+            axis = axes[group : group + 1] if row.groups and group < len(axes) else axes
+            for value, in_axis in _numbers(row.key, values, row.key != "INITIAL"):
+                got, shown = names.dimension(value)
+                want = set(axis) if in_axis and row.key in _AXIS_ROWS else set()
+                want |= {"time"} if row.key in _TIME_ROWS else set()
+                if got is not None and got not in want:
+                    names.error(_unit_message(row.key, want, got, shown), value.span)
+                    ok = False
+    return ok
+
+
+def _unit_message(key: str, want: set[str], got: str, shown: str) -> str:
+    if not want:
+        return f"{key} takes a bare number{_BARE_MEANS.get(key, '')}, but {is_(got, shown)}: drop the unit"
+    wanted = " or ".join(sorted(UNIT_OF[w] for w in want))
+    what = "an INITIAL TABLE's x" if key == "INITIAL" else key
+    return f"{what} is in {wanted}, but {is_(got, shown)}: write it in {wanted}"
+
+
+def _grouped(row: ast.MappingRow) -> Iterator[tuple[ast.RowValue, ...]]:
+    """The row's values, one group per dimension of an n-D row (``RANGE [-30, 30], [-10, 10]``)."""
+    for start, end in zip((0, *row.groups), (*row.groups, len(row.values)), strict=True):
+        yield row.values[start:end]
+
+
+def _numbers(key: str, values: Iterable[ast.RowValue], in_axis: bool) -> Iterator[tuple[ast.RowValue, bool]]:
+    """Every literal and name among the values, and whether it is in the axis's unit (``in_axis``): in INITIAL
+    only a TABLE entry's x is (its s and a SLOPE are signal units)."""
+    for value in values:
+        if isinstance(value, ast.RowTuple) and key == "INITIAL":
+            for i, item in enumerate(value.items):
+                yield from _numbers(key, (item,), i == 0)
+        elif isinstance(value, ast.RowList | ast.RowTuple):
+            yield from _numbers(key, value.items, in_axis)
+        elif isinstance(value, ast.Unary):
+            yield from _numbers(key, (value.operand,), in_axis)
+        elif isinstance(value, ast.Binary):
+            yield from _numbers(key, (value.left, value.right), in_axis)
+        else:
+            yield value, in_axis
 
 
 def _check_row_names(row: ast.MappingRow, values: tuple[RowNeutral, ...], names: Names) -> None:
