@@ -66,7 +66,16 @@ def test_the_paper_cell_loads() -> None:
         ("speed = 250 ", "sped = 250 ", "motion.sped: unknown key (known here: speed, rotation_speed, settle)"),
         ('kind = "force"', 'kind = "pressure"', 'sensors.ForceZ.kind: expected one of "distance", "force"'),
         ("adc_bits = 10 ", "adc_bits = 40 ", "sensors.Sensor1.adc_bits: expected a whole number from 4 to 24, got 40"),
-        ("x = [-100, 1200]", "x = [1200, -100]", "workspace.x: expected [low, high] in mm with low < high"),
+        (
+            "x = [-100, 1200]",
+            "x = [1200, -100]",
+            "workspace.x: expected [low, high] in mm with low < high, got [1200, -100]",
+        ),
+        (
+            "x = [-100, 1200]",
+            "x = [0, 0]",
+            "workspace.x: expected [low, high] in mm with low < high, got [0, 0]",
+        ),  # was: a list of 2
         ("[conveyor]\nheight = 110", "[conveyor]", "conveyor.height: missing (required)"),
         ('characteristic = "gp2d12"', 'characteristic = "gp2d15"', "sensors.Sensor1.characteristic: expected"),
         ("update_period = [38.3, 9.6]", "update_period = [38.3, 50]", "update_period: expected [mean, spread] in ms"),

@@ -126,11 +126,17 @@ def show_value(value: object) -> str:
         return "true" if value else "false"
     if isinstance(value, dict):
         return "a table"
+    if isinstance(value, list) and len(value) <= 4 and all(_plain_number(v) for v in value):
+        return f"[{', '.join(show_value(v) for v in value)}]"  # [0, 0] where [low, high] needs low < high
     if isinstance(value, list):
         return f"a list of {len(value)}"
     if isinstance(value, int) and abs(value) > LARGEST:
         return f"a whole number of {len(str(abs(value)))} digits"
     return str(value)
+
+
+def _plain_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and abs(value) <= LARGEST
 
 
 TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
