@@ -92,6 +92,19 @@ def test_the_fake_backend_leaves_the_programs_store_alone(tmp_path: Path, capsys
     assert named.exists() and f"calibration store: {named} (new calibration)" in capsys.readouterr().out
 
 
+def test_a_failure_in_a_continued_run_says_which_of_this_runs_executions(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    program = tmp_path / "halt.rp"  # every execution fails at run time
+    rows = "POSITION p; DIMENSION TRANSLATION X; SENSORS Sensor1; SNR 3; MODIFIES FALSE; RANGE [-10, 10];"
+    program.write_text(f"POSE p = {{x: 600, z: 150}};\nMAPPING M {{ {rows} }}\nPROGRAM main() {{\n  x = [1][5];\n}}\n")
+    store = str(tmp_path / "s.sqlite")
+    assert main(["run", str(program), "-n", "3", "--store", store]) == 70
+    assert "rp: execution 1 of 3 failed:" in capsys.readouterr().err
+    assert main(["run", str(program), "-n", "2", "--store", store]) == 70  # said "execution 4 of 2"
+    assert "rp: execution 4 (this run's 1 of 2) failed:" in capsys.readouterr().err
+
+
 def test_a_closed_pipe_keeps_the_failure_status(tmp_path: Path) -> None:
     # The reader is gone before rp writes a byte: every write fails, deterministically (`rp check bad.rp | head -1`).
     bad = tmp_path / "bad.rp"

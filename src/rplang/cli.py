@@ -456,7 +456,9 @@ def _run(args: argparse.Namespace) -> int:
     if report.failed:
         first = report.failed[0]
         if first.failure is not None:
-            print(f"rp: execution {first.number} of {report.count} failed:", file=sys.stderr)
+            which = f"{first.number} of {report.count}"  # numbered on from a store: which of this run's, too
+            which = f"{first.number} (this run's {first.number - before} of {report.count})" if before else which
+            print(f"rp: execution {which} failed:", file=sys.stderr)
             _report(first.failure, sources)
         return EX_SOFTWARE
     return EX_OK
