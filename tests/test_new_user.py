@@ -360,3 +360,18 @@ def test_an_interrupted_session_hands_over_the_finished_executions(
     assert report.to_json()["interrupted"] is True and set(report.tuples) == {"Distance", "Rotation"}
     with Store(tmp_path / "s.sqlite", read_only=True) as kept:
         assert kept.last_execution() == 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "helped"),
+    [
+        (["run", str(PICKUP), "--nope"], "rp run"),
+        (["calib", "export", str(PICKUP), "Distance"], "rp calib export"),
+        (["--nope"], "rp"),
+    ],
+)
+def test_an_unknown_argument_points_at_the_help_that_lists_the_options(
+    argv: list[str], helped: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 64  # 'rp --help' does not list rp run's options
+    assert capsys.readouterr().err.endswith(f" (see '{helped} --help')\n")

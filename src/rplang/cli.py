@@ -56,6 +56,12 @@ class _Parser(argparse.ArgumentParser):
 COMMANDS = ("check", "run", "debug", "plot", "calib", "fmt", "lsp", "sweep", "view")
 
 
+def _help_of(args: argparse.Namespace) -> str:
+    """The command whose ``--help`` lists the options ``args`` were parsed with: ``rp run``, ``rp calib show``."""
+    words = ["rp", getattr(args, "command", None), getattr(args, "calib_command", None)]
+    return " ".join(w for w in words if w)
+
+
 def _command_of(argv: Sequence[str]) -> str | None:
     """The subcommand ``argv`` names, if it names one before any help option (None: build them all)."""
     for arg in argv:
@@ -672,7 +678,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     try:
         words = sys.argv[1:] if argv is None else argv
-        args = _parser(_command_of(words)).parse_args(words)
+        args, extra = _parser(_command_of(words)).parse_known_args(words)
+        if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
+            raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
         if args.command == "check":
             return _check(args)
         if args.command == "run":
