@@ -194,7 +194,7 @@ def test_a_fault_ends_the_run_with_exit_70_at_its_line_and_keeps_s(
     assert re.search(message, err), err
     assert re.search(r"pickup_rod\.rp:\d+:\d+", err), err  # the program line
     assert "Traceback" not in err
-    assert re.search(r"rp: execution \d+ of 3 failed:", err), err  # the fault, not a later refusal, is shown
+    assert re.search(r"rp: execution \d+ \(this run's \d+ of 3\) failed:", err), err  # the fault, not a later refusal
     assert any(command in ("stopL", "stopJ") for command, _ in fake.log)  # the robot was stopped
     after = _export(store, capsys)
     if case == "no confirm":  # the fault comes after update(Distance, HERE): each execution's tuple is kept
