@@ -76,6 +76,35 @@ def test_cell_with_the_fake_backend_is_refused(capsys: pytest.CaptureFixture[str
     assert "the fake backend has no cell (drop --cell)" in capsys.readouterr().err
 
 
+def test_the_fake_backend_leaves_the_programs_store_alone(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # `rp run FILE --backend fake` (the README's synopsis) added the fake's scripted readings to FILE's store,
+    # which the next simulated (or real) run then continued from: Distance 99 -> 101 tuples, unannounced.
+    program = tmp_path / "pickup_rod.rp"
+    program.write_text(PICKUP.read_text())
+    (tmp_path / "pickup_rod.cell.toml").write_text(PICKUP.with_suffix(".cell.toml").read_text())
+    assert main(["run", str(program), "-n", "2", "--backend", "fake"]) == 0
+    assert "calibration: in memory only (--backend fake; --store FILE keeps it)" in capsys.readouterr().out
+    assert not (tmp_path / "pickup_rod.calib.sqlite").exists()
+    assert main(["run", str(program), "--backend", "fake", "--fresh"]) == 64
+    assert "--backend fake learns in memory unless you name a --store" in capsys.readouterr().err
+    named = tmp_path / "fake.sqlite"  # asked for by name, it is kept
+    main(["run", str(program), "-n", "2", "--backend", "fake", "--store", str(named)])
+    assert named.exists() and f"calibration store: {named} (new calibration)" in capsys.readouterr().out
+
+
+def test_a_failure_in_a_continued_run_says_which_of_this_runs_executions(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    program = tmp_path / "halt.rp"  # every execution fails at run time
+    rows = "POSITION p; DIMENSION TRANSLATION X; SENSORS Sensor1; SNR 3; MODIFIES FALSE; RANGE [-10, 10];"
+    program.write_text(f"POSE p = {{x: 600, z: 150}};\nMAPPING M {{ {rows} }}\nPROGRAM main() {{\n  x = [1][5];\n}}\n")
+    store = str(tmp_path / "s.sqlite")
+    assert main(["run", str(program), "-n", "3", "--store", store]) == 70
+    assert "rp: execution 1 of 3 failed:" in capsys.readouterr().err
+    assert main(["run", str(program), "-n", "2", "--store", store]) == 70  # said "execution 4 of 2"
+    assert "rp: execution 4 (this run's 1 of 2) failed:" in capsys.readouterr().err
+
+
 def test_a_closed_pipe_keeps_the_failure_status(tmp_path: Path) -> None:
     # The reader is gone before rp writes a byte: every write fails, deterministically (`rp check bad.rp | head -1`).
     bad = tmp_path / "bad.rp"
@@ -331,3 +360,18 @@ def test_an_interrupted_session_hands_over_the_finished_executions(
     assert report.to_json()["interrupted"] is True and set(report.tuples) == {"Distance", "Rotation"}
     with Store(tmp_path / "s.sqlite", read_only=True) as kept:
         assert kept.last_execution() == 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "helped"),
+    [
+        (["run", str(PICKUP), "--nope"], "rp run"),
+        (["calib", "export", str(PICKUP), "Distance"], "rp calib export"),
+        (["--nope"], "rp"),
+    ],
+)
+def test_an_unknown_argument_points_at_the_help_that_lists_the_options(
+    argv: list[str], helped: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 64  # 'rp --help' does not list rp run's options
+    assert capsys.readouterr().err.endswith(f" (see '{helped} --help')\n")
