@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose, abc_rotation, wrap_deg
+from rplang.geometry import MAX_ANGLE_DEG, AngleError, Matrix, Pose, _rot, abc_rotation, matmul, transpose, wrap_deg
 
 angles = st.floats(-179.0, 179.0)
 amounts = st.floats(-30.0, 30.0)
@@ -84,3 +84,39 @@ def test_an_angle_beyond_the_bound_is_refused_naming_the_component(angle: float)
     with pytest.raises(AngleError) as info:
         Pose(x=600, b=angle)
     assert info.value.component == "b" and str(info.value).startswith("b = ")
+
+
+def _nearer_as_before(x: float, y: float, z: float, r: Matrix, near: Pose) -> Pose:
+    """Pose.from_rotation as it was before it compared the candidates' angles without making both poses."""
+    b = math.degrees(math.asin(max(-1.0, min(1.0, -r[2][0]))))
+    a = math.degrees(math.atan2(r[1][0], r[0][0]))
+    c = math.degrees(math.atan2(r[2][1], r[2][2]))
+    pose, other = Pose(x, y, z, a, b, c), Pose(x, y, z, a + 180.0, 180.0 - b, c + 180.0)
+
+    def turn(p: Pose) -> float:
+        return sum(abs(wrap_deg(u - v)) for u, v in ((p.a, near.a), (p.b, near.b), (p.c, near.c)))
+
+    return other if turn(other) < turn(pose) else pose
+
+
+@given(frames, st.sampled_from("XYZ"), amounts, frames)
+def test_a_turn_chooses_the_nearer_angles_bit_for_bit_as_before(
+    frame: Pose, axis: str, amount: float, here: Pose
+) -> None:
+    rf = frame.rotation()
+    r = matmul(matmul(matmul(rf, _rot("XYZ".index(axis), amount)), transpose(rf)), here.rotation())
+    before = _nearer_as_before(here.x, here.y, here.z, r, here)
+    assert here.moved(frame, "ROTATION", axis, amount).values() == before.values()  # the same floats
+    tool_down = Pose(b=180.0)
+    assert (
+        Pose.from_rotation(0.0, 0.0, 0.0, r, near=tool_down).values()
+        == _nearer_as_before(0, 0, 0, r, tool_down).values()
+    )
+
+
+def test_a_pose_is_made_by_position_or_keyword_and_stays_frozen() -> None:
+    p = Pose(1.0, 2.0, z=3.0, c=-190.0)
+    assert p.values() == (1.0, 2.0, 3.0, 0.0, 0.0, 170.0)
+    assert p == Pose(1.0, 2.0, 3.0, 0.0, 0.0, 170.0) and hash(p) == hash(Pose(1.0, 2.0, 3.0, 0.0, 0.0, 170.0))
+    with pytest.raises(AttributeError):
+        p.x = 5.0  # type: ignore[misc]

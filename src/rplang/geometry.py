@@ -124,20 +124,18 @@ class Pose:
 
     ZERO: ClassVar[Pose]
 
-    def __post_init__(self) -> None:
-        # The one place angles are normalised. The comparisons are the fast path: most angles already are.
-        if not -180.0 < self.a <= 180.0:
-            self._normalise("a", self.a)
-        if not -180.0 < self.b <= 180.0:
-            self._normalise("b", self.b)
-        if not -180.0 < self.c <= 180.0:
-            self._normalise("c", self.c)
-
-    def _normalise(self, name: str, angle: float) -> None:
-        try:
-            object.__setattr__(self, name, normal_angle(angle))
-        except AngleError as error:
-            raise AngleError(f"{name} = {error}", name) from None
+    def __init__(
+        self, x: float = 0.0, y: float = 0.0, z: float = 0.0, a: float = 0.0, b: float = 0.0, c: float = 0.0
+    ) -> None:
+        # Written out, not the dataclass's: each field is set through its slot's descriptor, not
+        # ``object.__setattr__`` (a pose is made on every motion and correction: 6.9 k instead of 11.4 k
+        # instructions). The one place angles are normalised; the comparisons are the fast path.
+        _SET_X(self, x)
+        _SET_Y(self, y)
+        _SET_Z(self, z)
+        _SET_A(self, a if -180.0 < a <= 180.0 else _normalised("a", a))
+        _SET_B(self, b if -180.0 < b <= 180.0 else _normalised("b", b))
+        _SET_C(self, c if -180.0 < c <= 180.0 else _normalised("c", c))
 
     def component(self, name: str) -> float:
         value: float = getattr(self, name)
@@ -193,12 +191,11 @@ class Pose:
         else:  # gimbal lock: B = ±90°, put everything into A
             a = math.degrees(math.atan2(-r[0][1], r[1][1]))
             c = 0.0
-        pose = Pose(x, y, z, a, b, c)
-        if near is not None:
-            other = Pose(x, y, z, a + 180.0, 180.0 - b, c + 180.0)
-            if _angular_distance(other, near) < _angular_distance(pose, near):
-                return other
-        return pose
+        if near is not None:  # compared as the poses would hold the angles (wrap_deg: normal_angle here)
+            other = _angular_distance(wrap_deg(a + 180.0), wrap_deg(180.0 - b), wrap_deg(c + 180.0), near)
+            if other < _angular_distance(wrap_deg(a), b, wrap_deg(c), near):
+                return Pose(x, y, z, a + 180.0, 180.0 - b, c + 180.0)
+        return Pose(x, y, z, a, b, c)
 
     def moved(self, frame: Pose, kind: str, axis: str, amount: float) -> Pose:
         """This pose moved by ``amount`` (mm or deg) along/about an axis of ``frame``.
@@ -231,8 +228,7 @@ class Pose:
         k = _AXES[axis]
         rf = frame.rotation()
         if kind == "TRANSLATION":
-            delta = (self.x - frame.x, self.y - frame.y, self.z - frame.z)
-            return sum(rf[i][k] * delta[i] for i in range(3))
+            return sum((rf[0][k] * (self.x - frame.x), rf[1][k] * (self.y - frame.y), rf[2][k] * (self.z - frame.z)))
         if origin is None:
             relative = matmul(transpose(rf), self.rotation())
         else:  # the turn origin -> self, in world axes, seen in the frame's axes
@@ -252,8 +248,16 @@ class Pose:
         return "{" + ", ".join(f"{n}: {_fmt(v)}" for n, v in zip(COMPONENTS, self.values(), strict=True)) + "}"
 
 
-def _angular_distance(p: Pose, q: Pose) -> float:
-    return sum(abs(wrap_deg(u - v)) for u, v in ((p.a, q.a), (p.b, q.b), (p.c, q.c)))
+def _angular_distance(a: float, b: float, c: float, q: Pose) -> float:
+    """The turn, summed over the angles (deg), from normalised angles ``a, b, c`` to pose ``q``'s."""
+    da, db, dc = a - q.a, b - q.b, c - q.c  # wrap_deg keeps an angle within (-180, 180] as it is: only the others
+    return sum(
+        (
+            abs(da if -180.0 < da <= 180.0 else wrap_deg(da)),
+            abs(db if -180.0 < db <= 180.0 else wrap_deg(db)),
+            abs(dc if -180.0 < dc <= 180.0 else wrap_deg(dc)),
+        )
+    )
 
 
 def _fmt(value: float) -> str:
@@ -261,4 +265,13 @@ def _fmt(value: float) -> str:
     return "0" if text in ("-0", "") else text
 
 
+def _normalised(name: str, angle: float) -> float:
+    """Component ``name``'s ``angle`` normalised (:func:`normal_angle`); the AngleError names the component."""
+    try:
+        return normal_angle(angle)
+    except AngleError as error:
+        raise AngleError(f"{name} = {error}", name) from None
+
+
+_SET_X, _SET_Y, _SET_Z, _SET_A, _SET_B, _SET_C = (Pose.__dict__[name].__set__ for name in COMPONENTS)
 Pose.ZERO = Pose()
