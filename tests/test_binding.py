@@ -53,3 +53,47 @@ def test_rolling_window_reached_where_the_sum_says(hits):
             reached = number
         assert tally.recent_hits == sum(recent)
     assert tally.reached_at == reached
+
+
+_CALLED_THROUGH_PARAMETERS = """
+FUNCTION correctionOf(m) {
+  RETURN getCorrection(m);
+}
+
+PROCEDURE found(m, at) {
+  update(m, at);
+}
+"""
+
+
+def test_a_call_naming_its_mapping_decides_as_one_through_a_parameter():
+    # getCorrection(Distance) runs the mapping's bound calls; getCorrection(m) looks m up at every call
+    from pathlib import Path
+
+    from rplang.api import load_source, run
+    from rplang.backends.sim import SimBackend
+
+    text = (Path(__file__).parents[1] / "programs" / "pickup_rod.rp").read_text(encoding="utf-8")
+    indirect = text.replace("getCorrection(Distance);", "correctionOf(Distance);").replace(
+        "update(Distance, HERE);", "found(Distance, HERE);"
+    )
+    assert indirect != text
+    reports = [
+        run(load_source(source, "pickup_rod.rp", backend=SimBackend(seed=3)), 30, out=lambda _: None).to_json()
+        for source in (text, indirect + _CALLED_THROUGH_PARAMETERS)
+    ]
+    assert reports[0]["calibrations"] == reports[1]["calibrations"]
+    assert [e["mappings"] for e in reports[0]["executions"]] == [e["mappings"] for e in reports[1]["executions"]]
+
+
+def test_update_of_a_case_2_mapping_is_refused_at_the_call_by_either_path(run_text):
+    head = """POSE p = {x: 600, y: 0, z: 150, a: 0, b: 180, c: 0};
+MAPPING M { POSITION p; DIMENSION ROTATION Z; SENSORS Sensor1; SNR 5; MODIFIES TRUE; RANGE [-10, 10]; REFERENCE 0; }
+"""
+    direct = run_text(head + "PROGRAM main() {\n  update(M, HERE);\n}\n")
+    through = run_text(head + "PROCEDURE found(m) {\n  update(m, HERE);\n}\nPROGRAM main() {\n  found(M);\n}\n")
+    (one,), (other,) = direct.report.failed, through.report.failed
+    assert one.error is not None and other.error is not None
+    assert "update(M, ...) is for mappings with MODIFIES FALSE" in one.error
+    assert one.error.split(": ", 1)[1] == other.error.split(": ", 1)[1]  # the same message
+    assert one.error.startswith("test.rp:4:") and other.error.startswith("test.rp:4:")  # at the call

@@ -95,6 +95,9 @@ class Builtin:
     sensor: bool = False  # one of the sensors the backend declares (a mapping's SENSORS may name it)
     action: bool = False  # one of the actions the backend declares (its failure is an ACTION error)
     pure: bool = False  # computes from its arguments only: no reading, motion or learning (the debugger may call it)
+    # For a call whose first argument is known before the run (a mapping the program names): given the runtime
+    # and that argument, the call's implementation taking the other arguments, bound once where it is compiled.
+    bind: Callable[[Runtime, Any], Callable[..., Value]] | None = None
 
     @property
     def min_args(self) -> int:
@@ -125,6 +128,7 @@ def _pose(value: Value) -> Pose:
 
 # The calibration calls every execution makes: their arguments are as the interpreter checked them (against
 # MAPPING and POSE, or known before the run), so they take them as they are, without an assert per argument.
+# A call naming its mapping (every shipped program's) runs its ``bind`` instead: the mapping's calls, bound.
 
 
 def _get_correction(rt: Runtime, args: Sequence[Any]) -> Value:
@@ -216,6 +220,7 @@ STANDARD: tuple[Builtin, ...] = (
         POSE,
         _get_correction,
         "the corrected pose for the mapping's current signal",
+        bind=lambda rt, mapping: rt.calibrations.calls(mapping).get_correction,
     ),
     Builtin(
         "update",
@@ -223,6 +228,7 @@ STANDARD: tuple[Builtin, ...] = (
         NONE,
         _update,
         "add a data tuple: the object was found at this pose (MODIFIES FALSE)",
+        bind=lambda rt, mapping: rt.calibrations.calls(mapping).update,
     ),
     Builtin(
         "atReference",
@@ -230,6 +236,7 @@ STANDARD: tuple[Builtin, ...] = (
         BOOL,
         _at_reference,
         "is the mapping's signal within SNR of s_ref? (closes a correction sequence)",
+        bind=lambda rt, mapping: rt.calibrations.calls(mapping).at_reference,
     ),
     Builtin(
         "reference",

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import TYPE_CHECKING, Any, Protocol
 
 from rplang.backends.base import Backend, BackendError, GroundTruth, ResumesClock
@@ -82,6 +83,16 @@ def combination_reader(backend: Backend, terms: Sequence[tuple[str, float]]) -> 
         (first, k1), (second, k2) = terms
         return lambda n: [k1 * read(first) + k2 * read(second) for _ in range(n)]
     return lambda n: [sum(k * read(name) for name, k in terms) for _ in range(n)]
+
+
+@dataclass(frozen=True, slots=True)
+class MappingCalls:
+    """A mapping's calibration calls with the mapping bound (:meth:`Calibrations.calls`): what a built-in's call
+    of a mapping named in the program runs, with no lookup of the mapping per call."""
+
+    get_correction: Callable[[], Pose]
+    update: Callable[[Pose], None]
+    at_reference: Callable[[], bool]
 
 
 class CalibrationUseError(Exception):
@@ -223,6 +234,7 @@ class Calibrations:
         self._stored: dict[str, int] = {}  # mapping name -> its id in the store
         self._committed: dict[str, int] = {}  # mapping name -> tuples of S already in the store
         self._bound: dict[str, _Bound] = {}  # each 1-D mapping used so far, by name
+        self._calls: dict[str, MappingCalls] = {}  # each mapping's calls (:meth:`calls`), by name
         self._correction_reading: dict[str, _CorrectionReading] = {}  # Case 2: each mapping's newest reading
         self._readings_taken = 0
         self.execution: int | None = None  # the execution running (start_execution)
@@ -392,24 +404,24 @@ class Calibrations:
         sizes = {name: len(cal.data) for name, cal in self.calibrations.items()}
         return sizes | {name: len(cal.data) for name, cal in self.nd.calibrations.items()}
 
-    def _raw(self, bound: _Bound, samples: int) -> float:
-        """The mapping's sensor combination, read now ``samples`` times and averaged (:func:`trimmed_mean`)."""
+    def _raw(self, bound: _Bound, samples: int, relative: bool = False) -> float:
+        """The mapping's sensor combination, read now ``samples`` times and averaged (:func:`trimmed_mean`);
+        ``relative``: less s_ref, the mapping's signal."""
         readings = bound.read(samples)
         cal = bound.cal
-        cal.observed(self.time())
+        cal.observed(self.backend.time() + self.time_offset)  # (self.time(), inline: this runs on every reading)
         cal.stats.readings += samples
-        return trimmed_mean(readings)
+        if not relative:
+            return trimmed_mean(readings)
+        s_ref = cal.s_ref
+        assert s_ref is not None, "a bound mapping has its s_ref"
+        return trimmed_mean(readings) - s_ref
 
     def signal(self, cal: Calibration) -> float:
         """The mapping's signal relative to s_ref, the trimmed mean of SAMPLES readings."""
-        return self._signal(self._bound[cal.spec.name])
+        return self._raw(self._bound[cal.spec.name], cal.spec.samples, True)
 
-    def _signal(self, bound: _Bound) -> float:
-        cal = bound.cal
-        assert cal.s_ref is not None
-        return self._raw(bound, cal.spec.samples) - cal.s_ref
-
-    def _correction_signal(self, bound: _Bound, asker: str) -> tuple[float, int]:
+    def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]:
         """Case 2: the signal at the pose the robot stands at — one reading per correction, as in the paper.
 
         ``getCorrection`` and ``atReference`` (``asker``) each answer from the
@@ -418,17 +430,13 @@ class Calibrations:
         loop ``getCorrection; WHILE NOT atReference DO MOVE; getCorrection``
         both read once per corrective motion. A reading serves each asker
         once: a session that stays put to read again gets a new reading.
+        ``read`` reads mapping ``name``'s signal (an n-D one's: a vector).
         Returns the signal and the reading's number (the session sees each
         reading once).
         """
-        signal, number = self.shared_reading(bound.cal.spec.name, asker, lambda: self._signal(bound))
-        return float(signal), number
-
-    def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]:
-        """:meth:`_correction_signal` for mapping ``name`` whose signal ``read`` reads (an n-D one: a vector)."""
         pose = self.backend.pose()
         last = self._correction_reading.get(name)
-        if last is not None and last.pose == pose and asker not in last.askers:
+        if last is not None and (last.pose is pose or last.pose == pose) and asker not in last.askers:
             last.askers.add(asker)
             return last.signal, last.number
         self._readings_taken += 1
@@ -446,17 +454,65 @@ class Calibrations:
 
     def get_correction(self, mapping: MappingValue) -> Pose:
         """Case 1: p_ref moved by x_est. Case 2: HERE moved by the session's next step."""
-        bound = self._ready(mapping)
-        if bound is None:
-            return self.nd.get_correction(mapping)
-        cal, frame, axes = bound.cal, bound.frame, bound.axes
-        spec = cal.spec
-        if cal.stats.signal is None and self._truth is not None:  # the execution's first look: the truth, for reports
-            cal.stats.x_true = self._truth.truth(axes, spec.kind, spec.axis)
-        if not spec.modifies:
-            signal = self._signal(bound)
+        return self.calls(mapping).get_correction()
+
+    def update(self, mapping: MappingValue, pose: Pose) -> None:
+        """Case 1: the program found the object at ``pose``; the tuple (x_change, s_act) joins S."""
+        self.calls(mapping).update(pose)
+
+    def at_reference(self, mapping: MappingValue) -> bool:
+        """Case 2: is the signal within SNR of s_ref? Closes an open correction sequence."""
+        return self.calls(mapping).at_reference()
+
+    def calls(self, mapping: MappingValue) -> MappingCalls:
+        """getCorrection, update and atReference with ``mapping`` bound, made once per mapping (see the module)."""
+        calls = self._calls.get(mapping.spec.name)
+        if calls is None:
+            if mapping.spec.is_nd:
+                nd = self.nd
+                calls = MappingCalls(
+                    partial(nd.get_correction, mapping), partial(nd.update, mapping), partial(nd.at_reference, mapping)
+                )
+            else:
+                calls = self._bound_calls(mapping)
+            self._calls[mapping.spec.name] = calls
+        return calls
+
+    def _bound_calls(self, mapping: MappingValue) -> MappingCalls:
+        """A 1-D mapping's calls. Each binds it at its first use (:meth:`_ready`: s_ref obtained; a failure
+        leaves it unbound, to try again at the next call), then runs from its :class:`_Bound`."""
+        spec = mapping.spec
+        name, kind, axis, samples, modifies, truth = (
+            spec.name,
+            spec.kind,
+            spec.axis,
+            spec.samples,
+            spec.modifies,
+            self._truth,
+        )
+        bound: _Bound | None = None
+
+        def ready() -> _Bound:
+            nonlocal bound
+            bound = self._ready(mapping)
+            assert bound is not None, "a 1-D mapping"
+            return bound
+
+        def signal() -> float:  # what a Case 2 reading reads (bound by then)
+            assert bound is not None
+            return self._raw(bound, samples, True)
+
+        def first_look(cal: Calibration, axes: Pose) -> None:  # the execution's first look: the truth, for reports
+            if cal.stats.signal is None and truth is not None:
+                cal.stats.x_true = truth.truth(axes, kind, axis)
+
+        def estimate() -> Pose:  # Case 1
+            b = bound if bound is not None else ready()
+            cal, frame, axes = b.cal, b.frame, b.axes
+            first_look(cal, axes)
+            signal = self._raw(b, samples, True)
             x_est = cal.locate(signal)
-            corrected = frame.moved(axes, spec.kind, spec.axis, x_est)
+            corrected = frame.moved(axes, kind, axis, x_est)
             if self.trace is not None:
                 dead = cal.in_dead_band(signal)
                 clamped = not dead and x_est != cal.estimate.inverse(signal)
@@ -465,71 +521,73 @@ class Calibrations:
                     world_delta=_world_delta(frame, corrected),
                 )  # fmt: skip
             return corrected
-        (signal, reading), before = self._correction_signal(bound, "getCorrection"), len(cal.data)
-        try:
-            step, done = cal.step(signal, self.time(), reading)
-        except CalibrationError as error:
-            raise CalibrationUseError(str(error)) from None
-        here = self.backend.pose()
-        corrected = here.moved(axes, spec.kind, spec.axis, step)
-        if self.trace is not None:
-            added, motion = len(cal.data) - before, cal.stats.corrections
-            self._trace(
-                cal, "correction", signal=signal, step=step, done=done, motion=motion, tuples_added=added,
-                frame=spec.frame, world_delta=_world_delta(here, corrected),
-            )  # fmt: skip
-        return corrected
+
+        def correct() -> Pose:  # Case 2
+            b = bound if bound is not None else ready()
+            cal, axes = b.cal, b.axes
+            first_look(cal, axes)
+            shared, reading = self.shared_reading(name, "getCorrection", signal)
+            value, before = float(shared), len(cal.data)
+            try:
+                step, done = cal.step(value, self.backend.time() + self.time_offset, reading)
+            except CalibrationError as error:
+                raise CalibrationUseError(str(error)) from None
+            here = self.backend.pose()
+            corrected = here.moved(axes, kind, axis, step)
+            if self.trace is not None:
+                added, motion = len(cal.data) - before, cal.stats.corrections
+                self._trace(
+                    cal, "correction", signal=value, step=step, done=done, motion=motion, tuples_added=added,
+                    frame=spec.frame, world_delta=_world_delta(here, corrected),
+                )  # fmt: skip
+            return corrected
+
+        def update(pose: Pose) -> None:
+            b = bound if bound is not None else ready()
+            if modifies:
+                raise CalibrationUseError(
+                    f"update({name}, ...) is for mappings with MODIFIES FALSE; {name} learns from its corrective "
+                    "motions by itself"
+                )
+            cal = b.cal
+            x = pose.offset_along(b.axes, kind, axis, origin=b.frame)
+            s_ref, before = cal.s_ref, len(cal.data)
+            try:
+                cal.update(x, self.backend.time() + self.time_offset)
+            except CalibrationError as error:
+                raise CalibrationUseError(str(error)) from None
+            if self.trace is not None and cal.last_signal is not None:
+                last = cal.last_signal
+                self._trace(
+                    cal, "update", x=x, signal=last, hit=cal.stats.hit, tolerance=cal.tolerance(last),
+                    tuples_added=len(cal.data) - before,
+                )  # fmt: skip
+            if cal.s_ref != s_ref:  # REFERENCE TRACK moved it
+                self._save_reference(cal)
+
+        def at_reference() -> bool:
+            b = bound if bound is not None else ready()
+            cal = b.cal
+            if modifies:
+                shared, reading = self.shared_reading(name, "atReference", signal)
+                value: float = float(shared)
+            else:
+                value, reading = self._raw(b, samples, True), None
+            before = len(cal.data)
+            try:
+                at = cal.settle(value, self.backend.time() + self.time_offset, reading)
+            except CalibrationError as error:
+                raise CalibrationUseError(str(error)) from None
+            if self.trace is not None:  # closing a Case 2 session here adds its tuples
+                self._trace(cal, "at_reference", signal=value, at=at, tuples_added=len(cal.data) - before)
+            return at
+
+        return MappingCalls(correct if modifies else estimate, update, at_reference)
 
     def _trace(self, cal: Calibration, decision: str, **details: Any) -> None:
         assert self.trace is not None
         spec = cal.spec
         self.trace({"event": "engine", "mapping": spec.name, "decision": decision, "unit": spec.unit, **details})
-
-    def update(self, mapping: MappingValue, pose: Pose) -> None:
-        """Case 1: the program found the object at ``pose``; the tuple (x_change, s_act) joins S."""
-        bound = self._ready(mapping)
-        if bound is None:
-            return self.nd.update(mapping, pose)
-        cal = bound.cal
-        spec = cal.spec
-        if spec.modifies:
-            raise CalibrationUseError(
-                f"update({mapping.name}, ...) is for mappings with MODIFIES FALSE; "
-                f"{mapping.name} learns from its corrective motions by itself"
-            )
-        x = pose.offset_along(bound.axes, spec.kind, spec.axis, origin=bound.frame)
-        s_ref, before = cal.s_ref, len(cal.data)
-        try:
-            cal.update(x, self.time())
-        except CalibrationError as error:
-            raise CalibrationUseError(str(error)) from None
-        if self.trace is not None and cal.last_signal is not None:
-            signal = cal.last_signal
-            self._trace(
-                cal, "update", x=x, signal=signal, hit=cal.stats.hit, tolerance=cal.tolerance(signal),
-                tuples_added=len(cal.data) - before,
-            )  # fmt: skip
-        if cal.s_ref != s_ref:  # REFERENCE TRACK moved it
-            self._save_reference(cal)
-
-    def at_reference(self, mapping: MappingValue) -> bool:
-        """Case 2: is the signal within SNR of s_ref? Closes an open correction sequence."""
-        bound = self._ready(mapping)
-        if bound is None:
-            return self.nd.at_reference(mapping)
-        cal = bound.cal
-        if cal.spec.modifies:
-            signal, reading = self._correction_signal(bound, "atReference")
-        else:
-            signal, reading = self._signal(bound), None
-        before = len(cal.data)
-        try:
-            at = cal.settle(signal, self.time(), reading)
-        except CalibrationError as error:
-            raise CalibrationUseError(str(error)) from None
-        if self.trace is not None:  # closing a Case 2 session here adds its tuples
-            self._trace(cal, "at_reference", signal=signal, at=at, tuples_added=len(cal.data) - before)
-        return at
 
     def reference(self, mapping: MappingValue) -> None:
         """The program says the object is at the reference: read s_ref now, averaged (nothing measured before)."""

@@ -816,6 +816,8 @@ class _Compiler:
             if want != ANY and self._static_type(node.args[i]) != want
         )
         known = [self._known(a) for a in node.args]
+        if builtin.bind is not None and known and known[0][0] and not it.units and all(i for i, *_ in checks):
+            return self._bound(node, builtin.bind(it, known[0][1]), args[1:], checks, kind)
         fixed = tuple(value for _, value in known) if all(k for k, _ in known) else None  # no argument to evaluate
         if it.units:
             impl = _with_units(name, impl)
@@ -831,6 +833,29 @@ class _Compiler:
             except _CALLED_OUT as error:
                 raise _failed(error, span, kind) from None
             if isinstance(result, float) and not math.isfinite(result):  # a reading, distance() of far poses
+                raise RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
+            return result
+
+        return call
+
+    def _bound(
+        self, node: ast.Call, impl: Callable[..., Value], rest: tuple[Eval, ...], checks: Any, kind: str
+    ) -> Eval:
+        """A built-in's call whose first argument is known before the run, bound to it (:attr:`Builtin.bind`):
+        the other arguments checked as :meth:`_builtin` checks them, the same errors at the same positions."""
+        span, name = node.span, node.name
+
+        def call(slots: Any) -> Value:
+            values = [arg(slots) for arg in rest] if rest else ()  # (a comprehension is a call)
+            for i, exact, want, arg_span in checks:
+                value = values[i - 1]
+                if value.__class__ not in exact and type_name(value) != want:
+                    raise RpRuntimeError(messages.argument_type(i + 1, name, want, type_name(value)), arg_span)
+            try:
+                result = impl(*values)
+            except _CALLED_OUT as error:
+                raise _failed(error, span, kind) from None
+            if isinstance(result, float) and not math.isfinite(result):
                 raise RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
             return result
 
