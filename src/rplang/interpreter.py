@@ -905,6 +905,12 @@ class _Compiler:
     def _pose_literal(self, node: ast.PoseLiteral) -> Eval:
         fields = tuple((f.name, self.number(f.value, f"component {f.name}", f.name)) for f in node.fields)
         spans = {f.name: f.value.span for f in node.fields}
+        known = [self._known(f.value) for f in node.fields]
+        if all(k and value.__class__ is float for k, value in known):  # e.g. {z: 20}: one pose, made here
+            with contextlib.suppress(AngleError):  # (an angle beyond the bound is the run's error, as it was)
+                parts: dict[str, Any] = {f.name: value for f, (_, value) in zip(node.fields, known, strict=True)}
+                pose = Pose(**parts)
+                return lambda slots: pose
 
         def run(slots: Any) -> Value:
             parts = {name: value(slots) for name, value in fields}
@@ -958,6 +964,8 @@ class _Compiler:
 
             def plus(slots: Any) -> Value:
                 a, b = first(slots), second(slots)
+                if a.__class__ is Pose and b.__class__ is Pose:  # (as _apply: the fast path of p + {z: 20})
+                    return _finite_pose(a + b, node)
                 if isinstance(a, str) or isinstance(b, str):
                     return concatenate(show(a), show(b), node)
                 return _apply(op, a, b, node)
