@@ -362,27 +362,36 @@ class Calibrations:
             self.store.save_reference(self._stored[cal.spec.name], cal.s_ref, self.time())
 
     def commit(self, number: int, error: str | None = None) -> None:
-        """Store what execution ``number`` added to every S, in one transaction (no store: nothing)."""
+        """Store what execution ``number`` added to every S, in one transaction (no store: nothing).
+
+        With each mapping's REFERENCE TRACK residual and the engine's own judgement of its hit (the record the
+        report tallies, not a second one). One pass over the mappings: this runs after every execution.
+        """
         if self.store is None or self.run is None:
             return
+        stored, committed = self._stored, self._committed
         rows: list[tuple[int, DataTuple]] = []
+        drift: list[tuple[int, float]] = []
+        hits: list[tuple[int, bool]] = []
         for name, cal in self.calibrations.items():
-            start = self._committed.get(name, len(cal.data))
-            rows.extend((self._stored[name], t) for t in cal.data.since(start))
-            self._committed[name] = len(cal.data)
-        drift = [(self._stored[n], cal.track_drift) for n, cal in self.calibrations.items() if n in self._stored]
+            size = len(cal.data)
+            start = committed.get(name, size)
+            if start < size:
+                mapping_id = stored[name]
+                rows.extend([(mapping_id, t) for t in cal.data.since(start)])
+            committed[name] = size
+            if name in stored:
+                drift.append((stored[name], cal.track_drift))
+                if cal.stats.hit is not None:
+                    hits.append((stored[name], cal.stats.hit))
         nd_rows: list[tuple[int, NdTuple]] = []
         for name, nd in self.nd.calibrations.items():
-            start = self._committed.get(name, len(nd.data))
-            nd_rows.extend((self._stored[name], t) for t in nd.data[start:])
-            self._committed[name] = len(nd.data)
-        # The engine's own judgement of each mapping's hit: the record the report tallies, not a second one.
-        hits = [(self._stored[n], hit) for n, hit in self._hits() if n in self._stored]
+            start = committed.get(name, len(nd.data))
+            nd_rows.extend((stored[name], t) for t in nd.data[start:])
+            committed[name] = len(nd.data)
+            if name in stored and nd.stats.hit is not None:
+                hits.append((stored[name], nd.stats.hit))
         self.store.commit_execution(self.run, number, self.time(), rows, error, drift, hits, nd_rows)
-
-    def _hits(self) -> list[tuple[str, bool]]:
-        """Each mapping's hit in the execution that just ended, where it has one (:meth:`records`)."""
-        return [(name, stats.hit) for name, stats in self.records().items() if stats.hit is not None]
 
     def start_execution(self, number: int) -> None:
         self._correction_reading.clear()
