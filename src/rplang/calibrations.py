@@ -21,7 +21,11 @@ Cost: every execution calls this binding a few times and each call reads
 SAMPLES times, so what a mapping's calls share is worked out once, at its
 first use: a :class:`_Bound` holds its calibration, p_ref and task axes (both
 fixed for the run), and :func:`combination_reader` its sensor combination
-as one expression per sample (no generator and ``sum`` per reading).
+as one expression per sample (no generator and ``sum`` per reading). A
+mapping's three calls are closures made once (:meth:`Calibrations.calls`,
+:class:`MappingCalls`); a built-in call that names its mapping holds them
+from where it is compiled (``Builtin.bind``), so a call is one frame of the
+binding, not a lookup, a readiness test and three forwarding frames.
 """
 
 from __future__ import annotations
