@@ -56,6 +56,12 @@ class _Parser(argparse.ArgumentParser):
 COMMANDS = ("check", "run", "debug", "plot", "calib", "fmt", "lsp", "sweep", "view")
 
 
+def _help_of(args: argparse.Namespace) -> str:
+    """The command whose ``--help`` lists the options ``args`` were parsed with: ``rp run``, ``rp calib show``."""
+    words = ["rp", getattr(args, "command", None), getattr(args, "calib_command", None)]
+    return " ".join(w for w in words if w)
+
+
 def _command_of(argv: Sequence[str]) -> str | None:
     """The subcommand ``argv`` names, if it names one before any help option (None: build them all)."""
     for arg in argv:
@@ -456,7 +462,9 @@ def _run(args: argparse.Namespace) -> int:
     if report.failed:
         first = report.failed[0]
         if first.failure is not None:
-            print(f"rp: execution {first.number} of {report.count} failed:", file=sys.stderr)
+            which = f"{first.number} of {report.count}"  # numbered on from a store: which of this run's, too
+            which = f"{first.number} (this run's {first.number - before} of {report.count})" if before else which
+            print(f"rp: execution {which} failed:", file=sys.stderr)
             _report(first.failure, sources)
         return EX_SOFTWARE
     return EX_OK
@@ -607,9 +615,9 @@ def _open_store(args: argparse.Namespace, program: Program) -> contextlib.Abstra
     """The run's store; none with --no-store or --dry-run, and none for a program without a MAPPING."""
     if not program.mappings:  # nothing to keep: no file is made
         return contextlib.nullcontext(None)
-    if args.no_store or args.dry_run:  # a dry run's simulated readings must never reach the robot's S
+    if args.no_store or args.dry_run or _fake_in_memory(args):  # simulated or scripted readings never reach an S
         if args.fresh:
-            raise UsageError("--fresh needs a store (it archives the stored calibration); drop --no-store")
+            raise UsageError(f"--fresh needs a store (it archives the stored calibration); {_why_no_store(args)}")
         return contextlib.nullcontext(None)
     from rplang.paths import store_path_for
     from rplang.store import Store
@@ -622,10 +630,24 @@ def _open_store(args: argparse.Namespace, program: Program) -> contextlib.Abstra
     return store
 
 
+def _fake_in_memory(args: argparse.Namespace) -> bool:
+    """The fake's scripted readings learn in memory unless a --store is named: never into the program's own S."""
+    return bool(args.backend == "fake" and not args.store)
+
+
+def _why_no_store(args: argparse.Namespace) -> str:
+    if args.dry_run:
+        return "a --dry-run learns in memory only"
+    if args.no_store:
+        return "drop --no-store"
+    return "--backend fake learns in memory unless you name a --store"
+
+
 def _no_store_line(args: argparse.Namespace, program: Program) -> str:
     if not program.mappings:
         return "  calibration: none to keep (the program has no MAPPING; no store was made)"
-    return f"  calibration: in memory only ({'--dry-run' if args.dry_run else '--no-store'})"
+    why = "--dry-run" if args.dry_run else "--no-store" if args.no_store else "--backend fake; --store FILE keeps it"
+    return f"  calibration: in memory only ({why})"
 
 
 def _store_line(store: Store, before: int) -> str:
@@ -656,7 +678,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     try:
         words = sys.argv[1:] if argv is None else argv
-        args = _parser(_command_of(words)).parse_args(words)
+        args, extra = _parser(_command_of(words)).parse_known_args(words)
+        if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
+            raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
         if args.command == "check":
             return _check(args)
         if args.command == "run":
