@@ -89,6 +89,7 @@ class Session:
         self.on_execution = options.get("on_execution")
         self.store = store
         self._uncommitted: list[ExecutionRecord] = []  # finished, in the store's group commit, not yet told
+        self._finishing: ExecutionRecord | None = None  # handed to the store, not yet in the report (Ctrl-C's window)
         described = backend.describe() if isinstance(backend, Describes) else Description()
         run, self.first = None, 1
         if store is not None:
@@ -119,6 +120,7 @@ class Session:
             for number in range(self.first, self.first + executions):
                 record = self._execution(number)
                 self.report.add(record)
+                self._finishing = None
                 if self.on_execution is not None:
                     self._committed(record)
                 if self.report.halted:
@@ -127,6 +129,7 @@ class Session:
         except KeyboardInterrupt as stop:  # Ctrl-C: the robot stops; what finished is committed, reported, marked
             self.interpreter.stop()
             self._flush()
+            self._report_if_committed()
             self.report.interrupted = True
             self.report.finish(self.calibrations.sizes())
             raise Interrupted(self.report, stop) from None
@@ -137,6 +140,22 @@ class Session:
             raise
         self.report.finish(self.calibrations.sizes())
         return self.report
+
+    def _report_if_committed(self) -> None:
+        """Ctrl-C between an execution's commit and its report: the store has it, so the report counts it too.
+
+        The interrupt can land after the execution was queued in the store's group commit (during an fsync, say)
+        and before :meth:`Report.add` — the flush then commits it, and the summary must cover what the store
+        holds. (Landing inside ``Report.add`` itself, after its count, leaves that execution counted as it is.)
+        """
+        record, self._finishing = self._finishing, None
+        if record is None or self.store is None or self.report.count > record.number - self.first:
+            return
+        if self.store.last_execution() >= record.number:
+            self.report.add(record)
+            if self.on_execution is not None:
+                self._uncommitted.append(record)
+                self._tell()
 
     def _committed(self, record: ExecutionRecord) -> None:
         """``on_execution`` for each finished execution, once the store has committed it (at once without one)."""
@@ -181,6 +200,7 @@ class Session:
             number, interpreter.steps, interpreter.moves, calibrations.records(), cycle_time, message, error,
             warnings=interpreter.warnings,  # the execution's own list (execute() starts a new one)
         )  # fmt: skip
+        self._finishing = record
         calibrations.commit(number, message)
         return record
 
