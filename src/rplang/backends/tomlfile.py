@@ -13,12 +13,13 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
+from rplang.backends.tomlplaces import locate
 from rplang.errors import ConfigError, Span
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
@@ -32,19 +33,49 @@ LARGEST = 1e9
 SMALLEST_POSITIVE = 1e-9
 
 
-class UnknownKeyError(ConfigError):
+class FileKeyError(ConfigError):
+    """A key or value of a TOML file is wrong: ``key`` is its path, ``detail`` what is wrong.
+
+    With a span (where the file writes it) it reads ``FILE:LINE:COL: error: KEY: DETAIL`` under the CLI;
+    without one (tables made in code, a file gone, a value a sweep set) ``FILE: KEY: DETAIL``.
+    """
+
+    def __init__(self, key: str, detail: str, file: str, span: Span | None = None) -> None:
+        super().__init__(f"{key}: {detail}" if span else f"{file}: {key}: {detail}", span)
+        self.key, self.detail = key, detail
+
+
+class UnknownKeyError(FileKeyError):
     """A key the file's schema does not have (a sweep tells it apart from a wrong value)."""
 
 
 class Reader:
-    """Typed access to TOML values; every failure names the file and key path."""
+    """Typed access to TOML values; every failure names the file and key path, at its place in the file.
 
-    def __init__(self, file: str) -> None:
+    ``text`` is the file's text when it was not read from ``file`` (:func:`parse_cell`); ``unplaced`` are key
+    paths whose values did not come from the file (a sweep's settings): a message about one, or about a key
+    inside one, is not pointed at the file's line for it.
+    """
+
+    def __init__(self, file: str, text: str | None = None, *, unplaced: Collection[str] = ()) -> None:
         self.file = file
+        self.text = text
+        self.unplaced = tuple(unplaced)
 
-    def fail(self, path: str, expected: str, got: object = None, *, show: bool = True) -> ConfigError:
+    def error(
+        self, path: str, detail: str, *, at: str = "value", kind: type[FileKeyError] = FileKeyError
+    ) -> FileKeyError:
+        """The error about ``path``; ``at`` is where it points (see :func:`~rplang.backends.tomlplaces.locate`)."""
+        placed = not any(path == p or path.startswith((f"{p}.", f"{p}[")) for p in self.unplaced)
+        return kind(path, detail, self.file, locate(self.file, path, at, self.text) if placed else None)
+
+    def missing(self, path: str, why: str = "required") -> FileKeyError:
+        """``path`` is missing: the error points at the header of the table it is missing from."""
+        return self.error(path, f"missing ({why})", at="table")
+
+    def fail(self, path: str, expected: str, got: object = None, *, show: bool = True) -> FileKeyError:
         tail = f", got {show_value(got)}" if show else ""
-        return ConfigError(f"{self.file}: {path}: expected {expected}{tail}")
+        return self.error(path, f"expected {expected}{tail}")
 
     def table(
         self, node: object, path: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
@@ -54,10 +85,11 @@ class Reader:
         unknown = [k for k in node if k not in required and k not in optional]
         if unknown:
             known = ", ".join((*required, *optional))
-            raise UnknownKeyError(f"{self.file}: {join_path(path, unknown[0])}: unknown key (known here: {known})")
+            detail = f"unknown key (known here: {known})"
+            raise self.error(join_path(path, unknown[0]), detail, at="key", kind=UnknownKeyError)
         missing = [k for k in required if k not in node]
         if missing:
-            raise ConfigError(f"{self.file}: {join_path(path, missing[0])}: missing (required)")
+            raise self.missing(join_path(path, missing[0]))
         return node
 
     def number(
@@ -140,30 +172,13 @@ def _plain_number(value: object) -> bool:
 
 
 TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
-_HEADER = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]")
 
 
 def key_span(file: str, table: str, key: str) -> Span | None:
-    """Where ``key`` of ``[table]`` is set in ``file`` (else the table's header), for a message; None if the file
-    cannot be read or holds neither (the key came from a ``cell.base``, or the tables were made, not read)."""
-    try:
-        lines = Path(file).read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError):
-        return None
-    setting = re.compile(rf"^(\s*){re.escape(key)}\s*=")
-    header, current = None, None
-    for number, line in enumerate(lines, 1):
-        match = _HEADER.match(line)
-        if match:
-            current = match.group(1).replace('"', "").replace(" ", "")
-            if current == table and header is None:
-                header = Span(file, number, line.index("[") + 1, number, len(line) + 1)
-            continue
-        found = setting.match(line)
-        if current == table and found:
-            column = len(found.group(1)) + 1
-            return Span(file, number, column, number, column + len(key))
-    return header
+    """Where ``key`` of ``[table]`` is set in ``file`` or a file it is based on (else the table's header), for a
+    message; None if the files cannot be read or hold neither (the tables were made, not read)."""
+    path = join_path(table, key)
+    return locate(file, path, "key") or locate(file, path, "table")
 
 
 def read_text(path: str | Path, what: str) -> str:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -55,9 +55,7 @@ from rplang.backends.tomlfile import (
     parse_toml,
     read_text,
     read_workspace,
-    show_value,
 )
-from rplang.errors import ConfigError
 from rplang.geometry import Pose
 from rplang.resources import data_path
 
@@ -119,14 +117,16 @@ def read_cell_data(path: str | Path) -> dict[str, Any]:
     return _read_toml(Path(path), [])
 
 
-def cell_from_data(data: dict[str, Any], file: str) -> Cell:
-    """Validate cell tables as :func:`read_cell_data` returns them; ``file`` names them in messages."""
-    return _validate(data, file)
+def cell_from_data(data: dict[str, Any], file: str, unplaced: Collection[str] = ()) -> Cell:
+    """Validate cell tables as :func:`read_cell_data` returns them; ``file`` names them in messages, and a
+    message points at the line of ``file`` (or of its base) that sets the key, but for keys under the paths
+    ``unplaced`` (what a sweep wrote in: the file does not hold that value)."""
+    return _validate(Reader(file, unplaced=unplaced), data)
 
 
 def parse_cell(text: str, file: str = "<cell>") -> Cell:
     """Validate cell-file text (a ``cell.base`` is read relative to the current directory)."""
-    return _validate(_with_base(parse_toml(text, file), Path(file), []), file)
+    return _validate(Reader(file, text), _with_base(parse_toml(text, file), Path(file), []))
 
 
 def _read_toml(path: Path, seen: list[Path]) -> dict[str, Any]:
@@ -140,12 +140,12 @@ def _with_base(data: dict[str, Any], path: Path, seen: list[Path]) -> dict[str, 
         return data
     base = meta.pop("base")
     if not isinstance(base, str):
-        raise ConfigError(f"{path}: cell.base: expected the path of a cell file, got {show_value(base)}")
+        raise Reader(str(path)).fail("cell.base", "the path of a cell file", base)
     base_path = (path.parent / base).resolve()
     if base_path in seen or base_path == path.resolve():
-        raise ConfigError(f"{path}: cell.base: '{base}' is based on itself")
+        raise Reader(str(path)).error("cell.base", f"'{base}' is based on itself")
     if not base_path.is_file():
-        raise ConfigError(f"{path}: cell.base: no such cell file '{base}' (looked for {base_path})")
+        raise Reader(str(path)).error("cell.base", f"no such cell file '{base}' (looked for {base_path})")
     return _merge(_read_toml(base_path, [*seen, path.resolve()]), data)
 
 
@@ -166,8 +166,8 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
-def _validate(data: dict[str, Any], file: str) -> Cell:
-    r = Reader(file)
+def _validate(r: Reader, data: dict[str, Any]) -> Cell:
+    file = r.file
     top = r.table(
         data,
         "",
@@ -194,7 +194,7 @@ def _validate(data: dict[str, Any], file: str) -> Cell:
         units=r.integer(meta.get("units", 0), "cell.units", 0, 2**31 - 1),
         supports=supports,
     )
-    check_sight(cell)  # a distance sensor pointing nowhere
+    check_sight(cell, r)  # a distance sensor pointing nowhere
     return cell
 
 
@@ -218,7 +218,7 @@ def _sensor(r: Reader, name: str, node: object, path: str) -> DistanceSensor | F
     if not isinstance(node, dict):
         raise r.fail(path, "a table", node)
     if "kind" not in node:  # say so, rather than "expected one of …, got None"
-        raise ConfigError(f"{r.file}: {path}.kind: missing (required)")
+        raise r.missing(f"{path}.kind")
     kind = r.string(node.get("kind"), f"{path}.kind", ("distance", "force"))
     if kind == "force":
         return _force_sensor(r, name, node, path)
@@ -291,9 +291,10 @@ def _force_sensor(r: Reader, name: str, node: dict[str, Any], path: str) -> Forc
     axis = r.string(t.get("axis", "Fz"), f"{path}.axis", FORCE_AXES)
     models = [k for k in ("contact", "stiffness") if k in t]
     if len(models) != 1:
-        raise ConfigError(
-            f"{r.file}: {path}: expected exactly one of contact (N, the paper's switch-like Fz) "
-            "or stiffness (N/mm, a spring contact on any face)"
+        raise r.fail(
+            path,
+            "exactly one of contact (N, the paper's switch-like Fz) or stiffness (N/mm, a spring contact on any face)",
+            show=False,
         )
     if "contact" in t and axis != "Fz":
         raise r.fail(f"{path}.contact", f"stiffness for a {axis} axis (contact models Fz only)", show=False)
@@ -330,7 +331,7 @@ def _characteristic(r: Reader, node: object, path: str) -> Characteristic:
     kind = kinds[0]
     default_valid = list(GP2D12_VALID_MM) if kind == "gp2d12" else None
     if "valid" not in t and default_valid is None:
-        raise ConfigError(f"{r.file}: {path}.valid: missing (required for a {kind} characteristic)")
+        raise r.missing(f"{path}.valid", f"required for a {kind} characteristic")
     valid = r.interval(t.get("valid", default_valid), f"{path}.valid", "mm")
     if kind == "linear":
         a, b = r.interval(t["linear"], f"{path}.linear", "[V at 0 mm, V per mm]", ordered=False)
@@ -415,10 +416,10 @@ def _shape(r: Reader, t: dict[str, Any], path: str) -> Shape:
     wrong = [k for k in (("diameter", "length", "axis") if kind == "box" else ("size",)) if k in t]
     if wrong:
         needs = "size = [width, length, height]" if kind == "box" else "diameter, length and axis"
-        raise ConfigError(f"{r.file}: {path}.{wrong[0]}: not a key of a {kind} (a {kind} has {needs})")
+        raise r.error(f"{path}.{wrong[0]}", f"not a key of a {kind} (a {kind} has {needs})", at="key")
     if kind == "box":
         if "size" not in t:
-            raise ConfigError(f"{r.file}: {path}.size: missing (required for a box)")
+            raise r.missing(f"{path}.size", "required for a box")
         size = r.vector(t["size"], f"{path}.size", "mm")
         if min(size) <= 0:
             raise r.fail(f"{path}.size", "[width, length, height] in mm, all positive", t["size"])
@@ -426,7 +427,7 @@ def _shape(r: Reader, t: dict[str, Any], path: str) -> Shape:
     else:
         for key in ("diameter", "length"):
             if key not in t:
-                raise ConfigError(f"{r.file}: {path}.{key}: missing (required for a cylinder)")
+                raise r.missing(f"{path}.{key}", "required for a cylinder")
         diameter = _positive(r, t["diameter"], f"{path}.diameter")
         length = _positive(r, t["length"], f"{path}.length")
         axis = "xyz".index(r.string(t.get("axis", "z"), f"{path}.axis", ("x", "y", "z")))
@@ -457,7 +458,7 @@ def _cavity(r: Reader, node: object, path: str, outer: Shape) -> Cavity:
     else:
         for key in ("diameter", "depth"):
             if key not in t:
-                raise ConfigError(f"{r.file}: {path}.{key}: missing (a cavity has size, or diameter and depth)")
+                raise r.missing(f"{path}.{key}", "a cavity has size, or diameter and depth")
         d = _positive(r, t["diameter"], f"{path}.diameter")
         cavity = Cavity("cylinder", (d, d, _positive(r, t["depth"], f"{path}.depth")), (x, y))
         reach = math.hypot(x, y) + d / 2

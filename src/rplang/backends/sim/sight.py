@@ -28,8 +28,7 @@ from collections.abc import Mapping
 
 from rplang.backends.sim import placement, world
 from rplang.backends.sim.model import Cell, DistanceSensor, Distribution
-from rplang.backends.tomlfile import key_span
-from rplang.errors import ConfigError
+from rplang.backends.tomlfile import Reader
 
 Box = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 
@@ -37,18 +36,19 @@ Box = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 _SIGMAS = 6.0
 
 
-def check_sight(cell: Cell) -> None:
-    """Raise a :class:`ConfigError` for the first distance sensor none of whose rays can meet a solid."""
+def check_sight(cell: Cell, reader: Reader) -> None:
+    """Raise a :class:`ConfigError` for the first distance sensor none of whose rays can meet a solid (at its
+    direction in the file ``reader`` reads)."""
     boxes = reach_boxes(cell)
     for spec in cell.sensors.values():
         if isinstance(spec, DistanceSensor) and not _sees(spec, boxes):
             path = f"sensors.{spec.name}.direction"
             far = spec.characteristic.valid[1]
-            raise ConfigError(
-                f"{path}: the sensor {spec.name} points nowhere: none of its rays meets a solid within its "
-                f"range ({far / 10:g} cm), wherever the cell's objects and supports may lie or the robot may "
-                f"carry one; turn its direction towards them (see `rp view {cell.file}` for where it looks)",
-                key_span(cell.file, f"sensors.{spec.name}", "direction"),
+            raise reader.error(
+                path,
+                f"the sensor {spec.name} points nowhere: none of its rays meets a solid within its range "
+                f"({far / 10:g} cm), wherever the cell's objects and supports may lie or the robot may carry one; "
+                f"turn its direction towards them (see `rp view {cell.file}` for where it looks)",
             )
 
 

@@ -169,7 +169,7 @@ def load_robot(path: str | Path) -> Robot:
 
 def parse_robot(text: str, file: str = "<robot>") -> Robot:
     """Validate robot-file text."""
-    r = Reader(file)
+    r = Reader(file, text)
     top = r.table(parse_toml(text, file), "", ("robot", "limits", "workspace"), ("poses", "sensors", "actions"))
     robot = r.table(top["robot"], "robot", ("host", "home"), ("base", "max_age"))
     limits = r.table(top["limits"], "limits", ("lin", "ptp"))
@@ -177,7 +177,7 @@ def parse_robot(text: str, file: str = "<robot>") -> Robot:
     home = r.pose(robot["home"], "robot.home")
     outside = workspace.violation(home)
     if outside:  # every execution starts with a motion there: it would be refused each time
-        raise ConfigError(f"{file}: robot.home: {home} is outside the workspace: {outside}")
+        raise r.error("robot.home", f"{home} is outside the workspace: {outside}")
     return Robot(
         file=file,
         host=_host(r, robot["host"]),

@@ -1,0 +1,228 @@
+"""Where each key and value of a TOML document is written: positions for the messages about them.
+
+``tomllib`` gives values, not positions, and its values are what the loaders validate; a message about one
+(``sensors.Sensor1.noise: expected a number in volts``) should point where it is written, as the program's
+errors do. :class:`Places` scans a document that ``tomllib`` has already accepted — so it need not check
+anything, only follow the grammar far enough to know where each key path begins and ends — and keeps, per
+path (``("sensors", "Sensor1", "spike_size", 1)``: a list entry by its index):
+
+* ``keys``: the key as written (the last part of a dotted key: ``x`` of ``offsets.x = …``);
+* ``values``: the value, a multi-line list or string whole;
+* ``tables``: what opened a table — its ``[header]``, ``[[header]]``, the dotted key part or the inline
+  table ``{…}`` — where a missing key of it is reported.
+
+It runs only when a message is made, never on a file that loads: its cost is not on any run's path.
+:func:`locate` follows a file's ``cell.base`` chain, so a key a cell inherits is found in the file it is
+written in.
+"""
+
+from __future__ import annotations
+
+import bisect
+import re
+import tomllib
+from pathlib import Path
+
+from rplang.errors import Span
+
+Path_ = tuple[str | int, ...]
+
+_BARE = re.compile(r"[A-Za-z0-9_-]+")
+_BLANK = " \t"
+_ATOM_END = ",]}#\n"
+
+
+class Places:
+    """Positions of the keys, values and tables of one TOML text (which ``tomllib`` accepts)."""
+
+    def __init__(self, text: str, file: str) -> None:
+        self.text, self.file = text, file
+        self.keys: dict[Path_, Span] = {}
+        self.values: dict[Path_, Span] = {}
+        self.tables: dict[Path_, Span] = {}
+        self._starts = [0] + [m.end() for m in re.finditer("\n", text)]
+        self._at = 0
+        self._arrays: dict[Path_, int] = {}
+        self._document()
+
+    def span(self, start: int, end: int) -> Span:
+        line = bisect.bisect_right(self._starts, start)
+        end_line = bisect.bisect_right(self._starts, max(start, end - 1))
+        end_column = max(start, end - 1) - self._starts[end_line - 1] + 2
+        return Span(self.file, line, start - self._starts[line - 1] + 1, end_line, end_column)
+
+    # ---- the grammar, as far as positions need it ---------------------------------------------------
+
+    def _document(self) -> None:
+        table: Path_ = ()
+        while self._skip(newlines=True) < len(self.text):
+            if self.text.startswith("[[", self._at):
+                table = self._header(2)
+            elif self.text[self._at] == "[":
+                table = self._header(1)
+            else:
+                self._keyval(table)
+
+    def _header(self, brackets: int) -> Path_:
+        start = self._at
+        self._at += brackets
+        parts = self._key(())
+        self._skip()
+        self._at += brackets
+        path = parts[-1][0]
+        header = self.span(start, self._at)
+        for above, _ in parts[:-1]:  # [sensors.Sensor1] opens sensors too, if nothing did before
+            self.tables.setdefault(above, header)
+        if brackets == 2:  # an array of tables: each [[header]] opens its next entry
+            self.tables.setdefault(path, header)
+            path = (*path, self._arrays.get(path, 0))
+            self._arrays[path[:-1]] = path[-1] + 1  # type: ignore[operator]
+        self.tables.setdefault(path, header)
+        return path
+
+    def _key(self, prefix: Path_) -> list[tuple[Path_, Span]]:
+        """A dotted key after ``prefix``: each part's full path and span (a part before the last opens a table)."""
+        parts: list[tuple[Path_, Span]] = []
+        path = prefix
+        while True:
+            self._skip()
+            start = self._at
+            if self.text[self._at] in "\"'":
+                name = tomllib.loads(f"k = {self._string()}")["k"]
+            else:
+                match = _BARE.match(self.text, self._at)
+                name, self._at = (match.group(), match.end()) if match else ("", self._at + 1)
+            path = (*path, name)
+            parts.append((path, self.span(start, self._at)))
+            self._skip()
+            if not self.text.startswith(".", self._at):
+                return parts
+            self._at += 1
+
+    def _keyval(self, table: Path_) -> None:
+        parts = self._key(table)
+        for path, span in parts[:-1]:
+            self.tables.setdefault(path, span)
+        path, span = parts[-1]
+        self.keys[path] = span
+        self._skip()
+        self._at += 1  # "="
+        self._value(path)
+
+    def _value(self, path: Path_) -> None:
+        self._skip()
+        start = self._at
+        char = self.text[self._at]
+        if char == "{":
+            self._at += 1
+            while self._skip() < len(self.text) and self.text[self._at] != "}":
+                if self.text[self._at] == ",":
+                    self._at += 1
+                else:
+                    self._keyval(path)
+            self._at += 1
+        elif char == "[":
+            self._at += 1
+            index = 0
+            while self._skip(newlines=True) < len(self.text) and self.text[self._at] != "]":
+                if self.text[self._at] == ",":
+                    self._at += 1
+                else:
+                    self._value((*path, index))
+                    index += 1
+            self._at += 1
+        elif char in "\"'":
+            self._string()
+        else:
+            end = self._at
+            while end < len(self.text) and self.text[end] not in _ATOM_END:
+                end += 1
+            self._at = end
+            while self._at > start and self.text[self._at - 1] in _BLANK + "\r":
+                self._at -= 1
+        self.values[path] = self.span(start, self._at)
+        if char == "{":
+            self.tables.setdefault(path, self.values[path])
+
+    def _string(self) -> str:
+        """Step over a string of any of TOML's four kinds; its text as written."""
+        start, text = self._at, self.text
+        quote = text[start]
+        delimiter = quote * 3 if text.startswith(quote * 3, start) else quote
+        at = start + len(delimiter)
+        while not text.startswith(delimiter, at):
+            at += 2 if quote == '"' and text[at] == "\\" else 1
+        at += len(delimiter)
+        while len(delimiter) == 3 and text.startswith(quote, at):  # """a""""": up to two quotes end the text
+            at += 1
+        self._at = at
+        return text[start:at]
+
+    def _skip(self, *, newlines: bool = False) -> int:
+        """Step over blanks and a comment (and line breaks, if ``newlines``); the position reached."""
+        text = self.text
+        while self._at < len(text):
+            char = text[self._at]
+            if char in _BLANK or (newlines and char in "\r\n"):
+                self._at += 1
+            elif char == "#":
+                end = text.find("\n", self._at)
+                self._at = len(text) if end < 0 else end
+            else:
+                break
+        return self._at
+
+
+# ---- finding a key path in a file and the files it is based on -----------------------------------------
+
+_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+
+
+def parse_path(path: str) -> Path_:
+    """``sensors.Sensor1.spike_size[1]`` as ``("sensors", "Sensor1", "spike_size", 1)``."""
+    return tuple(int(m.group(2)) if m.group(2) is not None else m.group(1) for m in _PART.finditer(path))
+
+
+def places(file: str, text: str | None = None) -> Places | None:
+    """The places of ``file`` (of ``text``, if given, as ``file``'s); None if it cannot be read or parsed."""
+    try:
+        source = Path(file).read_text(encoding="utf-8") if text is None else text
+        tomllib.loads(source)
+        return Places(source, file)
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, IndexError):  # IndexError: a bug of the scan
+        return None
+
+
+def _chain(file: str, text: str | None) -> list[Places]:
+    """``file``'s places, then those of the file its ``cell.base`` names, and so on (each once)."""
+    found: list[Places] = []
+    seen: set[Path] = set()
+    current: str | None = file
+    while current is not None and Path(current).resolve() not in seen:
+        seen.add(Path(current).resolve())
+        place = places(current, text if not found else None)
+        if place is None:
+            break
+        found.append(place)
+        meta = tomllib.loads(place.text).get("cell")
+        base = meta.get("base") if isinstance(meta, dict) else None
+        current = str(Path(current).parent / base) if isinstance(base, str) else None
+    return found
+
+
+def locate(file: str, path: str, at: str = "value", text: str | None = None) -> Span | None:
+    """Where the message about ``path`` of ``file`` points: ``at`` is "value" (the value, else the key or the
+    table it names), "key" (the key as written) or "table" (the header of the table ``path`` is missing
+    from). The first file of the ``cell.base`` chain that writes it; None where none does."""
+    wanted = parse_path(path)
+    for place in _chain(file, text):
+        if at == "table":  # the table a key is missing from (a top-level table has no header to point at)
+            order, here = ([place.tables, place.values] if len(wanted) > 1 else []), wanted[:-1]
+        elif at == "key":
+            order, here = [place.keys, place.values, place.tables], wanted
+        else:
+            order, here = [place.values, place.keys, place.tables], wanted
+        for where in order:
+            if here in where:
+                return where[here]
+    return None
