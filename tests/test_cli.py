@@ -167,7 +167,8 @@ def test_a_typo_in_a_cell_file_is_65_naming_the_key(tmp_path: Path) -> None:
     for command in ("check", "run"):
         result = rp(command, str(program))
         assert result.returncode == 65, result.stderr
-        assert f"{cell}: motion.rotaton_speed: unknown key" in result.stderr
+        assert f"{cell}:26:1: error: motion.rotaton_speed: unknown key" in result.stderr  # the key's place
+        assert "\n 26 | rotaton_speed = 60" in result.stderr and "\n    | ^^^^^^^^^^^^^\n" in result.stderr
     other = tmp_path / "other.toml"
     other.write_text(text)
     assert rp("run", str(program), "--cell", str(other)).returncode == 0

@@ -86,8 +86,9 @@ def test_cell_mistakes_name_the_file_and_key(old: str, new: str, message: str) -
     with pytest.raises(ConfigError) as info:
         parse_cell(cell_with(old, new), "programs/pickup_rod.cell.toml")
     assert info.value.exit_code == 65
-    assert str(info.value).startswith("programs/pickup_rod.cell.toml: ")
-    assert message in str(info.value)
+    span = info.value.span  # where the file writes the key (tests/test_cell_positions.py: which line and column)
+    assert span is not None and span.file == "programs/pickup_rod.cell.toml"
+    assert info.value.message.startswith(message) or message in info.value.message
 
 
 def test_a_toml_syntax_error_has_a_position() -> None:

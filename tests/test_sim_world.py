@@ -313,7 +313,8 @@ def test_rp_refuses_a_bad_cell_with_65_naming_the_key(tmp_path: Path, old: str, 
         [sys.executable, "-m", "rplang", "check", str(program)], capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 65, result.stderr
-    assert f"task.cell.toml: {key}: expected" in result.stderr and "Traceback" not in result.stderr
+    assert re.search(rf"task\.cell\.toml:\d+:\d+: error: {re.escape(key)}: expected", result.stderr), result.stderr
+    assert "Traceback" not in result.stderr
 
 
 def test_a_cell_based_on_another_replaces_a_cavity_or_a_shape_whole(tmp_path: Path) -> None:

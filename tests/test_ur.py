@@ -105,8 +105,11 @@ BASE = ROBOT.read_text(encoding="utf-8")
 )
 def test_a_bad_robot_file_names_the_file_and_key(old: str, new: str, message: str) -> None:
     assert old in BASE
-    with pytest.raises(ConfigError, match=r"^r\.robot\.toml: " + message):
+    with pytest.raises(ConfigError, match=r"^r\.robot\.toml:\d+:\d+: " + message) as info:
         parse_robot(BASE.replace(old, new, 1), "r.robot.toml")
+    assert info.value.span is not None  # the line that sets the key (or the table's header): where the caret goes
+    line = BASE.replace(old, new, 1).split("\n")[info.value.span.line - 1]
+    assert message.split(":")[0].replace("\\", "").split(".")[-1] in line  # robot.home's line says "home"
 
 
 def test_a_robot_file_that_is_not_toml_has_a_position() -> None:

@@ -43,6 +43,7 @@ from rplang.errors import RpError, Span
 from rplang.geometry import Pose, matmul, transpose
 from rplang.hooks import Listener, Step
 from rplang.parser import parse
+from rplang.suggestions import suggest
 from rplang.trace import format_event
 from rplang.values import MappingValue, Value, show
 from rplang.walk import walk
@@ -306,7 +307,22 @@ class Debugger(Listener):
         try:
             return step.evaluate(expr, frames[frame].scope)
         except RpError as error:
-            raise DebugError(error.message) from None
+            raise DebugError(self._undefined(expr, frames[frame]) or error.message) from None
+
+    def _undefined(self, expr: ast.Expr, frame: Frame) -> str | None:
+        """For an expression that failed: "undefined name 'x'" (with the checker's did-you-mean) if it reads a
+        name that neither the frame's routine ever sets nor any global is; None if every name is one of them (a
+        local not yet assigned is the evaluator's message to give)."""
+        known = {*frame.scope, *self._stopped().globals}
+        routine = self.program.routines.get(frame.routine) if self.program is not None else None
+        if routine is not None:
+            known.update(p.name for p in routine.params)
+            for stmt in routine.body:
+                known.update(_bound(node) for node in walk(stmt) if isinstance(node, ast.Assign | ast.For | ast.ForIn))
+        for node in walk(expr):
+            if isinstance(node, ast.Var) and node.name not in known:
+                return f"undefined name '{node.name}'{suggest(node.name, known)}"
+        return None
 
     def globals(self) -> dict[str, Value]:
         return dict(self._stopped().globals)
@@ -368,6 +384,11 @@ class Debugger(Listener):
         from rplang.trace import Tracer
 
         return Tracer().source_line(span.file, span.line)
+
+
+def _bound(node: ast.Assign | ast.For | ast.ForIn) -> str:
+    """The name a statement assigns."""
+    return node.name if isinstance(node, ast.Assign) else node.var
 
 
 def _in_frame(pose: Pose, frame: Pose) -> Pose:

@@ -141,7 +141,7 @@ def _plots(summaries: Any, axes: list[str], folder: Path | str) -> str:
         written = plot_sweep(summaries, axes, folder)
     except OSError as error:
         raise UsageError(f"cannot write the plots into '{folder}': {error.strerror or error}") from None
-    return f"{len(written)} PNGs in {folder}" if written else "none (nothing but the seed varies)"
+    return f"{_count(len(written), 'PNG')} in {folder}" if written else "none (nothing but the seed varies)"
 
 
 def _failures(result: Any) -> int:

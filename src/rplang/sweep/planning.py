@@ -51,11 +51,11 @@ def plan(sweep: Sweep) -> Plan:
     cell_file = backend.cell.file if isinstance(backend, SimBackend) else None
     cell = read_cell_data(cell_file) if cell_file is not None else None
     resolved: dict[str, Key] = {}
-    for key, origin, probe in _keys(sweep):
+    for key, origin, probes in _keys(sweep):
         try:
             resolved[key] = resolve(key, cell, loaded.program.mappings)
             if cell is not None and cell_file is not None and resolved[key].kind == "cell":
-                _known(resolved[key], probe, cell, cell_file)
+                _known(resolved[key], probes, cell, cell_file, values=origin == "--set")
         except KeyPathError as error:
             raise (UsageError if origin == "--set" else ConfigError)(f"{origin}: {key}: {error}") from None
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
@@ -70,28 +70,33 @@ def plan(sweep: Sweep) -> Plan:
     return Plan(sweep, job, points, seeds, runs)
 
 
-def _keys(sweep: Sweep) -> Iterator[tuple[str, str, object]]:
-    """Every key of the sweep, where it was written, and a value to try it with."""
+def _keys(sweep: Sweep) -> Iterator[tuple[str, str, tuple[object, ...]]]:
+    """Every key of the sweep, where it was written, and the values to try it with (all of --set's)."""
     for axis in sweep.grid:
-        yield axis.key, axis.origin, axis.values[0]
+        yield axis.key, axis.origin, axis.values if axis.origin == "--set" else axis.values[:1]
     if sweep.sample is not None:
         for key, how in sweep.sample.keys.items():
             probe = how[0] if isinstance(how, list) else next(iter(how.values()))[0]  # type: ignore[attr-defined]
-            yield key, sweep.sample.origin, probe
+            yield key, sweep.sample.origin, (probe,)
     for name, settings in sweep.configurations.items():
         for key, value in settings.items():
-            yield key, f"{sweep.origin}.{name}", value
+            yield key, f"{sweep.origin}.{name}", (value,)
 
 
-def _known(key: Key, probe: object, cell: dict[str, object], file: str) -> None:
-    """A cell key the cell file's schema does not know is refused now; a wrong value only when its point runs."""
+def _known(key: Key, probes: tuple[object, ...], cell: dict[str, object], file: str, *, values: bool) -> None:
+    """A cell key the cell file's schema does not know is refused now; so is a wrong value if ``values`` (the
+    command line's: one mistake there would spoil every run), else only when its point runs (a grid file's)."""
     from rplang.backends.sim.cell import cell_from_data
-    from rplang.backends.tomlfile import UnknownKeyError
+    from rplang.backends.tomlfile import FileKeyError, UnknownKeyError
     from rplang.sweep.keys import SEED, cell_variant
 
-    try:
-        cell_from_data(cell_variant(cell, [(key, 0 if probe == SEED else probe)]), file)
-    except UnknownKeyError as error:
-        raise KeyPathError(str(error).split(": ", 1)[-1]) from None
-    except RpError:
-        pass
+    written = [".".join(target) for target in key.targets]
+    for probe in probes:
+        try:
+            cell_from_data(cell_variant(cell, [(key, 0 if probe == SEED else probe)]), file, unplaced=written)
+        except FileKeyError as error:
+            if values or isinstance(error, UnknownKeyError):  # the key path is said once, by the caller
+                raise KeyPathError(error.detail if error.key == key.text else f"{error.key}: {error.detail}") from None
+        except RpError as error:
+            if values:
+                raise KeyPathError(error.message) from None

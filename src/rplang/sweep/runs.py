@@ -132,7 +132,8 @@ def _cell(job: Job, settings: Sequence[tuple[Key, object]]) -> Any:
         return None
     from rplang.backends.sim.cell import cell_from_data
 
-    return cell_from_data(cell_variant(job.cell, settings), job.cell_file or "<cell>")
+    written = [".".join(target) for key, _ in settings if key.kind == "cell" for target in key.targets]
+    return cell_from_data(cell_variant(job.cell, settings), job.cell_file or "<cell>", unplaced=written)
 
 
 CHECKED_KEPT = 32
