@@ -77,13 +77,17 @@ def test_step_finish_and_the_frames(capsys: pytest.CaptureFixture[str], monkeypa
 
 
 def test_looking_never_changes_the_run(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
-    script = "print ForceZ()\nprint getCorrection(Distance)\nprint searchstep * 2\nprint k >\nprint nothere\nquit\n"
+    script = (
+        "print ForceZ()\nprint getCorrection(Distance)\nprint searchstep * 2\nprint k >\nprint nothere\n"
+        "print searchstpe + 1\nquit\n"
+    )
     out, _ = debug(script, str(PICKUP), "--no-store", capsys=capsys, monkeypatch=monkeypatch)
     assert "error: ForceZ(…) is a reading, motion or learning step" in out
     assert "error: getCorrection(…) is a reading, motion or learning step" in out
     assert out.split("(rp) print searchstep * 2\n")[1].startswith("40\n")
     assert "error: not an expression: unexpected ')'; expected an expression" in out
-    assert "error: variable 'nothere' is used before it is assigned" in out
+    assert "error: undefined name 'nothere'\n" in out  # no routine sets it: not "used before it is assigned"
+    assert "error: undefined name 'searchstpe' (did you mean 'searchstep'?)" in out
 
 
 def test_mistakes_get_one_line_and_the_prompt_again(

@@ -18,6 +18,7 @@ from rplang.sweep.grid import load_grid
 
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAM = str(ROOT / "programs" / "pickup_rod.rp")
+CELL = str(ROOT / "programs" / "pickup_rod.cell.toml")
 NOISE = Axis("sensors.{Sensor1,Sensor2}.noise", (0.01, 0.02))
 ESTIMATORS = Axis("mapping.*.ESTIMATOR", ("linear", "isotonic"))
 #: The issue's sweep, 20 seeds × 2 noise levels × 2 estimators, of 10 executions so that three engines stay quick.
@@ -72,12 +73,15 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "bad.jsonl"
-    code = main(["sweep", PROGRAM, "--seeds", "2", "-n", "3", "-o", str(out), "--no-plot", "--workers", "1",
-                 "--set", "sensors.Sensor1.noise=0.01,-0.01"])  # fmt: skip
+    grid = tmp_path / "bad.sweep.toml"  # a grid file's values are tried when their point runs (--set's before)
+    grid.write_text("[grid]\nsensors.Sensor1.noise = [0.01, -0.01]\n")
+    code = main(["sweep", PROGRAM, "--grid", str(grid), "--seeds", "2", "-n", "3", "-o", str(out), "--no-plot",
+                 "--workers", "1"])  # fmt: skip
     assert code == 70
     err = capsys.readouterr().err
     assert "point 1 (sensors.Sensor1.noise = -0.01): a run could not run" in err
-    assert "sensors.Sensor1.noise: expected a number in volts of at least 0, got -0.01" in err
+    # the cell file does not hold the point's value: the message names the file, not a line of it
+    assert f"{CELL}: sensors.Sensor1.noise: expected a number in volts of at least 0, got -0.01" in err
     rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert [r["error"] is None for r in rows] == [True, True, False, False]
     assert "Traceback" not in err
@@ -112,6 +116,27 @@ def test_a_key_that_names_nothing_is_refused_before_anything_runs(
     assert main(["sweep", PROGRAM, "-o", str(out), "--set", key]) == 64
     err = capsys.readouterr().err
     assert f"--set: {key.split('=')[0]}: " in err and message in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ("sensors.Sensor1.noise=0.01,high", 'sensors.Sensor1.noise: expected a number in volts, got "high"'),
+        ("sensors.Sensor1.noize=0.01", "sensors.Sensor1.noize: unknown key (known here: kind,"),  # said once
+        (
+            "sensors.{Sensor1,Sensor2}.spike_rate=0.1,2",
+            "sensors.{Sensor1,Sensor2}.spike_rate: sensors.Sensor1.spike_rate: expected a share of readings",
+        ),
+    ],
+)
+def test_a_wrong_set_value_is_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], setting: str, message: str
+) -> None:
+    out = tmp_path / "r.jsonl"
+    assert main(["sweep", PROGRAM, "--seeds", "2", "-n", "5", "-o", str(out), "--set", setting]) == 64
+    err = capsys.readouterr().err
+    assert err == f"rp: error: --set: {message}" + err.split(message, 1)[1] and err.count("\n") == 1
     assert not out.exists()
 
 
@@ -373,3 +398,12 @@ def test_the_imported_files_travel_with_the_job_and_a_changed_library_is_checked
     library.unlink()  # a worker reads the library from the job, not from its disk
     [(_, _, outcome)] = run_batch(ready.job, ready.runs)
     assert outcome.get("error") is None and not outcome.get("failed"), outcome
+
+
+def test_the_summary_counts_one_plot_as_one_png(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rplang.sweep import command, plots
+
+    monkeypatch.setattr(plots, "plot_sweep", lambda *_: [Path("a.png")])
+    assert command._plots([], ["sensors.Sensor1.noise"], "out") == "1 PNG in out"
+    monkeypatch.setattr(plots, "plot_sweep", lambda *_: [Path("a.png"), Path("b.png")])
+    assert command._plots([], ["sensors.Sensor1.noise"], "out") == "2 PNGs in out"
