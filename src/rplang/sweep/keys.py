@@ -16,8 +16,9 @@ Three kinds, by the first part of the path:
 A part may be ``*`` (every table there: every mapping, every sensor) or
 ``{A,B}`` (these). A key that names nothing — no such sensor, mapping or
 row, or a key the cell file does not know — is refused before anything
-runs (:class:`KeyPathError`); a wrong *value* is a bad point, found when
-its runs start, recorded, and the sweep goes on.
+runs (:class:`KeyPathError`), and so is a wrong cell value given with
+``--set`` (:mod:`rplang.sweep.planning`); one in a grid file is a bad
+point, found when its runs start, recorded, and the sweep goes on.
 """
 
 from __future__ import annotations

@@ -5,8 +5,9 @@ whose texts the job carries to the workers; through the one chooser of
 backend and cell, :func:`rplang.backends.for_program`), reads the cell file's
 tables if the backend is the simulator, resolves every key path against
 them and the program's mappings — a key that names nothing is an error here,
-naming the key (exit 64 for ``--set``, 65 for a grid file) — and lists the
-runs: every point with every seed.
+naming the key (exit 64 for ``--set``, 65 for a grid file), as is a wrong
+cell value of ``--set`` (each value is validated with the cell file) — and
+lists the runs: every point with every seed.
 """
 
 from __future__ import annotations

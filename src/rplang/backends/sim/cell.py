@@ -13,9 +13,11 @@ it is required, is in docs/cell.md (tests/test_docs.py holds the table to
 this loader) and in the default cell beside the value.
 
 Every mistake is one :class:`~rplang.errors.ConfigError` (exit 65) naming
-the file, the key path and what was expected::
+the file, the key path and what was expected, at the place the file (or the
+file it is based on) writes it — :class:`~rplang.backends.tomlfile.Reader`
+finds it (:mod:`rplang.backends.tomlplaces`), only when a message is made::
 
-    programs/pickup_rod.cell.toml: sensors.Sensor2.noise: expected a number in volts, got "high"
+    programs/pickup_rod.cell.toml:53:9: error: sensors.Sensor2.noise: expected a number in volts, got "high"
 
 Unknown keys are errors, not ignored: a misspelt key would otherwise
 silently fall back to a default.

@@ -32,7 +32,8 @@ frame, how fast it may go, where the tool may go, and what is wired where::
     confirm = { input = "standard:0", value = true, timeout = 1.0 }
 
 Every mistake is one :class:`~rplang.errors.ConfigError` (exit 65) naming
-the file and the key; unknown keys are errors. The reference is
+the file and the key, at the line and column that write it; unknown keys are
+errors. The reference is
 docs/ur.md.
 """
 
