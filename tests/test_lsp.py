@@ -138,7 +138,8 @@ def test_three_mistakes_three_diagnostics_then_two_after_an_incremental_fix(tmp_
 def test_a_wrong_cell_beside_the_program_shows_on_the_program(tmp_path: Path) -> None:
     program = tmp_path / "p.rp"
     program.write_text("PROGRAM p() { MOVE HERE; }\n")
-    (tmp_path / "p.cell.toml").write_text("[workspace]\nx = [0, 1]\nbogus = 3\n")
+    paper = (ROOT / "programs" / "pickup_rod.cell.toml").read_text()
+    (tmp_path / "p.cell.toml").write_text(paper.replace("speed = 250 ", "sped = 250 ", 1))  # line 25
 
     async def scenario(s: Session) -> None:
         uri = s.open(program)
@@ -147,6 +148,10 @@ def test_a_wrong_cell_beside_the_program_shows_on_the_program(tmp_path: Path) ->
         assert found[0].range.start.line == 0
         assert found[0].message.startswith("the cell beside this program is wrong: ")
         assert "p.cell.toml" in found[0].message
+        related = found[0].related_information  # the unknown key itself, underlined in the cell file
+        assert related is not None and related[0].location.uri.endswith("/p.cell.toml")
+        start, end = related[0].location.range.start, related[0].location.range.end
+        assert (start.line, start.character, end.line, end.character) == (24, 0, 24, 4)
 
     run(scenario)
 

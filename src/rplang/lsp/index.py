@@ -14,6 +14,7 @@ routines; then the built-ins and the cell's sensors, actions and taught poses.
 
 from __future__ import annotations
 
+import contextlib
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -77,7 +78,7 @@ class Index:
     tokens: list[Token]
     module: ast.Module | None = None
     linked: ast.Module | None = None  # the module with the declarations it imports (rplang.modules)
-    sources: dict[str, str] = field(default_factory=dict)  # file -> text of each imported file
+    sources: dict[str, str] = field(default_factory=dict)  # file -> text of each imported file (and a wrong cell)
     origins: dict[str, ast.Import] = field(default_factory=dict)  # imported file -> this file's IMPORT leading to it
     program: Program | None = None
     errors: list[RpError] = field(default_factory=list)
@@ -125,6 +126,9 @@ def analyse(text: str, file: str, cell: Cell | None = None) -> Index:
             cell = load_cell_beside(file)
         except ConfigError as error:
             index.cell_error = error
+            if error.span is not None:  # the editor underlines the key in the cell file: its text gives the range
+                with contextlib.suppress(OSError, UnicodeDecodeError):
+                    index.sources[error.span.file] = Path(error.span.file).read_text(encoding="utf-8")
     index.cell = cell
     try:
         index.module = parse(text, file)
