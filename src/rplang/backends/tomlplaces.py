@@ -25,7 +25,8 @@ from pathlib import Path
 
 from rplang.errors import Span
 
-Path_ = tuple[str | int, ...]
+#: A key path as the scan keeps it: table and key names, and a list entry by its index.
+KeyPath = tuple[str | int, ...]
 
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
 _BLANK = " \t"
@@ -37,12 +38,12 @@ class Places:
 
     def __init__(self, text: str, file: str) -> None:
         self.text, self.file = text, file
-        self.keys: dict[Path_, Span] = {}
-        self.values: dict[Path_, Span] = {}
-        self.tables: dict[Path_, Span] = {}
+        self.keys: dict[KeyPath, Span] = {}
+        self.values: dict[KeyPath, Span] = {}
+        self.tables: dict[KeyPath, Span] = {}
         self._starts = [0] + [m.end() for m in re.finditer("\n", text)]
         self._at = 0
-        self._arrays: dict[Path_, int] = {}
+        self._arrays: dict[KeyPath, int] = {}
         self._document()
 
     def span(self, start: int, end: int) -> Span:
@@ -54,7 +55,7 @@ class Places:
     # ---- the grammar, as far as positions need it ---------------------------------------------------
 
     def _document(self) -> None:
-        table: Path_ = ()
+        table: KeyPath = ()
         while self._skip(newlines=True) < len(self.text):
             if self.text.startswith("[[", self._at):
                 table = self._header(2)
@@ -63,7 +64,7 @@ class Places:
             else:
                 self._keyval(table)
 
-    def _header(self, brackets: int) -> Path_:
+    def _header(self, brackets: int) -> KeyPath:
         start = self._at
         self._at += brackets
         parts = self._key(())
@@ -80,9 +81,9 @@ class Places:
         self.tables.setdefault(path, header)
         return path
 
-    def _key(self, prefix: Path_) -> list[tuple[Path_, Span]]:
+    def _key(self, prefix: KeyPath) -> list[tuple[KeyPath, Span]]:
         """A dotted key after ``prefix``: each part's full path and span (a part before the last opens a table)."""
-        parts: list[tuple[Path_, Span]] = []
+        parts: list[tuple[KeyPath, Span]] = []
         path = prefix
         while True:
             self._skip()
@@ -99,7 +100,7 @@ class Places:
                 return parts
             self._at += 1
 
-    def _keyval(self, table: Path_) -> None:
+    def _keyval(self, table: KeyPath) -> None:
         parts = self._key(table)
         for path, span in parts[:-1]:
             self.tables.setdefault(path, span)
@@ -109,7 +110,7 @@ class Places:
         self._at += 1  # "="
         self._value(path)
 
-    def _value(self, path: Path_) -> None:
+    def _value(self, path: KeyPath) -> None:
         self._skip()
         start = self._at
         char = self.text[self._at]
@@ -178,7 +179,7 @@ class Places:
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
 
-def parse_path(path: str) -> Path_:
+def parse_path(path: str) -> KeyPath:
     """``sensors.Sensor1.spike_size[1]`` as ``("sensors", "Sensor1", "spike_size", 1)``."""
     return tuple(int(m.group(2)) if m.group(2) is not None else m.group(1) for m in _PART.finditer(path))
 
