@@ -407,3 +407,9 @@ def test_the_summary_counts_one_plot_as_one_png(monkeypatch: pytest.MonkeyPatch)
     assert command._plots([], ["sensors.Sensor1.noise"], "out") == "1 PNG in out"
     monkeypatch.setattr(plots, "plot_sweep", lambda *_: [Path("a.png"), Path("b.png")])
     assert command._plots([], ["sensors.Sensor1.noise"], "out") == "2 PNGs in out"
+
+
+def test_counts_read_as_words() -> None:
+    from rplang.messages import counted
+
+    assert [counted(n, "PNG") for n in (0, 1, 2)] == ["0 PNGs", "1 PNG", "2 PNGs"]

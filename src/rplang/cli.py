@@ -448,7 +448,9 @@ def _run(args: argparse.Namespace) -> int:
         assert data is not None
         print(dumps(data))  # made whole before anything is printed: never half a document
     elif not args.quiet:
-        plots = [f"  plots: {len(plotted)} PNGs in {args.plot}"] if args.plot else []
+        from rplang.messages import counted
+
+        plots = [f"  plots: {counted(len(plotted), 'PNG')} in {args.plot}"] if args.plot else []
         _print_summary(args, report, backend, [where, *plots], quit_debugger)
     if coverage is not None:
         for line in ["coverage of the program's statements and branches:", *coverage.table()]:

@@ -13,6 +13,11 @@ STEP_ZERO = "STEP 0 would never reach the end of the loop"
 COMPONENT_LIST = "components are x, y, z, a, b, c"
 
 
+def counted(n: int, what: str) -> str:
+    """``1 PNG``, ``2 PNGs``: a count and its noun, plural unless one."""
+    return f"{n} {what}{'s' if n != 1 else ''}"
+
+
 def needs(what: str, wanted: str, got: str) -> str:
     """``MOVE needs a pose, got a number``."""
     return f"{what} needs a {wanted}, got a {got}"

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from rplang.errors import EX_OK, EX_SOFTWARE, UsageError
+from rplang.messages import counted
 
 
 def add_parser(sub: Any, cell_help: str, positive: Callable[[str], int]) -> None:
@@ -64,9 +65,9 @@ def command(args: argparse.Namespace) -> int:
     runs = len(ready.runs)
     engine = f"Dask at {args.dask}" if args.dask else _workers(args.workers, runs)
     if not args.quiet:
-        points, seeds = _count(len(ready.points), "point"), _count(len(ready.seeds), "seed")
-        print(f"{Path(args.file).name}: {_count(runs, 'run')} ({points} × {seeds}) "
-              f"of {_count(ready.job.executions, 'execution')} on {engine}")  # fmt: skip
+        points, seeds = counted(len(ready.points), "point"), counted(len(ready.seeds), "seed")
+        print(f"{Path(args.file).name}: {counted(runs, 'run')} ({points} × {seeds}) "
+              f"of {counted(ready.job.executions, 'execution')} on {engine}")  # fmt: skip
     try:
         with _progress(args, runs) as tick:
             result = run_sweep(ready, workers=args.workers, dask=args.dask, output=output, resume=args.resume,
@@ -112,10 +113,6 @@ def _seeds(text: str) -> int | tuple[int, ...]:
     return tuple(int(s) for s in given)  # type: ignore[call-overload]
 
 
-def _count(n: int, what: str) -> str:
-    return f"{n} {what}{'s' if n != 1 else ''}"
-
-
 def _default_output(args: argparse.Namespace) -> Path:
     """Beside the grid file (``paper.sweep.toml`` -> ``paper.sweep.jsonl``), else ``<program>.sweep.jsonl`` here."""
     if args.grid:
@@ -141,7 +138,7 @@ def _plots(summaries: Any, axes: list[str], folder: Path | str) -> str:
         written = plot_sweep(summaries, axes, folder)
     except OSError as error:
         raise UsageError(f"cannot write the plots into '{folder}': {error.strerror or error}") from None
-    return f"{_count(len(written), 'PNG')} in {folder}" if written else "none (nothing but the seed varies)"
+    return f"{counted(len(written), 'PNG')} in {folder}" if written else "none (nothing but the seed varies)"
 
 
 def _failures(result: Any) -> int:
@@ -154,7 +151,7 @@ def _failures(result: Any) -> int:
             code = EX_SOFTWARE
         if s.failed:
             first = next(r["first_failure"] for r in result.rows if r["point"] == s.point.index and r.get("failed"))
-            failed = f"{_count(s.failed, 'execution')} failed"
+            failed = f"{counted(s.failed, 'execution')} failed"
             print(f"rp: point {s.point.index} ({label}): {failed}; the first: {first}", file=sys.stderr)
             code = EX_SOFTWARE
     return code
