@@ -28,11 +28,21 @@ import math
 import numpy as np
 
 from rplang.engine.bookkeeping import Bookkeeping
-from rplang.engine.changefn import Estimate, LinearEstimate, fit, hybrid_prefers_isotonic, hybrid_schedule
+from rplang.engine.changefn import (
+    REFERENCE_WEIGHT,
+    Estimate,
+    HybridEstimate,
+    IsotonicEstimate,
+    LinearEstimate,
+    fit,
+    hybrid_prefers_isotonic,
+    hybrid_schedule,
+)
 from rplang.engine.dataset import DataSet
 from rplang.engine.errors import CalibrationError
 from rplang.engine.record import DataTuple, ExecutionStats
 from rplang.engine.secant import CorrectionSession, SessionError
+from rplang.engine.sliding import SlidingIsotonic
 from rplang.engine.spec import MappingSpec
 
 __all__ = ["Calibration", "CalibrationError", "DataTuple", "ExecutionStats"]
@@ -48,6 +58,8 @@ TRACK_THRESHOLD = 0.35
 #: Case 1: an update within this distance (mm or deg) of x_est happened at the estimate's pose — a hit. It is
 #: a robot's repeatability: far below the 20 mm of a search probe, far above the rounding of a pose's offset.
 REPEATABILITY = 0.1
+#: The isotonic fit of a window of at most this many tuples is kept as it slides (:class:`SlidingIsotonic`).
+SLIDES_UP_TO = 100_000
 
 
 class Calibration(Bookkeeping[float]):
@@ -68,6 +80,26 @@ class Calibration(Bookkeeping[float]):
         self.session: CorrectionSession | None = None
         self._window = self._fitted_window(spec)
         self._ageless = spec.age is None  # AGE's view moves with the clock: refitted at every ask
+        self._sliding = self._sliding_fit(spec, self._window)
+
+    @staticmethod
+    def _sliding_fit(spec: MappingSpec, window: int | None) -> SlidingIsotonic | None:
+        """The isotonic fit kept as FORGET's (or WINDOW's) window slides, where the estimate may be isotonic.
+
+        Only in Case 1 (MODIFIES FALSE), where the estimate is read through f_est⁻¹ and f_est alone: both
+        continuous, so the sliding fit's last bits (:mod:`rplang.engine.sliding`) move x_est by as little.
+        Case 2's secant falls back on :meth:`~rplang.engine.changefn.Estimate.inverse_slope`, which is
+        piecewise constant: a signal of whole counts often lies exactly on a knot of whole-count tuples,
+        and a knot at 17.000000000000004 instead of 17.0 gives the other segment's slope (found with
+        ``ESTIMATOR isotonic``, seed 2, execution 722: 2 corrections became 4) — there the batch refit stays.
+        Not under AGE (its view follows the clock), nor without a window (S unbounded: the batch refit) or with
+        one over :data:`SLIDES_UP_TO` tuples (the state keeps five lists of Python floats: ~160 B a tuple).
+        """
+        if window is None or window > SLIDES_UP_TO or spec.age is not None or spec.modifies:
+            return None
+        if spec.estimator not in ("isotonic", "hybrid"):
+            return None
+        return SlidingIsotonic(spec.forget_factor, window, REFERENCE_WEIGHT, spec.initial_slope)
 
     @staticmethod
     def _fitted_window(spec: MappingSpec) -> int | None:
@@ -106,11 +138,18 @@ class Calibration(Bookkeeping[float]):
             new = self.data.view(appended)
             self._estimate.extend(new.x, new.s)
         else:
-            view = self.data.view(window, spec.age, self.now)
             isotonic = self._hybrid_choice(window) if spec.estimator == "hybrid" else None
-            self._estimate = fit(
-                spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
-            )
+            sliding = self._sliding
+            if sliding is not None and window is not None and (isotonic or spec.estimator == "isotonic"):
+                # The window's isotonic fit repaired where the new tuples changed it, not refitted.
+                kind = HybridEstimate if isotonic else IsotonicEstimate
+                count = min(len(self.data), window)
+                self._estimate = kind.from_knots(*sliding.knots(self.data), count, spec.initial_slope)
+            else:
+                view = self.data.view(window, spec.age, self.now)
+                self._estimate = fit(
+                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
+                )
         self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
         return self._estimate
 
