@@ -374,6 +374,67 @@ def test_the_closed_form_linearised_b_is_lapacks_least_squares(
     assert _linearised_b(x, s, w, wx, through_root) == pytest.approx(_linearised_b_plain(x, s, w), rel=1e-11)
 
 
+def _linearised_b_exact(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float | None:
+    """b of the weighted least squares s ≈ a·x − b·(x·s), in exact rational arithmetic (the normal equations);
+    None where the columns are exactly parallel (no single b)."""
+    from fractions import Fraction
+
+    xs, ss, ws = ([Fraction(float(v)) for v in column] for column in (x, s, w))
+    us = [-a * b for a, b in zip(xs, ss, strict=True)]
+
+    def dot(p: list[Fraction], q: list[Fraction]) -> Fraction:
+        return sum((wi * pi * qi for wi, pi, qi in zip(ws, p, q, strict=True)), Fraction(0))
+
+    xx, xu, uu, xs_, us_ = dot(xs, xs), dot(xs, us), dot(us, us), dot(xs, ss), dot(us, ss)
+    determinant = xx * uu - xu * xu
+    return float((xx * us_ - xu * xs_) / determinant) if determinant else None
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from((2, 3, 4, 6, 10, 50)),
+    st.sampled_from((0.0, 20.0)),
+    st.booleans(),
+    st.sampled_from((0.1, 4.0, 40.0)),
+)
+def test_the_closed_form_linearised_b_is_within_1e_11_of_exact(
+    seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
+) -> None:
+    """Against exact rational arithmetic, not LAPACK (whose own error reaches 8e-12 here): a few tuples close
+    together make x and −x·s nearly parallel, and with one projection b was up to 4e-8 off (2e-12 now)."""
+    from rplang.engine.rational import PARALLEL, _linearised_b
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0 if one_sided else -240, 240, n)
+    if grid_mm:
+        x = np.round(x / grid_mm) * grid_mm
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, sigma, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    wx = w * x
+    through_root = float(np.dot(wx, x))
+    u = -x * s
+    v = u - float(np.dot(w * u, x)) / through_root * x
+    exact = _linearised_b_exact(x, s, w)
+    if np.ptp(x) == 0 or through_root <= 0 or exact is None or np.dot(w * v, v) <= PARALLEL * np.dot(w * u, u):
+        return  # nearly parallel columns are LAPACK's (test_parallel_columns_are_left_to_lapack)
+    assert _linearised_b(x, s, w, wx, through_root) == pytest.approx(exact, rel=1e-11, abs=1e-300)
+
+
+def test_two_tuples_close_together_seed_2182() -> None:
+    """The case the property test against lstsq (within 1e-11) found: 4e-10 off with one projection."""
+    from rplang.engine.rational import _linearised_b
+
+    rng = np.random.default_rng(2182)
+    x = rng.uniform(0, 240, 2)
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, 0.1, 2)
+    w = np.array([0.97, 1.0])
+    wx = w * x
+    exact = _linearised_b_exact(x, s, w)
+    assert _linearised_b(x, s, w, wx, float(np.dot(wx, x))) == pytest.approx(exact, rel=1e-13)
+    assert _linearised_b_plain(x, s, w) == pytest.approx(exact, rel=1e-11)
+
+
 @pytest.mark.parametrize("signal", [7.0, -3.0])
 def test_parallel_columns_are_left_to_lapack(signal: float) -> None:
     """Equal signals make −x·s parallel to x: the projection is rounding alone, so lstsq's answer is kept."""

@@ -31,8 +31,9 @@ from rplang.engine.dataset import FloatArray
 
 #: |b·x| stays below this over the tuples' offsets: the pole at x = -1/b stays clear of the data.
 POLE_MARGIN = 0.9
-#: The closed-form b holds while −x·s keeps more than this share of its squared weighted norm off x (1e-12:
-#: its rounding then stays below 1e-10 of b); below it the columns are nearly parallel and lstsq solves.
+#: The closed-form b holds while −x·s keeps more than this share of its squared weighted norm off x (with its
+#: second projection, b then stays within a few ulps of exact); below it the columns are nearly parallel and
+#: lstsq solves.
 PARALLEL = 1e-12
 #: The curve is handed to the estimate as this many knots over [-max|x|, max|x|] (one every 6 mm at ±240 mm).
 GRID = 81
@@ -71,15 +72,19 @@ def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, wx: FloatArray, t
 
     The closed form of the two-column problem (lstsq's SVD cost 60-90 µs a fit, this about a tenth): with
     ⟨u, v⟩ = Σ w·u·v, the column u = −x·s less its projection on x, v = u − (⟨u, x⟩/⟨x, x⟩)·x, gives
-    b = ⟨v, s⟩/⟨v, v⟩. Projecting (not the normal equations' determinant) keeps the rounding at a few ulps
-    of b while the columns are not nearly parallel; where they are (v's share of u below
-    :data:`PARALLEL`, e.g. equal signals), LAPACK's least squares decides, as it did for every fit before.
-    b differs from LAPACK's in its last bits, so the curve's floats (and a correction's digits) may too.
+    b = ⟨v, s⟩/⟨v, v⟩. Projecting (not the normal equations' determinant), and projecting v once more (what
+    the first projection's rounding left along x would otherwise be a relative error of about ε over v's
+    share of u: 4e-10 of b at a share of 2e-7 with two tuples close together), keeps b within a few ulps
+    of the exact least squares — as close as LAPACK's or closer (tested against exact rational arithmetic).
+    Where the columns are nearly parallel (v's share of u below :data:`PARALLEL`, e.g. equal signals),
+    LAPACK's least squares decides, as it did for every fit before. b differs from LAPACK's in its last
+    bits, so the curve's floats (and a correction's digits) may too.
     """
     u = -x * s
     wu = w * u
     along = float(np.dot(wu, x)) / through_root
     v = u - along * x
+    v -= (float(np.dot(w * v, x)) / through_root) * x  # twice is enough: what rounding left along x goes too
     wv = w * v
     orthogonal = float(np.dot(wv, v))
     if orthogonal > PARALLEL * float(np.dot(wu, u)):
