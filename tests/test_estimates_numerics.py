@@ -19,6 +19,20 @@ with warnings.catch_warnings():  # scikit-learn's own imports may warn; none of 
     from sklearn.isotonic import IsotonicRegression
 
 
+def _rational_case(
+    seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Noisy tuples of a GP2D12-like 1/distance curve, FORGET's weights: (x, s, w, w·x, ⟨x, x⟩ weighted)."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0 if one_sided else -240, 240, n)
+    if grid_mm:
+        x = np.round(x / grid_mm) * grid_mm
+    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, sigma, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    wx = w * x
+    return x, s, w, wx, float(np.dot(wx, x))
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     st.integers(0, 2**32 - 1),
@@ -361,14 +375,7 @@ def test_the_closed_form_linearised_b_is_lapacks_least_squares(
     """Not bit for bit (the one place floats may move, in their last bits): within 1e-11 of lstsq's b."""
     from rplang.engine.rational import _linearised_b
 
-    rng = np.random.default_rng(seed)
-    x = rng.uniform(0 if one_sided else -240, 240, n)
-    if grid_mm:
-        x = np.round(x / grid_mm) * grid_mm
-    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, sigma, n)
-    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
-    wx = w * x
-    through_root = float(np.dot(wx, x))
+    x, s, w, wx, through_root = _rational_case(seed, n, grid_mm, one_sided, sigma)
     if np.ptp(x) == 0 or through_root <= 0:
         return
     assert _linearised_b(x, s, w, wx, through_root) == pytest.approx(_linearised_b_plain(x, s, w), rel=1e-11)
@@ -405,14 +412,7 @@ def test_the_closed_form_linearised_b_is_within_1e_11_of_exact(
     together make x and −x·s nearly parallel, and with one projection b was up to 4e-8 off (2e-12 now)."""
     from rplang.engine.rational import PARALLEL, _linearised_b
 
-    rng = np.random.default_rng(seed)
-    x = rng.uniform(0 if one_sided else -240, 240, n)
-    if grid_mm:
-        x = np.round(x / grid_mm) * grid_mm
-    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, sigma, n)
-    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
-    wx = w * x
-    through_root = float(np.dot(wx, x))
+    x, s, w, wx, through_root = _rational_case(seed, n, grid_mm, one_sided, sigma)
     u = -x * s
     v = u - float(np.dot(w * u, x)) / through_root * x
     exact = _linearised_b_exact(x, s, w)
