@@ -106,3 +106,28 @@ def test_the_ast_s_nodes_are_records() -> None:
     assert number != ast.String("1", span)
     assert repr(number) == f"Number(value=1.0, unit=None, span={span!r})"
     assert [f.name for f in dataclasses.fields(ast.Call)] == ["name", "args", "span", "name_span"]
+
+
+@record(slots=True)
+class Point3(Point):
+    z: float = 0.0
+    tags: tuple[str, ...] = dataclasses.field(default_factory=tuple)
+
+
+@record(slots=True)
+class Labelled(Shape):  # a slotted record on a record without slots: its fields live in the instance's dict
+    label: str = ""
+
+
+def test_a_slotted_record_sets_its_own_and_inherited_fields_past_the_frozen_setattr() -> None:
+    point = Point3(1.0, 2.0, z=3.0)
+    assert (point.x, point.y, point.z, point.tags) == (1.0, 2.0, 3.0, ())
+    assert Point3.__slots__ == ("z", "tags") and not hasattr(point, "__dict__")
+    assert point == Point3(1.0, 2.0, 3.0) and point != Point3(1.0, 2.0, 4.0)
+    labelled = Labelled("cyl", label="rod")
+    assert (labelled.kind, labelled.size, labelled.label) == ("cyl", (1.0, 1.0, 1.0), "rod")
+    assert labelled.__dict__ == {"kind": "cyl", "size": (1.0, 1.0, 1.0)}  # the base's fields, not the slot's
+    for made in (point, labelled):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            made.x = 0.0  # type: ignore[misc,attr-defined]
+    assert pickle.loads(pickle.dumps(point)) == point and copy.copy(labelled) == labelled
