@@ -65,7 +65,9 @@ from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
 from rplang.geometry import Matrix, Pose, matmul, transpose
 
-if TYPE_CHECKING:  # numpy is imported when the first random number is drawn, not to check a program
+# numpy is imported when the first random number is drawn, not to check a program: the functions that draw
+# import seeding (and so numpy) themselves, as `import … as`, which costs a third of `from … import` once loaded.
+if TYPE_CHECKING:
     import numpy as np
 
 _BLOCK = 64  # an execution reads a sensor a few dozen times at most
@@ -97,7 +99,7 @@ class _Stream:
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
-            from rplang.backends.sim import seeding
+            import rplang.backends.sim.seeding as seeding
 
             self._rng = seeding.generator(self.key, vary=2)  # default_rng(key); the execution is key[2]
         return self._rng
@@ -217,7 +219,7 @@ class SimBackend:
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
         """``numpy.random.default_rng([seed, purpose, index, execution])``, made from blocks of executions
         (:mod:`~rplang.backends.sim.seeding`): the execution runs on in ``index`` (placement) or ``execution``."""
-        from rplang.backends.sim import seeding
+        import rplang.backends.sim.seeding as seeding
 
         return seeding.generator((self.seed, purpose, index, execution), vary=3 if execution else 2)
 
@@ -272,7 +274,7 @@ class SimBackend:
         drawn in plain Python (:class:`seeding.Doubles`) when the cell's offsets are all uniform (the paper's)."""
         if not self._uniform_offsets:
             return self._rng(_PLACEMENT, execution)
-        from rplang.backends.sim import seeding
+        import rplang.backends.sim.seeding as seeding
 
         return seeding.doubles((self.seed, _PLACEMENT, execution, 0), vary=2)
 
