@@ -102,7 +102,13 @@ def encode(types: list[str], values: list[Any]) -> bytes:
 
 
 class LoopbackController:
-    """An RTDE server on ``host``:30004 in a thread; ``values`` are what it reports (timestamp advances)."""
+    """An RTDE server on ``host``:30004 in a thread; ``values`` are what it reports.
+
+    The timestamp is the server's clock since the stream began, as a controller's is: a package sent late
+    (a loaded machine, this process not scheduled) carries the time it was sent, so a reader's lag stays the
+    transport's. Counting packages times the period instead fell behind the host's clock on every late
+    package and summed those delays into a stale-data fault within a second at load 8.
+    """
 
     def __init__(self, mode: str = "ok", after: int = 50, frequency_limit: float = 125.0) -> None:
         self.mode, self.after = mode, after
@@ -174,7 +180,7 @@ class LoopbackController:
         types: list[str] = []
         names: list[str] = []
         streaming = False
-        next_at = time.monotonic()
+        began = next_at = time.monotonic()
         while not self._stop.is_set():
             got = self._read(client, buffer, max(0.0, min(0.05, next_at - time.monotonic())))
             if got is not None:
@@ -195,6 +201,7 @@ class LoopbackController:
                 elif kind == "S":
                     client.sendall(package("S", b"\x01"))
                     streaming = True
+                    began = time.monotonic()
                     self.started.set()
                     if self.mode == "message":  # a controller's text message between data packages
                         client.sendall(package("M", text_message("rp loopback: hello", "rtde_loopback", 1)))
@@ -212,7 +219,7 @@ class LoopbackController:
                         client.sendall(package("U", b"\x01" + b"\x00" * 5))  # far shorter than the recipe
                         self.mode = "silent"
                     continue
-                self.values["timestamp"] = self.sent * period
+                self.values["timestamp"] = now - began
                 data = [self.values.get(n, ZERO.get(t, 0)) for n, t in zip(names, types, strict=True)]
                 client.sendall(package("U", b"\x01" + encode(types, data)))
                 self.sent += 1

@@ -9,6 +9,7 @@ Each test is bounded: faulthandler ends the process if one hangs.
 
 from __future__ import annotations
 
+import dataclasses
 import faulthandler
 import re
 import struct
@@ -32,6 +33,10 @@ HOME = [0.4, 0.0, 0.6, 0.0, 3.141592653589793, 0.0]  # the robot file's home in 
 VALUES = {"standard_analog_input0": 1.25, "standard_analog_input1": 2.5, "actual_TCP_pose": HOME,
           "actual_TCP_force": [0.0, 0.0, 12.5, 0.0, 0.0, 0.0]}  # fmt: skip
 BOUND_S = 5.0  # how long a broken server may take to be noticed
+# A test that expects no stale-data fault (or another fault) reads with this max_age, not the robot file's 0.1 s:
+# at load 8-12 a loopback server or ur-rtde's receive thread went unscheduled for 0.10-0.13 s, a stale-data
+# fault before the fault under test. Only the 'silent' server's test is about staleness: it keeps the file's.
+TOLERANT_AGE_S = 1.0
 
 
 @pytest.fixture(autouse=True)
@@ -41,8 +46,10 @@ def bounded() -> Iterator[None]:
     faulthandler.cancel_dump_traceback_later()
 
 
-def _backend(host: str) -> tuple[URBackend, FakeController]:
+def _backend(host: str, max_age: float | None = TOLERANT_AGE_S) -> tuple[URBackend, FakeController]:
     robot = load_robot(ROBOT)
+    if max_age is not None:
+        robot = dataclasses.replace(robot, max_age=max_age)
     fake = FakeController(robot, SimBackend())  # control and I/O only
     receive = rtde_receive.RTDEReceiveInterface(host)
     backend = URBackend(robot, lambda _h: Controller(fake, receive, fake), OperatorSite(yes=True, ask=lambda q: ""))
@@ -89,7 +96,7 @@ def _until_fault(ur: URBackend) -> SafetyFault:
 )
 def test_a_broken_server_is_a_clear_fault_and_the_robot_stops(mode: str, message: str) -> None:
     with loopback(mode, after=25, values=VALUES) as server:
-        ur, fake = _backend(server.host)
+        ur, fake = _backend(server.host, max_age=None if mode == "silent" else TOLERANT_AGE_S)
         ur.reset(1)
         fault = _until_fault(ur)
         assert re.search(message, str(fault)), str(fault)
@@ -103,7 +110,7 @@ def test_a_tool_input_copied_into_an_output_register_reads_through_the_real_inte
     text = ROBOT.read_text(encoding="utf-8").replace(
         'input = "standard_analog_input1"', 'input = "output_double_register_12"'
     )
-    robot = parse_robot(text, "tool.robot.toml")
+    robot = dataclasses.replace(parse_robot(text, "tool.robot.toml"), max_age=TOLERANT_AGE_S)
     with loopback("ok", values={**VALUES, "output_double_register_12": 0.75}) as server:
         receive = rtde_receive.RTDEReceiveInterface(server.host)
         fake = FakeController(robot, SimBackend())
