@@ -177,7 +177,9 @@ def main() -> None:
             f"floor {floor:,.0f}/s, {executions / floor:.0%} of it (target >= 60 %); "
             f"store on {stored:,.0f}/s (target >= 3,000)"
         )
-    lengths = [1_000, 3_000] if args.quick else [1_000, 10_000, 100_000]
+    # quick: two lengths past the report's KEEP records, enough to see memory flat beyond S; tracemalloc makes
+    # them 3/4 of the quick run's CPU time at 1,000 and 3,000 (31 of 41 s)
+    lengths = [300, 1_000] if args.quick else [1_000, 10_000, 100_000]
     print("\nPeak traced memory (tracemalloc; it slows the run) against S as allocated (29 B a tuple, doubling)")
     print(f"  {'executions':>10} {'store':>6} {'peak MiB':>9} {'S MiB':>7} {'peak - S':>9}")
     for store in (False, True):
