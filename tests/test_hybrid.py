@@ -165,3 +165,56 @@ def test_a_live_hybrid_chooses_on_the_prefix_of_s_so_a_restored_s_fits_the_same_
         again = restored.estimate
         assert isinstance(again, HybridEstimate) and again.uses_prior == estimate.uses_prior
         assert np.array_equal(again.knots_x, estimate.knots_x) and np.array_equal(again.knots_s, estimate.knots_s)
+
+
+def _sampled(estimate: HybridEstimate, x: np.ndarray, s: np.ndarray, w: np.ndarray) -> HybridEstimate:
+    """The same curve with its knots sampled and sorted as every refit did before issue 20's lazy knots."""
+    from rplang.engine.rational import fit_curve, rational_knots
+
+    curve = fit_curve(x, s, w)
+    assert curve is not None
+    reference = HybridEstimate.__new__(HybridEstimate)
+    reference.initial_slope, reference.count, reference._isotonic, reference.uses_prior = 1.0, len(x), False, True
+    reference._set_knots(*rational_knots(*curve))  # sorted by argsort, as then
+    return reference
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 60),
+    st.sampled_from((-1.0, 1.0)),
+    st.floats(-1 / 300, 1 / 300),
+    st.sampled_from((0.0, 0.5, 5.0, 50.0)),
+    st.sampled_from((1.0, 10.0, 240.0, 1e4)),
+)
+def test_the_curve_read_knot_by_knot_answers_as_its_sampled_knots(
+    seed: int, n: int, sign: float, b: float, noise: float, reach: float
+) -> None:
+    """inverse, inverse_slope and f_est of the curve read one knot at a time: bit for bit the sampled knots'."""
+    from rplang.engine.changefn import _interp
+
+    rng = np.random.default_rng(seed)
+    x = np.round(rng.uniform(-reach, reach, n), 1 if seed % 3 else 0)
+    s = sign * 0.4 * x / (1 + b * x * 240 / reach) + rng.normal(0, noise, n)
+    s = np.round(s) if seed % 5 == 0 else s  # whole counts: signals on a knot are likely
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    estimate = fit("hybrid", x, s, 1.0, w, False)
+    assert isinstance(estimate, HybridEstimate)
+    if not estimate.uses_prior:
+        return
+    reference = _sampled(estimate, x, s, w)
+    inv_s, inv_x = reference._inv_s, reference._inv_x
+    knots = [*inv_s.tolist(), *(0.5 * (inv_s[1:] + inv_s[:-1])).tolist()]
+    probes = [*knots, *rng.uniform(-3 * reach, 3 * reach, 30).tolist(), *s.tolist(), -1e300, 1e300, 0.0, -0.0]
+    for signal in probes:
+        assert estimate.inverse(signal) == reference.inverse(signal) == _interp(signal, inv_s, inv_x)
+        assert estimate.inverse_slope(signal) == reference.inverse_slope(signal)
+    assert math.isnan(estimate._backward(math.nan)) == math.isnan(reference._backward(math.nan))
+    for offset in [*reference.knots_x.tolist(), *rng.uniform(-3 * reach, 3 * reach, 30).tolist(), -1e300, 1e300, 0.0]:
+        assert estimate(offset) == reference(offset)
+    # The arrays, when asked (plots), are the sampled ones; the answers stay the same after.
+    assert estimate.knots_x.tobytes() == reference.knots_x.tobytes()
+    assert estimate.knots_s.tobytes() == reference.knots_s.tobytes()
+    assert estimate._inv_s.tobytes() == inv_s.tobytes() and estimate._inv_x.tobytes() == inv_x.tobytes()
+    assert all(estimate.inverse(signal) == reference.inverse(signal) for signal in probes)

@@ -56,7 +56,7 @@ import numpy as np
 import numpy.typing as npt
 
 from rplang.engine.dataset import FloatArray
-from rplang.engine.rational import fit_rational, rational_inverse, rational_knots
+from rplang.engine.rational import RationalKnots, fit_curve, fit_rational, rational_inverse, rational_knots
 from rplang.engine.signalgroups import OffsetOrder, SignalGroups
 
 #: The root (0, 0) counts as this many tuples: s_ref is the mean of as many readings.
@@ -390,6 +390,9 @@ class HybridEstimate(Estimate):
         self._isotonic = isotonic
         super().__init__(x, s, initial_slope, weights, checked=checked)
 
+    #: The rational curve's knots read one by one (:class:`~rplang.engine.rational.RationalKnots`), or None.
+    _curve: RationalKnots | None = None
+
     def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
         self.uses_prior = False
         isotonic = self._isotonic
@@ -398,15 +401,57 @@ class HybridEstimate(Estimate):
         if isotonic:
             self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope))
             return
-        rational = fit_rational(x, s, w)
+        rational = fit_curve(x, s, w)
         if rational is None:  # no tuple off the root: the initial line
             self._set_knots(np.zeros(1), np.zeros(1))
             return
         self.uses_prior = True
-        self._set_knots(*rational_knots(*rational, float(np.max(np.abs(x)))))
+        if RationalKnots.applies(*rational):  # not sampled: each question computes the knots it reads
+            self._curve = RationalKnots(*rational)
+            self._arrays_made = False
+            self._rational = rational
+        else:
+            self._set_knots(*rational_knots(*rational))
 
     def _from_knots(self) -> None:
         self._isotonic, self.uses_prior = True, False
+
+    def _make_arrays(self) -> None:
+        if self._curve is None:
+            super()._make_arrays()
+        else:  # the knots sampled as before: the same floats the one-by-one reading computes
+            curve = self._curve
+            self._set_knots(*rational_knots(*self._rational))
+            self._curve = curve
+
+    @property
+    def fitted(self) -> bool:
+        return self._curve is not None or len(self._inv_s_list) >= 2
+
+    def inverse_slope(self, s: float) -> float:
+        curve = self._curve
+        if curve is None:
+            return super().inverse_slope(s)
+        i, last = curve.segment(s), len(curve.grid) - 1
+        signal, offset = curve.signal, curve.offset
+        return _chord_slope(
+            signal(i), signal(i + 1), offset(i), offset(i + 1),
+            signal(0), signal(last), offset(0), offset(last), self.initial_slope,
+        )  # fmt: skip
+
+    def _forward(self, x: float) -> float:
+        curve = self._curve
+        if curve is None:
+            return super()._forward(x)
+        i, grid, at = curve.forward_segment(x), curve.grid, curve.at
+        return _lerp(x, grid[i], grid[i + 1], at(grid[i]), at(grid[i + 1]))
+
+    def _backward(self, s: float) -> float:
+        curve = self._curve
+        if curve is None:
+            return super()._backward(s)
+        i = curve.segment(s)
+        return _lerp(s, curve.signal(i), curve.signal(i + 1), curve.offset(i), curve.offset(i + 1))
 
 
 ESTIMATORS: dict[str, type[Estimate]] = {

@@ -17,10 +17,19 @@ The linearised b is found in closed form (:func:`_linearised_b`), not by LAPACK'
 before issue 20: the same b but for its last bits (within 1e-11 relative of ``lstsq``'s in a
 property test), so the curve's knots — and a correction made from them — may differ from an
 earlier version's in their last bits. Nothing else in the engine moves floats.
+
+A live refit on the curve does not sample it (issue 20, Rotation's refit): :class:`RationalKnots` holds
+(a, b) and the :data:`GRID` offsets, and computes a knot's signal only when a question reads it — the
+inverse's segment is found from the exact inverse x = s/(a − b·s), then checked against the knots
+beside it. Every answer is the one the sampled knots gave, bit for bit: a knot's signal is the same
+three IEEE operations as numpy's elementwise ``a * xk / (1.0 + b * xk)``, and the knots are strictly
+monotone (|b·x| ≤ 0.9 on the grid, so adjacent knots differ by at least a·h/3.61, far beyond rounding),
+so the local search ends on the segment ``bisect`` finds in the sorted knots.
 """
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 
@@ -40,7 +49,13 @@ GRID = 81
 
 
 def fit_rational(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, float] | None:
-    """(a, b) of s = a·x/(1 + b·x) by weighted least squares; None when the tuples give no slope.
+    """(a, b) of s = a·x/(1 + b·x) by weighted least squares; None when the tuples give no slope (:func:`fit_curve`)."""
+    curve = fit_curve(x, s, w)
+    return None if curve is None else curve[:2]
+
+
+def fit_curve(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, float, float] | None:
+    """(a, b, max|x|) of s = a·x/(1 + b·x) by weighted least squares; None when the tuples give no slope.
 
     ``x`` in mm or deg, ``s`` relative to s_ref, ``w`` positive weights (one
     per tuple). With a single offset only the line (b = 0) is fitted.
@@ -54,8 +69,9 @@ def fit_rational(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, fl
     line = float(np.dot(wx, s)) / through_root
     a, b = line, 0.0
     low, high = float(x.min()), float(x.max())
+    span = max(high, -low)  # max|x|: the same float as np.max(np.abs(x))
     if len(x) >= 2 and high - low > 0:
-        limit = POLE_MARGIN / max(high, -low)  # max|x|
+        limit = POLE_MARGIN / span
         b_fit = min(max(_linearised_b(x, s, w, wx, through_root), -limit), limit)
         d = x / (1.0 + b_fit * x)
         wd = w * d
@@ -64,7 +80,7 @@ def fit_rational(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, fl
             a, b = a_fit, b_fit
     if not math.isfinite(a) or a == 0:
         return None
-    return a, b
+    return a, b, span
 
 
 def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, wx: FloatArray, through_root: float) -> float:
@@ -109,6 +125,76 @@ def _grid(span: float) -> FloatArray:
     xk = np.linspace(-span, span, GRID)
     xk.flags.writeable = False
     return xk
+
+
+@functools.lru_cache(maxsize=8)
+def _grid_list(span: float) -> tuple[float, ...]:
+    """:func:`_grid`'s offsets as plain floats (the same floats: ``tolist`` converts exactly)."""
+    return tuple(_grid(span).tolist())
+
+
+#: :class:`RationalKnots` reads the curve's knots one by one while a and the grid's span lie in this band of
+#: magnitudes (no product underflows or overflows: the knots are then provably strictly monotone) ...
+SAFE_MAGNITUDE = (1e-100, 1e100)
+#: ... and the pole stays this far off the grid (|b·x| ≤ POLE_MARGIN on it, a few ulps given).
+SAFE_POLE = POLE_MARGIN * (1 + 1e-12)
+
+
+class RationalKnots:
+    """The :data:`GRID` knots of s = a·x/(1 + b·x) over [-span, span], each signal computed when read.
+
+    The knots in the inverse's order (signals ascending) are ``signal(k)``, ``offset(k)`` for k in
+    0…GRID−1; :meth:`segment` is ``bisect_right`` on those signals less one, clamped to a segment, as
+    the sampled knots' inverse finds it. Made only where :meth:`applies` (else the knots are sampled).
+    """
+
+    __slots__ = ("_guess", "a", "b", "grid", "increasing")
+
+    def __init__(self, a: float, b: float, span: float) -> None:
+        self.a, self.b = a, b
+        self.grid = _grid_list(span)
+        self.increasing = a > 0
+        self._guess = (GRID - 1) / (2.0 * span)  # grid steps per unit of offset
+
+    @staticmethod
+    def applies(a: float, b: float, span: float) -> bool:
+        """The knots are strictly monotone, so read one by one they answer as the sampled ones do."""
+        low, high = SAFE_MAGNITUDE
+        return low < abs(a) < high and low < span < high and abs(b) * span <= SAFE_POLE
+
+    def offset(self, k: int) -> float:
+        """The offset of the inverse's k-th knot."""
+        return self.grid[k if self.increasing else GRID - 1 - k]
+
+    def signal(self, k: int) -> float:
+        """The signal of the inverse's k-th knot: numpy's ``a * xk / (1.0 + b * xk)`` at it, the same floats."""
+        x = self.grid[k if self.increasing else GRID - 1 - k]
+        return self.a * x / (1.0 + self.b * x)
+
+    def segment(self, s: float) -> int:
+        """i of the inverse's segment for signal s: the largest with signal(i) ≤ s, clamped to 0…GRID−2."""
+        if s != s:  # nan: bisect_right runs off the end
+            return GRID - 2
+        a, b, grid = self.a, self.b, self.grid
+        denominator = a - b * s
+        place = (s / denominator + grid[-1]) * self._guess if denominator != 0 else math.inf  # the exact inverse's
+        last = GRID - 2
+        j = last if place >= last else (int(place) if place > 0 else 0)  # nan (inf - inf): 0, then searched
+        i = j if self.increasing else last - j
+        signal = self.signal
+        while i > 0 and signal(i) > s:
+            i -= 1
+        while i < last and signal(i + 1) <= s:
+            i += 1
+        return i
+
+    def forward_segment(self, x: float) -> int:
+        """i of f_est's segment [grid[i], grid[i+1]] for offset x (``bisect_right`` on the grid, clamped)."""
+        return min(max(bisect.bisect_right(self.grid, x) - 1, 0), GRID - 2)
+
+    def at(self, x: float) -> float:
+        """The curve's signal at the grid's offset x (as :meth:`signal`)."""
+        return self.a * x / (1.0 + self.b * x)
 
 
 def rational_inverse(a: float, b: float, s: npt.ArrayLike) -> FloatArray:
