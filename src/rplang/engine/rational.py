@@ -68,7 +68,7 @@ def fit_curve(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, float
         return None
     line = float(np.dot(wx, s)) / through_root
     a, b = line, 0.0
-    low, high = float(x.min()), float(x.max())
+    low, high = float(np.minimum.reduce(x)), float(np.maximum.reduce(x))  # x.min()'s floats, less its wrapper
     span = max(high, -low)  # max|x|: the same float as np.max(np.abs(x))
     if len(x) >= 2 and high - low > 0:
         limit = POLE_MARGIN / span
@@ -96,7 +96,9 @@ def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, wx: FloatArray, t
     LAPACK's least squares decides, as it did for every fit before. b differs from LAPACK's in its last
     bits, so the curve's floats (and a correction's digits) may too.
     """
-    u = -x * s
+    # Formed as −u, −v (x·s, not −x·s: one numpy call fewer): rounding is symmetric, so every product and sum
+    # below is the exact negative of the one formed from u and v, and b — the same float — takes the sign back.
+    u = x * s
     wu = w * u
     along = float(np.dot(wu, x)) / through_root
     v = u - along * x
@@ -104,11 +106,11 @@ def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, wx: FloatArray, t
     wv = w * v
     orthogonal = float(np.dot(wv, v))
     if orthogonal > PARALLEL * float(np.dot(wu, u)):
-        return float(np.dot(wv, s)) / orthogonal
+        return -float(np.dot(wv, s)) / orthogonal
     root_w = np.sqrt(w)
     design = np.empty((len(x), 2))
     np.multiply(x, root_w, out=design[:, 0])
-    np.multiply(u, root_w, out=design[:, 1])
+    np.multiply(-u, root_w, out=design[:, 1])
     (_, b), *_ = np.linalg.lstsq(design, s * root_w, rcond=None)
     return float(b)
 
