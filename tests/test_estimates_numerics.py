@@ -499,3 +499,14 @@ def test_a_folds_isotonic_fit_sorted_once_gives_the_same_floats(seed: int, n: in
         plain = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
         assert sorted_once[2] == plain[2]
         assert sorted_once[0].tobytes() == plain[0].tobytes() and sorted_once[1].tobytes() == plain[1].tobytes()
+        # The fold's held-out tuples read on its knots: the unguarded interpolation (knots' signals strictly
+        # ascending) gives the guarded one's floats.
+        from rplang.engine.changefn import _interp, _interp_many
+
+        xk, sk, increasing = plain
+        if len(xk) >= 2:
+            step = 1 if increasing else -1
+            held = np.concatenate((s[~keep], sk, [-1e300, 1e300, 0.0]))
+            strict = _interp_many(held, sk[::step], xk[::step], True)
+            assert strict.tobytes() == _interp_many(held, sk[::step], xk[::step]).tobytes()
+            assert strict.tolist() == [_interp(t, sk[::step], xk[::step]) for t in held.tolist()]

@@ -681,7 +681,7 @@ def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initi
         step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal is as is, or reversed
         held_x, held_s, held_w = x[out], s[out], w[out]
         guess = rational_inverse(*curve, held_s) if curve is not None else held_s / initial_slope
-        monotone = _interp_many(held_s, sk[::step], xk[::step]) if len(xk) >= 2 else held_s / initial_slope
+        monotone = _interp_many(held_s, sk[::step], xk[::step], True) if len(xk) >= 2 else held_s / initial_slope
         missed = np.where(np.isfinite(guess), np.minimum(np.abs(guess - held_x), cap), cap)  # nan: the pole
         rational_error += float(np.dot(held_w, missed))
         isotonic_error += float(np.dot(held_w, np.minimum(np.abs(monotone - held_x), cap)))
@@ -711,11 +711,19 @@ def _interp(t: float, ts: FloatArray, vs: FloatArray) -> float:
     return _lerp(t, float(ts[i]), float(ts[i + 1]), float(vs[i]), float(vs[i + 1]))
 
 
-def _interp_many(t: FloatArray, ts: FloatArray, vs: FloatArray) -> FloatArray:
-    """:func:`_interp` at every element of ``t`` (ts ascending, at least two knots)."""
-    i = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, len(ts) - 2)
-    t0, t1, v0, v1 = ts[i], ts[i + 1], vs[i], vs[i + 1]
+def _interp_many(t: FloatArray, ts: FloatArray, vs: FloatArray, strict: bool = False) -> FloatArray:
+    """:func:`_interp` at every element of ``t`` (ts ascending, at least two knots).
+
+    ``strict``: ts strictly ascending (isotonic knots' signals, more than :data:`KNOT_RESOLUTION` apart), so no
+    segment is empty and the guards against one are left out (the same floats). The segment is clamped by
+    ``maximum``/``minimum``, not ``np.clip`` (the same integers; clip's wrapper cost several times more).
+    """
+    i = np.minimum(np.maximum(np.searchsorted(ts, t, side="right") - 1, 0), len(ts) - 2)
+    after = i + 1
+    t0, t1, v0, v1 = ts[i], ts[after], vs[i], vs[after]
     width = t1 - t0
+    if strict:
+        return v0 + (v1 - v0) * (t - t0) / width
     flat = width <= 0
     return np.where(flat, v0, v0 + (v1 - v0) * (t - t0) / np.where(flat, 1.0, width))
 
