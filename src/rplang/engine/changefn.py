@@ -723,7 +723,8 @@ def _interp_many(t: FloatArray, ts: FloatArray, vs: FloatArray, strict: bool = F
     t0, t1, v0, v1 = ts[i], ts[after], vs[i], vs[after]
     width = t1 - t0
     if strict:
-        return v0 + (v1 - v0) * (t - t0) / width
+        read: FloatArray = v0 + (v1 - v0) * (t - t0) / width
+        return read
     flat = width <= 0
     return np.where(flat, v0, v0 + (v1 - v0) * (t - t0) / np.where(flat, 1.0, width))
 
