@@ -21,16 +21,15 @@ with warnings.catch_warnings():  # scikit-learn's own imports may warn; none of 
 
 def _rational_case(
     seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """Noisy tuples of a GP2D12-like 1/distance curve, FORGET's weights: (x, s, w, w·x, ⟨x, x⟩ weighted)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Noisy tuples of a GP2D12-like 1/distance curve, FORGET's weights: (x, s, w, ⟨x, x⟩ weighted)."""
     rng = np.random.default_rng(seed)
     x = rng.uniform(0 if one_sided else -240, 240, n)
     if grid_mm:
         x = np.round(x / grid_mm) * grid_mm
     s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, sigma, n)
     w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
-    wx = w * x
-    return x, s, w, wx, float(np.dot(wx, x))
+    return x, s, w, float(np.dot(w * x, x))
 
 
 @settings(max_examples=300, deadline=None)
@@ -372,13 +371,13 @@ def _linearised_b_plain(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float:
 def test_the_closed_form_linearised_b_is_lapacks_least_squares(
     seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
 ) -> None:
-    """Not bit for bit (the one place floats may move, in their last bits): within 1e-11 of lstsq's b."""
+    """Not bit for bit (floats may move in their last bits here): within 1e-11 of lstsq's b."""
     from rplang.engine.rational import _linearised_b
 
-    x, s, w, wx, through_root = _rational_case(seed, n, grid_mm, one_sided, sigma)
+    x, s, w, through_root = _rational_case(seed, n, grid_mm, one_sided, sigma)
     if np.ptp(x) == 0 or through_root <= 0:
         return
-    assert _linearised_b(x, s, w, wx, through_root) == pytest.approx(_linearised_b_plain(x, s, w), rel=1e-11)
+    assert _linearised_b(x, s, w, through_root) == pytest.approx(_linearised_b_plain(x, s, w), rel=1e-11)
 
 
 def _linearised_b_exact(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float | None:
@@ -412,26 +411,22 @@ def test_the_closed_form_linearised_b_is_within_1e_11_of_exact(
     together make x and −x·s nearly parallel, and with one projection b was up to 4e-8 off (2e-12 now)."""
     from rplang.engine.rational import PARALLEL, _linearised_b
 
-    x, s, w, wx, through_root = _rational_case(seed, n, grid_mm, one_sided, sigma)
+    x, s, w, through_root = _rational_case(seed, n, grid_mm, one_sided, sigma)
     u = -x * s
     v = u - float(np.dot(w * u, x)) / through_root * x
     exact = _linearised_b_exact(x, s, w)
     if np.ptp(x) == 0 or through_root <= 0 or exact is None or np.dot(w * v, v) <= PARALLEL * np.dot(w * u, u):
         return  # nearly parallel columns are LAPACK's (test_parallel_columns_are_left_to_lapack)
-    assert _linearised_b(x, s, w, wx, through_root) == pytest.approx(exact, rel=1e-11, abs=1e-300)
+    assert _linearised_b(x, s, w, through_root) == pytest.approx(exact, rel=1e-11, abs=1e-300)
 
 
 def test_two_tuples_close_together_seed_2182() -> None:
     """The case the property test against lstsq (within 1e-11) found: 4e-10 off with one projection."""
     from rplang.engine.rational import _linearised_b
 
-    rng = np.random.default_rng(2182)
-    x = rng.uniform(0, 240, 2)
-    s = 60000 / (360 + x) - 60000 / 360 + rng.normal(0, 0.1, 2)
-    w = np.array([0.97, 1.0])
-    wx = w * x
+    x, s, w, through_root = _rational_case(2182, 2, 0.0, True, 0.1)
     exact = _linearised_b_exact(x, s, w)
-    assert _linearised_b(x, s, w, wx, float(np.dot(wx, x))) == pytest.approx(exact, rel=1e-13)
+    assert _linearised_b(x, s, w, through_root) == pytest.approx(exact, rel=1e-13)
     assert _linearised_b_plain(x, s, w) == pytest.approx(exact, rel=1e-11)
 
 
@@ -443,7 +438,7 @@ def test_parallel_columns_are_left_to_lapack(signal: float) -> None:
     x = np.array([-120.0, -10.0, 35.0, 200.0])
     s, w = np.full(4, signal), 0.97 ** np.arange(3, -1, -1, dtype=float)
     wx = w * x
-    assert _linearised_b(x, s, w, wx, float(np.dot(wx, x))) == _linearised_b_plain(x, s, w)
+    assert _linearised_b(x, s, w, float(np.dot(wx, x))) == _linearised_b_plain(x, s, w)
 
 
 def test_a_view_of_s_is_read_only_and_follows_appends_growth_and_copies() -> None:

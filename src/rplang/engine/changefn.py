@@ -409,7 +409,6 @@ class HybridEstimate(Estimate):
         if RationalKnots.applies(*rational):  # not sampled: each question computes the knots it reads
             self._curve = RationalKnots(*rational)
             self._arrays_made = False
-            self._rational = rational
         else:
             self._set_knots(*rational_knots(*rational))
 
@@ -421,8 +420,7 @@ class HybridEstimate(Estimate):
             super()._make_arrays()
         else:  # the knots sampled as before: the same floats the one-by-one reading computes
             curve = self._curve
-            self._set_knots(*rational_knots(*self._rational))
-            self._curve = curve
+            self._set_knots(*rational_knots(curve.a, curve.b, curve.span))
 
     @property
     def fitted(self) -> bool:

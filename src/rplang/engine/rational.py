@@ -16,7 +16,8 @@ the data and the curve monotone across it.
 The linearised b is found in closed form (:func:`_linearised_b`), not by LAPACK's least squares as
 before issue 20: the same b but for its last bits (within 1e-11 relative of ``lstsq``'s in a
 property test), so the curve's knots — and a correction made from them — may differ from an
-earlier version's in their last bits. Nothing else in the engine moves floats.
+earlier version's in their last bits. The one other place the engine moves floats is the sliding isotonic
+fit of Case 1 (:mod:`rplang.engine.sliding`).
 
 A live refit on the curve does not sample it (issue 20, Rotation's refit): :class:`RationalKnots` holds
 (a, b) and the :data:`GRID` offsets, and computes a knot's signal only when a question reads it — the
@@ -72,7 +73,7 @@ def fit_curve(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, float
     span = max(high, -low)  # max|x|: the same float as np.max(np.abs(x))
     if len(x) >= 2 and high - low > 0:
         limit = POLE_MARGIN / span
-        b_fit = min(max(_linearised_b(x, s, w, wx, through_root), -limit), limit)
+        b_fit = min(max(_linearised_b(x, s, w, through_root), -limit), limit)
         d = x / (1.0 + b_fit * x)
         wd = w * d
         a_fit = float(np.dot(wd, s)) / float(np.dot(wd, d))
@@ -83,7 +84,7 @@ def fit_curve(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[float, float
     return a, b, span
 
 
-def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, wx: FloatArray, through_root: float) -> float:
+def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, through_root: float) -> float:
     """b of the weighted least squares s ≈ a·x − b·(x·s), by projection: the part of −x·s orthogonal to x.
 
     The closed form of the two-column problem (lstsq's SVD cost 60-90 µs a fit, this about a tenth): with
@@ -150,10 +151,10 @@ class RationalKnots:
     the sampled knots' inverse finds it. Made only where :meth:`applies` (else the knots are sampled).
     """
 
-    __slots__ = ("_guess", "a", "b", "grid", "increasing")
+    __slots__ = ("_guess", "a", "b", "grid", "increasing", "span")
 
     def __init__(self, a: float, b: float, span: float) -> None:
-        self.a, self.b = a, b
+        self.a, self.b, self.span = a, b, span
         self.grid = _grid_list(span)
         self.increasing = a > 0
         self._guess = (GRID - 1) / (2.0 * span)  # grid steps per unit of offset
