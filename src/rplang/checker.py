@@ -790,7 +790,8 @@ class _RoutineChecker(_Scope):
         bounds = [b for b in (node.start, node.stop, node.step) if b is not None]
         first: ast.Expr | None = None
         for bound in bounds:
-            self.type_of(bound)
+            if not report:  # reporting, _for has typed (and reported on) each bound already
+                self.type_of(bound)
             got = self.dim(bound)
             if got is None:
                 continue
