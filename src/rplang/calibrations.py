@@ -461,10 +461,6 @@ class Calibrations:
         """The mapping's POSITION (p_ref)."""
         return self.frames[cal.spec.name]
 
-    def axes(self, cal: Calibration) -> Pose:
-        """The frame whose axes the mapping's DIMENSION is meant in (FRAME TOOL: the POSITION itself)."""
-        return task_axes(cal.spec, self.frames[cal.spec.name])
-
     def get_correction(self, mapping: MappingValue) -> Pose:
         """Case 1: p_ref moved by x_est. Case 2: HERE moved by the session's next step."""
         return self.calls(mapping).get_correction()
