@@ -413,3 +413,21 @@ def test_counts_read_as_words() -> None:
     from rplang.messages import counted
 
     assert [counted(n, "PNG") for n in (0, 1, 2)] == ["0 PNGs", "1 PNG", "2 PNGs"]
+
+
+def test_resume_says_a_run_without_a_fingerprint_came_from_an_older_rp(tmp_path: Path) -> None:
+    import json
+
+    from rplang.errors import ConfigError
+
+    sweep = Sweep(PROGRAM, executions=3, seeds=2)
+    whole = tmp_path / "whole.jsonl"
+    run_sweep(sweep, workers=1, output=whole)
+    first = json.loads(whole.read_text().splitlines()[0])
+    del first["made"]  # as an rp before the fingerprint wrote it
+    out = tmp_path / "r.jsonl"
+    out.write_text(json.dumps(first) + "\n")
+    before = out.read_bytes()
+    with pytest.raises(ConfigError, match=r"run 1 .* was written by an older rp"):
+        run_sweep(sweep, workers=1, output=out, resume=True)
+    assert out.read_bytes() == before  # nothing lost

@@ -120,10 +120,14 @@ def _resumed(path: Path, order: dict[Any, int], made: str) -> list[dict[str, Any
         if data.get("error") is not None:  # run again
             continue
         if data.get("made") != made:
+            how = (
+                "was written by an older rp, which did not record how a run was made"
+                if "made" not in data
+                else "was made from another version of the program, a file it imports, the cell file or rplang"
+            )
             raise ConfigError(
-                f"{path}: run {line} ({key[0]}, seed {key[1]}) was made from another version of the program, a file "
-                "it imports, the cell file or rplang: resume continues only the same sweep; write to another file "
-                "(-o) or remove this one"
+                f"{path}: run {line} ({key[0]}, seed {key[1]}) {how}: resume continues only the same sweep; write to "
+                "another file (-o) or remove this one"
             )
         kept.append(data)
     return kept
