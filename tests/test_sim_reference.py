@@ -23,7 +23,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rplang.backends.base import BackendError
-from rplang.backends.sim import SimBackend, load_cell, world
+from rplang.backends.sim import SimBackend, load_cell, sensing, world
 from rplang.backends.sim.cell import Cell, DistanceSensor, ForceSensor
 from rplang.backends.sim.model import Drift
 from rplang.geometry import Matrix, Pose, abc_rotation
@@ -169,7 +169,7 @@ def test_the_paper_cell_reads_what_a_plain_computation_gives(seed: int, executio
             assert backend.time() == at, step
             spec = backend.cell.sensors[step]
             if isinstance(spec, DistanceSensor):  # the distance itself, not only its counts
-                assert backend._sight(spec)[0] == ref.ray(spec.mount, spec.direction)
+                assert sensing.distance(spec, backend._pose, backend._all) == ref.ray(spec.mount, spec.direction)
     assert len({r for r in readings if isinstance(r, float)}) > 5
 
 

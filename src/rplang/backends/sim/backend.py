@@ -60,7 +60,7 @@ from rplang.backends.sim.cell import (
     WorldObject,
     load_cell,
 )
-from rplang.backends.sim.characteristics import curve, output_volts
+from rplang.backends.sim.characteristics import curve
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
 from rplang.geometry import Matrix, Pose, matmul, transpose
@@ -554,9 +554,10 @@ class SimBackend:
 
     def _distance_reader(self, spec: DistanceSensor) -> Callable[[], float]:
         """A distance sensor's reading, its constants bound once (every reading of the floor runs it): at its
-        next update (:meth:`_Clocked.wait`), the trace kept from the last reading or a new one (:meth:`_sight`),
-        the unit's gain and offset (drifting while the sensor warms up), noise, a rare spike, and the ADC. The
-        stream's lists are popped here directly: the same draws in the same order as its methods.
+        next update (:meth:`_Clocked.wait`), the trace kept from the last reading or a new one
+        (:func:`sensing.distance`), the unit's gain and offset (drifting while the sensor warms up), noise, a rare
+        spike, and the ADC. The stream's lists are popped here directly: the same draws in the same order as its
+        methods.
 
         A trace is kept with the scene's version (``_moved``) and, without drift, with the unit's signal at
         it (``gain * clean + offset``: the sum's first terms, the same bits)."""
@@ -581,7 +582,7 @@ class SimBackend:
             self._clock = at
             if self._path is not None:
                 self._follow_path()
-            if version != self._moved:  # _sight, its cases chosen once
+            if version != self._moved:  # sensing.distance, its cases chosen once
                 if fixed:  # the paper's sensors: one ray fixed in the world
                     distance = sensing.first_hit(self._all, mount, direction)
                 else:
@@ -627,18 +628,6 @@ class SimBackend:
         aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
         line = f"; its direction is set at {aimed}" if aimed is not None else ""
         return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
-
-    def _sight(self, spec: DistanceSensor) -> tuple[float | None, float | None]:
-        """The distance the sensor sees (:func:`sensing.distance`, mm) and its characteristic's output there
-        (V; None outside the valid range). A reader traces again only when the scene has moved since its last
-        trace (the tool or a solid: ``_moved``): a mapping's SAMPLES read at one pose, and so do readings
-        between motions."""
-        distance = sensing.distance(spec, self._pose, self._all)
-        low, high = spec.characteristic.valid
-        clean = None
-        if distance is not None and low <= distance <= high:
-            clean = output_volts(spec.characteristic, distance)
-        return distance, clean
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
         """Present the objects at their nominal poses (:meth:`nominal`), average ``samples`` readings per
