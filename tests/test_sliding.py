@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -135,3 +136,9 @@ def test_only_a_bounded_window_slides() -> None:
         estimate = hybrid.estimate
         assert isinstance(estimate, HybridEstimate)
         assert estimate.fitted
+
+
+def test_a_window_whose_weights_would_underflow_is_refused() -> None:
+    SlidingIsotonic(0.97, 454, 10.0, 1.0)  # FORGET's window at its default: 20 bits
+    with pytest.raises(ValueError, match="leave"):
+        SlidingIsotonic(0.5, 1000, 10.0, 1.0)  # 1,000 bits

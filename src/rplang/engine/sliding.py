@@ -86,6 +86,8 @@ class SlidingIsotonic:
     def __init__(self, factor: float, window: int, reference_weight: float, initial_slope: float) -> None:
         if not 0 < factor <= 1 or window < 1:
             raise ValueError("SlidingIsotonic needs 0 < factor <= 1 and a window of at least one tuple")
+        if factor < 1 and window * -math.log2(factor) > RANGE_BITS:  # the window's oldest weight would underflow
+            raise ValueError(f"SlidingIsotonic's weights over a window of {window} at {factor} leave 2^±{RANGE_BITS}")
         self.factor, self.window = factor, window
         self.reference_weight, self.initial_slope = reference_weight, initial_slope
         self._key: tuple[DataSet, int] | None = None  # the S it follows; version - len changes when S is cleared
