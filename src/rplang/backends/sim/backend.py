@@ -210,6 +210,7 @@ class SimBackend:
         # the only places that change them); a distance sensor's reader keeps what it saw at which version.
         self._moved = 0
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
+        self._looks: dict[str, str] = {}  # _look's text per sensor: the cell file is scanned once, not per fault
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
         self._turned: tuple[Pose | None, Matrix] = (None, self._pose.rotation())  # _put_tool's pose and rotation
         solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
@@ -625,9 +626,12 @@ class SimBackend:
 
     def _look(self, spec: DistanceSensor) -> str:
         """Where a sensor's fault sends the user: the picture of its rays in the cell, and the line that aims it."""
-        aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
-        line = f"; its direction is set at {aimed}" if aimed is not None else ""
-        return f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
+        look = self._looks.get(spec.name)
+        if look is None:  # a program that catches its faults meets them often: the file is read for the first
+            aimed = key_span(self.cell.file, f"sensors.{spec.name}", "direction")
+            line = f"; its direction is set at {aimed}" if aimed is not None else ""
+            look = self._looks[spec.name] = f" (see `rp view {self.cell.file}` for where {spec.name} looks{line})"
+        return look
 
     def measure_reference(self, sensors: Sequence[str], samples: int, position: Pose | None = None) -> dict[str, float]:
         """Present the objects at their nominal poses (:meth:`nominal`), average ``samples`` readings per
