@@ -649,7 +649,7 @@ class _RoutineChecker(_Scope):
                 self.c.error(f"parameter '{p.name}' appears twice", p.span)
             seen.add(p.name)
             self._declare_local(p.name, p.span, "parameter")
-        for name, span in _assigned(self.routine.body):
+        for name, span in assigned_names(self.routine.body):
             self._declare_local(name, span, "variable")
         self._infer()
         if not self.c.inferring:
@@ -904,14 +904,14 @@ def _fold(node: ast.Expr, constant: Callable[[str], float | bool | str | None]) 
     return None
 
 
-def _assigned(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
-    """Every name a block assigns (assignments and FOR variables), nested blocks included."""
+def assigned_names(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
+    """Every name a block assigns (assignments and FOR variables), nested blocks included, with where."""
     for stmt in body:
         if isinstance(stmt, ast.Assign):
             yield stmt.name, stmt.name_span
         elif isinstance(stmt, ast.For | ast.ForIn):
             yield stmt.var, stmt.var_span
-        yield from _assigned(_NESTED.get(type(stmt), _no_blocks)(stmt))
+        yield from assigned_names(_NESTED.get(type(stmt), _no_blocks)(stmt))
 
 
 @record(slots=True)

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 from rplang import ast
 from rplang.calib import estimate_lines, tuple_lines
 from rplang.calibrations import task_axes
+from rplang.checker import assigned_names
 from rplang.coverage import statements
 from rplang.errors import RpError, Span
 from rplang.geometry import Pose, matmul, transpose
@@ -317,8 +318,7 @@ class Debugger(Listener):
         routine = self.program.routines.get(frame.routine) if self.program is not None else None
         if routine is not None:
             known.update(p.name for p in routine.params)
-            for stmt in routine.body:
-                known.update(_bound(node) for node in walk(stmt) if isinstance(node, ast.Assign | ast.For | ast.ForIn))
+            known.update(name for name, _ in assigned_names(routine.body))
         for node in walk(expr):
             if isinstance(node, ast.Var) and node.name not in known:
                 return f"undefined name '{node.name}'{suggest(node.name, known)}"
@@ -384,11 +384,6 @@ class Debugger(Listener):
         from rplang.trace import Tracer
 
         return Tracer().source_line(span.file, span.line)
-
-
-def _bound(node: ast.Assign | ast.For | ast.ForIn) -> str:
-    """The name a statement assigns."""
-    return node.name if isinstance(node, ast.Assign) else node.var
 
 
 def _in_frame(pose: Pose, frame: Pose) -> Pose:
