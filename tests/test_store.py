@@ -311,6 +311,40 @@ def test_group_commit_tells_on_execution_only_what_is_committed(
     assert report.tuples == paper(None, 12).tuples  # grouping changes no decision
 
 
+def _rows(path: Path) -> dict[str, list[tuple[object, ...]]]:
+    """What a run left in the store's growing tables, in rowid order (the run's start time left out)."""
+    db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+    try:
+        queries = {
+            "hits": "SELECT mapping, execution, hit FROM hits ORDER BY rowid",
+            "tuples": "SELECT mapping, x, s, time, source, execution FROM tuples ORDER BY rowid",
+            "executions": "SELECT run, number, clock, error FROM executions ORDER BY rowid",
+            "mappings": "SELECT id, name, track_drift, s_ref FROM mappings ORDER BY id",
+        }
+        return {table: db.execute(query).fetchall() for table, query in queries.items()}
+    finally:
+        db.close()
+
+
+def test_one_group_of_many_executions_stores_the_rows_one_commit_each_would(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A group commit inserts its rows ROWS_A_STATEMENT to a statement, then the rest one by one: the same rows,
+    in the same order, as an execution committed at a time."""
+    stored = {}
+    for window in (0.0, 3600.0):  # each execution committed as it ends; all of them in one group at the end
+        monkeypatch.setattr(store_module, "GROUP_COMMIT_S", window)
+        path = tmp_path / f"{window}.sqlite"
+        with Store(path) as store:
+            paper(store, 75)
+        stored[window] = _rows(path)
+    rows = stored[3600.0]
+    assert rows == stored[0.0]
+    assert len(rows["executions"]) == 75 and len(rows["hits"]) > 2 * store_module.ROWS_A_STATEMENT
+    assert len(rows["tuples"]) % store_module.ROWS_A_STATEMENT != 0  # a rest inserted one by one, too
+    assert [r[1] for r in rows["executions"]] == list(range(1, 76))
+
+
 def test_ctrl_c_mid_execution_commits_the_finished_group_and_a_next_run_continues(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -10,7 +10,8 @@ row commit together, as it ends if :data:`GROUP_COMMIT_S` (50 ms) have passed
 since the last commit, else with a later execution's; :meth:`Store.flush`
 (the session's at the run's end, on Ctrl-C and on an error; :meth:`close`)
 commits the rest, and every other method flushes first, so the store's
-commits keep the order of events. A process killed at any moment loses the
+commits keep the order of events. A group's rows go in as multi-row INSERTs
+(:data:`ROWS_A_STATEMENT`), inside its one transaction. A process killed at any moment loses the
 execution in progress and those finished since the last commit (at most
 50 ms of work), never a committed one; the session tells ``on_execution``
 of an execution only once it is committed. ``synchronous=NORMAL``: a commit
@@ -68,6 +69,7 @@ import time
 from array import array
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 from typing import Any, ParamSpec, TypeVar, overload
 
@@ -194,14 +196,47 @@ class StoredTuples(Sequence[DataTuple]):
 
 @record(slots=True)
 class _Pending:
-    """One execution's rows, queued by :meth:`Store.commit_execution` until the group's commit (a slotted record:
-    made once an execution, its fields set through the slots, ~0.4 µs, not the frozen dataclass's ~1.2)."""
+    """One execution as :meth:`Store.commit_execution` was given it, queued until the group's commit (a slotted
+    record: made once an execution, its fields set through the slots, ~0.4 µs, not the frozen dataclass's ~1.2)."""
 
-    hits: list[tuple[int, int, int]]
-    tuples: list[tuple[object, ...]]
-    nd_tuples: list[tuple[object, ...]]
-    track_drift: list[tuple[float, int]]
-    execution: tuple[int, int, float, str | None]
+    hits: list[tuple[int, bool]]  # (mapping id, hit)
+    tuples: list[tuple[int, DataTuple]]  # (mapping id, tuple)
+    nd_tuples: list[tuple[int, NdTuple]]  # (mapping id, tuple)
+    track_drift: list[tuple[int, float]]  # (mapping id, residual)
+    execution: tuple[int, int, float, str | None]  # its row: run, number, clock, error
+
+
+#: The columns a group commit inserts into, by table, in the order of its rows.
+_COLUMNS = {
+    "hits": ("mapping", "execution", "hit"),
+    "tuples": ("mapping", "x", "s", "time", "source", "execution"),
+    "nd_tuples": ("mapping", "x", "s", "time", "source", "execution"),
+    "executions": ("run", "number", "clock", "error"),
+}
+#: Rows one INSERT of a group commit carries (a multi-row VALUES), the rest of a group's rows one a statement: a
+#: statement a row costs SQLite's step, reset and halt and the GIL released and taken around it, for each row —
+#: a third of SQLite's part of the flush (callgrind, `ESTIMATOR linear`'s run: the flush 64 k -> 49 k instructions an
+#: execution, with the rows now made in it; one transaction all the same).
+ROWS_A_STATEMENT = 32
+
+
+@functools.cache
+def _insert_sql(table: str, rows: int) -> str:
+    columns = _COLUMNS[table]
+    values = "(" + ", ".join("?" * len(columns)) + ")"
+    return f"INSERT INTO {table} ({', '.join(columns)}) VALUES " + ", ".join([values] * rows)
+
+
+def _insert(db: sqlite3.Connection, table: str, rows: Sequence[Sequence[object]]) -> None:
+    """Insert ``rows`` in order: :data:`ROWS_A_STATEMENT` at a time, then the rest one by one (two statements a
+    table, each prepared once: the connection's cache keeps them)."""
+    whole = len(rows) - len(rows) % ROWS_A_STATEMENT
+    if whole:
+        chunks = range(0, whole, ROWS_A_STATEMENT)
+        flat = [list(chain.from_iterable(rows[i : i + ROWS_A_STATEMENT])) for i in chunks]
+        db.executemany(_insert_sql(table, ROWS_A_STATEMENT), flat)
+    if whole < len(rows):
+        db.executemany(_insert_sql(table, 1), rows[whole:])
 
 
 @dataclass(frozen=True)
@@ -453,13 +488,9 @@ class Store:
         the transaction of a group commit (the module docstring): now if :data:`GROUP_COMMIT_S` have passed
         since the last commit, else with the next execution's or at :meth:`flush`. :attr:`pending` says which.
         """
-        pending = _Pending(
-            [(mapping, number, int(hit)) for mapping, hit in hits],
-            [(mapping, *t) for mapping, t in tuples],
-            [(m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution) for m, t in nd_tuples],
-            [(drift, id_) for id_, drift in track_drift],
-            (run, number, clock, error),
-        )
+        # Queued as given (copied: the caller's lists may change); the rows are made at the flush, one pass a
+        # table over the whole group, not five small ones an execution.
+        pending = _Pending(list(hits), list(tuples), list(nd_tuples), list(track_drift), (run, number, clock, error))
         self._pending.append(pending)  # one append: an execution is queued whole or not at all (Ctrl-C)
         if time.monotonic() - self._committed_at >= GROUP_COMMIT_S:
             self.flush()
@@ -477,27 +508,21 @@ class Store:
         batch, self._pending = self._pending, []
         try:
             with _Transaction(self._db, self.path):
-                self._db.executemany(
-                    "INSERT INTO hits (mapping, execution, hit) VALUES (?, ?, ?)", [r for p in batch for r in p.hits]
-                )
-                self._db.executemany(
-                    "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
-                    [r for p in batch for r in p.tuples],
-                )
-                nd_rows = [r for p in batch for r in p.nd_tuples]
+                db = self._db
+                _insert(db, "hits", [(m, p.execution[1], int(hit)) for p in batch for m, hit in p.hits])
+                _insert(db, "tuples", [(m, *t) for p in batch for m, t in p.tuples])
+                nd_rows = [
+                    (m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution)
+                    for p in batch
+                    for m, t in p.nd_tuples
+                ]
                 if nd_rows:
-                    self._db.executemany(
-                        "INSERT INTO nd_tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
-                        nd_rows,
-                    )
-                drift = {id_: value for p in batch for value, id_ in p.track_drift}  # the newest residual wins
-                self._db.executemany(
+                    _insert(db, "nd_tuples", nd_rows)
+                drift = {id_: value for p in batch for id_, value in p.track_drift}  # the newest residual wins
+                db.executemany(
                     "UPDATE mappings SET track_drift = ? WHERE id = ?", [(v, id_) for id_, v in drift.items()]
                 )
-                self._db.executemany(
-                    "INSERT INTO executions (run, number, clock, error) VALUES (?, ?, ?, ?)",
-                    [p.execution for p in batch],
-                )
+                _insert(db, "executions", [p.execution for p in batch])
         except RpError:  # the store failed: this group is not committed, and the run ends (exit 70)
             raise
         except BaseException:  # Ctrl-C: kept for the commit that follows, unless it landed after the COMMIT
