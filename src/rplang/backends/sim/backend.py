@@ -132,28 +132,28 @@ class _Clocked:
         self.peers = peers  # the clocks sharing the stream, in sensor order (this one among them)
         peers.append(self)
 
-    def _phase(self) -> None:
-        """The first update: a period's uniform share after the start (``start + period * uniform``)."""
-        uniforms, timing = self.uniforms, self.timing
-        u = uniforms.pop() if uniforms else timing.uniform()
-        self.next = self.start + (self.mean + self.spread * (2.0 * u - 1.0)) * (
-            uniforms.pop() if uniforms else timing.uniform()
-        )
+    def period(self) -> float:
+        """The time to the next update (s): the mean period spread uniformly over ± its half-width."""
+        uniforms = self.uniforms
+        u = uniforms.pop() if uniforms else self.timing.uniform()  # the stream's list popped directly
+        return self.mean + self.spread * (2.0 * u - 1.0)
+
+    def _phased(self, start: float) -> float:
+        """An update drawn afresh after ``start``: a period's uniform share after it."""
+        period, uniforms = self.period(), self.uniforms
+        return start + period * (uniforms.pop() if uniforms else self.timing.uniform())
 
     def wait(self, now: float) -> float:
         """The time of the first update after ``now``."""
         at = self.next
         if at is None:
-            for clock in self.peers:
-                clock._phase()
+            for clock in self.peers:  # the first update of each, after the start
+                clock.next = clock._phased(clock.start)
             at = self.next
             assert at is not None
-        uniforms, timing = self.uniforms, self.timing
-        if at <= now:  # a phase after a long pause: as _phase, from now
-            u = uniforms.pop() if uniforms else timing.uniform()
-            at = now + (self.mean + self.spread * (2.0 * u - 1.0)) * (uniforms.pop() if uniforms else timing.uniform())
-        u = uniforms.pop() if uniforms else timing.uniform()
-        self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # a period later
+        if at <= now:  # a phase after a long pause: as the first update's, from now
+            at = self._phased(now)
+        self.next = at + self.period()  # a period later
         return at
 
 
@@ -577,7 +577,8 @@ class SimBackend:
             at = clock.next
             if at is None or at <= self._clock:  # the first reading, or one after a pause
                 at = clock.wait(self._clock)
-            else:  # the update due next: clock.wait, inline
+            else:  # the update due next: clock.period() written out (a call a reading: ~9 k instructions an
+                # execution of pickup_rod.rp, callgrind), the same draw and the same float operations
                 u = uniforms.pop() if uniforms else stream.uniform()
                 clock.next = at + (mean + spread * (2.0 * u - 1.0))
             self._clock = at
