@@ -29,8 +29,9 @@ sys.path.insert(0, str(ROOT / "src"))
 from rplang.api import load, run  # noqa: E402
 from rplang.backends.base import Backend, BackendError  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
+from rplang.binding import CalibrationUseError  # noqa: E402
 from rplang.builtins import BuiltinError  # noqa: E402
-from rplang.calibrations import Calibrations, CalibrationUseError  # noqa: E402
+from rplang.calibrations import Calibrations  # noqa: E402
 from rplang.coverage import Coverage  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
 from rplang.hooks import Listener  # noqa: E402

@@ -9,7 +9,7 @@ from collections import deque
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rplang.calibrations import combination_reader, trimmed_mean
+from rplang.binding import combination_reader, trimmed_mean
 from rplang.engine.record import ExecutionStats
 from rplang.report import TARGET, WINDOW, _Tally
 

@@ -336,7 +336,7 @@ def test_case2_at_reference_agrees_with_the_get_correction_that_ended_the_sessio
 
 
 def test_a_signal_of_three_or_more_readings_leaves_out_the_highest_and_the_lowest() -> None:
-    from rplang.calibrations import trimmed_mean
+    from rplang.binding import trimmed_mean
 
     assert trimmed_mean([10.0, 12.0, 11.0, 40.0, 9.0, 11.0, 10.0, 12.0]) == pytest.approx(11.0)  # a spike of 40
     assert trimmed_mean([3.0, 1.0, 100.0]) == 3.0  # the median of three

@@ -9,7 +9,7 @@ entries without touching module state (a test can swap one sensor for a
 script).
 
 A built-in raises :class:`BuiltinError`, the calibrations'
-:class:`~rplang.calibrations.CalibrationUseError` or the backend's
+:class:`~rplang.binding.CalibrationUseError` or the backend's
 :class:`~rplang.backends.base.BackendError`; the interpreter attaches the
 call's position.
 """

@@ -293,7 +293,7 @@ def _calib(args: argparse.Namespace) -> int:
 def _reref(args: argparse.Namespace) -> int:
     from rplang import calib
     from rplang.api import load
-    from rplang.calibrations import reference_signal
+    from rplang.binding import reference_signal
 
     backend = _backend(args.backend, args.target, args.cell, args.seed)
     load(args.target, backend=backend)  # checks the program, and that its sensors exist

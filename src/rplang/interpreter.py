@@ -76,8 +76,9 @@ from typing import Any, TypeVar
 
 from rplang import ast, messages, units
 from rplang.backends.base import Backend, BackendError, GuardsMotions, guards_unsupported
+from rplang.binding import CalibrationUseError
 from rplang.builtins import Builtin, BuiltinError, Impl, Runtime
-from rplang.calibrations import Calibrations, CalibrationUseError
+from rplang.calibrations import Calibrations
 from rplang.checker import Program
 from rplang.errors import CallSite, LimitReached, RpRuntimeError, Span
 from rplang.geometry import COMPONENTS, AngleError, Pose

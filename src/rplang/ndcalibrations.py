@@ -21,12 +21,14 @@ With a store, S and s_ref are restored and committed as for a 1-D mapping
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
-from rplang.backends.base import BackendError
-from rplang.calibrations import (
+from rplang.backends.base import Backend, BackendError, GroundTruth
+from rplang.binding import (
     REFERENCE_SAMPLES,
+    CalibrationStore,
     CalibrationUseError,
+    Trace,
     reference_failed,
     reference_unread,
     task_axes,
@@ -37,9 +39,29 @@ from rplang.geometry import Pose
 from rplang.values import MappingValue
 
 if TYPE_CHECKING:
-    from rplang.calibrations import Calibrations
     from rplang.engine.ndcalibration import NdCalibration
     from rplang.engine.spec import MappingSpec
+
+
+class Owner(Protocol):
+    """What the n-D binding asks of the run's 1-D one (:class:`~rplang.calibrations.Calibrations`, which makes it):
+    the backend and the store they share, the mappings' frames, the calibration clock, the trace, and the Case 2
+    reading that getCorrection and atReference share."""
+
+    backend: Backend
+    store: CalibrationStore | None
+    frames: dict[str, Pose]
+    execution: int | None
+    trace: Trace | None
+    warn: Callable[[str], None]
+
+    @property
+    def truth_backend(self) -> GroundTruth | None: ...
+    def time(self) -> float: ...
+    def described(self, spec: MappingSpec) -> dict[str, dict[str, str]] | None: ...
+    def stored_as(self, name: str, mapping_id: int, committed: int) -> None: ...
+    def stored_id(self, name: str) -> int | None: ...
+    def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]: ...
 
 
 def _array(values: Any) -> Any:
@@ -60,7 +82,7 @@ def moved(pose: Pose, axes: Pose, spec: MappingSpec, amounts: Any) -> Pose:
 class NdCalibrations:
     """The n-D mappings of a run: an NdCalibration per mapping, read and moved through ``owner``'s backend."""
 
-    def __init__(self, owner: Calibrations) -> None:
+    def __init__(self, owner: Owner) -> None:
         self.owner = owner
         self.calibrations: dict[str, NdCalibration] = {}
         #: Makes a mapping's NdCalibration from its spec (None: a learning one); a study may fix S (an oracle's).

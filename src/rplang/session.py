@@ -19,8 +19,9 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, TypedDict, Unpack
 
 from rplang.backends.base import Backend, Describes, Description, GroundTruth
+from rplang.binding import task_axes
 from rplang.builtins import Builtin
-from rplang.calibrations import Calibrations, new_calibration, task_axes
+from rplang.calibrations import Calibrations, new_calibration
 from rplang.checker import Program
 from rplang.engine.spec import spec_to_json
 from rplang.errors import RpError, RpRuntimeError
@@ -29,7 +30,7 @@ from rplang.interpreter import DEFAULT_MAX_STEPS, Interpreter, NestedTooDeeply, 
 from rplang.report import ExecutionRecord, Report, tuple_json
 
 if TYPE_CHECKING:
-    from rplang.calibrations import CalibrationStore
+    from rplang.binding import CalibrationStore
     from rplang.engine.calibration import Calibration
     from rplang.engine.spec import MappingSpec
     from rplang.geometry import Pose

@@ -36,8 +36,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 from rplang import ast
+from rplang.binding import task_axes
 from rplang.calib import estimate_lines, tuple_lines
-from rplang.calibrations import task_axes
 from rplang.checker import assigned_names
 from rplang.coverage import statements
 from rplang.errors import RpError, Span

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from rplang.backends.base import Backend, GroundTruth
-from rplang.calibrations import task_axes
+from rplang.binding import task_axes
 from rplang.engine.calibration import Calibration
 from rplang.engine.spec import MappingSpec
 from rplang.errors import ConfigError
