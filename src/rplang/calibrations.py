@@ -53,6 +53,7 @@ from rplang.engine.errors import CalibrationError
 from rplang.engine.record import DataTuple, ExecutionStats, NdTuple
 from rplang.geometry import Pose
 from rplang.ndcalibrations import NdCalibrations
+from rplang.records import record
 from rplang.values import MappingValue
 
 if TYPE_CHECKING:
@@ -70,7 +71,7 @@ class _CorrectionReading:
     askers: set[str]
 
 
-@dataclass(slots=True)
+@record(slots=True)
 class _Bound:
     """A 1-D mapping as its calls use it, made at its first use: what stays fixed for the run."""
 
@@ -80,7 +81,7 @@ class _Bound:
     read: Callable[[int], list[float]]  # n readings of its sensor combination (:func:`combination_reader`)
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class MappingCalls:
     """A mapping's calibration calls with the mapping bound (:meth:`Calibrations.calls`): what a built-in's call
     of a mapping named in the program runs, with no lookup of the mapping per call."""

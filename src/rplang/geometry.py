@@ -20,9 +20,10 @@ Two kinds of arithmetic, kept apart on purpose:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from functools import lru_cache
 from typing import ClassVar
+
+from rplang.records import record
 
 Matrix = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
@@ -108,7 +109,7 @@ def abc_rotation(a: float, b: float, c: float) -> Matrix:
     )
 
 
-@dataclass(frozen=True, slots=True)
+@record(slots=True)
 class Pose:
     """A Cartesian pose: x, y, z in mm; a, b, c in degrees, held normalised to (-180, 180].
 
@@ -136,6 +137,17 @@ class Pose:
         _SET_A(self, a if -180.0 < a <= 180.0 else _normalised("a", a))
         _SET_B(self, b if -180.0 < b <= 180.0 else _normalised("b", b))
         _SET_C(self, c if -180.0 < c <= 180.0 else _normalised("c", c))
+
+    # ``==`` and ``hash`` written out as a dataclass writes them: a record's shared ones loop over the fields, and
+    # poses are compared (Case 2's shared reading, the simulator's caches) on the hot path.
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Pose) and other.__class__ is self.__class__:
+            p, q = self, other
+            return (p.x, p.y, p.z, p.a, p.b, p.c) == (q.x, q.y, q.z, q.a, q.b, q.c)
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash((self.x, self.y, self.z, self.a, self.b, self.c))
 
     def component(self, name: str) -> float:
         value: float = getattr(self, name)
