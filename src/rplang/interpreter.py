@@ -809,7 +809,7 @@ class _Compiler:
 
     def _builtin(self, node: ast.Call, builtin: Builtin, args: tuple[Eval, ...]) -> Eval:
         """A call of a built-in: its arguments' types checked, its failures an error of its kind at the call."""
-        it, impl, name, span = self.it, builtin.impl, node.name, node.span
+        it, impl, name = self.it, builtin.impl, node.name
         kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "RUNTIME"
         checks = tuple(
             (i, _EXACT_TYPES.get(want, ()), want, node.args[i].span)
@@ -818,45 +818,41 @@ class _Compiler:
         )
         known = [self._known(a) for a in node.args]
         if builtin.bind is not None and known and known[0][0] and not it.units and all(i for i, *_ in checks):
-            return self._bound(node, builtin.bind(it, known[0][1]), args[1:], checks, kind)
+            return self._calling(node, builtin.bind(it, known[0][1]), args[1:], checks, kind, bound=True)
         fixed = tuple(value for _, value in known) if all(k for k, _ in known) else None  # no argument to evaluate
         if it.units:
             impl = _with_units(name, impl)
+        return self._calling(node, impl, args, checks, kind, bound=False, fixed=fixed)
+
+    def _calling(
+        self,
+        node: ast.Call,
+        impl: Callable[..., Value],
+        args: tuple[Eval, ...],
+        checks: Any,
+        kind: str,
+        *,
+        bound: bool,
+        fixed: tuple[Value, ...] | None = None,
+    ) -> Eval:
+        """The call of a built-in: ``impl(it, values)``, or ``impl(*values)`` where it is ``bound`` to its first
+        argument, known before the run (:attr:`Builtin.bind`; ``args`` the others). The arguments are checked
+        against ``checks`` (an argument's index, its exact types, its type's name, its span) and a failure is
+        an error of ``kind`` at the call: the same errors at the same positions either way."""
+        it, span, name = self.it, node.span, node.name
+        first = 1 if bound else 0  # the index in ``checks`` of the first argument evaluated here
 
         def call(slots: Any) -> Value:
-            values = fixed if fixed is not None else [arg(slots) for arg in args]
+            values = fixed if fixed is not None else [arg(slots) for arg in args] if args else ()
             for i, exact, want, arg_span in checks:
-                value = values[i]
+                value = values[i - first]
                 if value.__class__ not in exact and type_name(value) != want:
                     raise RpRuntimeError(messages.argument_type(i + 1, name, want, type_name(value)), arg_span)
             try:
-                result = impl(it, values)
+                result = impl(*values) if bound else impl(it, values)
             except _CALLED_OUT as error:
                 raise _failed(error, span, kind) from None
             if isinstance(result, float) and not math.isfinite(result):  # a reading, distance() of far poses
-                raise RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
-            return result
-
-        return call
-
-    def _bound(
-        self, node: ast.Call, impl: Callable[..., Value], rest: tuple[Eval, ...], checks: Any, kind: str
-    ) -> Eval:
-        """A built-in's call whose first argument is known before the run, bound to it (:attr:`Builtin.bind`):
-        the other arguments checked as :meth:`_builtin` checks them, the same errors at the same positions."""
-        span, name = node.span, node.name
-
-        def call(slots: Any) -> Value:
-            values = [arg(slots) for arg in rest] if rest else ()  # (a comprehension is a call)
-            for i, exact, want, arg_span in checks:
-                value = values[i - 1]
-                if value.__class__ not in exact and type_name(value) != want:
-                    raise RpRuntimeError(messages.argument_type(i + 1, name, want, type_name(value)), arg_span)
-            try:
-                result = impl(*values)
-            except _CALLED_OUT as error:
-                raise _failed(error, span, kind) from None
-            if isinstance(result, float) and not math.isfinite(result):
                 raise RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
             return result
 
