@@ -79,12 +79,66 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
                  "--workers", "1"])  # fmt: skip
     assert code == 70
     err = capsys.readouterr().err
-    assert "point 1 (sensors.Sensor1.noise = -0.01): a run could not run" in err
-    # the cell file does not hold the point's value: the message names the file, not a line of it
-    assert f"{CELL}: sensors.Sensor1.noise: expected a number in volts of at least 0, got -0.01" in err
+    # the message points at the value in the grid file, with its line and a caret, as a cell file's would
+    assert err.splitlines()[-4:] == [
+        "rp: point 1 (sensors.Sensor1.noise = -0.01): a run could not run:",
+        f"{grid}:2:32: error: sensors.Sensor1.noise: expected a number in volts of at least 0, got -0.01",
+        " 2 | sensors.Sensor1.noise = [0.01, -0.01]",
+        "   |                                ^^^^^",
+    ]
     rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert [r["error"] is None for r in rows] == [True, True, False, False]
+    message = "sensors.Sensor1.noise: expected a number in volts of at least 0, got -0.01"
+    assert rows[2]["error"] == f"{grid}:2:32: {message}"
+    assert rows[2]["error_at"] == [str(grid), 2, 32, 2, 37]
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("code", "text", "where", "message"),
+    [
+        # a bad point (70): the value is tried when its point runs, and pointed at in the grid file
+        (
+            70,
+            '[grid]\n"mapping.*.ESTIMATOR" = ["linear", "cubic"]\n',
+            "2:36",
+            "mapping.Distance.ESTIMATOR: expected one",
+        ),
+        (70, "[grid.sensors.Sensor1]\nspike_rate = [0.1, 2]\n", "2:20", "sensors.Sensor1.spike_rate: expected a share"),
+        (70, "[configurations.a]\n[configurations.b]\nsensors.Sensor1.noise = -1\n", "3:25", "sensors.Sensor1.noise:"),
+        (70, "[grid]\nrun.calibration = 'guess'\n", "2:19", "run.calibration: expected one of learn, frozen"),
+        # a mistake of the file or a key path (65): refused before anything runs
+        (65, 'executions = "ten"\n', "1:14", "executions: expected a whole number of at least 1, got 'ten'"),
+        (65, "seeds = [1, 2, 1]\n", "1:16", "seeds: 1 is given twice (values 1 and 3)"),
+        (65, "grid = 3\n", "1:8", "grid: expected a table"),
+        (65, "[gird]\n", "1:1", "gird: unknown key (known: executions, seeds"),
+        (65, "[grid]\nsensors.Sensor1.noise = []\n", "2:25", "grid.sensors.Sensor1.noise: expected at least one value"),
+        (65, "[grid]\nsensors.Sensor1.noise = [0.01, 0.02, 0.01]\n", "2:38", "0.01 is given twice (values 1 and 3)"),
+        (65, "[grid.sensors.Sensor1]\nnoize = [0.01]\n", "2:1", "grid.sensors.Sensor1.noize: unknown key (known here"),
+        (65, "[grid]\nmotion.speed.x = [1]\n", "2:1", "motion.speed is a value, not a table"),
+        (65, '[grid]\n"sensors.{Sensor1,Sensor9}.noise" = [1]\n', "2:1", "no table in sensors named 'Sensor9'"),
+        (65, "[sample]\nsensors.Sensor1.noise = {uniform = [0.1]}\n", "2:25", "sample.sensors.Sensor1.noise: expected"),
+        (65, "[sample]\npoints = 2\n", "1:1", "sample: no key to draw"),
+        (65, "[sample]\nsensors.Sensor1.noise = [0.01]\n", "1:1", "sample.points: missing"),
+        (65, "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n", "2:1", "also an axis of the sweep"),
+        (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
+        (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
+    ],
+)
+def test_a_grid_file_mistake_is_shown_at_its_line_and_column(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], code: int, text: str, where: str, message: str
+) -> None:
+    grid = tmp_path / "g.sweep.toml"
+    grid.write_bytes(text.encode("utf-8", "surrogateescape"))
+    out = tmp_path / "r.jsonl"
+    args = ["--seeds", "1", "-n", "2", "--no-plot", "--workers", "1", "-q"]
+    assert main(["sweep", PROGRAM, "--grid", str(grid), "-o", str(out), *args]) == code
+    lines = capsys.readouterr().err.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith(f"{grid}:{where}: error: "))
+    assert message in lines[at] and lines[at + 2].strip(" |^") == "" and "^" in lines[at + 2]
+    assert out.exists() == (code == 70)
+    if code == 70:
+        assert lines[at - 1].endswith("a run could not run:")
 
 
 def test_a_bad_mapping_row_or_calibration_mode_is_a_bad_point_not_a_crash() -> None:
@@ -92,7 +146,7 @@ def test_a_bad_mapping_row_or_calibration_mode_is_a_bad_point_not_a_crash() -> N
     result = run_sweep(Sweep(PROGRAM, executions=2, seeds=1, grid=axes), workers=1)
     errors = [r["error"] for r in result.rows]
     assert "mapping Distance: FORGET weighs tuples" in errors[0]
-    assert "mapping Distance: expected one of linear, isotonic, pchip" in errors[1]
+    assert errors[1].startswith("mapping.Distance.ESTIMATOR: expected one of linear, isotonic, pchip")  # its row
     odd = run_sweep(Sweep(PROGRAM, executions=2, seeds=1, grid=(Axis("run.calibration", ("guess",)),)), workers=1)
     assert "run.calibration: expected one of learn, frozen, oracle" in odd.rows[0]["error"]
 
@@ -146,10 +200,8 @@ def test_a_grid_file_with_a_wrong_key_is_exit_65_naming_file_and_key(
     grid = tmp_path / "g.sweep.toml"
     grid.write_text("seeds = 2\n[grid]\nsensors.Sensor3.noise = [0.01]\n")
     assert main(["sweep", PROGRAM, "--grid", str(grid)]) == 65
-    assert f"{grid}: grid: sensors.Sensor3.noise: no table in sensors named 'Sensor3'" in capsys.readouterr().err
-    grid.write_text("seeds = 2\nexecutons = 3\n")
-    assert main(["sweep", PROGRAM, "--grid", str(grid)]) == 65
-    assert f"{grid}: executons: unknown key" in capsys.readouterr().err
+    expected = f"{grid}:3:1: error: grid.sensors.Sensor3.noise: no table in sensors named 'Sensor3'"
+    assert capsys.readouterr().err.startswith(expected)
     grid.write_text("seeds = [\n")
     assert main(["sweep", PROGRAM, "--grid", str(grid)]) == 65
     assert f"{grid}:" in capsys.readouterr().err

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, Span
+from rplang.errors import ConfigError, RpError, Span
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -182,13 +182,22 @@ def key_span(file: str, table: str, key: str) -> Span | None:
 
 
 def read_text(path: str | Path, what: str) -> str:
-    """The text of ``path``; a missing or unreadable file is a :class:`ConfigError` naming ``what`` it is."""
+    """The text of ``path``; a missing or unreadable file is a :class:`ConfigError` naming ``what`` it is, and
+    one that is not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
+    from rplang.source import decode
+
     try:
-        return Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such {what}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{path}: cannot read the {what}: {error}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a {what}") from None
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
+    try:
+        return decode(data, str(path))
+    except RpError as error:
+        raise ConfigError(error.message, error.span) from None
 
 
 def parse_toml(text: str, file: str) -> dict[str, Any]:

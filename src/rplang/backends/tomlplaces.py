@@ -6,12 +6,15 @@ errors do. :class:`Places` scans a document that ``tomllib`` has already accepte
 anything, only follow the grammar far enough to know where each key path begins and ends — and keeps, per
 path (``("sensors", "Sensor1", "spike_size", 1)``: a list entry by its index):
 
-* ``keys``: the key as written (the last part of a dotted key: ``x`` of ``offsets.x = …``);
+* ``keys``: the key as written (the last part of a dotted key: ``x`` of ``offsets.x = …``), and
+  ``whole_keys`` the whole dotted key (``offsets.x``: a sweep's key path, wrong in any part);
 * ``values``: the value, a multi-line list or string whole;
 * ``tables``: what opened a table — its ``[header]``, ``[[header]]``, the dotted key part or the inline
   table ``{…}`` — where a missing key of it is reported.
 
-It runs only when a message is made, never on a file that loads: its cost is not on any run's path.
+It runs only when a message is made, never on a file that loads: its cost is not on any run's path (a
+sweep's plan scans its grid file once, so that a point's wrong value, found by a worker that has no grid
+file, can point where it is written).
 :func:`locate` follows a file's ``cell.base`` chain, so a key a cell inherits is found in the file it is
 written in.
 """
@@ -39,12 +42,25 @@ class Places:
     def __init__(self, text: str, file: str) -> None:
         self.text, self.file = text, file
         self.keys: dict[KeyPath, Span] = {}
+        self.whole_keys: dict[KeyPath, Span] = {}
         self.values: dict[KeyPath, Span] = {}
         self.tables: dict[KeyPath, Span] = {}
         self._starts = [0] + [m.end() for m in re.finditer("\n", text)]
         self._at = 0
         self._arrays: dict[KeyPath, int] = {}
         self._document()
+
+    def where(self, dotted: str, index: int | None = None, at: str = "value") -> Span | None:
+        """The value (``at`` "key": the whole key first) whose path, its names joined by dots, is ``dotted``, else the
+        table it names: a key as a flattened table names it (``grid.mapping.*.ESTIMATOR`` is the quoted key
+        ``"mapping.*.ESTIMATOR"`` of ``[grid]``, or that key nested); ``index`` picks an entry of a list there."""
+        order = (self.whole_keys, self.values, self.tables) if at == "key" else (self.values, self.keys, self.tables)
+        for found in order:
+            for path, span in found.items():
+                if all(isinstance(part, str) for part in path) and ".".join(path) == dotted:  # type: ignore[arg-type]
+                    entry = self.values.get((*path, index)) if index is not None else None
+                    return entry or span
+        return None
 
     def span(self, start: int, end: int) -> Span:
         line = bisect.bisect_right(self._starts, start)
@@ -106,6 +122,8 @@ class Places:
             self.tables.setdefault(path, span)
         path, span = parts[-1]
         self.keys[path] = span
+        first = parts[0][1]
+        self.whole_keys[path] = Span(self.file, first.line, first.column, span.end_line, span.end_column)
         self._skip()
         self._at += 1  # "="
         self._value(path)

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from rplang.errors import EX_OK, EX_SOFTWARE, UsageError
+from rplang.errors import EX_OK, EX_SOFTWARE, UsageError, format_error
 from rplang.messages import counted
 
 
@@ -146,8 +146,9 @@ def _failures(result: Any) -> int:
     code = EX_OK
     for s in result.summaries:
         label = ", ".join(f"{k} = {v}" for k, v in s.point.label().items()) or "the only point"
-        for message in s.errors:
-            print(f"rp: point {s.point.index} ({label}): a run could not run: {message}", file=sys.stderr)
+        for error in s.errors:  # one placed in the grid file is shown under its line, as rp run shows a cell file's
+            why = f":\n{format_error(error)}" if error.span is not None else f": {error.message}"
+            print(f"rp: point {s.point.index} ({label}): a run could not run{why}", file=sys.stderr)
             code = EX_SOFTWARE
         if s.failed:
             first = next(r["first_failure"] for r in result.rows if r["point"] == s.point.index and r.get("failed"))

@@ -24,26 +24,76 @@ The points are configurations × grid × sample points; every point runs
 with every seed, so all configurations meet the same seeds (the same rods,
 the same noise). A run's seed is a plain integer: ``rp run --seed S`` with
 the point's keys reproduces it.
+
+Every key remembers its :class:`Origin` — ``--set``, or the table of a grid file — and every point where
+each of its settings was written, so that a mistake found later (a key that names nothing, when the sweep
+is planned; a wrong value, when its point runs) points at the grid file's line and column as a cell
+file's mistakes do (:mod:`rplang.backends.tomlplaces` finds them, only when a message is made or a point
+may need one).
 """
 
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import re
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
-from rplang.errors import ConfigError, RpError, UsageError
+from rplang.errors import ConfigError, RpError, Span, UsageError
 
-#: Makes the error for a key of a grid file (ConfigError) or of --set (UsageError): (key, message) -> error.
-Fail = Callable[[str, str], RpError]
+if TYPE_CHECKING:
+    from rplang.backends.tomlplaces import Places
 _RANGE = re.compile(r"^(-?\d+)\.\.(-?\d+)$")
 DISTRIBUTIONS = ("uniform", "log_uniform", "integers")
 TOP_KEYS = ("executions", "seeds", "seed", "block", "grid", "sample", "configurations")
+
+
+class Fail(Protocol):
+    """Makes the error about ``key`` of a grid file's table or of --set; ``index``: an entry of its list."""
+
+    def __call__(self, key: str, message: str, *, index: int | None = None, at: str = "value") -> RpError: ...
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where keys were written: ``--set`` (or code), or the table ``table`` of the grid file ``file``."""
+
+    file: str | None = None
+    table: str = "--set"
+
+    def __str__(self) -> str:
+        return f"{self.file}: {self.table}" if self.file is not None else self.table
+
+    def path(self, key: str) -> str:
+        """``key``'s path in the grid file, as flattened tables name it: ``grid.sensors.Sensor1.noise``."""
+        return ".".join(part for part in (self.table, key) if part)
+
+    def span(self, key: str, index: int | None = None, at: str = "value", scanned: Places | None = None) -> Span | None:
+        """Where ``key`` (its ``index``-th value, if a list) is written in the grid file, else the header of the
+        table it is missing from; None for --set (or a file that cannot be read)."""
+        if self.file is None:
+            return None
+        from rplang.backends.tomlplaces import places
+
+        found = scanned if scanned is not None else places(self.file)
+        if found is None:
+            return None
+        return found.where(self.path(key), index, at) or (found.where(self.table) if self.table else None)
+
+    def error(self, key: str, message: str, *, index: int | None = None, at: str = "value") -> RpError:
+        """The error about ``key``: a grid file's at its line and column (else naming the file), --set's exit 64."""
+        if self.file is None:
+            return UsageError(f"{self}: {key}: {message}")
+        span, shown = self.span(key, index, at), self.path(key)
+        return ConfigError(f"{shown}: {message}", span) if span else ConfigError(f"{self.file}: {shown}: {message}")
+
+
+SET = Origin()
 
 
 @dataclass(frozen=True)
@@ -52,7 +102,7 @@ class Axis:
 
     key: str
     values: tuple[object, ...]
-    origin: str = "--set"
+    origin: Origin = SET
 
 
 @dataclass(frozen=True)
@@ -61,17 +111,22 @@ class Sample:
 
     points: int
     keys: Mapping[str, object]
-    origin: str = "sample"
+    origin: Origin = Origin(None, "sample")
+
+
+#: Where one setting of a point was written: the origin of its key, the key, and the entry of its list.
+Source = tuple[Origin, str, int | None]
 
 
 @dataclass(frozen=True)
 class Point:
-    """One point: its configuration (or None), the axis values, and every key it sets."""
+    """One point: its configuration (or None), the axis values, every key it sets and where each is written."""
 
     index: int
     configuration: str | None
     values: tuple[tuple[str, object], ...]
     settings: tuple[tuple[str, object], ...]
+    sources: tuple[Source, ...] = ()
 
     def label(self) -> dict[str, object]:
         """What names the point in results: its configuration and axis values."""
@@ -95,7 +150,7 @@ class Sweep:
     entry: str | None = None
     max_steps: int | None = None
     block: int | None = None
-    origin: str = "--set"  # where the configurations were written
+    origin: Origin = SET  # where the configurations were written (their table: configurations)
 
     def run_seeds(self) -> tuple[int, ...]:
         """The runs' seeds: the given list, or derived from ``seed`` by SeedSequence (31 bits: any key takes them)."""
@@ -116,15 +171,23 @@ class Sweep:
             axes += [(key, ()) for key in self.sample.keys]
         return axes
 
+    def configuration(self, name: str) -> Origin:
+        """Where the keys of configuration ``name`` were written."""
+        return replace(self.origin, table=f"{self.origin.table}.{name}") if self.origin.file else self.origin
+
     def points(self) -> list[Point]:
         """configurations × grid × sample points, numbered from 0."""
         configs: list[tuple[str | None, Mapping[str, object]]] = list(self.configurations.items()) or [(None, {})]
         drawn = _draw(self.sample, self.seed) if self.sample is not None else [()]
+        sample = self.sample.origin if self.sample is not None else SET
         points = []
-        combos = itertools.product(configs, itertools.product(*(a.values for a in self.grid)), drawn)
-        for index, ((name, settings), values, sampled) in enumerate(combos):
-            axis_values = (*zip((a.key for a in self.grid), values, strict=True), *sampled)
-            points.append(Point(index, name, axis_values, (*settings.items(), *axis_values)))
+        picks = itertools.product(*(range(len(a.values)) for a in self.grid))
+        for index, ((name, settings), picked, sampled) in enumerate(itertools.product(configs, picks, drawn)):
+            axis_values = (*((a.key, a.values[i]) for a, i in zip(self.grid, picked, strict=True)), *sampled)
+            sources: list[Source] = [(self.configuration(name), key, None) for key in settings] if name else []
+            sources += [(a.origin, a.key, i) for a, i in zip(self.grid, picked, strict=True)]
+            sources += [(sample, key, None) for key, _ in sampled]
+            points.append(Point(index, name, axis_values, (*settings.items(), *axis_values), tuple(sources)))
         return points
 
 
@@ -157,38 +220,35 @@ def _draw(sample: Sample, seed: int) -> list[tuple[tuple[str, object], ...]]:
 def load_grid(path: str | Path, program: str, **options: Any) -> Sweep:
     """A :class:`Sweep` of ``program`` from a grid file; ``options`` (Sweep fields) override the file's."""
     file = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UsageError(f"cannot read the grid '{file}': no such file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{file}: cannot read the grid: {error}") from None
-    from rplang.backends.tomlfile import parse_toml
+    if not Path(path).exists():
+        raise UsageError(f"cannot read the grid '{file}': no such file")
+    from rplang.backends.tomlfile import parse_toml, read_text
 
-    return sweep_from_table(parse_toml(text, file), file, program, **options)
+    return sweep_from_table(parse_toml(read_text(path, "grid"), file), file, program, **options)
 
 
 def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options: Any) -> Sweep:
-    """A :class:`Sweep` from a grid file's tables; every mistake a ConfigError naming the file and key."""
-    fail = _failer(file, ConfigError)
+    """A :class:`Sweep` from a grid file's tables; every mistake a ConfigError naming the file and key, at the
+    line and column where the file writes it."""
+    top, grids, samples = Origin(file, ""), Origin(file, "grid"), Origin(file, "sample")
     for key in data:
         if key not in TOP_KEYS:
-            raise fail(key, f"unknown key (known: {', '.join(TOP_KEYS)})")
+            raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)})", at="key")
     grid = data.get("grid", {})
     sample = data.get("sample")
     configurations = data.get("configurations", {})
     for name, node in (("grid", grid), ("configurations", configurations), ("sample", sample or {})):
         if not isinstance(node, dict):
-            raise fail(name, "expected a table")
+            raise top.error(name, "expected a table")
     fields: dict[str, Any] = {
-        "executions": _whole(data.get("executions", 100), "executions", fail),
-        "seeds": _seeds(data.get("seeds", 20), fail),
-        "seed": _whole(data.get("seed", 0), "seed", fail, low=0),
-        "block": _whole(data["block"], "block", fail) if "block" in data else None,
-        "grid": tuple(Axis(k, axis_values(v, f"grid.{k}", fail), f"{file}: grid") for k, v in flatten(grid).items()),
-        "sample": _sample(sample, file, fail) if sample is not None else None,
-        "configurations": {n: _configuration(n, c, fail) for n, c in configurations.items()},
-        "origin": f"{file}: configurations",
+        "executions": _whole(data.get("executions", 100), "executions", top.error),
+        "seeds": _seeds(data.get("seeds", 20), top.error),
+        "seed": _whole(data.get("seed", 0), "seed", top.error, low=0),
+        "block": _whole(data["block"], "block", top.error) if "block" in data else None,
+        "grid": tuple(Axis(k, axis_values(v, k, grids.error), grids) for k, v in flatten(grid).items()),
+        "sample": _sample(sample, samples) if sample is not None else None,
+        "configurations": {n: _configuration(n, c, top.error) for n, c in configurations.items()},
+        "origin": Origin(file, "configurations"),
     }
     fields.update({k: v for k, v in options.items() if v is not None})
     return Sweep(program, **fields)
@@ -196,7 +256,6 @@ def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options
 
 def parse_set(text: str) -> Axis:
     """``--set KEY=VALUES``: a TOML value (``[0.01, 0.02]``, ``"0..19"``) or comma-separated values."""
-    fail = _failer("--set", UsageError)
     key, sep, given = text.partition("=")
     key = key.strip()
     if not sep or not key:
@@ -206,7 +265,7 @@ def parse_set(text: str) -> Axis:
     except tomllib.TOMLDecodeError:
         items = [_scalar(item.strip()) for item in given.split(",")]
         value = items if len(items) > 1 else items[0]
-    return Axis(key, axis_values(value, key, fail), "--set")
+    return Axis(key, axis_values(value, key, SET.error), SET)
 
 
 def _scalar(text: str) -> object:
@@ -235,7 +294,10 @@ def _is_leaf(value: Mapping[str, Any]) -> bool:
 
 
 def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
-    """A grid key's values: a list, "a..b" (whole numbers a to b), or one value."""
+    """A grid key's values: a list, "a..b" (whole numbers a to b), or one value.
+
+    A value given twice is refused: its two points would be one (the same label, the same runs).
+    """
     if isinstance(value, str) and (match := _RANGE.match(value)):
         low, high = int(match.group(1)), int(match.group(2))
         if high < low:
@@ -244,25 +306,29 @@ def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
     if isinstance(value, list):
         if not value:
             raise fail(where, "expected at least one value")
+        seen: dict[str, int] = {}
+        for index, item in enumerate(value):
+            shown = json.dumps(item, sort_keys=True)  # as the results label it
+            if shown in seen:
+                from rplang.backends.tomlfile import show_value
+
+                twice = f"{show_value(item)} is given twice (values {seen[shown] + 1} and {index + 1})"
+                raise fail(where, twice, index=index)
+            seen[shown] = index
         return tuple(value)
     return (value,)
 
 
-def _failer(file: str, kind: type[RpError]) -> Fail:
-    def fail(key: str, message: str) -> RpError:
-        return kind(f"{file}: {key}: {message}")
-
-    return fail
-
-
 def _whole(value: object, key: str, fail: Fail, low: int = 1) -> int:
+    if value is None:
+        raise fail(key, f"missing (a whole number of at least {low})")
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise fail(key, f"expected a whole number of at least {low}, got {value!r}")
     return value
 
 
 def _seeds(value: object, fail: Fail) -> int | tuple[int, ...]:
-    if isinstance(value, str):
+    if isinstance(value, str | list):  # a list is checked for a seed given twice, as a grid key's values
         value = list(axis_values(value, "seeds", fail))
     if isinstance(value, list):
         if not value or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in value):
@@ -271,8 +337,10 @@ def _seeds(value: object, fail: Fail) -> int | tuple[int, ...]:
     return _whole(value, "seeds", fail)
 
 
-def _sample(node: Mapping[str, Any], file: str, fail: Fail) -> Sample:
+def _sample(node: Mapping[str, Any], origin: Origin) -> Sample:
     keys = flatten({k: v for k, v in node.items() if k != "points"})
+    if not keys:  # its points would all be one
+        raise origin.error("", 'no key to draw: add one, e.g. "sensors.Sensor1.noise" = { uniform = [0.005, 0.02] }')
     for key, how in keys.items():
         ok: Any = isinstance(how, list) and how
         if isinstance(how, dict):
@@ -282,36 +350,34 @@ def _sample(node: Mapping[str, Any], file: str, fail: Fail) -> Sample:
             ok = ok and bounds[0] < bounds[1] and (kind != "log_uniform" or bounds[0] > 0)
             ok = ok and (kind != "integers" or all(isinstance(b, int) for b in bounds))
         if not ok:
-            raise fail(f"sample.{key}", "expected {uniform|log_uniform|integers = [low, high]} or a list of values")
-    return Sample(_whole(node.get("points"), "sample.points", fail), keys, f"{file}: sample")
+            raise origin.error(key, "expected {uniform|log_uniform|integers = [low, high]} or a list of values")
+    return Sample(_whole(node.get("points"), "points", origin.error), keys, origin)
 
 
 def _configuration(name: str, node: object, fail: Fail) -> Mapping[str, object]:
     if not isinstance(node, dict):
-        raise fail(f"configurations.{name}", "expected a table of keys")
+        raise fail(f"configurations.{name}", "expected a table of keys")  # the top's fail: its path is whole
     return flatten(node)
 
 
 def check_distinct(sweep: Sweep) -> None:
     """A key set by two axes, or by an axis and a configuration, would leave one of them unused."""
-    seen: dict[str, str] = {}
+    seen: set[str] = set()
     for axis in sweep.grid:
         if axis.key in seen:
-            raise (UsageError if axis.origin == "--set" else ConfigError)(f"{axis.origin}: {axis.key}: set twice")
-        seen[axis.key] = axis.origin
+            raise axis.origin.error(axis.key, "set twice", at="key")
+        seen.add(axis.key)
     for key in sweep.sample.keys if sweep.sample is not None else ():
         if key in seen:
-            raise ConfigError(f"{sweep.sample.origin if sweep.sample else ''}: {key}: also a grid key")
-        seen[key] = "sample"
+            raise sweep.sample.origin.error(key, "also a grid key", at="key")  # type: ignore[union-attr]
+        seen.add(key)
     for name, settings in sweep.configurations.items():
         for key in settings:
             if key in seen:
-                raise ConfigError(f"{sweep.origin}.{name}: {key}: also an axis of the sweep")
+                raise sweep.configuration(name).error(key, "also an axis of the sweep", at="key")
 
 
 def override(sweep: Sweep, axes: Sequence[Axis]) -> Sweep:
     """``--set`` axes replace the grid file's for the same key, and add the others."""
-    from dataclasses import replace
-
     given = {a.key for a in axes}
     return replace(sweep, grid=(*(a for a in sweep.grid if a.key not in given), *axes))

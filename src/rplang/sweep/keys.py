@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows
+from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows, validate_row
 
 CALIBRATION_MODES = ("learn", "frozen", "oracle")
 #: Rows that say what the task measures, not how it learns: a sweep does not change them.
@@ -38,7 +38,12 @@ SEED = "seed"
 
 
 class KeyPathError(ValueError):
-    """A key path names nothing in the cell or the program."""
+    """A key path names nothing in the cell or the program, or a point's value for it is wrong: ``key`` is
+    then the concrete path it wrote (``mapping.Distance.ESTIMATOR``), where its message points."""
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
 
 
 @dataclass(frozen=True)
@@ -94,6 +99,8 @@ def _cell_targets(parts: tuple[str, ...], cell: Mapping[str, Any]) -> tuple[tupl
         grown = []
         for path in paths:
             node = _node(cell, path)
+            if part in node and not isinstance(node[part], dict):  # "no table named 'speed' (there are: none)"
+                raise KeyPathError(f"{'.'.join((*path, part))} is a value, not a table: the key path ends there")
             tables = [k for k, v in node.items() if isinstance(v, dict)]
             if not path and "cell" not in tables:
                 tables.append("cell")  # [cell] may be left out of a file, but its keys (units) can be set
@@ -145,6 +152,10 @@ def mapping_variant(
         if key.kind == "mapping":
             for name, row in key.targets:
                 rows.setdefault(name, {})[row] = row_values(row, value)
+                try:  # each row alone first, so that a wrong value is known by its row (a rule between rows is not)
+                    validate_row(row, rows[name][row])
+                except SpecError as error:
+                    raise KeyPathError(f"mapping.{name}.{row}: {error.message}", f"mapping.{name}.{row}") from None
     try:
         return {name: replace_rows(spec, rows[name]) if name in rows else spec for name, spec in mappings.items()}
     except SpecError as error:
@@ -172,7 +183,8 @@ def calibration_mode(settings: Sequence[tuple[Key, object]]) -> str:
         if key.kind == "run":
             mode = str(value)
     if mode not in CALIBRATION_MODES:
-        raise KeyPathError(f"run.calibration: expected one of {', '.join(CALIBRATION_MODES)}, got {mode!r}")
+        expected = f"expected one of {', '.join(CALIBRATION_MODES)}, got {mode!r}"
+        raise KeyPathError(f"run.calibration: {expected}", "run.calibration")
     return mode
 
 

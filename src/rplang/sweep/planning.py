@@ -5,20 +5,27 @@ whose texts the job carries to the workers; through the one chooser of
 backend and cell, :func:`rplang.backends.for_program`), reads the cell file's
 tables if the backend is the simulator, resolves every key path against
 them and the program's mappings — a key that names nothing is an error here,
-naming the key (exit 64 for ``--set``, 65 for a grid file), as is a wrong
-cell value of ``--set`` (each value is validated with the cell file) — and
-lists the runs: every point with every seed.
+naming the key (exit 64 for ``--set``, 65 for a grid file, at its line
+and column), as is a wrong cell value of ``--set`` (each value is validated
+with the cell file) — and lists the runs: every point with every seed, and
+where each of its settings is written in the grid file, so that a bad
+point's message can point there (a worker on another machine has no grid
+file to look in).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from rplang.errors import ConfigError, RpError, UsageError
-from rplang.sweep.grid import Point, Sweep, check_distinct
+from rplang.errors import RpError, Span
+from rplang.sweep.grid import Origin, Point, Source, Sweep, check_distinct
 from rplang.sweep.keys import Key, KeyPathError, resolve
 from rplang.sweep.runs import Job, RunSpec
+
+if TYPE_CHECKING:
+    from rplang.backends.tomlplaces import Places
 
 
 @dataclass(frozen=True)
@@ -56,32 +63,58 @@ def plan(sweep: Sweep) -> Plan:
         try:
             resolved[key] = resolve(key, cell, loaded.program.mappings)
             if cell is not None and cell_file is not None and resolved[key].kind == "cell":
-                _known(resolved[key], probes, cell, cell_file, values=origin == "--set")
+                _known(resolved[key], probes, cell, cell_file, values=origin.file is None)
         except KeyPathError as error:
-            raise (UsageError if origin == "--set" else ConfigError)(f"{origin}: {key}: {error}") from None
+            raise origin.error(key, str(error), at="key") from None
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
               sweep.max_steps, sweep.block, tuple(imported.items()))  # fmt: skip
     points = tuple(sweep.points())
     seeds = sweep.run_seeds()
+    written = _Written()
     runs = tuple(
-        RunSpec(p.index, r, seed, tuple((resolved[k], v) for k, v in p.settings))
+        RunSpec(p.index, r, seed, tuple((resolved[k], v) for k, v in p.settings), spans)
         for p in points
+        for spans in [written.spans(p)]
         for r, seed in enumerate(seeds)
     )
     return Plan(sweep, job, points, seeds, runs)
 
 
-def _keys(sweep: Sweep) -> Iterator[tuple[str, str, tuple[object, ...]]]:
+class _Written:
+    """Where each setting of a point is written in its grid file: one scan of each file, one look per value."""
+
+    def __init__(self) -> None:
+        self.seen: dict[Source, Span | None] = {}
+        self.scanned: dict[str, Places | None] = {}
+
+    def spans(self, point: Point) -> tuple[Span | None, ...]:
+        return tuple(self.span(source) for source in point.sources)
+
+    def span(self, source: Source) -> Span | None:
+        origin, key, index = source
+        if origin.file is None:
+            return None
+        if source not in self.seen:
+            from rplang.backends.tomlplaces import places
+
+            if origin.file not in self.scanned:
+                self.scanned[origin.file] = places(origin.file)
+            scanned = self.scanned[origin.file]
+            self.seen[source] = origin.span(key, index, scanned=scanned) if scanned is not None else None
+        return self.seen[source]
+
+
+def _keys(sweep: Sweep) -> Iterator[tuple[str, Origin, tuple[object, ...]]]:
     """Every key of the sweep, where it was written, and the values to try it with (all of --set's)."""
     for axis in sweep.grid:
-        yield axis.key, axis.origin, axis.values if axis.origin == "--set" else axis.values[:1]
+        yield axis.key, axis.origin, axis.values if axis.origin.file is None else axis.values[:1]
     if sweep.sample is not None:
         for key, how in sweep.sample.keys.items():
             probe = how[0] if isinstance(how, list) else next(iter(how.values()))[0]  # type: ignore[attr-defined]
             yield key, sweep.sample.origin, (probe,)
     for name, settings in sweep.configurations.items():
         for key, value in settings.items():
-            yield key, f"{sweep.origin}.{name}", (value,)
+            yield key, sweep.configuration(name), (value,)
 
 
 def _known(key: Key, probes: tuple[object, ...], cell: dict[str, object], file: str, *, values: bool) -> None:

@@ -7,7 +7,8 @@ Each line is one run (:data:`SCHEMA`)::
      "error": null, "failed": 0, "first_failure": null, "halted": null, "cycle_time": [5.1, 5.0],
      "mappings": {"Distance": {"case": 1, "hit_rate": 0.93, "last": 1.0, ...}, ...}}
 
-``error`` is the message of a run that could not run (a bad point); the
+``error`` is the message of a run that could not run (a bad point), and ``error_at`` its place
+(``[file, line, column, end_line, end_column]``) if it has one; the
 summary rates are those of :mod:`rplang.report`. Lines are appended as runs
 finish (so an interrupted sweep keeps them), and the file is rewritten in
 run order when the sweep ends: the same sweep gives the same file, however
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from rplang.errors import ConfigError
+from rplang.errors import ConfigError, RpError, Span
 from rplang.sweep.grid import Point
 
 SCHEMA = "rplang.sweep/1"
@@ -149,7 +150,7 @@ class PointSummary:
 
     point: Point
     runs: int
-    errors: list[str]
+    errors: list[RpError]  # why its runs could not run, each once (at its place in the grid file, if it has one)
     failed: int  # executions failed, over all its runs
     stats: dict[str, dict[str, Stat]]  # mapping -> measure field -> over seeds
     reached_at: dict[str, float | None]  # mapping -> median execution of rolling-20 >= 95 % (None: beyond the last)
@@ -177,9 +178,18 @@ def _summary(point: Point, rows: Sequence[Mapping[str, Any]]) -> PointSummary:
         at = [m["reached_at"] if m["reached_at"] is not None else executions + 1 for m in runs]
         middle = statistics.median(at)
         reached[name] = middle if middle <= executions else None
-    errors = list(dict.fromkeys(r["error"] for r in rows if r.get("error") is not None))
+    errors = [_error(r) for r in {r["error"]: r for r in rows if r.get("error") is not None}.values()]
     failed = sum(r.get("failed", 0) for r in good)
     return PointSummary(point, len(rows), errors, failed, stats, reached, cases)
+
+
+def _error(data: Mapping[str, Any]) -> RpError:
+    """A recorded run's error as it was raised: its message, and its place (``error_at``) if it had one."""
+    at = data.get("error_at")
+    if not (isinstance(at, list) and len(at) == 5):
+        return RpError(data["error"])
+    span = Span(*at)
+    return RpError(str(data["error"]).removeprefix(f"{span}: "), span)
 
 
 def _measure(summary: Mapping[str, Any], field: str) -> float | None:

@@ -20,8 +20,9 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
-from rplang.errors import RpError, UsageError
-from rplang.sweep.keys import Key, calibration_mode, cell_variant, mapping_variant, with_seed
+from rplang.backends.tomlfile import FileKeyError
+from rplang.errors import ConfigError, RpError, Span, UsageError
+from rplang.sweep.keys import Key, KeyPathError, calibration_mode, cell_variant, mapping_variant, with_seed
 
 if TYPE_CHECKING:
     from rplang.api import Loaded
@@ -82,6 +83,7 @@ class RunSpec:
     replicate: int
     seed: int
     settings: tuple[tuple[Key, object], ...] = field(default=())
+    written: tuple[Span | None, ...] = ()  # where each setting is written in the grid file (None: --set, code)
 
 
 def run_batch(job: Job, runs: Sequence[RunSpec]) -> list[tuple[int, int, dict[str, Any]]]:
@@ -90,11 +92,17 @@ def run_batch(job: Job, runs: Sequence[RunSpec]) -> list[tuple[int, int, dict[st
 
 
 def outcome(job: Job, run: RunSpec) -> dict[str, Any]:
-    """The run's result, or its error: a bad point or a failing program is recorded, not raised."""
+    """The run's result, or its error: a bad point or a failing program is recorded, not raised.
+
+    An error with a place (a point's wrong value, at its line of the grid file) records it as ``error_at``
+    too — file, line, column, end line and end column — so that the message can be shown under that line.
+    """
     try:
         return run_one(job, run)
     except RpError as error:
-        return {"error": str(error)}
+        at = error.span
+        placed = {"error_at": [at.file, at.line, at.column, at.end_line, at.end_column]} if at is not None else {}
+        return {"error": str(error), **placed}
     except RecursionError:
         return {"error": "the program is nested too deeply"}
     except (ValueError, ArithmeticError) as error:  # a bad value the validators let through, e.g. a KeyPathError
@@ -110,17 +118,31 @@ def run_one(job: Job, run: RunSpec) -> dict[str, Any]:
     from rplang.session import Session
 
     settings = with_seed(run.settings, run.seed)
-    mode = calibration_mode(settings)
-    cell = _cell(job, settings)
-    backend = backends.for_program(job.file, job.backend, cell=cell, seed=run.seed)
-    loaded = _checked(job, backend)
-    program = replace(loaded.program, mappings=mapping_variant(loaded.program.mappings, settings))
+    try:
+        mode = calibration_mode(settings)
+        cell = _cell(job, settings)
+        backend = backends.for_program(job.file, job.backend, cell=cell, seed=run.seed)
+        loaded = _checked(job, backend)
+        program = replace(loaded.program, mappings=mapping_variant(loaded.program.mappings, settings))
+    except (FileKeyError, KeyPathError) as error:
+        raise _placed(error, run) from None
     curve = _Curve(job.block)
     session = Session(
         program, backend, loaded.builtins, out=_discard, keep=1, on_execution=curve.add,
         calibration=_calibration(mode, backend), max_steps=job.max_steps or DEFAULT_MAX_STEPS,
     )  # fmt: skip
     return _result(session.run(job.executions), curve)
+
+
+def _placed(error: FileKeyError | KeyPathError, run: RunSpec) -> Exception:
+    """``error`` about a value the point wrote, at the place of the grid file that wrote it (if it has one)."""
+    key = error.key
+    for (setting, _), span in zip(run.settings, run.written, strict=False):
+        paths = [".".join(t) if setting.kind == "cell" else f"{setting.kind}.{'.'.join(t)}" for t in setting.targets]
+        if span is not None and key is not None and any(key == p or key.startswith((f"{p}.", f"{p}[")) for p in paths):
+            detail = error.detail if isinstance(error, FileKeyError) else str(error).removeprefix(f"{key}: ")
+            return ConfigError(f"{key}: {detail}", span)
+    return error
 
 
 def _discard(line: str) -> None:
