@@ -120,6 +120,7 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         (65, "[sample]\nsensors.Sensor1.noise = {uniform = [0.1]}\n", "2:25", "sample.sensors.Sensor1.noise: expected"),
         (65, "[sample]\npoints = 2\n", "1:1", "sample: no key to draw"),
         (65, "[sample]\nsensors.Sensor1.noise = [0.01]\n", "1:1", "sample.points: missing"),
+        (65, "[sample]\npoints = 3\nsensors.Sensor1.noise = [0.01, 0.02]\n", "2:10", "drew the same values"),
         (65, "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n", "2:1", "also an axis of the sweep"),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),

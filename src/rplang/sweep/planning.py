@@ -15,6 +15,7 @@ file to look in).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -69,6 +70,7 @@ def plan(sweep: Sweep) -> Plan:
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
               sweep.max_steps, sweep.block, tuple(imported.items()))  # fmt: skip
     points = tuple(sweep.points())
+    _distinct(points, sweep)
     seeds = sweep.run_seeds()
     written = _Written()
     runs = tuple(
@@ -78,6 +80,19 @@ def plan(sweep: Sweep) -> Plan:
         for r, seed in enumerate(seeds)
     )
     return Plan(sweep, job, points, seeds, runs)
+
+
+def _distinct(points: tuple[Point, ...], sweep: Sweep) -> None:
+    """Two points with one label would be one in the results (a run is known by its label and seed): a sample
+    that draws the same values twice is refused (a grid's list, a value given twice, was refused when read)."""
+    seen: dict[str, int] = {}
+    for point in points:
+        label = json.dumps(point.label(), sort_keys=True)
+        if label in seen:
+            origin = sweep.sample.origin if sweep.sample is not None else Origin()
+            raise origin.error("points", f"points {seen[label]} and {point.index} drew the same values, and would "
+                               "be one point: draw fewer points, or from more values")  # fmt: skip
+        seen[label] = point.index
 
 
 class _Written:
