@@ -191,3 +191,35 @@ def test_a_key_path_as_messages_write_it() -> None:
         2,
         0,
     )
+
+
+def _skeleton(message: str) -> str:
+    """The tables a missing-tables message shows to add, as the TOML text they are."""
+    return "\n".join(line.removeprefix("  ") for line in message.split("\n")[1:]) + "\n"
+
+
+def test_a_missing_top_level_table_says_what_to_add_at_the_file_end(tmp_path: Path) -> None:
+    text = PAPER.read_text()
+    start, end = text.index("[motion]"), text.index("[robot]")
+    cell = tmp_path / "c.cell.toml"
+    cell.write_text(text[:start] + text[end:])
+    with pytest.raises(ConfigError) as raised:
+        load_cell(cell)
+    lines = cell.read_text().count("\n")
+    assert str(raised.value).split("\n")[0] == f"{cell}:{lines + 1}:1: no [motion] table: add one to the file, e.g.:"
+    added = cell.read_text() + _skeleton(raised.value.message)
+    cell.write_text(added)
+    assert load_cell(cell).motion.speed == 250  # what it shows to add is a valid table
+
+
+@pytest.mark.parametrize("load", [load_cell, load_robot])
+def test_an_empty_cell_or_robot_file_is_told_every_table_it_needs_and_they_load(tmp_path: Path, load: object) -> None:
+    file = tmp_path / ("e.cell.toml" if load is load_cell else "e.robot.toml")
+    file.write_text("")
+    with pytest.raises(ConfigError) as raised:
+        load(file)  # type: ignore[operator]
+    head = raised.value.message.split("\n")[0]
+    assert head.startswith("no [") and head.endswith("tables: add them to the file, e.g.:")
+    assert raised.value.span is not None and (raised.value.span.line, raised.value.span.column) == (1, 1)
+    file.write_text(_skeleton(raised.value.message))
+    load(file)  # type: ignore[operator]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -49,6 +49,23 @@ class UnknownKeyError(FileKeyError):
     """A key the file's schema does not have (a sweep tells it apart from a wrong value)."""
 
 
+class MissingTablesError(FileKeyError):
+    """Top-level tables a file lacks. They have no header to point at: the message says what to add (an
+    example of each), and its span is the end of the file, where they go. ``key`` is the first of them."""
+
+    def __init__(self, tables: Sequence[str], examples: Mapping[str, str], file: str, span: Span | None) -> None:
+        shown = [f"[{t}]" for t in tables]
+        named = shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} and {shown[-1]}"
+        them = "one" if len(shown) == 1 else "them"
+        lines = [f"no {named} table{'s' if len(shown) > 1 else ''}: add {them} to the file, e.g.:"]
+        for table in tables:
+            example = examples[table]
+            lines += [f"  [{table}]" if not example.startswith("[") else "", *(f"  {x}" for x in example.split("\n"))]
+        message = "\n".join(line for line in lines if line)
+        ConfigError.__init__(self, message if span else f"{file}: {message}", span)
+        self.key, self.detail = tables[0], message
+
+
 class Reader:
     """Typed access to TOML values; every failure names the file and key path, at its place in the file.
 
@@ -78,8 +95,15 @@ class Reader:
         return self.error(path, f"expected {expected}{tail}")
 
     def table(
-        self, node: object, path: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
+        self,
+        node: object,
+        path: str,
+        required: tuple[str, ...],
+        optional: tuple[str, ...] = (),
+        examples: Mapping[str, str] | None = None,
     ) -> dict[str, Any]:
+        """``node`` as a table of these keys. ``examples``: per required top-level table, a few TOML lines of it
+        that a message about its absence shows (after its header; one that starts with a header has its own)."""
         if not isinstance(node, dict):
             raise self.fail(path or "the file", "a table", node)
         unknown = [k for k in node if k not in required and k not in optional]
@@ -88,9 +112,20 @@ class Reader:
             detail = f"unknown key (known here: {known})"
             raise self.error(join_path(path, unknown[0]), detail, at="key", kind=UnknownKeyError)
         missing = [k for k in required if k not in node]
+        if missing and not path and examples is not None:  # all at once: an empty file learns what it needs
+            raise MissingTablesError(missing, examples, self.file, self._end())
         if missing:
             raise self.missing(join_path(path, missing[0]))
         return node
+
+    def _end(self) -> Span | None:
+        """The line after the file's last (where a table is added); None if the file cannot be read."""
+        try:
+            text = self.text if self.text is not None else Path(self.file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+        line = text.count("\n") + (1 if text and not text.endswith("\n") else 0) + 1
+        return Span(self.file, line, 1, line, 2)
 
     def number(
         self, node: object, path: str, unit: str, *, positive: bool = False, minimum: float | None = None

@@ -168,6 +168,22 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
+#: What a message about a missing top-level table shows to add (the paper's cell, shortened: docs/cell.md).
+EXAMPLES = {
+    "workspace": "x = [-100, 1200]   # mm\ny = [-800, 900]\nz = [120, 1000]",
+    "motion": "speed = 250            # mm/s\nrotation_speed = 60    # degrees/s",
+    "robot": "home = { x = 400, y = 0, z = 600, a = 0, b = 180, c = 0 }   # mm, degrees",
+    "sensors": (
+        '[sensors.Sensor1]\nkind = "distance"\ncharacteristic = "gp2d12"\nmount = [220, 0, 140]   # mm\n'
+        "direction = [1, 0, 0]\nnoise = 0.010          # V\nupdate_period = [38.3, 9.6]   # ms"
+    ),
+    "objects": (
+        "[objects.rod]\nsize = [40, 1000, 40]   # mm\npose = { x = 600, y = 0, z = 150 }\n"
+        "grasp_tolerance = [20, 100]   # mm"
+    ),
+}
+
+
 def _validate(r: Reader, data: dict[str, Any]) -> Cell:
     file = r.file
     top = r.table(
@@ -175,6 +191,7 @@ def _validate(r: Reader, data: dict[str, Any]) -> Cell:
         "",
         ("workspace", "motion", "robot", "sensors", "objects"),
         ("cell", "poses", "actions", "conveyor", "supports"),
+        EXAMPLES,
     )
     meta = r.table(top.get("cell", {}), "cell", (), ("name", "notes", "base", "units"))
     robot = r.table(top["robot"], "robot", ("home",))

@@ -168,10 +168,21 @@ def load_robot(path: str | Path) -> Robot:
     return parse_robot(read_text(path, "robot file"), str(path))
 
 
+#: What a message about a missing top-level table shows to add (docs/ur.md has the whole file).
+EXAMPLES = {
+    "robot": 'host = "192.168.0.10"\nhome = { x = 400, y = 0, z = 600, a = 0, b = 180, c = 0 }   # mm, degrees',
+    "limits": "lin = { speed = 250, acceleration = 1000 }   # mm/s, mm/s²\n"
+    "ptp = { speed = 60, acceleration = 80 }      # degrees/s, degrees/s² of the joints",
+    "workspace": "x = [-100, 1200]   # mm\ny = [-800, 900]\nz = [120, 1000]",
+}
+
+
 def parse_robot(text: str, file: str = "<robot>") -> Robot:
     """Validate robot-file text."""
     r = Reader(file, text)
-    top = r.table(parse_toml(text, file), "", ("robot", "limits", "workspace"), ("poses", "sensors", "actions"))
+    top = r.table(
+        parse_toml(text, file), "", ("robot", "limits", "workspace"), ("poses", "sensors", "actions"), EXAMPLES
+    )
     robot = r.table(top["robot"], "robot", ("host", "home"), ("base", "max_age"))
     limits = r.table(top["limits"], "limits", ("lin", "ptp"))
     workspace = read_workspace(r, top["workspace"])
