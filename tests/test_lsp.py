@@ -370,7 +370,7 @@ def test_text_that_is_not_utf8_does_not_stop_the_server(tmp_path: Path) -> None:
         uri = s.open(tmp_path / "surrogate.rp", 'PROGRAM p() { PRINT "\udcff"; }\n')  # a lone surrogate: not UTF-8
         assert await s.diagnostics(uri, lambda p: p.version == 1) == []
         cell = await s.diagnostics(s.open(program), lambda p: p.version == 1)
-        assert len(cell) == 1 and "cannot read the cell file" in cell[0].message
+        assert len(cell) == 1 and "latin.cell.toml:1:6: not UTF-8 text: byte 0xe9" in cell[0].message  # its place
         await _still_answers(s, tmp_path / "ok.rp")
 
     run(scenario)

@@ -165,3 +165,23 @@ def test_products_keep_their_dimensions_and_sqrt_takes_a_square() -> None:
     assert out == ["5"]
     with pytest.raises(RpError, match=r"component x is a length .mm., but 12 mm\^2 is not a length"):
         _run("PROGRAM main() { xs = [3 mm, 4 mm]; MOVE HERE + {x: xs[1] * xs[2]}; }")
+
+
+def test_a_builtin_formats_its_arguments_only_for_a_message(monkeypatch: pytest.MonkeyPatch) -> None:
+    formatted: list[float] = []
+    real = units.shown
+
+    def counting(value: float, dim: str) -> str:
+        formatted.append(value)
+        return real(value, dim)
+
+    monkeypatch.setattr(units, "shown", counting)
+    args: list[object] = [Quantity(30.0, "angle")]
+    assert units.builtin_dim("sin", args) is None and args == [30.0] and formatted == []  # fine: nothing formatted
+    assert units.builtin_dim("max", [Quantity(1.0, "length"), Quantity(2.0, "length")]) == "length"
+    assert formatted == []
+    from rplang.builtins import BuiltinError
+
+    with pytest.raises(BuiltinError, match=r"sin takes an angle .*, but 5 mm is a length"):
+        units.builtin_dim("sin", [Quantity(5.0, "length")])
+    assert formatted == [5.0]

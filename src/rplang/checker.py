@@ -114,7 +114,8 @@ class _Checker:
         self.const_items: dict[str, StaticType] = {}  # the item type of each CONST list whose items share one
         # dimensions across routines (see units): inferred in a first, quiet pass over every routine
         self.inferring = False  # during that pass
-        self.demands: dict[str, dict[str, tuple[str, Span]]] = {}  # routine -> parameter -> (dim, first use)
+        # routine -> parameter -> (dim, its first use as one, that use as messages show it: "{z: d}")
+        self.demands: dict[str, dict[str, tuple[str, Span, str]]] = {}
         self.returns: dict[str, set[str | None]] = {}  # FUNCTION -> the dimensions its RETURNs give
         self.func_dims: dict[str, str] = {}  # FUNCTION -> the one dimension every RETURN gives
         self.param_dims: dict[str, dict[str, str | None]] = {}  # routine -> parameter -> its dimension in the body
@@ -232,7 +233,7 @@ class _Checker:
             param = self.routines[callee].params[i].name
             want = self.demands.get(callee, {}).get(param)
             if want is not None and want[0] != got:
-                where = f"{want[1].line}:{want[1].column}"
+                where = f"{want[1].line}:{want[1].column}: {want[2]}"
                 self.error(
                     f"argument {i + 1} of '{callee}': {units.is_(got, _show_operand(arg))}, but '{callee}' uses "
                     f"its parameter '{param}' as {dimension_name(want[0])} (at {where})",
@@ -418,9 +419,9 @@ class _Scope:
         """``{x: 30 deg}``: a component's value in the other dimension (or a duration) is refused."""
         want, got = component_dimension(f.name), self.dim(f.value)
         if got is None:
-            self.demand(f.value, want)
+            self.demand(f.value, want, f)
         elif got != want:
-            self.c.error(units.wrong_component(f.name, got, _show_operand(f.value)), f.value.span)
+            self.c.error(units.wrong_component(f.name, got, _show_operand(f.value), self.origin(f.value)), f.value.span)
 
     def _list(self, node: ast.ListLiteral) -> StaticType:
         kinds: set[StaticType] = set()
@@ -495,19 +496,28 @@ class _Scope:
         a, b = self.dim(node.left), self.dim(node.right)
         if units.clash(node.op, a, b):
             assert a is not None and b is not None
-            message = units.mixed(node.op, a, _show_operand(node.left), b, _show_operand(node.right))
+            origins = (self.origin(node.left), self.origin(node.right))
+            message = units.mixed(node.op, a, _show_operand(node.left), b, _show_operand(node.right), origins)
             self.c.error(message, node.right.span)
             self._set_dim(node, None)
             return
         if node.op not in ("*", "/"):
             if a is None and b is not None:
-                self.demand(node.left, b)
+                self.demand(node.left, b, node)
             elif b is None and a is not None:
-                self.demand(node.right, a)
+                self.demand(node.right, a, node)
         self._set_dim(node, units.result_dim(node.op, a, b))
 
-    def demand(self, node: ast.Expr, dim: str) -> None:
-        """``node`` stands where ``dim`` is meant: a parameter read there takes it (see _RoutineChecker)."""
+    def demand(self, node: ast.Expr, dim: str, use: ast.Field | ast.Binary | ast.Wait) -> None:
+        """``node`` stands where ``dim`` is meant (in ``use``): a parameter read there takes it (_RoutineChecker)."""
+
+    def operand(self, node: ast.Expr) -> tuple[str, str]:
+        """How a unit message shows ``node``, and where its dimension came from (:mod:`rplang.units`)."""
+        return _show_operand(node), self.origin(node)
+
+    def origin(self, node: ast.Expr) -> str:
+        """Where the dimension of the parameter ``node`` reads came from (``from line 3: {z: d}``), else ""."""
+        return ""
 
     def expect(self, node: ast.Expr, wanted: StaticType, what: str) -> None:
         t = self.type_of(node)
@@ -519,7 +529,7 @@ class _Scope:
         args = [self.type_of(a) for a in node.args]
         if g is not None and g.kind == Kind.BUILTIN:
             dims = [self.dim(a) for a in node.args]
-            result, wrong = units.call_dim(node.name, dims, [_show_operand(a) for a in node.args])
+            result, wrong = units.call_dim(node.name, dims, lambda i: self.operand(node.args[i]))
             if wrong is not None:
                 self.c.error(wrong[1], node.args[wrong[0]].span)
             self._set_dim(node, result)
@@ -656,10 +666,20 @@ class _RoutineChecker(_Scope):
             self.c.param_dims[self.routine.name] = {p: self.local_dims.get(p) for p in self.params}
         self.block(self.routine.body)
 
-    def demand(self, node: ast.Expr, dim: str) -> None:
+    def demand(self, node: ast.Expr, dim: str, use: ast.Field | ast.Binary | ast.Wait) -> None:
         """A parameter's first use as a length, an angle or a duration gives it that dimension (the first pass)."""
         if self.c.inferring and isinstance(node, ast.Var) and node.name in self.params:
-            self.c.demands.setdefault(self.routine.name, {}).setdefault(node.name, (dim, node.span))
+            demands = self.c.demands.setdefault(self.routine.name, {})
+            first = demands.get(node.name)  # the first in the text: the pass meets assigned values before the body
+            if first is None or (node.span.line, node.span.column) < (first[1].line, first[1].column):
+                demands[node.name] = (dim, node.span, _code(use))
+
+    def origin(self, node: ast.Expr) -> str:
+        if isinstance(node, ast.Var) and node.name in self.params:
+            first = self.c.demands.get(self.routine.name, {}).get(node.name)
+            if first is not None:
+                return f"from line {first[1].line}: {first[2]}"
+        return ""
 
     def _assign(self, node: ast.Assign) -> None:
         self.type_of(node.value)
@@ -698,7 +718,7 @@ class _RoutineChecker(_Scope):
         :meth:`demand`); its type stays unknown.
         """
         assigns = [a for a in _assignments(self.routine.body) if a[0] in self.locals]
-        given = {} if self.c.inferring else {p: d for p, (d, _) in self.c.demands.get(self.routine.name, {}).items()}
+        given = {} if self.c.inferring else {p: d for p, (d, _, _) in self.c.demands.get(self.routine.name, {}).items()}
         self.local_dims = dict(given)
         if not assigns:
             return
@@ -802,8 +822,8 @@ class _RoutineChecker(_Scope):
                     want = self.dim(first)
                     assert want is not None
                     self.c.error(
-                        f"FOR counts in one dimension, but {units.is_(want, _show_operand(first))} and "
-                        f"{units.is_(got, _show_operand(bound))}",
+                        f"FOR counts in one dimension, but {units.is_(want, _show_operand(first), self.origin(first))} "
+                        f"and {units.is_(got, _show_operand(bound), self.origin(bound))}",
                         bound.span,
                     )
                 return None
@@ -813,10 +833,11 @@ class _RoutineChecker(_Scope):
         self.expect(node.seconds, NUMBER, "WAIT")
         got = self.dim(node.seconds)
         if got is None:
-            self.demand(node.seconds, "time")
+            self.demand(node.seconds, "time", node)
         elif got != "time":
             hint = f": did you mean {node.seconds.value:g} s?" if isinstance(node.seconds, ast.Number) else ""
-            self.c.error(units.wrong_wait(got, _show_operand(node.seconds), hint), node.seconds.span)
+            origin = self.origin(node.seconds)
+            self.c.error(units.wrong_wait(got, _show_operand(node.seconds), hint, origin), node.seconds.span)
 
     def _for_in(self, node: ast.ForIn) -> None:
         self.expect(node.items, LIST, "FOR … IN")
@@ -954,6 +975,22 @@ def _show_number(node: ast.Expr) -> str:
     if isinstance(node, ast.Number):
         return f"{node.value:g}" + (f" {node.unit}" if node.unit else "")
     return ""
+
+
+def _code(node: ast.Expr | ast.Field | ast.Wait) -> str:
+    """A parameter's use as unit messages show it, rebuilt from the tree (the checker has no text): ``{z: d}``,
+    ``d + 3 mm``, ``WAIT d``; an operand that is not a name, a literal or a component of a name is ``…``."""
+    if isinstance(node, ast.Field):
+        return f"{{{node.name}: {_code(node.value)}}}"
+    if isinstance(node, ast.Wait):
+        return f"WAIT {_code(node.seconds)}"
+    if isinstance(node, ast.Binary):
+        return f"{_code(node.left)} {node.op} {_code(node.right)}"
+    if isinstance(node, ast.Var):
+        return node.name
+    if isinstance(node, ast.Component) and isinstance(node.target, ast.Var):
+        return f"{node.target.name}.{node.name}"
+    return _show_number(node) or "…"
 
 
 def _show_operand(node: ast.Expr) -> str:

@@ -36,6 +36,7 @@ Built-ins check their arguments' dimensions where it matters
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 #: Unit -> (factor, base unit): lengths in mm, angles in degrees, durations in seconds.
@@ -107,48 +108,56 @@ def unit_of(dimension: str) -> str:
     return dimension
 
 
-# ---- the wording the checker and the run share ("shown" is a literal as written, or a value; "" if neither)
+# ---- the wording the checker and the run share ("shown" is a literal as written, or a value; "" if neither;
+# "origin" where a parameter's dimension came from, ``from line 3: {z: d}``, or "": the checker's to know)
 
 
-def quantity(dim: str, shown: str) -> str:
-    """``an angle (30 deg)``, or ``a length`` for an expression that is not a literal."""
-    return f"{dimension_name(dim)} ({shown})" if shown else dimension_name(dim)
+def quantity(dim: str, shown: str, origin: str = "") -> str:
+    """``an angle (30 deg)``, ``a length ('d', from line 3: {z: d})``, or ``a length`` for an expression that is
+    not a literal."""
+    inner = ", ".join(part for part in (shown, origin) if part)
+    return f"{dimension_name(dim)} ({inner})" if inner else dimension_name(dim)
 
 
-def is_(dim: str, shown: str) -> str:
-    """``30 deg is an angle``, ``'d' is an angle``, or ``this is a length`` (an operand shown by no text).
+def is_(dim: str, shown: str, origin: str = "") -> str:
+    """``30 deg is an angle``, ``'d' is an angle (from line 3: {c: d})``, or ``this is a length`` (an operand
+    shown by no text).
 
     A compound: ``'a' is in mm^2``, or ``6 mm^2 is not a length, an angle or a duration`` (shown in its unit).
     """
+    tail = f" ({origin})" if origin else ""
     if dim in UNIT_OF:
-        return f"{shown or 'this'} is {dimension_name(dim)}"
+        return f"{shown or 'this'} is {dimension_name(dim)}{tail}"
     unit = unit_of(dim)
     if shown.endswith(unit):
         return f"{shown} is not a length, an angle or a duration"
-    return f"{shown or 'this'} is in {unit}"
+    return f"{shown or 'this'} is in {unit}{tail}"
 
 
-def mixed(op: str, left: str, left_shown: str, right: str, right_shown: str) -> str:
+def mixed(
+    op: str, left: str, left_shown: str, right: str, right_shown: str, origins: tuple[str, str] = ("", "")
+) -> str:
     """``length + angle``, or ``length < angle``: the message, at the right operand."""
+    first, second = quantity(left, left_shown, origins[0]), quantity(right, right_shown, origins[1])
     if op in ("+", "-"):
         verb, prep = ("add", "to") if op == "+" else ("subtract", "from")
-        return f"cannot {verb} {quantity(right, right_shown)} {prep} {quantity(left, left_shown)}"
-    return f"'{op}' compares {quantity(left, left_shown)} with {quantity(right, right_shown)}"
+        return f"cannot {verb} {second} {prep} {first}"
+    return f"'{op}' compares {first} with {second}"
 
 
-def wrong_component(component: str, got: str, shown: str) -> str:
+def wrong_component(component: str, got: str, shown: str, origin: str = "") -> str:
     """``{x: 30 deg}``: the message, at the component's value."""
     want = component_dimension(component)
     hint = f"write it in {UNIT_OF[want]}"
     if got in ("length", "angle"):
         others = ", ".join(c for c in ("x", "y", "z", "a", "b", "c") if component_dimension(c) == got)
         hint += f", or did you mean {dimension_name(got)} component ({others})?"
-    return f"component {component} is {dimension_name(want)} ({UNIT_OF[want]}), but {is_(got, shown)}: {hint}"
+    return f"component {component} is {dimension_name(want)} ({UNIT_OF[want]}), but {is_(got, shown, origin)}: {hint}"
 
 
-def wrong_wait(got: str, shown: str, hint: str = "") -> str:
+def wrong_wait(got: str, shown: str, hint: str = "", origin: str = "") -> str:
     """``WAIT 5 mm``: the message, at the duration."""
-    return f"WAIT needs a duration (s, ms), but {is_(got, shown)}{hint}"
+    return f"WAIT needs a duration (s, ms), but {is_(got, shown, origin)}{hint}"
 
 
 def result_dim(op: str, a: str | None, b: str | None) -> str | None:
@@ -165,8 +174,12 @@ def result_dim(op: str, a: str | None, b: str | None) -> str | None:
     return None
 
 
-def call_dim(name: str, dims: list[str | None], shown: list[str]) -> tuple[str | None, tuple[int, str] | None]:
-    """A built-in call's result dimension from its arguments' (``shown``: each as a message shows it, or "").
+#: Argument index -> how a message shows that argument, and where its dimension came from (see above).
+Show = Callable[[int], tuple[str, str]]
+
+
+def call_dim(name: str, dims: list[str | None], show: Show) -> tuple[str | None, tuple[int, str] | None]:
+    """A built-in call's result dimension from its arguments' (``show``: asked only for a message).
 
     Returns ``(dimension, None)``, or ``(dimension, (index, message))`` when argument ``index`` has a dimension
     the built-in cannot take: the checker reports it at that argument, the run raises it.
@@ -174,7 +187,7 @@ def call_dim(name: str, dims: list[str | None], shown: list[str]) -> tuple[str |
     first = dims[0] if dims else None
     if name in TRIGONOMETRY:
         if first is not None and first != "angle":
-            wrong = f"{name} takes an angle (deg, rad) or a bare number of degrees, but {is_(first, shown[0])}"
+            wrong = f"{name} takes an angle (deg, rad) or a bare number of degrees, but {is_(first, *show(0))}"
             return None, (0, wrong)
         return None, None
     if name == "sqrt":
@@ -183,13 +196,13 @@ def call_dim(name: str, dims: list[str | None], shown: list[str]) -> tuple[str |
         exponents = _EXPONENTS[first]
         if any(e % 2 for e in exponents):
             wrong = (
-                f"sqrt of {quantity(first, shown[0])} has no unit: take it of a bare number or of a square, "
+                f"sqrt of {quantity(first, *show(0))} has no unit: take it of a bare number or of a square, "
                 "such as a length times a length"
             )
             return None, (0, wrong)
         return compound((exponents[0] // 2, exponents[1] // 2, exponents[2] // 2)), None
     if name in ALIKE and len(dims) >= 2 and dims[0] is not None and dims[1] is not None and dims[0] != dims[1]:
-        wrong = f"{name} takes two values of one dimension, but {is_(dims[0], shown[0])} and {is_(dims[1], shown[1])}"
+        wrong = f"{name} takes two values of one dimension, but {is_(dims[0], *show(0))} and {is_(dims[1], *show(1))}"
         return CALL_DIMS.get(name), (1, wrong)
     if name in ("min", "max"):
         return first or (dims[1] if len(dims) > 1 else None), None
@@ -248,8 +261,12 @@ def builtin_dim(name: str, args: list[Any]) -> str | None:
     :class:`~rplang.builtins.BuiltinError` with the checker's message.
     """
     dims = [dim_of(a) for a in args]
-    texts = [shown(a, d) if d is not None else "" for a, d in zip(args, dims, strict=True)]
-    result, wrong = call_dim(name, dims, texts)
+
+    def show(i: int) -> tuple[str, str]:  # formatted only for a message: a call that is fine formats nothing
+        dim = dims[i]
+        return (shown(args[i], dim) if dim is not None else ""), ""
+
+    result, wrong = call_dim(name, dims, show)
     if wrong is not None:
         from rplang.builtins import BuiltinError
 
