@@ -223,3 +223,26 @@ def test_an_empty_cell_or_robot_file_is_told_every_table_it_needs_and_they_load(
     assert raised.value.span is not None and (raised.value.span.line, raised.value.span.column) == (1, 1)
     file.write_text(_skeleton(raised.value.message))
     load(file)  # type: ignore[operator]
+
+
+def test_a_place_reads_and_parses_each_file_of_the_chain_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import tomllib
+
+    from rplang.backends import tomlplaces
+    from rplang.backends.tomlfile import key_span
+
+    (tmp_path / "base.cell.toml").write_text(PAPER.read_text())
+    over = tmp_path / "over.cell.toml"
+    over.write_text('[cell]\nbase = "base.cell.toml"\n\n[motion]\nsettle = 0.2\n')
+    parsed: list[int] = []
+    real = tomllib.loads
+
+    def counting(text: str) -> dict[str, object]:
+        if "\n" in text:  # a whole file (a quoted key is parsed alone, on one line)
+            parsed.append(len(text))
+        return real(text)
+
+    monkeypatch.setattr(tomlplaces.tomllib, "loads", counting)
+    span = key_span(str(over), "sensors.Sensor1", "nosuch")  # not a key anywhere: the table's header, in the base
+    assert span is not None and span.file == str(tmp_path / "base.cell.toml")
+    assert len(parsed) == 2  # the override and its base, once each (were 8: each parsed twice, the chain walked twice)

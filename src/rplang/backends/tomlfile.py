@@ -212,8 +212,7 @@ TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
 def key_span(file: str, table: str, key: str) -> Span | None:
     """Where ``key`` of ``[table]`` is set in ``file`` or a file it is based on (else the table's header), for a
     message; None if the files cannot be read or hold neither (the tables were made, not read)."""
-    path = join_path(table, key)
-    return locate(file, path, "key") or locate(file, path, "table")
+    return locate(file, join_path(table, key), ("key", "table"))
 
 
 def read_text(path: str | Path, what: str) -> str:

@@ -39,8 +39,9 @@ _ATOM_END = ",]}#\n"
 class Places:
     """Positions of the keys, values and tables of one TOML text (which ``tomllib`` accepts)."""
 
-    def __init__(self, text: str, file: str) -> None:
+    def __init__(self, text: str, file: str, data: dict[str, object] | None = None) -> None:
         self.text, self.file = text, file
+        self.data = data if data is not None else tomllib.loads(text)  # its values, as tomllib read them
         self.keys: dict[KeyPath, Span] = {}
         self.whole_keys: dict[KeyPath, Span] = {}
         self.values: dict[KeyPath, Span] = {}
@@ -206,8 +207,7 @@ def places(file: str, text: str | None = None) -> Places | None:
     """The places of ``file`` (of ``text``, if given, as ``file``'s); None if it cannot be read or parsed."""
     try:
         source = Path(file).read_text(encoding="utf-8") if text is None else text
-        tomllib.loads(source)
-        return Places(source, file)
+        return Places(source, file, tomllib.loads(source))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, IndexError):  # IndexError: a bug of the scan
         return None
 
@@ -223,25 +223,28 @@ def _chain(file: str, text: str | None) -> list[Places]:
         if place is None:
             break
         found.append(place)
-        meta = tomllib.loads(place.text).get("cell")
+        meta = place.data.get("cell")
         base = meta.get("base") if isinstance(meta, dict) else None
         current = str(Path(current).parent / base) if isinstance(base, str) else None
     return found
 
 
-def locate(file: str, path: str, at: str = "value", text: str | None = None) -> Span | None:
+def locate(file: str, path: str, at: str | tuple[str, ...] = "value", text: str | None = None) -> Span | None:
     """Where the message about ``path`` of ``file`` points: ``at`` is "value" (the value, else the key or the
     table it names), "key" (the key as written) or "table" (the header of the table ``path`` is missing
-    from). The first file of the ``cell.base`` chain that writes it; None where none does."""
+    from), or several of them, tried in turn. The first file of the ``cell.base`` chain that writes it; None
+    where none does. The files are read and scanned once, whatever ``at``."""
     wanted = parse_path(path)
-    for place in _chain(file, text):
-        if at == "table":  # the table a key is missing from (a top-level table has no header to point at)
-            order, here = ([place.tables, place.values] if len(wanted) > 1 else []), wanted[:-1]
-        elif at == "key":
-            order, here = [place.keys, place.values, place.tables], wanted
-        else:
-            order, here = [place.values, place.keys, place.tables], wanted
-        for where in order:
-            if here in where:
-                return where[here]
+    chain = _chain(file, text)
+    for kind in (at,) if isinstance(at, str) else at:
+        for place in chain:
+            if kind == "table":  # the table a key is missing from (a top-level table has no header to point at)
+                order, here = ([place.tables, place.values] if len(wanted) > 1 else []), wanted[:-1]
+            elif kind == "key":
+                order, here = [place.keys, place.values, place.tables], wanted
+            else:
+                order, here = [place.values, place.keys, place.tables], wanted
+            for where in order:
+                if here in where:
+                    return where[here]
     return None
