@@ -90,7 +90,7 @@ def test_a_subcommand_built_alone_parses_and_helps_as_among_all() -> None:
     from rplang import cli
 
     everything = _subparsers(cli._parser())
-    assert tuple(everything) == cli.COMMANDS  # a new subcommand is named in COMMANDS too
+    assert tuple(everything) == cli.COMMANDS  # each entry of the table adds the parser its name says
     for name in cli.COMMANDS:
         alone = _subparsers(cli._parser(name))
         assert list(alone) == [name]

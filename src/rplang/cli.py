@@ -12,7 +12,7 @@ import contextlib
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn
 
 from rplang import __version__
 from rplang.errors import (
@@ -52,10 +52,6 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
 
-#: The subcommands, in the order ``rp --help`` lists them.
-COMMANDS = ("check", "run", "debug", "plot", "calib", "fmt", "lsp", "sweep", "view")
-
-
 def _help_of(args: argparse.Namespace) -> str:
     """The command whose ``--help`` lists the options ``args`` were parsed with: ``rp run``, ``rp calib show``."""
     words = ["rp", getattr(args, "command", None), getattr(args, "calib_command", None)]
@@ -68,7 +64,7 @@ def _command_of(argv: Sequence[str]) -> str | None:
         if arg in ("-h", "--help"):
             return None
         if not arg.startswith("-"):
-            return arg if arg in COMMANDS else None
+            return arg if arg in _SUBCOMMANDS else None
     return None
 
 
@@ -78,83 +74,73 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     Defining all of them (~110 arguments, ~15 parsers) is a tenth of ``rp check``'s start-up; a subcommand's
     parsing, help and errors depend only on its own parser, and an unknown name or ``rp --help`` gets all.
     """
-
-    def wanted(name: str) -> bool:
-        return command is None or command == name
-
     parser = _Parser(
         prog="rp",
         description="Run and check rp robot programs that calibrate their sensors while they run.",
     )
     parser.add_argument("--version", action="version", version=f"rp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
-    if wanted("check"):
-        check = sub.add_parser(
-            "check",
-            help="check programs without running them",
-            description=("Parse and check programs; report every error at once. Exit 0 if all are fine, 65 otherwise."),
-        )
-        check.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
-        check.add_argument("--backend", default=None, help="check against this backend's sensors and actions")
-        check.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
-    if wanted("run"):
-        run = sub.add_parser(
-            "run",
-            help="run a program",
-            description=("Run a program's entry PROGRAM N times (executions) on a backend."),
-        )
-        run.add_argument("file", metavar="FILE", help="the .rp program")
-        _run_options(run)
-    if wanted("debug"):
-        debug = sub.add_parser(
-            "debug",
-            help="run a program under the debugger (docs/debugging.md)",
-            description=(
-                "Run a program as rp run does, stopping at breakpoints to step and look at variables, poses and "
-                "mappings; --dap serves VS Code's Debug Adapter Protocol on stdio instead."
-            ),
-        )
-        debug.add_argument(
-            "file", metavar="FILE", nargs="?", help="the .rp program (with --dap: from the launch request)"
-        )
-        debug.add_argument("--dap", action="store_true", help="speak the Debug Adapter Protocol on stdio (editors)")
-        _run_options(debug)
-    if wanted("plot"):
-        plot = sub.add_parser(
-            "plot",
-            help="plot a report",
-            description="Write PNG plots of a run's report (rp run --report FILE.json): estimates, hits, cycle times.",
-        )
-        plot.add_argument("report", metavar="REPORT.json")
-        plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
-    if wanted("calib"):
-        _calib_parser(sub)
-    if wanted("fmt"):
-        fmt = sub.add_parser("fmt", help="format programs in place (docs/editor.md)")
-        fmt.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
-        fmt.add_argument(
-            "--check", action="store_true", help="change nothing: print a diff, exit 1 if a file would change"
-        )
-    if wanted("lsp"):
-        sub.add_parser("lsp", help="the language server for editors, on stdio (docs/editor.md)")
-    if wanted("sweep"):
-        from rplang.sweep.command import add_parser
-
-        add_parser(sub, CELL_HELP, _positive)
-    if wanted("view"):
-        view = sub.add_parser("view", help="draw the cell: solids, beams, frames, the tool's path (docs/cell.md)")
-        view.add_argument("file", metavar="FILE", help="a .rp program or a .cell.toml cell file")
-        view.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
-        view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
-        view.add_argument(
-            "--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K"
-        )
-        view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
-        view.add_argument(
-            "--zoom", action="store_true", help="PNG: frame the task (objects, beams, poses), not the whole workspace"
-        )
+    for name, each in _SUBCOMMANDS.items():
+        if command is None or command == name:
+            each.arguments(sub.add_parser(name, help=each.help, description=each.description))
     return parser
+
+
+class _Subcommand(NamedTuple):
+    """One subcommand: its line in ``rp --help``, its ``--help``'s description, its arguments and what runs it."""
+
+    help: str
+    description: str | None
+    arguments: Callable[[_Parser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+def _check_arguments(check: _Parser) -> None:
+    check.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
+    check.add_argument("--backend", default=None, help="check against this backend's sensors and actions")
+    check.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+
+
+def _run_arguments(run: _Parser) -> None:
+    run.add_argument("file", metavar="FILE", help="the .rp program")
+    _run_options(run)
+
+
+def _debug_arguments(debug: _Parser) -> None:
+    debug.add_argument("file", metavar="FILE", nargs="?", help="the .rp program (with --dap: from the launch request)")
+    debug.add_argument("--dap", action="store_true", help="speak the Debug Adapter Protocol on stdio (editors)")
+    _run_options(debug)
+
+
+def _plot_arguments(plot: _Parser) -> None:
+    plot.add_argument("report", metavar="REPORT.json")
+    plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
+
+
+def _fmt_arguments(fmt: _Parser) -> None:
+    fmt.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
+    fmt.add_argument("--check", action="store_true", help="change nothing: print a diff, exit 1 if a file would change")
+
+
+def _no_arguments(parser: _Parser) -> None:
+    """rp lsp takes none: the editor speaks to it on stdio."""
+
+
+def _sweep_arguments(sweep: _Parser) -> None:
+    from rplang.sweep.command import add_arguments
+
+    add_arguments(sweep, CELL_HELP, _positive)
+
+
+def _view_arguments(view: _Parser) -> None:
+    view.add_argument("file", metavar="FILE", help="a .rp program or a .cell.toml cell file")
+    view.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
+    view.add_argument("--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K")
+    view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
+    view.add_argument(
+        "--zoom", action="store_true", help="PNG: frame the task (objects, beams, poses), not the whole workspace"
+    )
 
 
 def _run_options(run: argparse.ArgumentParser) -> None:
@@ -198,12 +184,7 @@ def _run_options(run: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
-def _calib_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
-    calib = sub.add_parser(
-        "calib",
-        help="look at and manage a calibration store",
-        description="TARGET is a program (its store <program>.calib.sqlite beside it) or a store file.",
-    )
+def _calib_arguments(calib: _Parser) -> None:
     commands = calib.add_subparsers(dest="calib_command", metavar="COMMAND", parser_class=_Parser, required=True)
     _store_target(commands.add_parser("list", help="the stored mappings"))
     show = _store_target(commands.add_parser("show", help="a mapping's tuples and its current estimate"), "MAPPING")
@@ -683,27 +664,8 @@ def _main(argv: Sequence[str] | None) -> int:
         args, extra = _parser(_command_of(words)).parse_known_args(words)
         if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
             raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
-        if args.command == "check":
-            return _check(args)
-        if args.command == "run":
-            return _run(args)
-        if args.command == "debug":
-            return _debug(args)
-        if args.command == "calib":
-            return _calib(args)
-        if args.command == "plot":
-            return _plot_command(args)
-        if args.command in ("fmt", "lsp"):
-            return _editor(args)
-        if args.command == "sweep":
-            from rplang.sweep.command import command
-
-            return command(args)
-        if args.command == "view":
-            from rplang.view import scene_for, write
-
-            print(write(scene_for(args.file, args.cell, args.execution, args.seed), args.output, args.zoom))
-            return EX_OK
+        if args.command in _SUBCOMMANDS:
+            return _SUBCOMMANDS[args.command].run(args)
         _parser().print_help()
         return EX_OK
     except RpError as error:
@@ -718,6 +680,65 @@ def _main(argv: Sequence[str] | None) -> int:
         traceback.print_exc()
         print("rp: internal error (a bug in rp, not in your program): please report it", file=sys.stderr)
         return EX_SOFTWARE
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from rplang.sweep.command import command
+
+    return command(args)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from rplang.view import scene_for, write
+
+    print(write(scene_for(args.file, args.cell, args.execution, args.seed), args.output, args.zoom))
+    return EX_OK
+
+
+#: The subcommands, in the order ``rp --help`` lists them.
+_SUBCOMMANDS: dict[str, _Subcommand] = {
+    "check": _Subcommand(
+        "check programs without running them",
+        "Parse and check programs; report every error at once. Exit 0 if all are fine, 65 otherwise.",
+        _check_arguments,
+        _check,
+    ),
+    "run": _Subcommand(
+        "run a program", "Run a program's entry PROGRAM N times (executions) on a backend.", _run_arguments, _run
+    ),
+    "debug": _Subcommand(
+        "run a program under the debugger (docs/debugging.md)",
+        "Run a program as rp run does, stopping at breakpoints to step and look at variables, poses and mappings; "
+        "--dap serves VS Code's Debug Adapter Protocol on stdio instead.",
+        _debug_arguments,
+        _debug,
+    ),
+    "plot": _Subcommand(
+        "plot a report",
+        "Write PNG plots of a run's report (rp run --report FILE.json): estimates, hits, cycle times.",
+        _plot_arguments,
+        _plot_command,
+    ),
+    "calib": _Subcommand(
+        "look at and manage a calibration store",
+        "TARGET is a program (its store <program>.calib.sqlite beside it) or a store file.",
+        _calib_arguments,
+        _calib,
+    ),
+    "fmt": _Subcommand("format programs in place (docs/editor.md)", None, _fmt_arguments, _editor),
+    "lsp": _Subcommand("the language server for editors, on stdio (docs/editor.md)", None, _no_arguments, _editor),
+    "sweep": _Subcommand(
+        "run a program over seeds and parameters, on all cores or a Dask cluster",
+        "Run a program's N executions for every (seed, point) of a grid (docs/sweeps.md).",
+        _sweep_arguments,
+        _sweep,
+    ),
+    "view": _Subcommand(
+        "draw the cell: solids, beams, frames, the tool's path (docs/cell.md)", None, _view_arguments, _view
+    ),
+}
+#: Their names.
+COMMANDS = tuple(_SUBCOMMANDS)
 
 
 def entry() -> NoReturn:

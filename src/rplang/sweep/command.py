@@ -1,6 +1,6 @@
 """``rp sweep``: its arguments, the progress bar, the table and the exit code.
 
-cli.py adds the subcommand with :func:`add_parser` and calls :func:`command`,
+cli.py adds the subcommand's arguments with :func:`add_arguments` and calls :func:`command`,
 which returns the exit code: 0, 70 when a run could not run or an execution
 failed (each such point is named with its message), 130 when interrupted
 (the finished runs are in the results file; ``--resume`` goes on).
@@ -19,13 +19,8 @@ from rplang.errors import EX_OK, EX_SOFTWARE, UsageError, format_error
 from rplang.messages import counted
 
 
-def add_parser(sub: Any, cell_help: str, positive: Callable[[str], int]) -> None:
-    """The ``sweep`` subcommand's arguments."""
-    p = sub.add_parser(
-        "sweep",
-        help="run a program over seeds and parameters, on all cores or a Dask cluster",
-        description="Run a program's N executions for every (seed, point) of a grid (docs/sweeps.md).",
-    )
+def add_arguments(p: argparse.ArgumentParser, cell_help: str, positive: Callable[[str], int]) -> None:
+    """The ``sweep`` subcommand's arguments (cli.py makes its parser)."""
     p.add_argument("file", metavar="FILE", help="the .rp program")
     p.add_argument("--grid", default=None, metavar="SWEEP.toml", help="the grid: seeds, keys and their values")
     values = "a grid key and its values, e.g. sensors.Sensor1.noise=0.01,0.02 or cell.units=0..19 (repeatable)"
