@@ -108,7 +108,11 @@ def test_without_a_place_the_message_names_the_file_as_before(tmp_path: Path) ->
     with pytest.raises(ConfigError) as info:
         cell_from_data(data, str(PAPER), unplaced=["motion.speed"])
     assert info.value.span is None
-    assert str(info.value) == f"{PAPER}: motion.speed: expected a positive number in mm/s of at least 1e-09, got -5"
+    assert str(info.value) == f"{PAPER}: motion.speed: expected a positive number in mm/s, got -5"
+    data["motion"]["speed"] = 1e-12  # positive, but below the bound: the bound is said
+    with pytest.raises(ConfigError, match=r"expected a positive number in mm/s of at least 1e-09, got 1e-12"):
+        cell_from_data(data, str(PAPER), unplaced=["motion.speed"])
+    data["motion"]["speed"] = -5
     with pytest.raises(ConfigError) as info:  # tables made in code
         cell_from_data(data, "<cell>")
     assert info.value.span is None and str(info.value).startswith("<cell>: motion.speed: ")

@@ -110,11 +110,14 @@ def test_runaway_recursion_ends_with_70(tmp_path: Path) -> None:
 
 def test_entry_selection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     two = tmp_path / "two.rp"
-    two.write_text('PROGRAM a() { PRINT "a"; }\nPROGRAM b() { PRINT "b"; }\n')
+    two.write_text('// two programs\nPROGRAM a() { PRINT "a"; }\nPROGRAM b() { PRINT "b"; }\n')
     assert main(["run", str(two), "--entry", "b"]) == 0
     assert capsys.readouterr().out.startswith("b\n")
     assert main(["run", str(two), "--entry", "c"]) == 65
-    assert "no PROGRAM named 'c'" in capsys.readouterr().err
+    # at the first PROGRAM's name (it was the file's first character: here, under the comment)
+    assert capsys.readouterr().err.startswith(
+        f"{two}:2:9: error: no PROGRAM named 'c' in this file; its programs: a, b"
+    )
 
 
 def test_halt_exits_zero_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -306,3 +309,18 @@ def test_rp_check_checks_a_library_alone_and_rp_run_refuses_it(
     assert main(["check", str(lib)]) == 65
     err = capsys.readouterr().err
     assert f"{lib}:2:15: error: cannot add a number to a pose" in err and "no PROGRAM" not in err
+
+
+@pytest.mark.parametrize(
+    ("words", "message"),
+    [
+        (["reset", "p.rp"], "rp calib reset: the MAPPING after TARGET is missing (see 'rp calib reset --help')"),
+        (["import", "p.rp"], "rp calib import: the FILE after TARGET is missing"),
+        (["list", "p.cell.toml"], "'p.cell.toml' is a cell or robot file: give the program (its store is beside it)"),
+    ],
+)
+def test_a_calib_target_mistake_says_what_to_give(
+    capsys: pytest.CaptureFixture[str], words: list[str], message: str
+) -> None:
+    assert main(["calib", *words]) == 64
+    assert capsys.readouterr().err.startswith(f"rp: error: {message}")

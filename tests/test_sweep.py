@@ -143,13 +143,22 @@ def test_a_grid_file_mistake_is_shown_at_its_line_and_column(
 
 
 def test_a_bad_mapping_row_or_calibration_mode_is_a_bad_point_not_a_crash() -> None:
-    axes = (Axis("mapping.Distance.FORGET", (0.9,)), Axis("mapping.Distance.ESTIMATOR", ("linear", "cubic")))
+    from rplang.errors import UsageError
+    from rplang.sweep.grid import Origin
+
+    grid = Origin("g.sweep.toml", "grid")  # values of a grid file are tried when their point runs
+    axes = (
+        Axis("mapping.Distance.FORGET", (0.9,), grid),
+        Axis("mapping.Distance.ESTIMATOR", ("linear", "cubic"), grid),
+    )
     result = run_sweep(Sweep(PROGRAM, executions=2, seeds=1, grid=axes), workers=1)
     errors = [r["error"] for r in result.rows]
     assert "mapping Distance: FORGET weighs tuples" in errors[0]
-    assert errors[1].startswith("mapping.Distance.ESTIMATOR: expected one of linear, isotonic, pchip")  # its row
-    odd = run_sweep(Sweep(PROGRAM, executions=2, seeds=1, grid=(Axis("run.calibration", ("guess",)),)), workers=1)
-    assert "run.calibration: expected one of learn, frozen, oracle" in odd.rows[0]["error"]
+    assert errors[1].startswith("mapping.Distance.ESTIMATOR: expected one of linear, isotonic, pchip")  # no file here
+    odd = Sweep(PROGRAM, executions=2, seeds=1, grid=(Axis("run.calibration", ("guess",), grid),))
+    assert "run.calibration: expected one of learn, frozen, oracle" in run_sweep(odd, workers=1).rows[0]["error"]
+    with pytest.raises(UsageError, match=r"--set: mapping\.Distance\.ESTIMATOR: expected one of"):  # as --set: at once
+        run_sweep(Sweep(PROGRAM, executions=2, seeds=1, grid=(Axis("mapping.Distance.ESTIMATOR", ("cubic",)),)))
 
 
 @pytest.mark.parametrize(
@@ -179,6 +188,10 @@ def test_a_key_that_names_nothing_is_refused_before_anything_runs(
     [
         ("sensors.Sensor1.noise=0.01,high", 'sensors.Sensor1.noise: expected a number in volts, got "high"'),
         ("sensors.Sensor1.noize=0.01", "sensors.Sensor1.noize: unknown key (known here: kind,"),  # said once
+        ("mapping.Distance.ESTIMATOR=linear,cubic", "mapping.Distance.ESTIMATOR: expected one of linear, isotonic"),
+        ("mapping.*.FORGET=2", "mapping.*.FORGET: mapping.Distance.FORGET: expected a factor"),
+        ("run.calibration=guess", "run.calibration: expected one of learn, frozen, oracle, got 'guess'"),
+        ("sensors.Sensor1.noise=0.01,0.01", "sensors.Sensor1.noise: 0.01 is given twice (values 1 and 2)"),
         (
             "sensors.{Sensor1,Sensor2}.spike_rate=0.1,2",
             "sensors.{Sensor1,Sensor2}.spike_rate: sensors.Sensor1.spike_rate: expected a share of readings",
@@ -193,6 +206,34 @@ def test_a_wrong_set_value_is_refused_before_anything_runs(
     err = capsys.readouterr().err
     assert err == f"rp: error: --set: {message}" + err.split(message, 1)[1] and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_a_rule_between_rows_is_judged_with_the_other_axes(tmp_path: Path) -> None:
+    # FORGET alone would be refused with the program's linear ESTIMATOR; with the isotonic axis it runs
+    args = ["--set", "mapping.*.FORGET=0.9", "--set", "mapping.*.ESTIMATOR=isotonic", "--seeds", "1", "-n", "2"]
+    assert main(["sweep", PROGRAM, *args, "-o", str(tmp_path / "r.jsonl"), "-q", "--workers", "1"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("seeds", "message"),
+    [
+        ("1,1", "--seeds 1,1: 1 is given twice (values 1 and 2)"),  # was "--set: seeds: ..."
+        ("3..1", '--seeds 3..1: expected "low..high" with low <= high'),
+        ("abc", "--seeds abc: expected a number of seeds, or seeds such as 1,2,3 or 1..20"),
+    ],
+)
+def test_wrong_seeds_are_named_as_given(capsys: pytest.CaptureFixture[str], seeds: str, message: str) -> None:
+    assert main(["sweep", PROGRAM, "--seeds", seeds]) == 64
+    assert capsys.readouterr().err.startswith(f"rp: error: {message}")
+
+
+def test_a_cell_file_given_as_the_grid_is_told_to_go_to_cell(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["sweep", PROGRAM, "--grid", str(CELL), "-o", str(tmp_path / "r.jsonl")]) == 65
+    assert (
+        "unknown key (known: executions" in (err := capsys.readouterr().err) and "give a cell file with --cell" in err
+    )
 
 
 def test_a_grid_file_with_a_wrong_key_is_exit_65_naming_file_and_key(

@@ -269,7 +269,8 @@ class _Checker:
                 if p.name == entry:
                     return p
             names = [p.name for p in programs]
-            where = Span(self.module.file, 1, 1, 1, 1)
+            # at the first PROGRAM's name, where the entry names would be chosen from (the file's head, if none)
+            where = programs[0].name_span if programs else Span(self.module.file, 1, 1, 1, 1)
             self.error(
                 f"no PROGRAM named '{entry}' in this file{suggest(entry, names)}"
                 + (f"; its programs: {', '.join(names)}" if names else ""),

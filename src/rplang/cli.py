@@ -228,9 +228,12 @@ def _resolve_target(args: argparse.Namespace) -> None:
             raise UsageError("give the store as TARGET or as --store, not both")
         args.target = args.store
     if args.target is None or (needs and args.operand is None):
-        missing = "TARGET" if args.target is None else "the mapping or file after TARGET"
+        missing = "TARGET" if args.target is None else f"the {args.operand_dest.upper()} after TARGET"
         command = f"rp calib {args.calib_command}"
         raise UsageError(f"{command}: {missing} is missing (see '{command} --help')")
+    if args.target.endswith(".toml"):  # "is not an SQLite file" says what it is not
+        raise UsageError(f"'{args.target}' is a cell or robot file: give the program (its store is beside it) "
+                         "or the store file")  # fmt: skip
     if needs:
         setattr(args, args.operand_dest, args.operand)
 

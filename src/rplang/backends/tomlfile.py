@@ -135,6 +135,8 @@ class Reader:
             raise self.fail(path, what, node)
         if not abs(node) <= LARGEST:  # NaN, inf, and an int of 400 digits (which float() could not convert)
             raise self.fail(path, f"{what} of at most {LARGEST:g} in magnitude", node)
+        if positive and node <= 0:  # "a positive number of at least 1e-09, got -250" said the bound first
+            raise self.fail(path, what, node)
         if positive and node < SMALLEST_POSITIVE:
             raise self.fail(path, f"{what} of at least {SMALLEST_POSITIVE:g}", node)
         if minimum is not None and node < minimum:

@@ -98,11 +98,11 @@ def _sweep(args: argparse.Namespace) -> Any:
 
 
 def _seeds(text: str) -> int | tuple[int, ...]:
-    from rplang.sweep.grid import parse_set
+    from rplang.sweep.grid import parse_values
 
     if text.isdigit() and int(text) > 0:
         return int(text)
-    given = parse_set(f"seeds={text}").values
+    given = parse_values(text, "--seeds", lambda key, message, **_: UsageError(f"--seeds {text}: {message}"))
     if text.isdigit() or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in given):
         raise UsageError(f"--seeds {text}: expected a number of seeds, or seeds such as 1,2,3 or 1..20")
     return tuple(int(s) for s in given)  # type: ignore[call-overload]

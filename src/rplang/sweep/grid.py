@@ -51,6 +51,7 @@ if TYPE_CHECKING:
 _RANGE = re.compile(r"^(-?\d+)\.\.(-?\d+)$")
 DISTRIBUTIONS = ("uniform", "log_uniform", "integers")
 TOP_KEYS = ("executions", "seeds", "seed", "block", "grid", "sample", "configurations")
+_CELL_TABLES = ("cell", "workspace", "motion", "robot", "sensors", "objects")  # a cell file given as the grid
 
 
 class Fail(Protocol):
@@ -233,7 +234,8 @@ def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options
     top, grids, samples = Origin(file, ""), Origin(file, "grid"), Origin(file, "sample")
     for key in data:
         if key not in TOP_KEYS:
-            raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)})", at="key")
+            cell = "; this is a cell file's table: give a cell file with --cell" if key in _CELL_TABLES else ""
+            raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)}){cell}", at="key")
     grid = data.get("grid", {})
     sample = data.get("sample")
     configurations = data.get("configurations", {})
@@ -260,12 +262,17 @@ def parse_set(text: str) -> Axis:
     key = key.strip()
     if not sep or not key:
         raise UsageError(f"--set {text}: expected KEY=VALUES, e.g. --set sensors.Sensor1.noise=0.01,0.02")
+    return Axis(key, parse_values(given, key, SET.error), SET)
+
+
+def parse_values(given: str, key: str, fail: Fail) -> tuple[object, ...]:
+    """The values of a command line's ``KEY=VALUES`` (``--set``, ``--seeds``): a TOML value or comma-separated."""
     try:
         value: object = tomllib.loads(f"v = {given}")["v"]
     except tomllib.TOMLDecodeError:
         items = [_scalar(item.strip()) for item in given.split(",")]
         value = items if len(items) > 1 else items[0]
-    return Axis(key, axis_values(value, key, SET.error), SET)
+    return axis_values(value, key, fail)
 
 
 def _scalar(text: str) -> object:

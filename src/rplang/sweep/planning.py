@@ -16,7 +16,7 @@ file to look in).
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -27,6 +27,7 @@ from rplang.sweep.runs import Job, RunSpec
 
 if TYPE_CHECKING:
     from rplang.backends.tomlplaces import Places
+    from rplang.engine.spec import MappingSpec
 
 
 @dataclass(frozen=True)
@@ -65,8 +66,10 @@ def plan(sweep: Sweep) -> Plan:
             resolved[key] = resolve(key, cell, loaded.program.mappings)
             if cell is not None and cell_file is not None and resolved[key].kind == "cell":
                 _known(resolved[key], probes, cell, cell_file, values=origin.file is None)
+            elif origin.file is None:  # --set's mapping rows and run.calibration: each value alone, now
+                _rows_known(resolved[key], probes, loaded.program.mappings)
         except KeyPathError as error:
-            raise origin.error(key, str(error), at="key") from None
+            raise origin.error(key, str(error).removeprefix(f"{key}: "), at="key") from None
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
               sweep.max_steps, sweep.block, tuple(imported.items()))  # fmt: skip
     points = tuple(sweep.points())
@@ -130,6 +133,22 @@ def _keys(sweep: Sweep) -> Iterator[tuple[str, Origin, tuple[object, ...]]]:
     for name, settings in sweep.configurations.items():
         for key, value in settings.items():
             yield key, sweep.configuration(name), (value,)
+
+
+def _rows_known(key: Key, probes: tuple[object, ...], mappings: Mapping[str, MappingSpec]) -> None:
+    """A value of --set that a mapping row (or run.calibration) cannot take is refused before anything runs, as
+    a wrong cell value is; a rule between rows (FORGET with linear) is judged per point, with the other axes."""
+    from rplang.sweep.keys import calibration_mode, mapping_variant
+
+    for probe in probes:
+        try:
+            if key.kind == "run":
+                calibration_mode([(key, probe)])
+            else:
+                mapping_variant(mappings, [(key, probe)])
+        except KeyPathError as error:
+            if error.key is not None:  # the value itself, not its company
+                raise
 
 
 def _known(key: Key, probes: tuple[object, ...], cell: dict[str, object], file: str, *, values: bool) -> None:
