@@ -14,6 +14,7 @@ from rplang.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAMS = sorted((ROOT / "programs").glob("*.rp"))
+PROGRAM = str(ROOT / "programs" / "pickup_rod.rp")
 
 
 def rp(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -324,3 +325,41 @@ def test_a_calib_target_mistake_says_what_to_give(
 ) -> None:
     assert main(["calib", *words]) == 64
     assert capsys.readouterr().err.startswith(f"rp: error: {message}")
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--report", "{tmp}/nowhere/r.json", "cannot write the report to '{tmp}/nowhere/r.json': no folder"),
+        ("--report", "{tmp}", "cannot write the report to '{tmp}': it is a folder"),
+        ("--coverage", "{tmp}/c.txt", "coverage report '{tmp}/c.txt': name it .json (rp's JSON) or .lcov/.info"),
+        ("--plot", "{tmp}/p.rp", "cannot write the plots to '{tmp}/p.rp': it is a file"),
+    ],
+)
+def test_an_output_that_cannot_be_written_is_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str, message: str
+) -> None:
+    program = tmp_path / "p.rp"
+    program.write_text(Path(PROGRAM).read_text())
+    store = tmp_path / "s.sqlite"
+    args = ["run", str(program), "-n", "2", "-q", "--store", str(store), option, value.format(tmp=tmp_path)]
+    assert main(args) == 64
+    assert capsys.readouterr().err.startswith(f"rp: error: {message.format(tmp=tmp_path)}")
+    assert not store.exists()  # nothing ran: no store was made
+
+
+def test_an_output_failing_after_the_run_says_the_calibration_is_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import rplang.plot
+
+    def full(data: object, folder: str) -> list[Path]:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(rplang.plot, "plot_report", full)
+    store = tmp_path / "s.sqlite"
+    assert main(["run", PROGRAM, "-n", "2", "-q", "--store", str(store), "--plot", str(tmp_path / "plots")]) == 64
+    assert capsys.readouterr().err.splitlines() == [
+        f"rp: error: cannot write the plots into '{tmp_path / 'plots'}': No space left on device",
+        f"  note: the 2 executions ran; their calibration is in {store}",
+    ]

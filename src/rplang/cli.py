@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -392,6 +393,7 @@ def _run(args: argparse.Namespace) -> int:
         sources[args.file] = read_source(args.file)
         if (args.robot or args.dry_run or args.yes) and args.backend != "ur":
             raise UsageError("--robot, --dry-run and --yes are for --backend ur")
+        _writable_outputs(args)
         ur = {"robot": args.robot, "dry_run": args.dry_run, "yes": args.yes, "out": _out(args)}
         backend = _backend(args.backend, args.file, args.cell, args.seed, **ur)
         loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
@@ -412,16 +414,21 @@ def _run(args: argparse.Namespace) -> int:
                 report = interrupted.report
                 quit_debugger = args.command == "debug" and _quit(interrupted.cause)
             where = _store_line(store, before) if store is not None else _no_store_line(args, loaded.program)
-        # The JSON form samples the true curves and copies S: made once, for all that need it.
-        data = report.to_json() if (args.report or args.plot or args.json) else None
-        if args.report:
-            _write_report(data, args.report)
-        if args.plot:
-            plotted = _plot(data, args.plot)
-        if coverage is not None:
-            from rplang.coverage import write
+        try:
+            # The JSON form samples the true curves and copies S: made once, for all that need it.
+            data = report.to_json() if (args.report or args.plot or args.json) else None
+            if args.report:
+                _write_report(data, args.report)
+            if args.plot:
+                plotted = _plot(data, args.plot)
+            if coverage is not None:
+                from rplang.coverage import write
 
-            write(coverage, args.coverage)
+                write(coverage, args.coverage)
+        except RpError as error:  # the executions ran: say so, and where their calibration is
+            kept = f"; their calibration is in {store.path}" if store is not None else ""
+            error.notes = (*error.notes, f"the {report.count} executions ran{kept}")
+            raise
     except RpError as error:
         _note_cell(error, args.file, backend, args.cell)
         _report(error, sources)
@@ -454,6 +461,27 @@ def _run(args: argparse.Namespace) -> int:
             _report(first.failure, sources)
         return EX_SOFTWARE
     return EX_OK
+
+
+def _writable_outputs(args: argparse.Namespace) -> None:
+    """--report, --plot and --coverage are written after the executions: one that cannot be written is refused
+    before anything runs (else the robot moves, and the file is missing at the end)."""
+    if args.coverage:
+        from rplang.coverage import format_of
+
+        format_of(args.coverage)
+    for path, what, folder in ((args.report, "report", False), (args.coverage, "coverage report", False),
+                               (args.plot, "plots", True)):  # fmt: skip
+        if path is None:
+            continue
+        target = Path(path)
+        if target.is_dir() != folder and target.exists():
+            kind = "a folder" if target.is_dir() else "a file"
+            raise UsageError(f"cannot write the {what} to '{path}': it is {kind} (nothing was run)")
+        above = target.parent if not folder else next((p for p in (target, *target.parents) if p.exists()), Path("."))
+        if not above.is_dir() or not os.access(above, os.W_OK | os.X_OK):
+            why = f"no folder '{above}'" if not above.is_dir() else f"the folder '{above}' is not writable"
+            raise UsageError(f"cannot write the {what} to '{path}': {why} (nothing was run)")
 
 
 def _listeners(args: argparse.Namespace, loaded: Loaded) -> tuple[Coverage | None, list[Listener]]:

@@ -234,15 +234,20 @@ def lcov(files: Sequence[FileCoverage]) -> str:
     return "".join(parts)
 
 
+def format_of(path: str) -> str:
+    """ "json" or "lcov", by ``path``'s suffix; another is a UsageError (the CLI asks before anything runs)."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".json", ".lcov", ".info"):
+        raise UsageError(f"coverage report '{path}': name it .json (rp's JSON) or .lcov/.info (LCOV)")
+    return "json" if suffix == ".json" else "lcov"
+
+
 def write(coverage: Coverage, path: str) -> None:
     """The report into ``path``: JSON for ``.json``, LCOV for ``.lcov`` or ``.info``."""
-    suffix = Path(path).suffix.lower()
-    if suffix == ".json":
+    if format_of(path) == "json":
         text = json.dumps(coverage.to_json(), indent=2) + "\n"
-    elif suffix in (".lcov", ".info"):
-        text = lcov(coverage.results())
     else:
-        raise UsageError(f"coverage report '{path}': name it .json (rp's JSON) or .lcov/.info (LCOV)")
+        text = lcov(coverage.results())
     try:
         Path(path).write_text(text, encoding="utf-8")
     except OSError as error:
