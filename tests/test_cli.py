@@ -363,3 +363,22 @@ def test_an_output_failing_after_the_run_says_the_calibration_is_kept(
         f"rp: error: cannot write the plots into '{tmp_path / 'plots'}': No space left on device",
         f"  note: the 2 executions ran; their calibration is in {store}",
     ]
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["--cell", PROGRAM], 64, f"rp: error: '{PROGRAM}' is a program, not a cell file: give the cell file"),
+        (["--cell", str(ROOT / "programs" / "pickup_rod.robot.toml")], 65, "is this a robot file? (--robot takes one"),
+        (
+            ["--backend", "ur", "--dry-run", "--robot", str(ROOT / "programs" / "pickup_rod.cell.toml")],
+            65,
+            "is this a cell file? (--cell takes one)",
+        ),
+    ],
+)
+def test_one_kind_of_file_given_for_another_is_named(
+    capsys: pytest.CaptureFixture[str], args: list[str], code: int, message: str
+) -> None:
+    assert main(["run", PROGRAM, "-n", "1", "--no-store", *args]) == code
+    assert message in capsys.readouterr().err

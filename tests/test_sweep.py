@@ -231,9 +231,8 @@ def test_a_cell_file_given_as_the_grid_is_told_to_go_to_cell(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["sweep", PROGRAM, "--grid", str(CELL), "-o", str(tmp_path / "r.jsonl")]) == 65
-    assert (
-        "unknown key (known: executions" in (err := capsys.readouterr().err) and "give a cell file with --cell" in err
-    )
+    err = capsys.readouterr().err
+    assert "unknown key (known: executions" in err and "is this a cell file? (--cell takes one)" in err
 
 
 def test_a_grid_file_with_a_wrong_key_is_exit_65_naming_file_and_key(

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, RpError, Span
+from rplang.errors import ConfigError, RpError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -109,7 +109,7 @@ class Reader:
         unknown = [k for k in node if k not in required and k not in optional]
         if unknown:
             known = ", ".join((*required, *optional))
-            detail = f"unknown key (known here: {known})"
+            detail = f"unknown key (known here: {known}){other_file(unknown[0]) if not path else ''}"
             raise self.error(join_path(path, unknown[0]), detail, at="key", kind=UnknownKeyError)
         missing = [k for k in required if k not in node]
         if missing and not path and examples is not None:  # all at once: an empty file learns what it needs
@@ -182,6 +182,22 @@ class Reader:
         return {name: read(name, value, join_path(path, name)) for name, value in t.items()}
 
 
+_CELL = "; it is a cell file's table: is this a cell file? (--cell takes one)"
+_ROBOT = "; it is a robot file's table: is this a robot file? (--robot takes one, with --backend ur)"
+_GRID = "; it is a sweep grid's: is this a grid file? (rp sweep --grid takes one)"
+#: Top-level tables and keys of one kind of the project's files only: given to another, the message says which.
+_ONLY_IN = {
+    **dict.fromkeys(("cell", "motion", "objects", "conveyor", "supports"), _CELL),
+    "limits": _ROBOT,
+    **dict.fromkeys(("executions", "seeds", "seed", "block", "grid", "sample", "configurations"), _GRID),
+}
+
+
+def other_file(key: str) -> str:
+    """For an unknown top-level ``key``: the kind of file it belongs to, as a message's tail (else "")."""
+    return _ONLY_IN.get(key, "")
+
+
 def join_path(path: str, key: str) -> str:
     """``path.key`` (or ``key`` at the top)."""
     return f"{path}.{key}" if path else key
@@ -222,6 +238,8 @@ def read_text(path: str | Path, what: str) -> str:
     one that is not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
     from rplang.source import decode
 
+    if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
+        raise UsageError(f"'{path}' is a program, not a {what}: give the {what} (a .toml file)")
     try:
         data = Path(path).read_bytes()
     except FileNotFoundError:

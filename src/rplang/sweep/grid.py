@@ -51,7 +51,6 @@ if TYPE_CHECKING:
 _RANGE = re.compile(r"^(-?\d+)\.\.(-?\d+)$")
 DISTRIBUTIONS = ("uniform", "log_uniform", "integers")
 TOP_KEYS = ("executions", "seeds", "seed", "block", "grid", "sample", "configurations")
-_CELL_TABLES = ("cell", "workspace", "motion", "robot", "sensors", "objects")  # a cell file given as the grid
 
 
 class Fail(Protocol):
@@ -234,8 +233,9 @@ def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options
     top, grids, samples = Origin(file, ""), Origin(file, "grid"), Origin(file, "sample")
     for key in data:
         if key not in TOP_KEYS:
-            cell = "; this is a cell file's table: give a cell file with --cell" if key in _CELL_TABLES else ""
-            raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)}){cell}", at="key")
+            from rplang.backends.tomlfile import other_file
+
+            raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)}){other_file(key)}", at="key")
     grid = data.get("grid", {})
     sample = data.get("sample")
     configurations = data.get("configurations", {})
