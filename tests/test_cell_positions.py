@@ -108,7 +108,11 @@ def test_without_a_place_the_message_names_the_file_as_before(tmp_path: Path) ->
     with pytest.raises(ConfigError) as info:
         cell_from_data(data, str(PAPER), unplaced=["motion.speed"])
     assert info.value.span is None
-    assert str(info.value) == f"{PAPER}: motion.speed: expected a positive number in mm/s of at least 1e-09, got -5"
+    assert str(info.value) == f"{PAPER}: motion.speed: expected a positive number in mm/s, got -5"
+    data["motion"]["speed"] = 1e-12  # positive, but below the bound: the bound is said
+    with pytest.raises(ConfigError, match=r"expected a positive number in mm/s of at least 1e-09, got 1e-12"):
+        cell_from_data(data, str(PAPER), unplaced=["motion.speed"])
+    data["motion"]["speed"] = -5
     with pytest.raises(ConfigError) as info:  # tables made in code
         cell_from_data(data, "<cell>")
     assert info.value.span is None and str(info.value).startswith("<cell>: motion.speed: ")
@@ -191,3 +195,58 @@ def test_a_key_path_as_messages_write_it() -> None:
         2,
         0,
     )
+
+
+def _skeleton(message: str) -> str:
+    """The tables a missing-tables message shows to add, as the TOML text they are."""
+    return "\n".join(line.removeprefix("  ") for line in message.split("\n")[1:]) + "\n"
+
+
+def test_a_missing_top_level_table_says_what_to_add_at_the_file_end(tmp_path: Path) -> None:
+    text = PAPER.read_text()
+    start, end = text.index("[motion]"), text.index("[robot]")
+    cell = tmp_path / "c.cell.toml"
+    cell.write_text(text[:start] + text[end:])
+    with pytest.raises(ConfigError) as raised:
+        load_cell(cell)
+    lines = cell.read_text().count("\n")
+    assert str(raised.value).split("\n")[0] == f"{cell}:{lines + 1}:1: no [motion] table: add one to the file, e.g.:"
+    added = cell.read_text() + _skeleton(raised.value.message)
+    cell.write_text(added)
+    assert load_cell(cell).motion.speed == 250  # what it shows to add is a valid table
+
+
+@pytest.mark.parametrize("load", [load_cell, load_robot])
+def test_an_empty_cell_or_robot_file_is_told_every_table_it_needs_and_they_load(tmp_path: Path, load: object) -> None:
+    file = tmp_path / ("e.cell.toml" if load is load_cell else "e.robot.toml")
+    file.write_text("")
+    with pytest.raises(ConfigError) as raised:
+        load(file)  # type: ignore[operator]
+    head = raised.value.message.split("\n")[0]
+    assert head.startswith("no [") and head.endswith("tables: add them to the file, e.g.:")
+    assert raised.value.span is not None and (raised.value.span.line, raised.value.span.column) == (1, 1)
+    file.write_text(_skeleton(raised.value.message))
+    load(file)  # type: ignore[operator]
+
+
+def test_a_place_reads_and_parses_each_file_of_the_chain_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import tomllib
+
+    from rplang.backends import tomlplaces
+    from rplang.backends.tomlfile import key_span
+
+    (tmp_path / "base.cell.toml").write_text(PAPER.read_text())
+    over = tmp_path / "over.cell.toml"
+    over.write_text('[cell]\nbase = "base.cell.toml"\n\n[motion]\nsettle = 0.2\n')
+    parsed: list[int] = []
+    real = tomllib.loads
+
+    def counting(text: str) -> dict[str, object]:
+        if "\n" in text:  # a whole file (a quoted key is parsed alone, on one line)
+            parsed.append(len(text))
+        return real(text)
+
+    monkeypatch.setattr(tomlplaces.tomllib, "loads", counting)
+    span = key_span(str(over), "sensors.Sensor1", "nosuch")  # not a key anywhere: the table's header, in the base
+    assert span is not None and span.file == str(tmp_path / "base.cell.toml")
+    assert len(parsed) == 2  # the override and its base, once each (were 8: each parsed twice, the chain walked twice)

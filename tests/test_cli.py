@@ -14,6 +14,7 @@ from rplang.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAMS = sorted((ROOT / "programs").glob("*.rp"))
+PROGRAM = str(ROOT / "programs" / "pickup_rod.rp")
 
 
 def rp(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -110,11 +111,14 @@ def test_runaway_recursion_ends_with_70(tmp_path: Path) -> None:
 
 def test_entry_selection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     two = tmp_path / "two.rp"
-    two.write_text('PROGRAM a() { PRINT "a"; }\nPROGRAM b() { PRINT "b"; }\n')
+    two.write_text('// two programs\nPROGRAM a() { PRINT "a"; }\nPROGRAM b() { PRINT "b"; }\n')
     assert main(["run", str(two), "--entry", "b"]) == 0
     assert capsys.readouterr().out.startswith("b\n")
     assert main(["run", str(two), "--entry", "c"]) == 65
-    assert "no PROGRAM named 'c'" in capsys.readouterr().err
+    # at the first PROGRAM's name (it was the file's first character: here, under the comment)
+    assert capsys.readouterr().err.startswith(
+        f"{two}:2:9: error: no PROGRAM named 'c' in this file; its programs: a, b"
+    )
 
 
 def test_halt_exits_zero_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -306,3 +310,75 @@ def test_rp_check_checks_a_library_alone_and_rp_run_refuses_it(
     assert main(["check", str(lib)]) == 65
     err = capsys.readouterr().err
     assert f"{lib}:2:15: error: cannot add a number to a pose" in err and "no PROGRAM" not in err
+
+
+@pytest.mark.parametrize(
+    ("words", "message"),
+    [
+        (["reset", "p.rp"], "rp calib reset: the MAPPING after TARGET is missing (see 'rp calib reset --help')"),
+        (["import", "p.rp"], "rp calib import: the FILE after TARGET is missing"),
+        (["list", "p.cell.toml"], "'p.cell.toml' is a cell or robot file: give the program (its store is beside it)"),
+    ],
+)
+def test_a_calib_target_mistake_says_what_to_give(
+    capsys: pytest.CaptureFixture[str], words: list[str], message: str
+) -> None:
+    assert main(["calib", *words]) == 64
+    assert capsys.readouterr().err.startswith(f"rp: error: {message}")
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--report", "{tmp}/nowhere/r.json", "cannot write the report to '{tmp}/nowhere/r.json': no folder"),
+        ("--report", "{tmp}", "cannot write the report to '{tmp}': it is a folder"),
+        ("--coverage", "{tmp}/c.txt", "coverage report '{tmp}/c.txt': name it .json (rp's JSON) or .lcov/.info"),
+        ("--plot", "{tmp}/p.rp", "cannot write the plots to '{tmp}/p.rp': it is a file"),
+    ],
+)
+def test_an_output_that_cannot_be_written_is_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str, message: str
+) -> None:
+    program = tmp_path / "p.rp"
+    program.write_text(Path(PROGRAM).read_text())
+    store = tmp_path / "s.sqlite"
+    args = ["run", str(program), "-n", "2", "-q", "--store", str(store), option, value.format(tmp=tmp_path)]
+    assert main(args) == 64
+    assert capsys.readouterr().err.startswith(f"rp: error: {message.format(tmp=tmp_path)}")
+    assert not store.exists()  # nothing ran: no store was made
+
+
+def test_an_output_failing_after_the_run_says_the_calibration_is_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import rplang.plot
+
+    def full(data: object, folder: str) -> list[Path]:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(rplang.plot, "plot_report", full)
+    store = tmp_path / "s.sqlite"
+    assert main(["run", PROGRAM, "-n", "2", "-q", "--store", str(store), "--plot", str(tmp_path / "plots")]) == 64
+    assert capsys.readouterr().err.splitlines() == [
+        f"rp: error: cannot write the plots into '{tmp_path / 'plots'}': No space left on device",
+        f"  note: the 2 executions ran; their calibration is in {store}",
+    ]
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["--cell", PROGRAM], 64, f"rp: error: '{PROGRAM}' is a program, not a cell file: give the cell file"),
+        (["--cell", str(ROOT / "programs" / "pickup_rod.robot.toml")], 65, "is this a robot file? (--robot takes one"),
+        (
+            ["--backend", "ur", "--dry-run", "--robot", str(ROOT / "programs" / "pickup_rod.cell.toml")],
+            65,
+            "is this a cell file? (--cell takes one)",
+        ),
+    ],
+)
+def test_one_kind_of_file_given_for_another_is_named(
+    capsys: pytest.CaptureFixture[str], args: list[str], code: int, message: str
+) -> None:
+    assert main(["run", PROGRAM, "-n", "1", "--no-store", *args]) == code
+    assert message in capsys.readouterr().err

@@ -6,12 +6,15 @@ errors do. :class:`Places` scans a document that ``tomllib`` has already accepte
 anything, only follow the grammar far enough to know where each key path begins and ends — and keeps, per
 path (``("sensors", "Sensor1", "spike_size", 1)``: a list entry by its index):
 
-* ``keys``: the key as written (the last part of a dotted key: ``x`` of ``offsets.x = …``);
+* ``keys``: the key as written (the last part of a dotted key: ``x`` of ``offsets.x = …``), and
+  ``whole_keys`` the whole dotted key (``offsets.x``: a sweep's key path, wrong in any part);
 * ``values``: the value, a multi-line list or string whole;
 * ``tables``: what opened a table — its ``[header]``, ``[[header]]``, the dotted key part or the inline
   table ``{…}`` — where a missing key of it is reported.
 
-It runs only when a message is made, never on a file that loads: its cost is not on any run's path.
+It runs only when a message is made, never on a file that loads: its cost is not on any run's path (a
+sweep's plan scans its grid file once, so that a point's wrong value, found by a worker that has no grid
+file, can point where it is written).
 :func:`locate` follows a file's ``cell.base`` chain, so a key a cell inherits is found in the file it is
 written in.
 """
@@ -36,15 +39,29 @@ _ATOM_END = ",]}#\n"
 class Places:
     """Positions of the keys, values and tables of one TOML text (which ``tomllib`` accepts)."""
 
-    def __init__(self, text: str, file: str) -> None:
+    def __init__(self, text: str, file: str, data: dict[str, object] | None = None) -> None:
         self.text, self.file = text, file
+        self.data = data if data is not None else tomllib.loads(text)  # its values, as tomllib read them
         self.keys: dict[KeyPath, Span] = {}
+        self.whole_keys: dict[KeyPath, Span] = {}
         self.values: dict[KeyPath, Span] = {}
         self.tables: dict[KeyPath, Span] = {}
         self._starts = [0] + [m.end() for m in re.finditer("\n", text)]
         self._at = 0
         self._arrays: dict[KeyPath, int] = {}
         self._document()
+
+    def where(self, dotted: str, index: int | None = None, at: str = "value") -> Span | None:
+        """The value (``at`` "key": the whole key first) whose path, its names joined by dots, is ``dotted``, else the
+        table it names: a key as a flattened table names it (``grid.mapping.*.ESTIMATOR`` is the quoted key
+        ``"mapping.*.ESTIMATOR"`` of ``[grid]``, or that key nested); ``index`` picks an entry of a list there."""
+        order = (self.whole_keys, self.values, self.tables) if at == "key" else (self.values, self.keys, self.tables)
+        for found in order:
+            for path, span in found.items():
+                if all(isinstance(part, str) for part in path) and ".".join(path) == dotted:  # type: ignore[arg-type]
+                    entry = self.values.get((*path, index)) if index is not None else None
+                    return entry or span
+        return None
 
     def span(self, start: int, end: int) -> Span:
         line = bisect.bisect_right(self._starts, start)
@@ -106,6 +123,8 @@ class Places:
             self.tables.setdefault(path, span)
         path, span = parts[-1]
         self.keys[path] = span
+        first = parts[0][1]
+        self.whole_keys[path] = Span(self.file, first.line, first.column, span.end_line, span.end_column)
         self._skip()
         self._at += 1  # "="
         self._value(path)
@@ -188,8 +207,7 @@ def places(file: str, text: str | None = None) -> Places | None:
     """The places of ``file`` (of ``text``, if given, as ``file``'s); None if it cannot be read or parsed."""
     try:
         source = Path(file).read_text(encoding="utf-8") if text is None else text
-        tomllib.loads(source)
-        return Places(source, file)
+        return Places(source, file, tomllib.loads(source))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, IndexError):  # IndexError: a bug of the scan
         return None
 
@@ -205,25 +223,28 @@ def _chain(file: str, text: str | None) -> list[Places]:
         if place is None:
             break
         found.append(place)
-        meta = tomllib.loads(place.text).get("cell")
+        meta = place.data.get("cell")
         base = meta.get("base") if isinstance(meta, dict) else None
         current = str(Path(current).parent / base) if isinstance(base, str) else None
     return found
 
 
-def locate(file: str, path: str, at: str = "value", text: str | None = None) -> Span | None:
+def locate(file: str, path: str, at: str | tuple[str, ...] = "value", text: str | None = None) -> Span | None:
     """Where the message about ``path`` of ``file`` points: ``at`` is "value" (the value, else the key or the
     table it names), "key" (the key as written) or "table" (the header of the table ``path`` is missing
-    from). The first file of the ``cell.base`` chain that writes it; None where none does."""
+    from), or several of them, tried in turn. The first file of the ``cell.base`` chain that writes it; None
+    where none does. The files are read and scanned once, whatever ``at``."""
     wanted = parse_path(path)
-    for place in _chain(file, text):
-        if at == "table":  # the table a key is missing from (a top-level table has no header to point at)
-            order, here = ([place.tables, place.values] if len(wanted) > 1 else []), wanted[:-1]
-        elif at == "key":
-            order, here = [place.keys, place.values, place.tables], wanted
-        else:
-            order, here = [place.values, place.keys, place.tables], wanted
-        for where in order:
-            if here in where:
-                return where[here]
+    chain = _chain(file, text)
+    for kind in (at,) if isinstance(at, str) else at:
+        for place in chain:
+            if kind == "table":  # the table a key is missing from (a top-level table has no header to point at)
+                order, here = ([place.tables, place.values] if len(wanted) > 1 else []), wanted[:-1]
+            elif kind == "key":
+                order, here = [place.keys, place.values, place.tables], wanted
+            else:
+                order, here = [place.values, place.keys, place.tables], wanted
+            for where in order:
+                if here in where:
+                    return where[here]
     return None

@@ -1,6 +1,6 @@
 """``rp sweep``: its arguments, the progress bar, the table and the exit code.
 
-cli.py adds the subcommand with :func:`add_parser` and calls :func:`command`,
+cli.py adds the subcommand's arguments with :func:`add_arguments` and calls :func:`command`,
 which returns the exit code: 0, 70 when a run could not run or an execution
 failed (each such point is named with its message), 130 when interrupted
 (the finished runs are in the results file; ``--resume`` goes on).
@@ -15,17 +15,12 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from rplang.errors import EX_OK, EX_SOFTWARE, UsageError
+from rplang.errors import EX_OK, EX_SOFTWARE, UsageError, format_error
 from rplang.messages import counted
 
 
-def add_parser(sub: Any, cell_help: str, positive: Callable[[str], int]) -> None:
-    """The ``sweep`` subcommand's arguments."""
-    p = sub.add_parser(
-        "sweep",
-        help="run a program over seeds and parameters, on all cores or a Dask cluster",
-        description="Run a program's N executions for every (seed, point) of a grid (docs/sweeps.md).",
-    )
+def add_arguments(p: argparse.ArgumentParser, cell_help: str, positive: Callable[[str], int]) -> None:
+    """The ``sweep`` subcommand's arguments (cli.py makes its parser)."""
     p.add_argument("file", metavar="FILE", help="the .rp program")
     p.add_argument("--grid", default=None, metavar="SWEEP.toml", help="the grid: seeds, keys and their values")
     values = "a grid key and its values, e.g. sensors.Sensor1.noise=0.01,0.02 or cell.units=0..19 (repeatable)"
@@ -103,11 +98,11 @@ def _sweep(args: argparse.Namespace) -> Any:
 
 
 def _seeds(text: str) -> int | tuple[int, ...]:
-    from rplang.sweep.grid import parse_set
+    from rplang.sweep.grid import parse_values
 
     if text.isdigit() and int(text) > 0:
         return int(text)
-    given = parse_set(f"seeds={text}").values
+    given = parse_values(text, "--seeds", lambda key, message, **_: UsageError(f"--seeds {text}: {message}"))
     if text.isdigit() or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in given):
         raise UsageError(f"--seeds {text}: expected a number of seeds, or seeds such as 1,2,3 or 1..20")
     return tuple(int(s) for s in given)  # type: ignore[call-overload]
@@ -146,8 +141,9 @@ def _failures(result: Any) -> int:
     code = EX_OK
     for s in result.summaries:
         label = ", ".join(f"{k} = {v}" for k, v in s.point.label().items()) or "the only point"
-        for message in s.errors:
-            print(f"rp: point {s.point.index} ({label}): a run could not run: {message}", file=sys.stderr)
+        for error in s.errors:  # one placed in the grid file is shown under its line, as rp run shows a cell file's
+            why = f":\n{format_error(error)}" if error.span is not None else f": {error.message}"
+            print(f"rp: point {s.point.index} ({label}): a run could not run{why}", file=sys.stderr)
             code = EX_SOFTWARE
         if s.failed:
             first = next(r["first_failure"] for r in result.rows if r["point"] == s.point.index and r.get("failed"))

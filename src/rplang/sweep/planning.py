@@ -5,20 +5,29 @@ whose texts the job carries to the workers; through the one chooser of
 backend and cell, :func:`rplang.backends.for_program`), reads the cell file's
 tables if the backend is the simulator, resolves every key path against
 them and the program's mappings — a key that names nothing is an error here,
-naming the key (exit 64 for ``--set``, 65 for a grid file), as is a wrong
-cell value of ``--set`` (each value is validated with the cell file) — and
-lists the runs: every point with every seed.
+naming the key (exit 64 for ``--set``, 65 for a grid file, at its line
+and column), as is a wrong cell value of ``--set`` (each value is validated
+with the cell file) — and lists the runs: every point with every seed, and
+where each of its settings is written in the grid file, so that a bad
+point's message can point there (a worker on another machine has no grid
+file to look in).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import json
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from rplang.errors import ConfigError, RpError, UsageError
-from rplang.sweep.grid import Point, Sweep, check_distinct
+from rplang.errors import RpError, Span
+from rplang.sweep.grid import Origin, Point, Source, Sweep, check_distinct
 from rplang.sweep.keys import Key, KeyPathError, resolve
 from rplang.sweep.runs import Job, RunSpec
+
+if TYPE_CHECKING:
+    from rplang.backends.tomlplaces import Places
+    from rplang.engine.spec import MappingSpec
 
 
 @dataclass(frozen=True)
@@ -56,32 +65,90 @@ def plan(sweep: Sweep) -> Plan:
         try:
             resolved[key] = resolve(key, cell, loaded.program.mappings)
             if cell is not None and cell_file is not None and resolved[key].kind == "cell":
-                _known(resolved[key], probes, cell, cell_file, values=origin == "--set")
+                _known(resolved[key], probes, cell, cell_file, values=origin.file is None)
+            elif origin.file is None:  # --set's mapping rows and run.calibration: each value alone, now
+                _rows_known(resolved[key], probes, loaded.program.mappings)
         except KeyPathError as error:
-            raise (UsageError if origin == "--set" else ConfigError)(f"{origin}: {key}: {error}") from None
+            raise origin.error(key, str(error).removeprefix(f"{key}: "), at="key") from None
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
               sweep.max_steps, sweep.block, tuple(imported.items()))  # fmt: skip
     points = tuple(sweep.points())
+    _distinct(points, sweep)
     seeds = sweep.run_seeds()
+    written = _Written()
     runs = tuple(
-        RunSpec(p.index, r, seed, tuple((resolved[k], v) for k, v in p.settings))
+        RunSpec(p.index, r, seed, tuple((resolved[k], v) for k, v in p.settings), spans)
         for p in points
+        for spans in [written.spans(p)]
         for r, seed in enumerate(seeds)
     )
     return Plan(sweep, job, points, seeds, runs)
 
 
-def _keys(sweep: Sweep) -> Iterator[tuple[str, str, tuple[object, ...]]]:
+def _distinct(points: tuple[Point, ...], sweep: Sweep) -> None:
+    """Two points with one label would be one in the results (a run is known by its label and seed): a sample
+    that draws the same values twice is refused (a grid's list, a value given twice, was refused when read)."""
+    seen: dict[str, int] = {}
+    for point in points:
+        label = json.dumps(point.label(), sort_keys=True)
+        if label in seen:
+            origin = sweep.sample.origin if sweep.sample is not None else Origin()
+            raise origin.error("points", f"points {seen[label]} and {point.index} drew the same values, and would "
+                               "be one point: draw fewer points, or from more values")  # fmt: skip
+        seen[label] = point.index
+
+
+class _Written:
+    """Where each setting of a point is written in its grid file: one scan of each file, one look per value."""
+
+    def __init__(self) -> None:
+        self.seen: dict[Source, Span | None] = {}
+        self.scanned: dict[str, Places | None] = {}
+
+    def spans(self, point: Point) -> tuple[Span | None, ...]:
+        return tuple(self.span(source) for source in point.sources)
+
+    def span(self, source: Source) -> Span | None:
+        origin, key, index = source
+        if origin.file is None:
+            return None
+        if source not in self.seen:
+            from rplang.backends.tomlplaces import places
+
+            if origin.file not in self.scanned:
+                self.scanned[origin.file] = places(origin.file)
+            scanned = self.scanned[origin.file]
+            self.seen[source] = origin.span(key, index, scanned=scanned) if scanned is not None else None
+        return self.seen[source]
+
+
+def _keys(sweep: Sweep) -> Iterator[tuple[str, Origin, tuple[object, ...]]]:
     """Every key of the sweep, where it was written, and the values to try it with (all of --set's)."""
     for axis in sweep.grid:
-        yield axis.key, axis.origin, axis.values if axis.origin == "--set" else axis.values[:1]
+        yield axis.key, axis.origin, axis.values if axis.origin.file is None else axis.values[:1]
     if sweep.sample is not None:
         for key, how in sweep.sample.keys.items():
             probe = how[0] if isinstance(how, list) else next(iter(how.values()))[0]  # type: ignore[attr-defined]
             yield key, sweep.sample.origin, (probe,)
     for name, settings in sweep.configurations.items():
         for key, value in settings.items():
-            yield key, f"{sweep.origin}.{name}", (value,)
+            yield key, sweep.configuration(name), (value,)
+
+
+def _rows_known(key: Key, probes: tuple[object, ...], mappings: Mapping[str, MappingSpec]) -> None:
+    """A value of --set that a mapping row (or run.calibration) cannot take is refused before anything runs, as
+    a wrong cell value is; a rule between rows (FORGET with linear) is judged per point, with the other axes."""
+    from rplang.sweep.keys import calibration_mode, mapping_variant
+
+    for probe in probes:
+        try:
+            if key.kind == "run":
+                calibration_mode([(key, probe)])
+            else:
+                mapping_variant(mappings, [(key, probe)])
+        except KeyPathError as error:
+            if error.key is not None:  # the value itself, not its company
+                raise
 
 
 def _known(key: Key, probes: tuple[object, ...], cell: dict[str, object], file: str, *, values: bool) -> None:
