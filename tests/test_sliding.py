@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rplang.engine.calibration import FORGOTTEN, SLIDES_UP_TO, Calibration
-from rplang.engine.changefn import REFERENCE_WEIGHT, HybridEstimate, IsotonicEstimate, _isotonic_knots
+from rplang.engine.changefn import REFERENCE_WEIGHT, HybridEstimate, IsotonicEstimate, _isotonic_knots, _slope_segment
 from rplang.engine.dataset import DataSet
 from rplang.engine.sliding import SlidingIsotonic
 from rplang.engine.spec import LinearCombination, MappingSpec
@@ -142,3 +142,54 @@ def test_a_window_whose_weights_would_underflow_is_refused() -> None:
     SlidingIsotonic(0.97, 454, 10.0, 1.0)  # FORGET's window at its default: 20 bits
     with pytest.raises(ValueError, match="leave"):
         SlidingIsotonic(0.5, 1000, 10.0, 1.0)  # 1,000 bits
+
+
+@pytest.mark.parametrize("kind", [IsotonicEstimate, HybridEstimate])
+@pytest.mark.parametrize("count", [17.0, -13.0, 0.5, 2500.0])
+def test_a_reading_on_a_knot_reads_the_right_hand_slope_whatever_the_knot_s_last_bit(
+    kind: type[IsotonicEstimate] | type[HybridEstimate], count: float
+) -> None:
+    """A whole-count reading on a knot of tuples read at that count: the knot 1-4 ulps above, on, or below it
+    (a batch refit's rounding against the sliding fit's) gives the same slope, the right-hand segment's."""
+    below, above = count - 3.0, count + 2.0  # the neighbouring knots' signals
+    right = 30.0 / (above - count)  # dx/ds from the knot on; the left-hand segment's is 20 / 3
+    for knot in (count, *_ulps_around(count, 4)):
+        estimate = kind.from_knots([-30.0, 0.0, 20.0, 50.0], [below - 1.0, below, knot, above], True, 9)
+        assert math.isclose(estimate.inverse_slope(count), right, rel_tol=1e-12), knot
+    # A reading that is not on the knot keeps its own segment, however near (a millionth of a count).
+    estimate = kind.from_knots([-30.0, 0.0, 20.0, 50.0], [below - 1.0, below, count, above], True, 9)
+    assert math.isclose(estimate.inverse_slope(count - 1e-6), 20.0 / (count - below), rel_tol=1e-12)
+
+
+def _ulps_around(value: float, ulps: int) -> list[float]:
+    """``value`` moved 1 … ``ulps`` units in the last place either way."""
+    out = []
+    for toward in (math.inf, -math.inf):
+        moved = value
+        for _ in range(ulps):
+            moved = math.nextafter(moved, toward)
+            out.append(moved)
+    return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from((0.97, 0.9)), st.integers(30, 600))
+def test_the_sliding_and_the_batch_fit_read_one_segment_at_every_whole_count(seed: int, factor: float, n: int) -> None:
+    """Whole-count signals on a grid of offsets (as a Case 2 session's tuples are): at every count and half count
+    (readings, and the means of two) the sliding fit's inverse slope reads the batch refit's segment — their knots
+    differ in last bits, and a reading on a knot must not take another segment for it."""
+    rng = np.random.default_rng(seed)
+    x = np.round(rng.uniform(-10, 10, n), 1)
+    s = np.round(8.0 * x + rng.normal(0, 3, n))
+    window = math.ceil(math.log(FORGOTTEN) / math.log(factor))
+    data = DataSet()
+    for i, (xi, si) in enumerate(zip(x.tolist(), s.tolist(), strict=True)):
+        data.append(xi, si, float(i), "secant", i)
+    _, ks, increasing = SlidingIsotonic(factor, window, REFERENCE_WEIGHT, 1.0).knots(data)
+    view = data.view(window)
+    _, bs, batch_increasing = _isotonic_knots(view.x, view.s, factor ** np.arange(len(view) - 1, -1, -1.0), 1.0)
+    assert increasing == batch_increasing and len(ks) == len(bs)
+    step = 1 if increasing else -1
+    sliding, batch = ks[::step], bs[::step].tolist()  # the inverse's signals, ascending
+    for reading in np.arange(-100.0, 100.5, 0.5).tolist():
+        assert _slope_segment(sliding, reading, True) == _slope_segment(batch, reading, True), reading

@@ -66,6 +66,9 @@ REFERENCE_WEIGHT = 10.0
 PAVA_IN_PYTHON_UP_TO = 64
 #: Signals (and offsets) closer than this are one knot: a spacing near zero would make slopes overflow.
 KNOT_RESOLUTION = 1e-9
+#: A signal this close to a knot, relative to its magnitude (at least 1), is on it where a slope is read: the
+#: rounding of a block's mean (< n·2⁻⁵³ relative for n tuples) is far below it, the knots' spacing far above.
+KNOT_TIE = 2.0**-36
 #: ``hybrid``'s cross-validation holds each tuple out alone below this many tuples (1-2 ms at 19 tuples) ...
 LEAVE_ONE_OUT = 20
 #: ... and from there on this many interleaved folds: a fit then costs FOLDS isotonic and rational fits.
@@ -199,7 +202,9 @@ class Estimate(ABC):
         if not self.fitted:
             return 1.0 / self.initial_slope
         ts, vs = self._inv_s_list, self._inv_x_list
-        i = min(max(bisect.bisect_right(ts, s) - 1, 0), len(ts) - 2)  # _segment's, on plain floats
+        # An isotonic fit's knots (block means) snap a reading on them to the right-hand segment; sampled curves'
+        # knots are read as they lie (RationalKnots reads them one by one, bit for bit as these).
+        i = _slope_segment(ts, s, ties=self._increasing is not None)
         return _chord_slope(ts[i], ts[i + 1], vs[i], vs[i + 1], ts[0], ts[-1], vs[0], vs[-1], self.initial_slope)
 
     def _forward(self, x: float) -> float:
@@ -695,6 +700,27 @@ def _segment(ts: FloatArray, t: float) -> int:
     """Index i of the segment [ts[i], ts[i+1]] used for t (outer segments extend)."""
     i = int(np.searchsorted(ts, t, side="right")) - 1
     return min(max(i, 0), len(ts) - 2)
+
+
+def _slope_segment(ts: list[float], t: float, ties: bool) -> int:
+    """:func:`_segment` on plain floats for a piecewise-constant reading (a slope); ``ties``: a ``t`` within a tie
+    of a knot is on it.
+
+    A slope jumps at a knot, so its segment must not hang on the knot's last bits. Signals are whole ADC counts,
+    and a reading often lies on an isotonic knot: a block of tuples read at that count, whose weighted mean is
+    the count in exact arithmetic and 17.000000000000004 or 17.0 as the sums were rounded (a batch refit's PAVA
+    against the sliding fit's fsum; ``ESTIMATOR isotonic``, seed 2, execution 722 took the other segment and 2
+    corrections became 4). On an exact tie ``bisect_right`` takes the right-hand segment; with ``ties`` so does a
+    knot just above ``t``, within :data:`KNOT_TIE`·max(1, |t|) (2⁻³⁶: a block mean's rounding stays below
+    n·2⁻⁵³ relative for n ≤ 10⁵ tuples) and at most KNOT_RESOLUTION / 4, so never two knots (they are
+    > KNOT_RESOLUTION apart). A knot just below ``t`` is its left end already. A knot that is not the reading's
+    own count lies that close to it by a chance of ~10⁻¹¹. Continuous readings (the inverse, f_est) keep
+    ``bisect_right``'s segment: at a knot either segment gives the knot's value, to rounding.
+    """
+    i = bisect.bisect_right(ts, t)
+    if ties and i < len(ts) and ts[i] - t <= min(KNOT_TIE * max(1.0, abs(t)), KNOT_RESOLUTION / 4):
+        i += 1  # t is on knot i: bisect_right(ts, ts[i])
+    return min(max(i - 1, 0), len(ts) - 2)
 
 
 def _interp_list(t: float, ts: list[float], vs: list[float]) -> float:
