@@ -11,8 +11,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from changefns import ChangeFunction, change_functions
-from rplang.engine.changefn import fit
+from rplang.engine.calibration import Calibration
+from rplang.engine.changefn import Estimate, fit
 from rplang.engine.secant import CorrectionSession, SessionError
+from rplang.engine.spec import LinearCombination, MappingSpec
 
 #: Motions a session may need from any start within RANGE, starting from the bisecting line.
 BOUND = 12
@@ -163,3 +165,35 @@ def test_a_tiny_snr_near_the_root_is_not_mistaken_for_a_collapsed_bracket() -> N
     f = ChangeFunction("arctan", 0.2, 5.0)
     session, _ = run_session(f, 1.875, 0.005859375 * f.min_slope() * 5, 0.0, random.Random(0), slope=0.1)
     assert session.done and session.motions <= BOUND
+
+
+def test_a_session_that_opens_within_the_snr_never_fits_and_one_that_moves_fits_once() -> None:
+    """Issue 20: f_est is made at the first step that needs it, so a session ending in the dead band costs no refit
+    — through a live calibration too, whose S grew since its last fit."""
+    fits = []
+
+    def fit_now() -> Estimate:
+        fits.append(1)
+        return fit("isotonic", [1.0, 2.0], [3.0, 5.0])
+
+    quiet = CorrectionSession(None, 1.0, (-10, 10), 20, fit=fit_now)
+    assert quiet.observe(0.5) and quiet.tuples() == [] and fits == []
+    moving = CorrectionSession(None, 1.0, (-10, 10), 20, fit=fit_now)
+    assert not moving.observe(4.0)
+    moving.next_correction()
+    moving.observe(3.0)
+    moving.next_correction()
+    assert len(fits) == 1 and moving.f_est() is moving.f_est()
+
+    spec = MappingSpec(
+        name="Rotation", position="p", kind="ROTATION", axis="Z", sensors=LinearCombination((("S1", 1.0),)),
+        snr=5.0, modifies=True, range=(-10.0, 10.0), estimator="isotonic",
+    )  # fmt: skip
+    calibration = Calibration(spec)
+    assert calibration.step(40.0, 0.0)[1] is False and calibration.step(2.0, 1.0)[1] is True  # fitted, then a tuple
+    fitted = calibration._fitted_version
+    assert fitted != calibration.data.version  # S grew at the close
+    calibration.start_execution(2)
+    assert calibration.step(3.0, 2.0) == (0.0, True) and calibration._fitted_version == fitted  # no refit
+    calibration.start_execution(3)
+    assert calibration.step(30.0, 3.0)[1] is False and calibration._fitted_version == calibration.data.version

@@ -290,7 +290,10 @@ class Calibration(Bookkeeping[float]):
         return target - before, False
 
     def _session(self) -> CorrectionSession:
+        """The open session, else a new one, which fits f_est only if it moves (one opening within SNR never does)."""
         if self.session is None:
             spec = self.spec
-            self.session = CorrectionSession(self.estimate, spec.snr, spec.range, spec.max_corrections, spec.name)
+            self.session = CorrectionSession(
+                None, spec.snr, spec.range, spec.max_corrections, spec.name, fit=lambda: self.estimate
+            )
         return self.session

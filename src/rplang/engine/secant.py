@@ -28,6 +28,10 @@ noise needs and the paper does not have:
   or a non-finite reading, raises :class:`SessionError`; a session that ends
   in an error yields no tuple.
 
+f_est is asked for at the first step that needs it (``fit``), not when the
+session opens: a session whose first reading is already within SNR ends
+without a motion, and must not cost a refit of the estimate (issue 20).
+
 Several readings at one correction (say getCorrection's and atReference's)
 are averaged. The session is a small stateful object because one evaluation
 of h is one robot motion: SciPy's solvers, which call h synchronously, do not
@@ -37,6 +41,7 @@ fit.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from rplang.engine.changefn import Estimate
@@ -62,9 +67,13 @@ class _Reading:
 
 @dataclass
 class CorrectionSession:
-    """The state of one Case 2 session of one mapping."""
+    """The state of one Case 2 session of one mapping.
 
-    estimate: Estimate
+    ``estimate``: f_est; or None, and ``fit`` makes it when a step first needs it (then it is kept: the session
+    steps on one estimate throughout, as if given at the start — S does not change during a session).
+    """
+
+    estimate: Estimate | None
     snr: float
     range: tuple[float, float]
     max_corrections: int
@@ -73,6 +82,7 @@ class CorrectionSession:
     done: bool = False
     _bracket: tuple[tuple[float, float], tuple[float, float]] | None = None
     _held: bool = False  # the last step stayed put to read again
+    fit: Callable[[], Estimate] | None = None
 
     @property
     def motions(self) -> int:
@@ -112,7 +122,7 @@ class CorrectionSession:
             # (a spike): forget it and step from the current reading with f_est's slope.
             self._bracket = None
             current = self.readings[-1]
-            c = min(high, max(low, current.correction - current.signal * self.estimate.inverse_slope(current.signal)))
+            c = min(high, max(low, current.correction - current.signal * self.f_est().inverse_slope(current.signal)))
         if abs(c - self.correction) < 1e-9:
             if not self._held:
                 # One reading (a spike) can fake a slope that points out of RANGE: stay, read again here (the
@@ -127,6 +137,14 @@ class CorrectionSession:
         self.readings.append(_Reading(c))
         return c
 
+    def f_est(self) -> Estimate:
+        """The estimate the steps read: the one given, else ``fit``'s, made once."""
+        if self.estimate is None:
+            if self.fit is None:
+                raise TypeError("a CorrectionSession needs an estimate or a fit")
+            self.estimate = self.fit()
+        return self.estimate
+
     def tuples(self) -> list[tuple[float, float]]:
         """Once done: one (offset, signal) tuple per motion (the paper's stack)."""
         if not self.done:
@@ -139,13 +157,13 @@ class CorrectionSession:
         current = self.readings[-1]
         c1, s1 = current.correction, current.signal
         if len(self.readings) == 1:
-            return c1 - self.estimate.inverse(s1)
+            return c1 - self.f_est().inverse(s1)
         previous = self.readings[-2]
         self._update_bracket(previous.correction, previous.signal, c1, s1)
         if self._bracket is not None:
             (a, sa), (b, sb) = self._bracket
             return b - sb * (b - a) / (sb - sa)
-        fallback = s1 * self.estimate.inverse_slope(s1)
+        fallback = s1 * self.f_est().inverse_slope(s1)
         partner = self._partner(s1)
         if partner is None:
             # The signal has not moved beyond the noise yet: f_est's slope, the step doubled per motion
