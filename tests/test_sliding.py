@@ -120,10 +120,10 @@ def test_a_live_calibration_keeps_the_window_s_fit_and_a_restored_one_fits_the_s
 
 
 def test_only_a_bounded_window_slides() -> None:
-    """S unbounded (FORGET 1, no WINDOW) is refitted in batch; Case 2 slides too (its secant's piecewise-constant
-    inverse slope no longer hangs on a knot's last bit); the hybrid's prior is never kept so."""
+    """S unbounded (FORGET 1, no WINDOW) is refitted in batch, and Case 2 (its secant reads the piecewise-constant
+    inverse slope, where a knot's last bit picks a segment) too; the hybrid's prior is never kept so."""
     assert _calibration("isotonic", forget=1.0)._sliding is None
-    assert _calibration("isotonic", modifies=True)._sliding is not None
+    assert _calibration("isotonic", modifies=True)._sliding is None
     wide = dataclasses.replace(_calibration("isotonic", forget=1.0).spec, window=SLIDES_UP_TO + 1)
     assert Calibration(wide)._sliding is None  # its lists would outweigh the batch refit's arrays
     assert Calibration(dataclasses.replace(wide, window=SLIDES_UP_TO))._sliding is not None

@@ -86,15 +86,16 @@ class Calibration(Bookkeeping[float]):
     def _sliding_fit(spec: MappingSpec, window: int | None) -> SlidingIsotonic | None:
         """The isotonic fit kept as FORGET's (or WINDOW's) window slides, where the estimate may be isotonic.
 
-        Case 1 reads the estimate through f_est⁻¹ and f_est alone, both continuous, so the sliding fit's last bits
-        (:mod:`rplang.engine.sliding`) move x_est by as little. Case 2's secant also reads the piecewise-constant
-        :meth:`~rplang.engine.changefn.Estimate.inverse_slope`, where a whole-count reading often lies on a knot:
-        that slope takes a reading within a tie of a knot as on it (``changefn._slope_segment``), so the knot's
-        last bits (17.000000000000004 from a batch refit, 17.0 here) no longer pick the segment.
+        Only in Case 1 (MODIFIES FALSE), where the estimate is read through f_est⁻¹ and f_est alone: both
+        continuous, so the sliding fit's last bits (:mod:`rplang.engine.sliding`) move x_est by as little.
+        Case 2's secant falls back on :meth:`~rplang.engine.changefn.Estimate.inverse_slope`, which is
+        piecewise constant: a signal of whole counts often lies exactly on a knot of whole-count tuples,
+        and a knot at 17.000000000000004 instead of 17.0 gives the other segment's slope (found with
+        ``ESTIMATOR isotonic``, seed 2, execution 722: 2 corrections became 4) — there the batch refit stays.
         Not under AGE (its view follows the clock), nor without a window (S unbounded: the batch refit) or with
         one over :data:`SLIDES_UP_TO` tuples (the state keeps five lists of Python floats: ~160 B a tuple).
         """
-        if window is None or window > SLIDES_UP_TO or spec.age is not None:
+        if window is None or window > SLIDES_UP_TO or spec.age is not None or spec.modifies:
             return None
         if spec.estimator not in ("isotonic", "hybrid"):
             return None

@@ -40,12 +40,9 @@ of the next) one point, the direction the sign of Σw·x·s (here exactly, by
 fsum), one knot per run of blocks whose means lie within KNOT_RESOLUTION, at
 the run's weighted mean offset, with the first block's mean. **Floats differ
 from a batch refit's in their last bits** (the anchored weights, and fsum'd
-sums where numpy's pairwise sums were): the knots, so x_est (Case 1) and the
-first correction (Case 2), and so the offsets recorded after them. The same
-fit mathematically; every decision of the benchmarks and the shipped program
-is a batch refit's (benchmarks/README.md): Case 2's secant reads a piecewise-constant
-slope, whose segment at a knot does not hang on the knot's last bits
-(``changefn._slope_segment``).
+sums where numpy's pairwise sums were): the knots, so x_est, and so the
+offsets recorded after a hit. The same fit mathematically; every decision of
+the benchmarks and the shipped program unchanged (benchmarks/README.md).
 
 Units: offsets x in mm or deg, signals s relative to s_ref.
 """
