@@ -19,6 +19,7 @@ from rplang import store as store_module
 from rplang import store_schema
 from rplang.api import load, run
 from rplang.backends.sim import SimBackend
+from rplang.engine import sliding
 from rplang.engine.record import DataTuple
 from rplang.report import ExecutionRecord, Report
 from rplang.store import Store, StoredTuples, StoreError
@@ -47,6 +48,30 @@ def test_two_runs_continue_one_calibration_exactly(tmp_path: Path) -> None:
     for mapping in ("Distance", "Rotation"):
         assert hits(first, mapping) + hits(second, mapping) == hits(whole, mapping)
     assert second.tuples == whole.tuples
+
+
+def test_a_sliding_fit_continues_from_the_store_exactly(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """ESTIMATOR isotonic: Distance's (Case 1) isotonic fit slides; a run continued from the store learns as the
+    unsplit run, bit for bit, both mappings, the split between two anchors (every 16 tuples here, so the run
+    crosses several)."""
+    monkeypatch.setattr(sliding, "ANCHOR_EVERY", 16)
+    program = tmp_path / "pickup_rod.rp"
+    program.write_text(PROGRAM.read_text().replace("ESTIMATOR hybrid", "ESTIMATOR isotonic"))
+    (tmp_path / "pickup_rod.cell.toml").write_text((ROOT / "programs" / "pickup_rod.cell.toml").read_text())
+    with Store(tmp_path / "whole.sqlite") as store:
+        whole = paper(store, 120, program=program)
+    with Store(tmp_path / "s.sqlite") as store:
+        first = paper(store, 75, program=program)
+    with Store(tmp_path / "s.sqlite") as store:
+        second = paper(store, 45, program=program)
+    for mapping in ("Distance", "Rotation"):
+        assert hits(first, mapping) + hits(second, mapping) == hits(whole, mapping)
+    learnt = {}
+    for path in ("whole.sqlite", "s.sqlite"):
+        with Store(tmp_path / path, read_only=True) as store:
+            learnt[path] = {stored.name: list(stored.tuples) for stored in store.active()}
+    assert learnt["s.sqlite"] == learnt["whole.sqlite"]  # every offset recorded after a correction, bit for bit
+    assert len(learnt["whole.sqlite"]["Distance"]) > 3 * 16  # the run crosses anchors
 
 
 @pytest.fixture
