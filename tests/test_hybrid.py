@@ -218,3 +218,76 @@ def test_the_curve_read_knot_by_knot_answers_as_its_sampled_knots(
     assert estimate.knots_s.tobytes() == reference.knots_s.tobytes()
     assert estimate._inv_s.tobytes() == inv_s.tobytes() and estimate._inv_x.tobytes() == inv_x.tobytes()
     assert all(estimate.inverse(signal) == reference.inverse(signal) for signal in probes)
+
+
+def _draw(seed: int, n: int, shape: str, ties: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n tuples of a 1/distance curve, a sigmoid or a flat stretch, noisy, FORGET-weighted; offsets tie if asked."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-240.0, 240.0, n)
+    if ties:
+        x = np.round(x / 40.0) * 40.0
+    clean = {"curve": one_over_distance(x), "sigmoid": -80.0 * np.tanh(x / 90.0), "flat": np.full(n, 3.0)}[shape]
+    s = np.round(np.asarray(clean) + rng.normal(0.0, 2.0, n))
+    return x, s, 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(3, 470),
+    st.sampled_from(("curve", "sigmoid", "flat")),
+    st.booleans(),
+)
+def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, shape: str, ties: bool) -> None:
+    """fit_curves' rows: fit_curve's (a, b) of each fold but for the last bits, nan where it finds no curve."""
+    from rplang.engine.rational import fit_curve, fit_curves
+
+    x, s, w = _draw(seed, n, shape, ties)
+    folds = n if n < LEAVE_ONE_OUT else 10
+    fold = np.arange(n) % folds
+    a, b = fit_curves(x, s, np.where(fold == np.arange(folds)[:, None], 0.0, w))
+    for k in range(folds):
+        keep = fold != k
+        own = fit_curve(x[keep], s[keep], w[keep])
+        if own is None:
+            assert math.isnan(a[k]) and math.isnan(b[k])
+        else:
+            assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(own[1], rel=1e-12, abs=1e-300)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(3, 470),
+    st.sampled_from(("curve", "sigmoid", "flat")),
+    st.booleans(),
+)
+def test_the_choice_is_the_fold_by_fold_fits_one(seed: int, n: int, shape: str, ties: bool) -> None:
+    """The folds' curves fitted at once choose as each fitted on its own (every version before), and the curves'
+    error summed fold by fold is within the margin that sends a close choice back to it."""
+    from rplang.engine.changefn import CLOSE, _Folds
+
+    x, s, w = _draw(seed, n, shape, ties)
+    folds = _Folds(x, s, w, 1.0)
+    isotonic, fold_by_fold = folds.isotonic_error(), folds.rational_error_fold_by_fold()
+    assert abs(folds.rational_error() - fold_by_fold) <= 1e-3 * CLOSE * folds.cap * float(np.sum(w))
+    assert hybrid_prefers_isotonic(x, s, w) == (isotonic < fold_by_fold)
+
+
+def test_a_close_choice_is_summed_fold_by_fold(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Within CLOSE of a tie, the curves' error is the fold-by-fold sum (the same floats as before issue 20)."""
+    from rplang.engine import changefn
+
+    calls: list[float] = []
+    fold_by_fold = changefn._Folds.rational_error_fold_by_fold
+
+    def counted(self: changefn._Folds) -> float:
+        calls.append(error := fold_by_fold(self))
+        return error
+
+    monkeypatch.setattr(changefn._Folds, "rational_error_fold_by_fold", counted)
+    x, s, w = _draw(3, 60, "curve", False)
+    choice = hybrid_prefers_isotonic(x, s, w)
+    assert not calls  # far from a tie: decided at once
+    monkeypatch.setattr(changefn, "CLOSE", math.inf)  # every choice close
+    assert hybrid_prefers_isotonic(x, s, w) == choice and len(calls) == 1

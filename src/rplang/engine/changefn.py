@@ -56,7 +56,14 @@ import numpy as np
 import numpy.typing as npt
 
 from rplang.engine.dataset import FloatArray
-from rplang.engine.rational import RationalKnots, fit_curve, fit_rational, rational_inverse, rational_knots
+from rplang.engine.rational import (
+    RationalKnots,
+    fit_curve,
+    fit_curves,
+    fit_rational,
+    rational_inverse,
+    rational_knots,
+)
 from rplang.engine.signalgroups import OffsetOrder, SignalGroups
 
 #: The root (0, 0) counts as this many tuples: s_ref is the mean of as many readings.
@@ -70,6 +77,9 @@ KNOT_RESOLUTION = 1e-9
 LEAVE_ONE_OUT = 20
 #: ... and from there on this many interleaved folds: a fit then costs FOLDS isotonic and rational fits.
 FOLDS = 10
+#: ... and its two error sums decide at once unless they lie within this share of their bound (Σw · the cap), the
+#: last bits of the folds' curves fitted together (:func:`_isotonic_predicts_better`); closer, fold by fold.
+CLOSE = 1e-9
 #: :func:`hybrid_schedule`: every |S| up to this is a decision size ...
 DECIDE_EVERY_UP_TO = 8
 #: ... and from the decision sizes' step reaching this on, every multiple of it (the cross-validation's cost
@@ -658,32 +668,82 @@ def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initi
     five times worse against the true curve; absolutely, in none). Each tuple is held out alone below
     :data:`LEAVE_ONE_OUT` tuples; from there on tuple i is in fold i mod
     :data:`FOLDS`, so the work is at most FOLDS fits of each kind.
+
+    The folds' curves are fitted at once (:func:`~rplang.engine.rational.fit_curves`, issue 20), whose floats
+    differ from a fold's own :func:`~rplang.engine.rational.fit_curve` in their last bits; the choice is the
+    one fold-by-fold fits make, because where the two errors lie within :data:`CLOSE` of their bound the
+    curves' error is summed again fold by fold, as before (the same floats as every version before).
     """
-    n = len(x)
-    folds = n if n < LEAVE_ONE_OUT else FOLDS
-    fold = np.arange(n) % folds
-    cap = 2.0 * float(np.max(np.abs(x))) + 1.0
-    # Sorted once: a fold's stable order by offset is the whole one's without the held-out tuples (ties keep
-    # their order by index either way, the root last), so each fold's isotonic fit gets the very same arrays.
-    xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
-    order = np.argsort(xe, kind="stable")
-    fold_by_offset = np.append(fold, -1)[order]  # the root is in no fold
-    rational_error = isotonic_error = 0.0
-    for k in range(folds):
-        out = fold == k
-        keep = ~out
-        xr, sr, wr = x[keep], s[keep], w[keep]
-        curve = fit_rational(xr, sr, wr)
-        kept = order[fold_by_offset != k]
-        xk, sk, increasing = _isotonic_knots(xr, sr, wr, initial_slope, (xe[kept], se[kept], we[kept]))
-        step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal is as is, or reversed
-        held_x, held_s, held_w = x[out], s[out], w[out]
-        guess = rational_inverse(*curve, held_s) if curve is not None else held_s / initial_slope
-        monotone = _interp_many(held_s, sk[::step], xk[::step], True) if len(xk) >= 2 else held_s / initial_slope
-        missed = np.where(np.isfinite(guess), np.minimum(np.abs(guess - held_x), cap), cap)  # nan: the pole
-        rational_error += float(np.dot(held_w, missed))
-        isotonic_error += float(np.dot(held_w, np.minimum(np.abs(monotone - held_x), cap)))
+    held_out = _Folds(x, s, w, initial_slope)
+    isotonic_error, rational_error = held_out.isotonic_error(), held_out.rational_error()
+    if abs(isotonic_error - rational_error) <= CLOSE * held_out.cap * float(np.sum(w)):
+        rational_error = held_out.rational_error_fold_by_fold()
     return isotonic_error < rational_error
+
+
+class _Folds:
+    """The cross-validation's folds of tuples (x, s) weighted ``w``, and the held-out errors of each kind of fit.
+
+    An error is Σ w·|x̂ − x| over every tuple, read on the fit of the fold that held it out, each capped at
+    :attr:`cap` (a guess past the curve's pole: nan, also capped). Offsets in mm or deg.
+    """
+
+    __slots__ = ("cap", "count", "fold", "initial_slope", "s", "w", "x")
+
+    def __init__(self, x: FloatArray, s: FloatArray, w: FloatArray, initial_slope: float) -> None:
+        self.x, self.s, self.w, self.initial_slope = x, s, w, initial_slope
+        n = len(x)
+        self.count = n if n < LEAVE_ONE_OUT else FOLDS
+        self.fold = np.arange(n) % self.count  # tuple i is in fold i mod count
+        self.cap = 2.0 * float(np.max(np.abs(x))) + 1.0
+
+    def isotonic_error(self) -> float:
+        """The held-out error of the folds' isotonic fits."""
+        x, s, w, initial_slope, fold = self.x, self.s, self.w, self.initial_slope, self.fold
+        # Sorted once: a fold's stable order by offset is the whole one's without the held-out tuples (ties keep
+        # their order by index either way, the root last), so each fold's isotonic fit gets the very same arrays.
+        xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
+        order = np.argsort(xe, kind="stable")
+        fold_by_offset = np.append(fold, -1)[order]  # the root is in no fold
+        error = 0.0
+        for k in range(self.count):
+            out = fold == k
+            keep = ~out
+            kept = order[fold_by_offset != k]
+            xk, sk, increasing = _isotonic_knots(
+                x[keep], s[keep], w[keep], initial_slope, (xe[kept], se[kept], we[kept])
+            )
+            step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal as is, or reversed
+            held_x, held_s = x[out], s[out]
+            monotone = _interp_many(held_s, sk[::step], xk[::step], True) if len(xk) >= 2 else held_s / initial_slope
+            error += float(np.dot(w[out], np.minimum(np.abs(monotone - held_x), self.cap)))
+        return error
+
+    def rational_error(self) -> float:
+        """The held-out error of the folds' rational curves, fitted at once (:func:`.rational.fit_curves`)."""
+        x, s, w, fold = self.x, self.s, self.w, self.fold
+        a, b = fit_curves(x, s, np.where(fold == np.arange(self.count)[:, None], 0.0, w))
+        a, b = a[fold], b[fold]  # each tuple's fold's curve
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            guess = np.where(np.isnan(a), s / self.initial_slope, rational_inverse(a, b, s))
+        return float(np.dot(w, self._missed(guess, x)))
+
+    def rational_error_fold_by_fold(self) -> float:
+        """:meth:`rational_error` with each fold's curve fitted on its own (:func:`.rational.fit_rational`)."""
+        x, s, w, fold = self.x, self.s, self.w, self.fold
+        error = 0.0
+        for k in range(self.count):
+            out = fold == k
+            keep = ~out
+            curve = fit_rational(x[keep], s[keep], w[keep])
+            held_x, held_s = x[out], s[out]
+            guess = rational_inverse(*curve, held_s) if curve is not None else held_s / self.initial_slope
+            error += float(np.dot(w[out], self._missed(guess, held_x)))
+        return error
+
+    def _missed(self, guess: FloatArray, x: FloatArray) -> FloatArray:
+        """|guess − x|, capped (nan, the pole: the cap)."""
+        return np.where(np.isfinite(guess), np.minimum(np.abs(guess - x), self.cap), self.cap)
 
 
 _ROOT = np.zeros(1)

@@ -116,6 +116,55 @@ def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, through_root: flo
     return float(b)
 
 
+def fit_curves(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(a, b) of :func:`fit_curve` for each row of weights ``w`` (shape (folds, n), 0 where a tuple is out), at once.
+
+    The cross-validation's folds (issue 20: ten :func:`fit_curve` calls were ~40 % of a cross-validation's
+    cost): the same formulas — the line through the root, b by the part of x·s orthogonal to x projected
+    twice, a refitted for b, b held within the pole margin of the row's own max|x| — on (folds, n) arrays,
+    a tuple that is out weighing exactly 0 (its products are 0: the sums are the row's tuples' alone).
+    **Not bit-identical** to :func:`fit_curve`: numpy sums a row in another order than ``np.dot`` a vector,
+    so a and b differ in their last bits (as accurate: the same projections; within 1e-12 relative in a
+    property test). Only a decision made with a margin may rest on them (:func:`~rplang.engine.changefn.
+    hybrid_prefers_isotonic`). A row the closed form does not take as :func:`fit_curve` does (fewer than two
+    distinct offsets, no slope, columns nearly parallel: :data:`PARALLEL`) is handed to :func:`fit_curve`
+    itself. ``(nan, nan)`` for a row with no curve (where :func:`fit_curve` gives None).
+    """
+    kept = w > 0
+    wx = w * x
+    through_root = wx @ x
+    u = x * s
+    wu = w * u
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # rows the closed form leaves out: nan
+        along = (wu @ x) / through_root
+        v = u - along[:, None] * x
+        v -= ((w * v @ x) / through_root)[:, None] * x
+        wv = w * v
+        orthogonal = np.einsum("ij,ij->i", wv, v)
+        b = -(wv @ s) / orthogonal
+        low = np.where(kept, x, math.inf).min(axis=1)
+        high = np.where(kept, x, -math.inf).max(axis=1)
+        limit = POLE_MARGIN / np.maximum(high, -low)
+        b = np.minimum(np.maximum(b, -limit), limit)
+        d = x / (1.0 + b[:, None] * x)
+        wd = w * d
+        a = (wd @ s) / np.einsum("ij,ij->i", wd, d)
+    closed = (
+        (through_root > 0)
+        & (np.count_nonzero(kept, axis=1) >= 2)
+        & (high - low > 0)
+        & (orthogonal > PARALLEL * (wu @ u))
+        & np.isfinite(a)
+        & (a != 0)
+        & np.isfinite(b)
+    )
+    for row in np.flatnonzero(~closed):  # as fit_curve decides it
+        keep = kept[row]
+        curve = fit_curve(x[keep], s[keep], w[row][keep])
+        a[row], b[row] = (math.nan, math.nan) if curve is None else curve[:2]
+    return a, b
+
+
 def rational_knots(a: float, b: float, span: float) -> tuple[FloatArray, FloatArray]:
     """The curve sampled as :data:`GRID` knots over [-span, span] (x ascending, the root among them)."""
     xk = _grid(span)
@@ -200,7 +249,7 @@ class RationalKnots:
         return self.a * x / (1.0 + self.b * x)
 
 
-def rational_inverse(a: float, b: float, s: npt.ArrayLike) -> FloatArray:
+def rational_inverse(a: float | FloatArray, b: float | FloatArray, s: npt.ArrayLike) -> FloatArray:
     """x = s / (a − b·s), the offsets of signals s on the curve (nan at the pole, inf near it), shaped as ``s``."""
     signal = np.asarray(s, dtype=float)
     denominator = a - b * signal
