@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -231,13 +232,15 @@ def _draw(seed: int, n: int, shape: str, ties: bool) -> tuple[np.ndarray, np.nda
     return x, s, 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
 
 
-@settings(max_examples=150, deadline=None)
-@given(
-    st.integers(0, 2**32 - 1),
-    st.integers(3, 470),
-    st.sampled_from(("curve", "sigmoid", "flat")),
-    st.booleans(),
-)
+def _draws(test: Callable[[int, int, str, bool], None]) -> Callable[[], None]:
+    """The property tests of the folds: over _draw's seeds, sizes (leave-one-out and 10 folds), shapes and ties."""
+    given_draws = given(
+        st.integers(0, 2**32 - 1), st.integers(3, 470), st.sampled_from(("curve", "sigmoid", "flat")), st.booleans()
+    )
+    return settings(max_examples=150, deadline=None)(given_draws(test))  # type: ignore[no-any-return]
+
+
+@_draws
 def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, shape: str, ties: bool) -> None:
     """fit_curves' rows: fit_curve's (a, b) of each fold but for the last bits, nan where it finds no curve."""
     from rplang.engine.rational import fit_curve, fit_curves
@@ -255,13 +258,7 @@ def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, s
             assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(own[1], rel=1e-12, abs=1e-300)
 
 
-@settings(max_examples=150, deadline=None)
-@given(
-    st.integers(0, 2**32 - 1),
-    st.integers(3, 470),
-    st.sampled_from(("curve", "sigmoid", "flat")),
-    st.booleans(),
-)
+@_draws
 def test_the_choice_is_the_fold_by_fold_fits_one(seed: int, n: int, shape: str, ties: bool) -> None:
     """The folds' curves fitted at once choose as each fitted on its own (every version before), and the curves'
     error summed fold by fold is within the margin that sends a close choice back to it."""
