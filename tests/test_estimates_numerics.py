@@ -430,6 +430,39 @@ def test_two_tuples_close_together_seed_2182() -> None:
     assert _linearised_b_plain(x, s, w) == pytest.approx(exact, rel=1e-11)
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from((2, 3, 4, 6, 10, 50)),
+    st.sampled_from((0.0, 20.0)),
+    st.booleans(),
+    st.sampled_from((0.1, 4.0, 40.0)),
+)
+def test_the_folds_curves_b_is_within_1e_11_of_exact(
+    seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
+) -> None:
+    """fit_curves (the cross-validation's folds at once, summed in another order): b as near exact as fit_curve's."""
+    from rplang.engine.rational import PARALLEL, POLE_MARGIN, fit_curve, fit_curves
+
+    x, s, w, _ = _rational_case(seed, n, grid_mm, one_sided, sigma)
+    rows = np.vstack((w, np.where(np.arange(n) == 0, 0.0, w)))  # every tuple; every tuple but the first
+    a, b = fit_curves(x, s, rows)
+    for row in range(2):
+        keep = rows[row] > 0
+        xr, sr, wr = x[keep], s[keep], w[keep]
+        own = fit_curve(xr, sr, wr)
+        if own is None:
+            assert math.isnan(a[row]) and math.isnan(b[row])
+            continue
+        u = -xr * sr
+        v = u - float(np.dot(wr * u, xr)) / float(np.dot(wr * xr, xr)) * xr
+        exact = _linearised_b_exact(xr, sr, wr) if len(xr) >= 2 and np.ptp(xr) > 0 else None
+        closed = exact is not None and np.dot(wr * v, v) > PARALLEL * np.dot(wr * u, u)
+        if closed and exact is not None and abs(exact) * own[2] < POLE_MARGIN:  # unclamped: b is the closed form's
+            assert b[row] == pytest.approx(exact, rel=1e-11, abs=1e-300)
+        assert b[row] == pytest.approx(own[1], rel=1e-11, abs=1e-300) and a[row] == pytest.approx(own[0], rel=1e-12)
+
+
 @pytest.mark.parametrize("signal", [7.0, -3.0])
 def test_parallel_columns_are_left_to_lapack(signal: float) -> None:
     """Equal signals make −x·s parallel to x: the projection is rounding alone, so lstsq's answer is kept."""

@@ -242,7 +242,8 @@ def _draws(test: Callable[[int, int, str, bool], None]) -> Callable[[], None]:
 
 @_draws
 def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, shape: str, ties: bool) -> None:
-    """fit_curves' rows: fit_curve's (a, b) of each fold but for the last bits, nan where it finds no curve."""
+    """fit_curves' rows: fit_curve's (a, b) of each fold but for the last bits (b as fit_curve's against exact:
+    1e-11), nan where it finds no curve."""
     from rplang.engine.rational import fit_curve, fit_curves
 
     x, s, w = _draw(seed, n, shape, ties)
@@ -255,7 +256,7 @@ def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, s
         if own is None:
             assert math.isnan(a[k]) and math.isnan(b[k])
         else:
-            assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(own[1], rel=1e-12, abs=1e-300)
+            assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(own[1], rel=1e-11, abs=1e-300)
 
 
 @_draws

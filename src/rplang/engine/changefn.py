@@ -646,15 +646,23 @@ def _isotonic_knots(
     xs = np.concatenate((x, _ROOT))
     ss = np.concatenate((s, _ROOT))
     w = np.concatenate((weights, _ROOT_WEIGHT))
-    # The direction: the sign of the least-squares slope through the root, else the initial slope's.
-    trend = float(np.dot(w * xs, ss))
-    increasing = trend > 0 if trend != 0 else initial_slope > 0
-    xu, fitted, wu = isotonic_fit(xs, ss, w, increasing, by_offset)
+    increasing = _increasing(float(np.dot(w * xs, ss)), initial_slope)
+    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing, by_offset)), increasing)
+
+
+def _increasing(trend: float, initial_slope: float) -> bool:
+    """The isotonic fit's direction: the sign of Σw·x·s (the least-squares slope through the root's), else the
+    initial slope's."""
+    return trend > 0 if trend != 0 else initial_slope > 0
+
+
+def _block_knots(xu: FloatArray, fitted: FloatArray, wu: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The knots of an isotonic fit (:func:`isotonic_fit`'s distinct offsets, fitted signals and weights)."""
     # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
     # The offsets are distinct, so the blocks' means are too.
     starts = np.flatnonzero(np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)))
     xk = np.add.reduceat(wu * xu, starts) / np.add.reduceat(wu, starts)
-    return xk, fitted[starts], increasing
+    return xk, fitted[starts]
 
 
 def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initial_slope: float) -> bool:
@@ -698,26 +706,47 @@ class _Folds:
         self.cap = 2.0 * float(np.max(np.abs(x))) + 1.0
 
     def isotonic_error(self) -> float:
-        """The held-out error of the folds' isotonic fits."""
-        x, s, w, initial_slope, fold = self.x, self.s, self.w, self.initial_slope, self.fold
+        """The held-out error of the folds' isotonic fits (each fold's knots those of :func:`_isotonic_knots`)."""
+        x, s, w, initial_slope, count = self.x, self.s, self.w, self.initial_slope, self.count
         # Sorted once: a fold's stable order by offset is the whole one's without the held-out tuples (ties keep
         # their order by index either way, the root last), so each fold's isotonic fit gets the very same arrays.
         xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
         order = np.argsort(xe, kind="stable")
-        fold_by_offset = np.append(fold, -1)[order]  # the root is in no fold
+        fold_by_offset = np.append(self.fold, -1)[order]  # the root is in no fold
+        trends = self._trends()
+        # The folds' tuples one fold after the other (fold k: tuples k, k + count, …): each a contiguous slice,
+        # which np.dot sums as the masked copies before (a strided view it would sum in another order).
+        by_fold = np.concatenate([np.arange(k, len(x), count) for k in range(count)])
+        bounds = np.searchsorted(self.fold[by_fold], np.arange(count + 1)).tolist()
+        xf, sf, wf = x[by_fold], s[by_fold], w[by_fold]
         error = 0.0
-        for k in range(self.count):
-            out = fold == k
-            keep = ~out
+        for k in range(count):
             kept = order[fold_by_offset != k]
-            xk, sk, increasing = _isotonic_knots(
-                x[keep], s[keep], w[keep], initial_slope, (xe[kept], se[kept], we[kept])
-            )
+            by_offset = (xe[kept], se[kept], we[kept])
+            increasing = _increasing(self._trend(k) if math.isnan(trends[k]) else trends[k], initial_slope)
+            xk, sk = _block_knots(*isotonic_fit(*by_offset, increasing, by_offset))
             step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal as is, or reversed
-            held_x, held_s = x[out], s[out]
+            held = slice(bounds[k], bounds[k + 1])
+            held_x, held_s = xf[held], sf[held]
             monotone = _interp_many(held_s, sk[::step], xk[::step], True) if len(xk) >= 2 else held_s / initial_slope
-            error += float(np.dot(w[out], np.minimum(np.abs(monotone - held_x), self.cap)))
+            error += float(np.dot(wf[held], np.minimum(np.abs(monotone - held_x), self.cap)))
         return error
+
+    def _trends(self) -> FloatArray:
+        """Each fold's Σw·x·s, whose sign is its isotonic fit's direction, at once; nan where its sign could be
+        another than :func:`_isotonic_knots`' sum's (within the two sums' rounding bounds of 0: :meth:`_trend`)."""
+        terms = self.w * self.x * self.s
+        trends = float(np.sum(terms)) - np.bincount(self.fold, weights=terms, minlength=self.count)
+        # Each sum is within γ·Σ|terms| of exact (γ = (n + 3)·2^-52 over-counts n terms and their products'
+        # rounding): beyond 8γ·Σ|terms| both have the sign of the exact sum.
+        sure = 8 * (len(terms) + 3) * 2.0**-52 * float(np.sum(np.abs(terms)))
+        return np.where(np.abs(trends) > sure, trends, math.nan)
+
+    def _trend(self, k: int) -> float:
+        """Fold k's Σw·x·s as :func:`_isotonic_knots` sums it (the same floats)."""
+        keep = self.fold != k
+        xs, ss = np.concatenate((self.x[keep], _ROOT)), np.concatenate((self.s[keep], _ROOT))
+        return float(np.dot(np.concatenate((self.w[keep], _ROOT_WEIGHT)) * xs, ss))
 
     def rational_error(self) -> float:
         """The held-out error of the folds' rational curves, fitted at once (:func:`.rational.fit_curves`)."""
