@@ -32,6 +32,16 @@ def _rational_case(
     return x, s, w, float(np.dot(w * x, x))
 
 
+#: _rational_case's arguments for the tests against exact arithmetic: a few tuples close together, or many.
+_RATIONAL_CASES = (
+    st.integers(0, 2**32 - 1),
+    st.sampled_from((2, 3, 4, 6, 10, 50)),
+    st.sampled_from((0.0, 20.0)),
+    st.booleans(),
+    st.sampled_from((0.1, 4.0, 40.0)),
+)
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     st.integers(0, 2**32 - 1),
@@ -397,13 +407,7 @@ def _linearised_b_exact(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float | 
 
 
 @settings(max_examples=200, deadline=None)
-@given(
-    st.integers(0, 2**32 - 1),
-    st.sampled_from((2, 3, 4, 6, 10, 50)),
-    st.sampled_from((0.0, 20.0)),
-    st.booleans(),
-    st.sampled_from((0.1, 4.0, 40.0)),
-)
+@given(*_RATIONAL_CASES)
 def test_the_closed_form_linearised_b_is_within_1e_11_of_exact(
     seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
 ) -> None:
@@ -431,13 +435,7 @@ def test_two_tuples_close_together_seed_2182() -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(
-    st.integers(0, 2**32 - 1),
-    st.sampled_from((2, 3, 4, 6, 10, 50)),
-    st.sampled_from((0.0, 20.0)),
-    st.booleans(),
-    st.sampled_from((0.1, 4.0, 40.0)),
-)
+@given(*_RATIONAL_CASES)
 def test_the_folds_curves_b_is_within_1e_11_of_exact(
     seed: int, n: int, grid_mm: float, one_sided: bool, sigma: float
 ) -> None:
