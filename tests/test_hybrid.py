@@ -259,15 +259,32 @@ def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, s
             assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(own[1], rel=1e-11, abs=1e-300)
 
 
+def _isotonic_error_fold_by_fold(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float:
+    """The folds' isotonic error as the cross-validation summed it before issue 20's batching: fold by fold."""
+    from rplang.engine.changefn import FOLDS, _interp_many, _isotonic_knots
+
+    n = len(x)
+    folds = n if n < LEAVE_ONE_OUT else FOLDS
+    fold, cap, error = np.arange(n) % folds, 2.0 * float(np.max(np.abs(x))) + 1.0, 0.0
+    for k in range(folds):
+        out, keep = fold == k, fold != k
+        xk, sk, increasing = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
+        step = 1 if increasing else -1
+        monotone = _interp_many(s[out], sk[::step], xk[::step], True) if len(xk) >= 2 else s[out]
+        error += float(np.dot(w[out], np.minimum(np.abs(monotone - x[out]), cap)))
+    return error
+
+
 @_draws
 def test_the_choice_is_the_fold_by_fold_fits_one(seed: int, n: int, shape: str, ties: bool) -> None:
-    """The folds' curves fitted at once choose as each fitted on its own (every version before), and the curves'
-    error summed fold by fold is within the margin that sends a close choice back to it."""
+    """The folds read at once choose as each fitted and read on its own (every version before): the isotonic
+    error bit for bit, the curves' error within the margin that sends a close choice back to fold by fold."""
     from rplang.engine.changefn import CLOSE, _Folds
 
     x, s, w = _draw(seed, n, shape, ties)
     folds = _Folds(x, s, w, 1.0)
-    isotonic, fold_by_fold = folds.isotonic_error(), folds.rational_error_fold_by_fold()
+    isotonic, fold_by_fold = _isotonic_error_fold_by_fold(x, s, w), folds.rational_error_fold_by_fold()
+    assert folds.isotonic_error() == isotonic
     assert abs(folds.rational_error() - fold_by_fold) <= 1e-3 * CLOSE * folds.cap * float(np.sum(w))
     assert hybrid_prefers_isotonic(x, s, w) == (isotonic < fold_by_fold)
 
@@ -289,3 +306,14 @@ def test_a_close_choice_is_summed_fold_by_fold(monkeypatch: pytest.MonkeyPatch) 
     assert not calls  # far from a tie: decided at once
     monkeypatch.setattr(changefn, "CLOSE", math.inf)  # every choice close
     assert hybrid_prefers_isotonic(x, s, w) == choice and len(calls) == 1
+
+
+def test_a_fold_of_one_knot_reads_the_initial_line() -> None:
+    """Tuples all at the root's offset pool into one knot a fold: the held-out tuples read on the initial line."""
+    from rplang.engine.changefn import _Folds
+
+    rng = np.random.default_rng(4)
+    for n in (3, 25):
+        x, s, w = np.zeros(n), rng.normal(0.0, 3.0, n), 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+        x[: n // 2] = 1e-10  # within KNOT_RESOLUTION of the root: one offset
+        assert _Folds(x, s, w, 1.0).isotonic_error() == _isotonic_error_fold_by_fold(x, s, w)

@@ -719,17 +719,41 @@ class _Folds:
         by_fold = np.concatenate([np.arange(k, len(x), count) for k in range(count)])
         bounds = np.searchsorted(self.fold[by_fold], np.arange(count + 1)).tolist()
         xf, sf, wf = x[by_fold], s[by_fold], w[by_fold]
-        error = 0.0
+        # Each fold's held-out signals are placed on its knots here, and read on them all at once below: the
+        # knots of every fold one after the other, each tuple's segment moved to its fold's (the same floats
+        # as _interp_many's strict reading fold by fold, a tenth of the numpy calls).
+        signals, offsets, segments, lasts, starts, start = [], [], [], [], [], 0
+        initial_line = []  # folds of fewer than two knots: read on the initial line
         for k in range(count):
             kept = order[fold_by_offset != k]
             by_offset = (xe[kept], se[kept], we[kept])
             increasing = _increasing(self._trend(k) if math.isnan(trends[k]) else trends[k], initial_slope)
             xk, sk = _block_knots(*isotonic_fit(*by_offset, increasing, by_offset))
+            if len(xk) < 2:
+                initial_line.append(k)
+                xk = sk = _TWO_KNOTS
             step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal as is, or reversed
+            ts = sk[::step]
+            signals.append(ts)
+            offsets.append(xk[::step])
+            segments.append(np.searchsorted(ts, sf[bounds[k] : bounds[k + 1]], side="right"))
+            lasts.append(len(ts) - 2)
+            starts.append(start)
+            start += len(ts)
+        held_count = np.diff(bounds)
+        i = np.minimum(np.maximum(np.concatenate(segments) - 1, 0), np.repeat(lasts, held_count))
+        i += np.repeat(starts, held_count)
+        after = i + 1
+        ts, vs = np.concatenate(signals), np.concatenate(offsets)
+        t0, v0 = ts[i], vs[i]
+        monotone = v0 + (vs[after] - v0) * (sf - t0) / (ts[after] - t0)
+        for k in initial_line:
+            monotone[bounds[k] : bounds[k + 1]] = sf[bounds[k] : bounds[k + 1]] / initial_slope
+        missed = np.minimum(np.abs(monotone - xf), self.cap)
+        error = 0.0
+        for k in range(count):  # fold by fold, in order: the sum's floats as before
             held = slice(bounds[k], bounds[k + 1])
-            held_x, held_s = xf[held], sf[held]
-            monotone = _interp_many(held_s, sk[::step], xk[::step], True) if len(xk) >= 2 else held_s / initial_slope
-            error += float(np.dot(wf[held], np.minimum(np.abs(monotone - held_x), self.cap)))
+            error += float(np.dot(wf[held], missed[held]))
         return error
 
     def _trends(self) -> FloatArray:
@@ -778,6 +802,7 @@ class _Folds:
 _ROOT = np.zeros(1)
 _ROOT_WEIGHT = np.full(1, REFERENCE_WEIGHT)
 _TRUE = np.ones(1, dtype=bool)
+_TWO_KNOTS = np.array([0.0, 1.0])  # a stand-in where a fold has fewer: its readings are replaced
 
 
 def _segment(ts: FloatArray, t: float) -> int:

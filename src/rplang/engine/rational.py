@@ -19,6 +19,13 @@ property test), so the curve's knots — and a correction made from them — may
 earlier version's in their last bits. The one other place the engine moves floats is the sliding isotonic
 fit of Case 1 (:mod:`rplang.engine.sliding`).
 
+The cross-validation's folds are fitted together (:func:`fit_curves`: one (folds, n) array per step of
+the formulas above, a held-out tuple weighing 0), not one :func:`fit_curve` a fold: the same a and b but
+for their last bits (another order of summation). Only the hybrid's choice reads them, and it is made
+with a margin: where the two held-out errors are close, the curves' error is summed fold by fold with
+:func:`fit_curve`, as before (:func:`~rplang.engine.changefn.hybrid_prefers_isotonic`). No estimate's
+float moves.
+
 A live refit on the curve does not sample it (issue 20, Rotation's refit): :class:`RationalKnots` holds
 (a, b) and the :data:`GRID` offsets, and computes a knot's signal only when a question reads it — the
 inverse's segment is found from the exact inverse x = s/(a − b·s), then checked against the knots
