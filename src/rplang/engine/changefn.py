@@ -545,7 +545,7 @@ def isotonic_fit(
     if apart.all():  # every offset distinct: each group is one tuple
         wsum, xu, su = w, w * xs / w, w * ss / w
     else:
-        starts = np.flatnonzero(np.concatenate((_TRUE, apart)))
+        starts = np.concatenate((_TRUE, apart)).nonzero()[0]  # flatnonzero, less its wrappers
         wsum = np.add.reduceat(w, starts)
         xu = np.add.reduceat(w * xs, starts) / wsum
         su = np.add.reduceat(w * ss, starts) / wsum
@@ -660,7 +660,7 @@ def _block_knots(xu: FloatArray, fitted: FloatArray, wu: FloatArray) -> tuple[Fl
     """The knots of an isotonic fit (:func:`isotonic_fit`'s distinct offsets, fitted signals and weights)."""
     # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
     # The offsets are distinct, so the blocks' means are too.
-    starts = np.flatnonzero(np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)))
+    starts = np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)).nonzero()[0]
     xk = np.add.reduceat(wu * xu, starts) / np.add.reduceat(wu, starts)
     return xk, fitted[starts]
 
