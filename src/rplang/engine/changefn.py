@@ -716,7 +716,7 @@ class _Folds:
         trends = self._trends()
         # The folds' tuples one fold after the other (fold k: tuples k, k + count, …): each a contiguous slice,
         # which np.dot sums as the masked copies before (a strided view it would sum in another order).
-        by_fold = np.concatenate([np.arange(k, len(x), count) for k in range(count)])
+        by_fold = np.argsort(self.fold, kind="stable")
         bounds = np.searchsorted(self.fold[by_fold], np.arange(count + 1)).tolist()
         xf, sf, wf = x[by_fold], s[by_fold], w[by_fold]
         # Each fold's held-out signals are placed on its knots here, and read on them all at once below: the
