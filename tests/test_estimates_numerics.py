@@ -458,7 +458,9 @@ def test_the_folds_curves_b_is_within_1e_11_of_exact(
         closed = exact is not None and np.dot(wr * v, v) > PARALLEL * np.dot(wr * u, u)
         if closed and exact is not None and abs(exact) * own[2] < POLE_MARGIN:  # unclamped: b is the closed form's
             assert b[row] == pytest.approx(exact, rel=1e-11, abs=1e-300)
-        assert b[row] == pytest.approx(own[1], rel=1e-11, abs=1e-300) and a[row] == pytest.approx(own[0], rel=1e-12)
+        assert b[row] == pytest.approx(own[1], rel=1e-11, abs=1e-15 / own[2]) and a[row] == pytest.approx(
+            own[0], rel=1e-12
+        )
 
 
 @pytest.mark.parametrize("signal", [7.0, -3.0])

@@ -256,7 +256,10 @@ def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, s
         if own is None:
             assert math.isnan(a[k]) and math.isnan(b[k])
         else:
-            assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(own[1], rel=1e-11, abs=1e-300)
+            # b·x over the data within 1e-15 besides: exactly linear tuples give b = 0 here and ±5e-19 by fit_curve
+            assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(
+                own[1], rel=1e-11, abs=1e-15 / own[2]
+            )
 
 
 def _isotonic_error_fold_by_fold(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float:

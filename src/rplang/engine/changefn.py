@@ -83,7 +83,7 @@ CLOSE = 1e-9
 #: :func:`hybrid_schedule`: every |S| up to this is a decision size ...
 DECIDE_EVERY_UP_TO = 8
 #: ... and from the decision sizes' step reaching this on, every multiple of it (the cross-validation's cost
-#: spread over this many tuples: about 20 µs a tuple on the FORGET window's 454).
+#: spread over this many tuples: about 4 µs a tuple on the FORGET window's 454, ~1 ms a cross-validation).
 DECIDE_STEP_AT_MOST = 256
 
 
@@ -665,6 +665,40 @@ def _block_knots(xu: FloatArray, fitted: FloatArray, wu: FloatArray) -> tuple[Fl
     return xk, fitted[starts]
 
 
+def _read_folds(
+    knots: list[tuple[FloatArray, FloatArray]], held_s: FloatArray, bounds: list[int], initial_slope: float
+) -> FloatArray:
+    """The offsets read for the held-out signals of every fold on its isotonic knots, all at once.
+
+    ``knots``: fold k's (signals strictly ascending, offsets); its held-out signals are
+    ``held_s[bounds[k]:bounds[k + 1]]``. The knots of every fold are put one after the other and each
+    signal's segment moved to its fold's: the same floats as :func:`_interp_many`'s strict reading fold by
+    fold, with a tenth of the numpy calls. A fold of fewer than two knots reads the initial line.
+    """
+    signals, offsets, segments, lasts, starts, start = [], [], [], [], [], 0
+    initial_line = []
+    for k, (ts, vs) in enumerate(knots):
+        if len(ts) < 2:  # a stand-in, its readings replaced below
+            initial_line.append(k)
+            ts = vs = _TWO_KNOTS
+        signals.append(ts)
+        offsets.append(vs)
+        segments.append(np.searchsorted(ts, held_s[bounds[k] : bounds[k + 1]], side="right"))
+        lasts.append(len(ts) - 2)
+        starts.append(start)
+        start += len(ts)
+    held_count = np.diff(bounds)
+    i = np.minimum(np.maximum(np.concatenate(segments) - 1, 0), np.repeat(lasts, held_count))
+    i += np.repeat(starts, held_count)
+    after = i + 1
+    ts, vs = np.concatenate(signals), np.concatenate(offsets)
+    t0, v0 = ts[i], vs[i]
+    read: FloatArray = v0 + (vs[after] - v0) * (held_s - t0) / (ts[after] - t0)
+    for k in initial_line:
+        read[bounds[k] : bounds[k + 1]] = held_s[bounds[k] : bounds[k + 1]] / initial_slope
+    return read
+
+
 def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initial_slope: float) -> bool:
     """Cross-validation: does the isotonic fit predict held-out tuples' offsets better than the rational curve?
 
@@ -719,37 +753,15 @@ class _Folds:
         by_fold = np.argsort(self.fold, kind="stable")
         bounds = np.searchsorted(self.fold[by_fold], np.arange(count + 1)).tolist()
         xf, sf, wf = x[by_fold], s[by_fold], w[by_fold]
-        # Each fold's held-out signals are placed on its knots here, and read on them all at once below: the
-        # knots of every fold one after the other, each tuple's segment moved to its fold's (the same floats
-        # as _interp_many's strict reading fold by fold, a tenth of the numpy calls).
-        signals, offsets, segments, lasts, starts, start = [], [], [], [], [], 0
-        initial_line = []  # folds of fewer than two knots: read on the initial line
+        knots = []
         for k in range(count):
             kept = order[fold_by_offset != k]
             by_offset = (xe[kept], se[kept], we[kept])
             increasing = _increasing(self._trend(k) if math.isnan(trends[k]) else trends[k], initial_slope)
             xk, sk = _block_knots(*isotonic_fit(*by_offset, increasing, by_offset))
-            if len(xk) < 2:
-                initial_line.append(k)
-                xk = sk = _TWO_KNOTS
             step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal as is, or reversed
-            ts = sk[::step]
-            signals.append(ts)
-            offsets.append(xk[::step])
-            segments.append(np.searchsorted(ts, sf[bounds[k] : bounds[k + 1]], side="right"))
-            lasts.append(len(ts) - 2)
-            starts.append(start)
-            start += len(ts)
-        held_count = np.diff(bounds)
-        i = np.minimum(np.maximum(np.concatenate(segments) - 1, 0), np.repeat(lasts, held_count))
-        i += np.repeat(starts, held_count)
-        after = i + 1
-        ts, vs = np.concatenate(signals), np.concatenate(offsets)
-        t0, v0 = ts[i], vs[i]
-        monotone = v0 + (vs[after] - v0) * (sf - t0) / (ts[after] - t0)
-        for k in initial_line:
-            monotone[bounds[k] : bounds[k + 1]] = sf[bounds[k] : bounds[k + 1]] / initial_slope
-        missed = np.minimum(np.abs(monotone - xf), self.cap)
+            knots.append((sk[::step], xk[::step]))
+        missed = np.minimum(np.abs(_read_folds(knots, sf, bounds, initial_slope) - xf), self.cap)
         error = 0.0
         for k in range(count):  # fold by fold, in order: the sum's floats as before
             held = slice(bounds[k], bounds[k + 1])
@@ -802,7 +814,7 @@ class _Folds:
 _ROOT = np.zeros(1)
 _ROOT_WEIGHT = np.full(1, REFERENCE_WEIGHT)
 _TRUE = np.ones(1, dtype=bool)
-_TWO_KNOTS = np.array([0.0, 1.0])  # a stand-in where a fold has fewer: its readings are replaced
+_TWO_KNOTS = np.array([0.0, 1.0])  # a stand-in for a fold of fewer knots (_read_folds)
 
 
 def _segment(ts: FloatArray, t: float) -> int:
