@@ -311,6 +311,27 @@ def test_a_close_choice_is_summed_fold_by_fold(monkeypatch: pytest.MonkeyPatch) 
     assert hybrid_prefers_isotonic(x, s, w) == choice and len(calls) == 1
 
 
+@pytest.mark.parametrize(
+    ("x", "s"),
+    [
+        ([-10.0, -9.56521739130435, 8.695652173913118], [-23.0, -22.0, 20.0]),  # Rotation's first tuples, seed 3
+        ([3.0, -7.0, 9.0, 1.0], [1.5, -3.5, 4.5, 0.5]),  # on a line
+    ],
+)
+def test_tuples_on_both_fits_are_a_close_choice(x: list[float], s: list[float]) -> None:
+    """Tuples both fits pass through leave errors of rounding alone (~1e-14), which the folds fitted at once
+    and fold by fold round differently: the choice is then the fold-by-fold one."""
+    from rplang.engine.changefn import CLOSE, _Folds
+
+    xa, sa = np.array(x), np.array(s)
+    w = 0.97 ** np.arange(len(xa) - 1, -1, -1, dtype=float)
+    folds = _Folds(xa, sa, w, 1.0)
+    isotonic, fold_by_fold = folds.isotonic_error(), folds.rational_error_fold_by_fold()
+    assert abs(isotonic - folds.rational_error()) <= CLOSE * folds.cap * float(np.sum(w))  # close: summed again
+    assert max(isotonic, fold_by_fold) < 1e-12
+    assert hybrid_prefers_isotonic(xa, sa, w) == (isotonic < fold_by_fold)
+
+
 def test_a_fold_of_one_knot_reads_the_initial_line() -> None:
     """Tuples all at the root's offset pool into one knot a fold: the held-out tuples read on the initial line."""
     from rplang.engine.changefn import _Folds
