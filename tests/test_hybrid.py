@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -218,3 +219,125 @@ def test_the_curve_read_knot_by_knot_answers_as_its_sampled_knots(
     assert estimate.knots_s.tobytes() == reference.knots_s.tobytes()
     assert estimate._inv_s.tobytes() == inv_s.tobytes() and estimate._inv_x.tobytes() == inv_x.tobytes()
     assert all(estimate.inverse(signal) == reference.inverse(signal) for signal in probes)
+
+
+def _draw(seed: int, n: int, shape: str, ties: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n tuples of a 1/distance curve, a sigmoid or a flat stretch, noisy, FORGET-weighted; offsets tie if asked."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-240.0, 240.0, n)
+    if ties:
+        x = np.round(x / 40.0) * 40.0
+    clean = {"curve": one_over_distance(x), "sigmoid": -80.0 * np.tanh(x / 90.0), "flat": np.full(n, 3.0)}[shape]
+    s = np.round(np.asarray(clean) + rng.normal(0.0, 2.0, n))
+    return x, s, 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+
+
+def _draws(test: Callable[[int, int, str, bool], None]) -> Callable[[], None]:
+    """The property tests of the folds: over _draw's seeds, sizes (leave-one-out and 10 folds), shapes and ties."""
+    given_draws = given(
+        st.integers(0, 2**32 - 1), st.integers(3, 470), st.sampled_from(("curve", "sigmoid", "flat")), st.booleans()
+    )
+    return settings(max_examples=150, deadline=None)(given_draws(test))  # type: ignore[no-any-return]
+
+
+@_draws
+def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, shape: str, ties: bool) -> None:
+    """fit_curves' rows: fit_curve's (a, b) of each fold but for the last bits (b as fit_curve's against exact:
+    1e-11), nan where it finds no curve."""
+    from rplang.engine.rational import fit_curve, fit_curves
+
+    x, s, w = _draw(seed, n, shape, ties)
+    folds = n if n < LEAVE_ONE_OUT else 10
+    fold = np.arange(n) % folds
+    a, b = fit_curves(x, s, np.where(fold == np.arange(folds)[:, None], 0.0, w))
+    for k in range(folds):
+        keep = fold != k
+        own = fit_curve(x[keep], s[keep], w[keep])
+        if own is None:
+            assert math.isnan(a[k]) and math.isnan(b[k])
+        else:
+            # b·x over the data within 1e-15 besides: exactly linear tuples give b = 0 here and ±5e-19 by fit_curve
+            assert a[k] == pytest.approx(own[0], rel=1e-12) and b[k] == pytest.approx(
+                own[1], rel=1e-11, abs=1e-15 / own[2]
+            )
+
+
+def _isotonic_error_fold_by_fold(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float:
+    """The folds' isotonic error as the cross-validation summed it before issue 20's batching: fold by fold."""
+    from rplang.engine.changefn import FOLDS, _interp_many, _isotonic_knots
+
+    n = len(x)
+    folds = n if n < LEAVE_ONE_OUT else FOLDS
+    fold, cap, error = np.arange(n) % folds, 2.0 * float(np.max(np.abs(x))) + 1.0, 0.0
+    for k in range(folds):
+        out, keep = fold == k, fold != k
+        xk, sk, increasing = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
+        step = 1 if increasing else -1
+        monotone = _interp_many(s[out], sk[::step], xk[::step], True) if len(xk) >= 2 else s[out]
+        error += float(np.dot(w[out], np.minimum(np.abs(monotone - x[out]), cap)))
+    return error
+
+
+@_draws
+def test_the_choice_is_the_fold_by_fold_fits_one(seed: int, n: int, shape: str, ties: bool) -> None:
+    """The folds read at once choose as each fitted and read on its own (every version before): the isotonic
+    error bit for bit, the curves' error within the margin that sends a close choice back to fold by fold."""
+    from rplang.engine.changefn import CLOSE, _Folds
+
+    x, s, w = _draw(seed, n, shape, ties)
+    folds = _Folds(x, s, w, 1.0)
+    isotonic, fold_by_fold = _isotonic_error_fold_by_fold(x, s, w), folds.rational_error_fold_by_fold()
+    assert folds.isotonic_error() == isotonic
+    assert abs(folds.rational_error() - fold_by_fold) <= 1e-3 * CLOSE * folds.cap * float(np.sum(w))
+    assert hybrid_prefers_isotonic(x, s, w) == (isotonic < fold_by_fold)
+
+
+def test_a_close_choice_is_summed_fold_by_fold(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Within CLOSE of a tie, the curves' error is the fold-by-fold sum (the same floats as before issue 20)."""
+    from rplang.engine import changefn
+
+    calls: list[float] = []
+    fold_by_fold = changefn._Folds.rational_error_fold_by_fold
+
+    def counted(self: changefn._Folds) -> float:
+        calls.append(error := fold_by_fold(self))
+        return error
+
+    monkeypatch.setattr(changefn._Folds, "rational_error_fold_by_fold", counted)
+    x, s, w = _draw(3, 60, "curve", False)
+    choice = hybrid_prefers_isotonic(x, s, w)
+    assert not calls  # far from a tie: decided at once
+    monkeypatch.setattr(changefn, "CLOSE", math.inf)  # every choice close
+    assert hybrid_prefers_isotonic(x, s, w) == choice and len(calls) == 1
+
+
+@pytest.mark.parametrize(
+    ("x", "s"),
+    [
+        ([-10.0, -9.56521739130435, 8.695652173913118], [-23.0, -22.0, 20.0]),  # Rotation's first tuples, seed 3
+        ([3.0, -7.0, 9.0, 1.0], [1.5, -3.5, 4.5, 0.5]),  # on a line
+    ],
+)
+def test_tuples_on_both_fits_are_a_close_choice(x: list[float], s: list[float]) -> None:
+    """Tuples both fits pass through leave errors of rounding alone (~1e-14), which the folds fitted at once
+    and fold by fold round differently: the choice is then the fold-by-fold one."""
+    from rplang.engine.changefn import CLOSE, _Folds
+
+    xa, sa = np.array(x), np.array(s)
+    w = 0.97 ** np.arange(len(xa) - 1, -1, -1, dtype=float)
+    folds = _Folds(xa, sa, w, 1.0)
+    isotonic, fold_by_fold = folds.isotonic_error(), folds.rational_error_fold_by_fold()
+    assert abs(isotonic - folds.rational_error()) <= CLOSE * folds.cap * float(np.sum(w))  # close: summed again
+    assert max(isotonic, fold_by_fold) < 1e-12
+    assert hybrid_prefers_isotonic(xa, sa, w) == (isotonic < fold_by_fold)
+
+
+def test_a_fold_of_one_knot_reads_the_initial_line() -> None:
+    """Tuples all at the root's offset pool into one knot a fold: the held-out tuples read on the initial line."""
+    from rplang.engine.changefn import _Folds
+
+    rng = np.random.default_rng(4)
+    for n in (3, 25):
+        x, s, w = np.zeros(n), rng.normal(0.0, 3.0, n), 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+        x[: n // 2] = 1e-10  # within KNOT_RESOLUTION of the root: one offset
+        assert _Folds(x, s, w, 1.0).isotonic_error() == _isotonic_error_fold_by_fold(x, s, w)

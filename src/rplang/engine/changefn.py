@@ -56,7 +56,14 @@ import numpy as np
 import numpy.typing as npt
 
 from rplang.engine.dataset import FloatArray
-from rplang.engine.rational import RationalKnots, fit_curve, fit_rational, rational_inverse, rational_knots
+from rplang.engine.rational import (
+    RationalKnots,
+    fit_curve,
+    fit_curves,
+    fit_rational,
+    rational_inverse,
+    rational_knots,
+)
 from rplang.engine.signalgroups import OffsetOrder, SignalGroups
 
 #: The root (0, 0) counts as this many tuples: s_ref is the mean of as many readings.
@@ -73,10 +80,13 @@ KNOT_TIE = 2.0**-36
 LEAVE_ONE_OUT = 20
 #: ... and from there on this many interleaved folds: a fit then costs FOLDS isotonic and rational fits.
 FOLDS = 10
+#: ... and its two error sums decide at once unless they lie within this share of their bound (Σw · the cap), the
+#: last bits of the folds' curves fitted together (:func:`_isotonic_predicts_better`); closer, fold by fold.
+CLOSE = 1e-9
 #: :func:`hybrid_schedule`: every |S| up to this is a decision size ...
 DECIDE_EVERY_UP_TO = 8
 #: ... and from the decision sizes' step reaching this on, every multiple of it (the cross-validation's cost
-#: spread over this many tuples: about 20 µs a tuple on the FORGET window's 454).
+#: spread over this many tuples: about 4 µs a tuple on the FORGET window's 454, ~1 ms a cross-validation).
 DECIDE_STEP_AT_MOST = 256
 
 
@@ -540,7 +550,7 @@ def isotonic_fit(
     if apart.all():  # every offset distinct: each group is one tuple
         wsum, xu, su = w, w * xs / w, w * ss / w
     else:
-        starts = np.flatnonzero(np.concatenate((_TRUE, apart)))
+        starts = np.concatenate((_TRUE, apart)).nonzero()[0]  # flatnonzero, less its wrappers
         wsum = np.add.reduceat(w, starts)
         xu = np.add.reduceat(w * xs, starts) / wsum
         su = np.add.reduceat(w * ss, starts) / wsum
@@ -641,15 +651,57 @@ def _isotonic_knots(
     xs = np.concatenate((x, _ROOT))
     ss = np.concatenate((s, _ROOT))
     w = np.concatenate((weights, _ROOT_WEIGHT))
-    # The direction: the sign of the least-squares slope through the root, else the initial slope's.
-    trend = float(np.dot(w * xs, ss))
-    increasing = trend > 0 if trend != 0 else initial_slope > 0
-    xu, fitted, wu = isotonic_fit(xs, ss, w, increasing, by_offset)
+    increasing = _increasing(float(np.dot(w * xs, ss)), initial_slope)
+    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing, by_offset)), increasing)
+
+
+def _increasing(trend: float, initial_slope: float) -> bool:
+    """The isotonic fit's direction: the sign of Σw·x·s (the least-squares slope through the root's), else the
+    initial slope's."""
+    return trend > 0 if trend != 0 else initial_slope > 0
+
+
+def _block_knots(xu: FloatArray, fitted: FloatArray, wu: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The knots of an isotonic fit (:func:`isotonic_fit`'s distinct offsets, fitted signals and weights)."""
     # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
     # The offsets are distinct, so the blocks' means are too.
-    starts = np.flatnonzero(np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)))
+    starts = np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)).nonzero()[0]
     xk = np.add.reduceat(wu * xu, starts) / np.add.reduceat(wu, starts)
-    return xk, fitted[starts], increasing
+    return xk, fitted[starts]
+
+
+def _read_folds(
+    knots: list[tuple[FloatArray, FloatArray]], held_s: FloatArray, bounds: list[int], initial_slope: float
+) -> FloatArray:
+    """The offsets read for the held-out signals of every fold on its isotonic knots, all at once.
+
+    ``knots``: fold k's (signals strictly ascending, offsets); its held-out signals are
+    ``held_s[bounds[k]:bounds[k + 1]]``. The knots of every fold are put one after the other and each
+    signal's segment moved to its fold's: the same floats as :func:`_interp_many`'s strict reading fold by
+    fold, with a tenth of the numpy calls. A fold of fewer than two knots reads the initial line.
+    """
+    signals, offsets, segments, lasts, starts, start = [], [], [], [], [], 0
+    initial_line = []
+    for k, (ts, vs) in enumerate(knots):
+        if len(ts) < 2:  # a stand-in, its readings replaced below
+            initial_line.append(k)
+            ts = vs = _TWO_KNOTS
+        signals.append(ts)
+        offsets.append(vs)
+        segments.append(np.searchsorted(ts, held_s[bounds[k] : bounds[k + 1]], side="right"))
+        lasts.append(len(ts) - 2)
+        starts.append(start)
+        start += len(ts)
+    held_count = np.diff(bounds)
+    i = np.minimum(np.maximum(np.concatenate(segments) - 1, 0), np.repeat(lasts, held_count))
+    i += np.repeat(starts, held_count)
+    after = i + 1
+    ts, vs = np.concatenate(signals), np.concatenate(offsets)
+    t0, v0 = ts[i], vs[i]
+    read: FloatArray = v0 + (vs[after] - v0) * (held_s - t0) / (ts[after] - t0)
+    for k in initial_line:
+        read[bounds[k] : bounds[k + 1]] = held_s[bounds[k] : bounds[k + 1]] / initial_slope
+    return read
 
 
 def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initial_slope: float) -> bool:
@@ -663,37 +715,111 @@ def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initi
     five times worse against the true curve; absolutely, in none). Each tuple is held out alone below
     :data:`LEAVE_ONE_OUT` tuples; from there on tuple i is in fold i mod
     :data:`FOLDS`, so the work is at most FOLDS fits of each kind.
+
+    The folds' curves are fitted at once (:func:`~rplang.engine.rational.fit_curves`, issue 20), whose floats
+    differ from a fold's own :func:`~rplang.engine.rational.fit_curve` in their last bits; the choice is the
+    one fold-by-fold fits make, because where the two errors lie within :data:`CLOSE` of their bound the
+    curves' error is summed again fold by fold, as before (the same floats as every version before).
     """
-    n = len(x)
-    folds = n if n < LEAVE_ONE_OUT else FOLDS
-    fold = np.arange(n) % folds
-    cap = 2.0 * float(np.max(np.abs(x))) + 1.0
-    # Sorted once: a fold's stable order by offset is the whole one's without the held-out tuples (ties keep
-    # their order by index either way, the root last), so each fold's isotonic fit gets the very same arrays.
-    xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
-    order = np.argsort(xe, kind="stable")
-    fold_by_offset = np.append(fold, -1)[order]  # the root is in no fold
-    rational_error = isotonic_error = 0.0
-    for k in range(folds):
-        out = fold == k
-        keep = ~out
-        xr, sr, wr = x[keep], s[keep], w[keep]
-        curve = fit_rational(xr, sr, wr)
-        kept = order[fold_by_offset != k]
-        xk, sk, increasing = _isotonic_knots(xr, sr, wr, initial_slope, (xe[kept], se[kept], we[kept]))
-        step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal is as is, or reversed
-        held_x, held_s, held_w = x[out], s[out], w[out]
-        guess = rational_inverse(*curve, held_s) if curve is not None else held_s / initial_slope
-        monotone = _interp_many(held_s, sk[::step], xk[::step], True) if len(xk) >= 2 else held_s / initial_slope
-        missed = np.where(np.isfinite(guess), np.minimum(np.abs(guess - held_x), cap), cap)  # nan: the pole
-        rational_error += float(np.dot(held_w, missed))
-        isotonic_error += float(np.dot(held_w, np.minimum(np.abs(monotone - held_x), cap)))
+    held_out = _Folds(x, s, w, initial_slope)
+    isotonic_error, rational_error = held_out.isotonic_error(), held_out.rational_error()
+    if abs(isotonic_error - rational_error) <= CLOSE * held_out.cap * float(np.sum(w)):
+        rational_error = held_out.rational_error_fold_by_fold()
     return isotonic_error < rational_error
+
+
+class _Folds:
+    """The cross-validation's folds of tuples (x, s) weighted ``w``, and the held-out errors of each kind of fit.
+
+    An error is Σ w·|x̂ − x| over every tuple, read on the fit of the fold that held it out, each capped at
+    :attr:`cap` (a guess past the curve's pole: nan, also capped). Offsets in mm or deg.
+    """
+
+    __slots__ = ("cap", "count", "fold", "initial_slope", "s", "w", "x")
+
+    def __init__(self, x: FloatArray, s: FloatArray, w: FloatArray, initial_slope: float) -> None:
+        self.x, self.s, self.w, self.initial_slope = x, s, w, initial_slope
+        n = len(x)
+        self.count = n if n < LEAVE_ONE_OUT else FOLDS
+        self.fold = np.arange(n) % self.count  # tuple i is in fold i mod count
+        self.cap = 2.0 * float(np.max(np.abs(x))) + 1.0
+
+    def isotonic_error(self) -> float:
+        """The held-out error of the folds' isotonic fits (each fold's knots those of :func:`_isotonic_knots`)."""
+        x, s, w, initial_slope, count = self.x, self.s, self.w, self.initial_slope, self.count
+        # Sorted once: a fold's stable order by offset is the whole one's without the held-out tuples (ties keep
+        # their order by index either way, the root last), so each fold's isotonic fit gets the very same arrays.
+        xe, se, we = np.concatenate((x, _ROOT)), np.concatenate((s, _ROOT)), np.concatenate((w, _ROOT_WEIGHT))
+        order = np.argsort(xe, kind="stable")
+        fold_by_offset = np.append(self.fold, -1)[order]  # the root is in no fold
+        trends = self._trends()
+        # The folds' tuples one fold after the other (fold k: tuples k, k + count, …): each a contiguous slice,
+        # which np.dot sums as the masked copies before (a strided view it would sum in another order).
+        by_fold = np.argsort(self.fold, kind="stable")
+        bounds = np.searchsorted(self.fold[by_fold], np.arange(count + 1)).tolist()
+        xf, sf, wf = x[by_fold], s[by_fold], w[by_fold]
+        knots = []
+        for k in range(count):
+            kept = order[fold_by_offset != k]
+            by_offset = (xe[kept], se[kept], we[kept])
+            increasing = _increasing(self._trend(k) if math.isnan(trends[k]) else trends[k], initial_slope)
+            xk, sk = _block_knots(*isotonic_fit(*by_offset, increasing, by_offset))
+            step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal as is, or reversed
+            knots.append((sk[::step], xk[::step]))
+        missed = np.minimum(np.abs(_read_folds(knots, sf, bounds, initial_slope) - xf), self.cap)
+        error = 0.0
+        for k in range(count):  # fold by fold, in order: the sum's floats as before
+            held = slice(bounds[k], bounds[k + 1])
+            error += float(np.dot(wf[held], missed[held]))
+        return error
+
+    def _trends(self) -> FloatArray:
+        """Each fold's Σw·x·s, whose sign is its isotonic fit's direction, at once; nan where its sign could be
+        another than :func:`_isotonic_knots`' sum's (within the two sums' rounding bounds of 0: :meth:`_trend`)."""
+        terms = self.w * self.x * self.s
+        trends = float(np.sum(terms)) - np.bincount(self.fold, weights=terms, minlength=self.count)
+        # Each sum is within γ·Σ|terms| of exact (γ = (n + 3)·2^-52 over-counts n terms and their products'
+        # rounding): beyond 8γ·Σ|terms| both have the sign of the exact sum.
+        sure = 8 * (len(terms) + 3) * 2.0**-52 * float(np.sum(np.abs(terms)))
+        return np.where(np.abs(trends) > sure, trends, math.nan)
+
+    def _trend(self, k: int) -> float:
+        """Fold k's Σw·x·s as :func:`_isotonic_knots` sums it (the same floats)."""
+        keep = self.fold != k
+        xs, ss = np.concatenate((self.x[keep], _ROOT)), np.concatenate((self.s[keep], _ROOT))
+        return float(np.dot(np.concatenate((self.w[keep], _ROOT_WEIGHT)) * xs, ss))
+
+    def rational_error(self) -> float:
+        """The held-out error of the folds' rational curves, fitted at once (:func:`.rational.fit_curves`)."""
+        x, s, w, fold = self.x, self.s, self.w, self.fold
+        a, b = fit_curves(x, s, np.where(fold == np.arange(self.count)[:, None], 0.0, w))
+        a, b = a[fold], b[fold]  # each tuple's fold's curve
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            guess = np.where(np.isnan(a), s / self.initial_slope, rational_inverse(a, b, s))
+        return float(np.dot(w, self._missed(guess, x)))
+
+    def rational_error_fold_by_fold(self) -> float:
+        """:meth:`rational_error` with each fold's curve fitted on its own (:func:`.rational.fit_rational`)."""
+        x, s, w, fold = self.x, self.s, self.w, self.fold
+        error = 0.0
+        for k in range(self.count):
+            out = fold == k
+            keep = ~out
+            curve = fit_rational(x[keep], s[keep], w[keep])
+            held_x, held_s = x[out], s[out]
+            guess = rational_inverse(*curve, held_s) if curve is not None else held_s / self.initial_slope
+            error += float(np.dot(w[out], self._missed(guess, held_x)))
+        return error
+
+    def _missed(self, guess: FloatArray, x: FloatArray) -> FloatArray:
+        """|guess − x|, capped (nan, the pole: the cap)."""
+        return np.where(np.isfinite(guess), np.minimum(np.abs(guess - x), self.cap), self.cap)
 
 
 _ROOT = np.zeros(1)
 _ROOT_WEIGHT = np.full(1, REFERENCE_WEIGHT)
 _TRUE = np.ones(1, dtype=bool)
+_TWO_KNOTS = np.array([0.0, 1.0])  # a stand-in for a fold of fewer knots (_read_folds)
 
 
 def _segment(ts: FloatArray, t: float) -> int:
