@@ -86,12 +86,11 @@ class Calibration(Bookkeeping[float]):
     def _sliding_fit(spec: MappingSpec, window: int | None) -> SlidingIsotonic | None:
         """The isotonic fit kept as FORGET's (or WINDOW's) window slides, where the estimate may be isotonic.
 
-        Only in Case 1 (MODIFIES FALSE), where the estimate is read through f_est⁻¹ and f_est alone: both
-        continuous, so the sliding fit's last bits (:mod:`rplang.engine.sliding`) move x_est by as little.
-        Case 2's secant falls back on :meth:`~rplang.engine.changefn.Estimate.inverse_slope`, which is
-        piecewise constant: a signal of whole counts often lies exactly on a knot of whole-count tuples,
-        and a knot at 17.000000000000004 instead of 17.0 gives the other segment's slope (found with
-        ``ESTIMATOR isotonic``, seed 2, execution 722: 2 corrections became 4) — there the batch refit stays.
+        Only in Case 1 (MODIFIES FALSE). Case 2 (MODIFIES TRUE) was made to slide too (branch case2, with
+        :meth:`~rplang.engine.changefn.Estimate.inverse_slope`'s tie rule so that a last bit cannot choose the
+        secant's segment) and every decision held, but it did not pay: whole-count signals make blocks of
+        7.5 tuples on average, and a step re-pushes ~38 points through Python, ~60-65 µs against the batch
+        refit's ~70 (benchmarks/README.md). There the batch refit stays, with its exact floats.
         Not under AGE (its view follows the clock), nor without a window (S unbounded: the batch refit) or with
         one over :data:`SLIDES_UP_TO` tuples (the state keeps five lists of Python floats: ~160 B a tuple).
         """
