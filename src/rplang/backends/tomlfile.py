@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, Span
+from rplang.errors import ConfigError, RpError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -47,6 +47,23 @@ class FileKeyError(ConfigError):
 
 class UnknownKeyError(FileKeyError):
     """A key the file's schema does not have (a sweep tells it apart from a wrong value)."""
+
+
+class MissingTablesError(FileKeyError):
+    """Top-level tables a file lacks. They have no header to point at: the message says what to add (an
+    example of each), and its span is the end of the file, where they go. ``key`` is the first of them."""
+
+    def __init__(self, tables: Sequence[str], examples: Mapping[str, str], file: str, span: Span | None) -> None:
+        shown = [f"[{t}]" for t in tables]
+        named = shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} and {shown[-1]}"
+        them = "one" if len(shown) == 1 else "them"
+        lines = [f"no {named} table{'s' if len(shown) > 1 else ''}: add {them} to the file, e.g.:"]
+        for table in tables:
+            example = examples[table]
+            lines += [f"  [{table}]" if not example.startswith("[") else "", *(f"  {x}" for x in example.split("\n"))]
+        message = "\n".join(line for line in lines if line)
+        ConfigError.__init__(self, message if span else f"{file}: {message}", span)
+        self.key, self.detail = tables[0], message
 
 
 class Reader:
@@ -78,19 +95,37 @@ class Reader:
         return self.error(path, f"expected {expected}{tail}")
 
     def table(
-        self, node: object, path: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
+        self,
+        node: object,
+        path: str,
+        required: tuple[str, ...],
+        optional: tuple[str, ...] = (),
+        examples: Mapping[str, str] | None = None,
     ) -> dict[str, Any]:
+        """``node`` as a table of these keys. ``examples``: per required top-level table, a few TOML lines of it
+        that a message about its absence shows (after its header; one that starts with a header has its own)."""
         if not isinstance(node, dict):
             raise self.fail(path or "the file", "a table", node)
         unknown = [k for k in node if k not in required and k not in optional]
         if unknown:
             known = ", ".join((*required, *optional))
-            detail = f"unknown key (known here: {known})"
+            detail = f"unknown key (known here: {known}){other_file(unknown[0]) if not path else ''}"
             raise self.error(join_path(path, unknown[0]), detail, at="key", kind=UnknownKeyError)
         missing = [k for k in required if k not in node]
+        if missing and not path and examples is not None:  # all at once: an empty file learns what it needs
+            raise MissingTablesError(missing, examples, self.file, self._end())
         if missing:
             raise self.missing(join_path(path, missing[0]))
         return node
+
+    def _end(self) -> Span | None:
+        """The line after the file's last (where a table is added); None if the file cannot be read."""
+        try:
+            text = self.text if self.text is not None else Path(self.file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+        line = text.count("\n") + (1 if text and not text.endswith("\n") else 0) + 1
+        return Span(self.file, line, 1, line, 2)
 
     def number(
         self, node: object, path: str, unit: str, *, positive: bool = False, minimum: float | None = None
@@ -100,6 +135,8 @@ class Reader:
             raise self.fail(path, what, node)
         if not abs(node) <= LARGEST:  # NaN, inf, and an int of 400 digits (which float() could not convert)
             raise self.fail(path, f"{what} of at most {LARGEST:g} in magnitude", node)
+        if positive and node <= 0:  # "a positive number of at least 1e-09, got -250" said the bound first
+            raise self.fail(path, what, node)
         if positive and node < SMALLEST_POSITIVE:
             raise self.fail(path, f"{what} of at least {SMALLEST_POSITIVE:g}", node)
         if minimum is not None and node < minimum:
@@ -145,6 +182,22 @@ class Reader:
         return {name: read(name, value, join_path(path, name)) for name, value in t.items()}
 
 
+_CELL = "; it is a cell file's table: is this a cell file? (--cell takes one)"
+_ROBOT = "; it is a robot file's table: is this a robot file? (--robot takes one, with --backend ur)"
+_GRID = "; it is a sweep grid's: is this a grid file? (rp sweep --grid takes one)"
+#: Top-level tables and keys of one kind of the project's files only: given to another, the message says which.
+_ONLY_IN = {
+    **dict.fromkeys(("cell", "motion", "objects", "conveyor", "supports"), _CELL),
+    "limits": _ROBOT,
+    **dict.fromkeys(("executions", "seeds", "seed", "block", "grid", "sample", "configurations"), _GRID),
+}
+
+
+def other_file(key: str) -> str:
+    """For an unknown top-level ``key``: the kind of file it belongs to, as a message's tail (else "")."""
+    return _ONLY_IN.get(key, "")
+
+
 def join_path(path: str, key: str) -> str:
     """``path.key`` (or ``key`` at the top)."""
     return f"{path}.{key}" if path else key
@@ -177,18 +230,28 @@ TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
 def key_span(file: str, table: str, key: str) -> Span | None:
     """Where ``key`` of ``[table]`` is set in ``file`` or a file it is based on (else the table's header), for a
     message; None if the files cannot be read or hold neither (the tables were made, not read)."""
-    path = join_path(table, key)
-    return locate(file, path, "key") or locate(file, path, "table")
+    return locate(file, join_path(table, key), ("key", "table"))
 
 
 def read_text(path: str | Path, what: str) -> str:
-    """The text of ``path``; a missing or unreadable file is a :class:`ConfigError` naming ``what`` it is."""
+    """The text of ``path``; a missing or unreadable file is a :class:`ConfigError` naming ``what`` it is, and
+    one that is not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
+    from rplang.source import decode
+
+    if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
+        raise UsageError(f"'{path}' is a program, not a {what}: give the {what} (a .toml file)")
     try:
-        return Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such {what}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{path}: cannot read the {what}: {error}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a {what}") from None
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
+    try:
+        return decode(data, str(path))
+    except RpError as error:
+        raise ConfigError(error.message, error.span) from None
 
 
 def parse_toml(text: str, file: str) -> dict[str, Any]:
