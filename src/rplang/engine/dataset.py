@@ -109,8 +109,17 @@ class DataSet:
         return self._x[start:stop].tolist(), self._s[start:stop].tolist()
 
     def since(self, start: int) -> list[DataTuple]:
-        """The tuples from index ``start`` on (what an execution added, to commit)."""
-        return [self[i] for i in range(start, self._n)]
+        """The tuples from index ``start`` on (what an execution added, to commit), as :meth:`__getitem__` gives them.
+
+        Each column's range is read at once (``tolist`` gives the floats and ints ``float()``/``int()`` give one
+        element at a time): the store's commit after every execution read five numpy scalars a tuple.
+        """
+        stop = self._n
+        if start >= stop:
+            return []
+        sources = [SOURCES[code] for code in self._source[start:stop].tolist()]
+        columns = (self._x[start:stop].tolist(), self._s[start:stop].tolist(), self._t[start:stop].tolist())
+        return list(map(DataTuple._make, zip(*columns, sources, self._execution[start:stop].tolist(), strict=True)))
 
     def append(self, x: float, s: float, time: float, source: str, execution: int) -> None:
         """Record one tuple. ``x`` and ``s`` must be finite."""
