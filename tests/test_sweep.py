@@ -191,6 +191,7 @@ def test_a_key_that_names_nothing_is_refused_before_anything_runs(
         ("mapping.Distance.ESTIMATOR=linear,cubic", "mapping.Distance.ESTIMATOR: expected one of linear, isotonic"),
         ("mapping.*.FORGET=2", "mapping.*.FORGET: mapping.Distance.FORGET: expected a factor"),
         ("run.calibration=guess", "run.calibration: expected one of learn, frozen, oracle, got 'guess'"),
+        ("mapping.Distance.FORGET={a=1}", "mapping.Distance.FORGET: a sweep cannot write dict values"),
         ("sensors.Sensor1.noise=0.01,0.01", "sensors.Sensor1.noise: 0.01 is given twice (values 1 and 2)"),
         (
             "sensors.{Sensor1,Sensor2}.spike_rate=0.1,2",
@@ -206,6 +207,16 @@ def test_a_wrong_set_value_is_refused_before_anything_runs(
     err = capsys.readouterr().err
     assert err == f"rp: error: --set: {message}" + err.split(message, 1)[1] and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_a_rule_between_rows_names_the_mapping_that_breaks_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Rotation keeps its hybrid ESTIMATOR, which takes FORGET: only Distance, made linear, breaks the rule
+    args = ["--set", "mapping.Distance.ESTIMATOR=linear", "--set", "mapping.*.FORGET=0.9", "--seeds", "1", "-n", "2"]
+    assert main(["sweep", PROGRAM, *args, "-o", str(tmp_path / "r.jsonl"), "-q", "--workers", "1"]) == 70
+    err = capsys.readouterr().err
+    assert "mapping Distance: FORGET weighs tuples" in err and "Rotation" not in err
 
 
 def test_a_rule_between_rows_is_judged_with_the_other_axes(tmp_path: Path) -> None:

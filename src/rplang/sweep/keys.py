@@ -156,10 +156,15 @@ def mapping_variant(
                     validate_row(row, rows[name][row])
                 except SpecError as error:
                     raise KeyPathError(f"mapping.{name}.{row}: {error.message}", f"mapping.{name}.{row}") from None
-    try:
-        return {name: replace_rows(spec, rows[name]) if name in rows else spec for name, spec in mappings.items()}
-    except SpecError as error:
-        raise KeyPathError(f"mapping {name}: {error.message}") from None
+    variant = dict(mappings)
+    for name, spec in mappings.items():
+        if name not in rows:
+            continue
+        try:
+            variant[name] = replace_rows(spec, rows[name])
+        except SpecError as error:  # the mapping whose rows break the rule, not the last one a key wrote
+            raise KeyPathError(f"mapping {name}: {error.message}") from None
+    return variant
 
 
 def row_values(row: str, value: object) -> list[Value]:
