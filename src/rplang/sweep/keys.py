@@ -151,8 +151,8 @@ def mapping_variant(
     for key, value in settings:
         if key.kind == "mapping":
             for name, row in key.targets:
-                rows.setdefault(name, {})[row] = row_values(row, value)
                 try:  # each row alone first, so that a wrong value is known by its row (a rule between rows is not)
+                    rows.setdefault(name, {})[row] = row_values(row, value)
                     validate_row(row, rows[name][row])
                 except SpecError as error:
                     raise KeyPathError(f"mapping.{name}.{row}: {error.message}", f"mapping.{name}.{row}") from None
@@ -168,7 +168,8 @@ def mapping_variant(
 
 
 def row_values(row: str, value: object) -> list[Value]:
-    """A TOML value as the neutral values a program's row hands over (a name is a Symbol)."""
+    """A TOML value as the neutral values a program's row hands over (a name is a Symbol); another kind of value (a
+    table) is a SpecError, refused with its row as a wrong value is."""
     if isinstance(value, dict) and row == "INITIAL" and len(value) == 1:
         how, given = next(iter(value.items()))
         if how == "table" and isinstance(given, list):
@@ -178,7 +179,7 @@ def row_values(row: str, value: object) -> list[Value]:
         return [Symbol(value)]
     if isinstance(value, bool | int | float | list):
         return [float(value) if isinstance(value, int) and not isinstance(value, bool) else value]
-    raise KeyPathError(f"mapping row {row}: a sweep cannot write {type(value).__name__} values")
+    raise SpecError(f"a sweep cannot write {type(value).__name__} values")  # a wrong value, known by its row
 
 
 def calibration_mode(settings: Sequence[tuple[Key, object]]) -> str:
