@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from changefns import ChangeFunction, change_functions
 from rplang.engine.calibration import Calibration, CalibrationError
 from rplang.engine.changefn import fit
-from rplang.engine.spec import LinearCombination, MappingSpec, SpecError, Symbol, build_spec, validate_row
+from rplang.engine.spec import LinearCombination, MappingSpec, SpecError, Symbol, build_spec, replace_rows, validate_row
 
 ROWS = {
     "POSITION": (Symbol("p"),),
@@ -57,6 +57,15 @@ def test_rows_are_validated_with_the_offending_value(
         validate_row(key, values)  # type: ignore[arg-type]
     assert fragment in info.value.message
     assert info.value.index == index
+
+
+def test_a_replaced_row_that_is_wrong_is_named_and_a_rule_between_rows_is_not() -> None:
+    with pytest.raises(SpecError) as info:
+        replace_rows(spec(), {"ESTIMATOR": [Symbol("isotonic")], "FORGET": [2.0]})
+    assert info.value.row == "FORGET" and "factor" in info.value.message
+    with pytest.raises(SpecError) as info:
+        replace_rows(spec(), {"ESTIMATOR": [Symbol("linear")], "FORGET": [0.9]})
+    assert info.value.row is None and "FORGET weighs tuples" in info.value.message
 
 
 def test_missing_rows_are_named() -> None:

@@ -47,12 +47,14 @@ from typing import Any
 
 
 class SpecError(ValueError):
-    """A mapping row is wrong. ``index`` is the offending value's position, if any."""
+    """A mapping row is wrong. ``index`` is the offending value's position, if any; ``row`` the row that is
+    wrong, when rows were checked together (:func:`replace_rows`; None: a rule between rows)."""
 
-    def __init__(self, message: str, index: int | None = None) -> None:
+    def __init__(self, message: str, index: int | None = None, row: str | None = None) -> None:
         super().__init__(message)
         self.message = message
         self.index = index
+        self.row = row
 
 
 @dataclass(frozen=True, slots=True)
@@ -462,10 +464,14 @@ def build_spec(name: str, rows: Mapping[str, Sequence[Value]]) -> MappingSpec:
 
 
 def replace_rows(spec: MappingSpec, rows: Mapping[str, Sequence[Value]]) -> MappingSpec:
-    """``spec`` with ``rows`` written over it (a sweep point's), each validated as in a program."""
+    """``spec`` with ``rows`` written over it (a sweep point's), each validated as in a program (a wrong one's
+    SpecError names its ``row``), then the rules between rows."""
     fields: dict[str, Any] = {}
     for key, values in rows.items():
-        fields.update(validate_row(key, values))
+        try:
+            fields.update(validate_row(key, values))
+        except SpecError as error:
+            raise SpecError(error.message, error.index, key) from None
     return _consistent(dataclasses.replace(spec, **fields))
 
 

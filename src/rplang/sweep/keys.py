@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows, validate_row
+from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows
 
 CALIBRATION_MODES = ("learn", "frozen", "oracle")
 #: Rows that say what the task measures, not how it learns: a sweep does not change them.
@@ -151,20 +151,25 @@ def mapping_variant(
     for key, value in settings:
         if key.kind == "mapping":
             for name, row in key.targets:
-                try:  # each row alone first, so that a wrong value is known by its row (a rule between rows is not)
+                try:
                     rows.setdefault(name, {})[row] = row_values(row, value)
-                    validate_row(row, rows[name][row])
                 except SpecError as error:
-                    raise KeyPathError(f"mapping.{name}.{row}: {error.message}", f"mapping.{name}.{row}") from None
+                    raise _row_error(name, row, error) from None
     variant = dict(mappings)
     for name, spec in mappings.items():
         if name not in rows:
             continue
         try:
             variant[name] = replace_rows(spec, rows[name])
-        except SpecError as error:  # the mapping whose rows break the rule, not the last one a key wrote
+        except SpecError as error:  # a wrong value is known by its row; a rule between rows by its mapping
+            if error.row is not None:
+                raise _row_error(name, error.row, error) from None
             raise KeyPathError(f"mapping {name}: {error.message}") from None
     return variant
+
+
+def _row_error(name: str, row: str, error: SpecError) -> KeyPathError:
+    return KeyPathError(f"mapping.{name}.{row}: {error.message}", f"mapping.{name}.{row}")
 
 
 def row_values(row: str, value: object) -> list[Value]:
