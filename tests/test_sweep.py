@@ -124,6 +124,11 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         (65, "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n", "2:1", "also an axis of the sweep"),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
+        # a TOML date or time: no key takes one (its label could not be written to the results)
+        (65, "[grid]\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "2:32", "noise: a date or time is not a value"),
+        (65, "[grid]\nmapping.Distance.FORGET = 12:00:00\n", "2:27", "FORGET: a date or time is not a value"),
+        (65, "seeds = [1, 1979-05-27]\n", "1:13", "seeds: a date or time is not a value"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [[1979-05-27]]\n", "3:25", "a date or time is not"),
     ],
 )
 def test_a_grid_file_mistake_is_shown_at_its_line_and_column(
@@ -192,6 +197,7 @@ def test_a_key_that_names_nothing_is_refused_before_anything_runs(
         ("mapping.*.FORGET=2", "mapping.*.FORGET: mapping.Distance.FORGET: expected a factor"),
         ("run.calibration=guess", "run.calibration: expected one of learn, frozen, oracle, got 'guess'"),
         ("mapping.Distance.FORGET={a=1}", "mapping.Distance.FORGET: a sweep cannot write dict values"),
+        ("mapping.Distance.FORGET=12:00:00", "mapping.Distance.FORGET: a date or time is not a value a key takes"),
         ("sensors.Sensor1.noise=0.01,0.01", "sensors.Sensor1.noise: 0.01 is given twice (values 1 and 2)"),
         (
             "sensors.{Sensor1,Sensor2}.spike_rate=0.1,2",
@@ -231,6 +237,7 @@ def test_a_rule_between_rows_is_judged_with_the_other_axes(tmp_path: Path) -> No
         ("1,1", "--seeds 1,1: 1 is given twice (values 1 and 2)"),  # was "--set: seeds: ..."
         ("3..1", '--seeds 3..1: expected "low..high" with low <= high'),
         ("abc", "--seeds abc: expected a number of seeds, or seeds such as 1,2,3 or 1..20"),
+        ("1,1979-05-27", "--seeds 1,1979-05-27: a date or time is not a value a key takes"),
     ],
 )
 def test_wrong_seeds_are_named_as_given(capsys: pytest.CaptureFixture[str], seeds: str, message: str) -> None:

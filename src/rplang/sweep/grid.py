@@ -34,6 +34,7 @@ may need one).
 
 from __future__ import annotations
 
+import datetime
 import itertools
 import json
 import math
@@ -303,7 +304,8 @@ def _is_leaf(value: Mapping[str, Any]) -> bool:
 def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
     """A grid key's values: a list, "a..b" (whole numbers a to b), or one value.
 
-    A value given twice is refused: its two points would be one (the same label, the same runs).
+    A value given twice is refused: its two points would be one (the same label, the same runs). So is a TOML
+    date or time, which no key takes (and a point's label could not be written to the results).
     """
     if isinstance(value, str) and (match := _RANGE.match(value)):
         low, high = int(match.group(1)), int(match.group(2))
@@ -315,6 +317,7 @@ def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
             raise fail(where, "expected at least one value")
         seen: dict[str, int] = {}
         for index, item in enumerate(value):
+            _timeless(item, where, fail, index)
             shown = json.dumps(item, sort_keys=True)  # as the results label it
             if shown in seen:
                 from rplang.backends.tomlfile import show_value
@@ -323,7 +326,16 @@ def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
                 raise fail(where, twice, index=index)
             seen[shown] = index
         return tuple(value)
+    _timeless(value, where, fail)
     return (value,)
+
+
+def _timeless(value: object, where: str, fail: Fail, index: int | None = None) -> None:
+    """Refuses a TOML date or time in ``value`` (or in its lists and tables)."""
+    if isinstance(value, datetime.date | datetime.time):
+        raise fail(where, "a date or time is not a value a key takes", index=index)
+    for item in value.values() if isinstance(value, dict) else value if isinstance(value, list) else ():
+        _timeless(item, where, fail, index)
 
 
 def _whole(value: object, key: str, fail: Fail, low: int = 1) -> int:
@@ -349,6 +361,7 @@ def _sample(node: Mapping[str, Any], origin: Origin) -> Sample:
     if not keys:  # its points would all be one
         raise origin.error("", 'no key to draw: add one, e.g. "sensors.Sensor1.noise" = { uniform = [0.005, 0.02] }')
     for key, how in keys.items():
+        _timeless(how, key, origin.error)
         ok: Any = isinstance(how, list) and how
         if isinstance(how, dict):
             ((kind, bounds),) = how.items()
