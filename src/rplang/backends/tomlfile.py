@@ -185,11 +185,13 @@ class Reader:
 _CELL = "; it is a cell file's table: is this a cell file? (--cell takes one)"
 _ROBOT = "; it is a robot file's table: is this a robot file? (--robot takes one, with --backend ur)"
 _GRID = "; it is a sweep grid's: is this a grid file? (rp sweep --grid takes one)"
+#: A sweep grid file's top-level keys and tables (rplang.sweep.grid reads them).
+GRID_KEYS = ("executions", "seeds", "seed", "block", "grid", "sample", "configurations")
 #: Top-level tables and keys of one kind of the project's files only: given to another, the message says which.
 _ONLY_IN = {
     **dict.fromkeys(("cell", "motion", "objects", "conveyor", "supports"), _CELL),
     "limits": _ROBOT,
-    **dict.fromkeys(("executions", "seeds", "seed", "block", "grid", "sample", "configurations"), _GRID),
+    **dict.fromkeys(GRID_KEYS, _GRID),
 }
 
 

@@ -45,13 +45,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
+from rplang.backends.tomlfile import GRID_KEYS, other_file, parse_toml, read_text, show_value
 from rplang.errors import ConfigError, RpError, Span, UsageError
 
 if TYPE_CHECKING:
     from rplang.backends.tomlplaces import Places
 _RANGE = re.compile(r"^(-?\d+)\.\.(-?\d+)$")
 DISTRIBUTIONS = ("uniform", "log_uniform", "integers")
-TOP_KEYS = ("executions", "seeds", "seed", "block", "grid", "sample", "configurations")
+TOP_KEYS = GRID_KEYS
 
 
 class Fail(Protocol):
@@ -223,8 +224,6 @@ def load_grid(path: str | Path, program: str, **options: Any) -> Sweep:
     file = str(path)
     if not Path(path).exists():
         raise UsageError(f"cannot read the grid '{file}': no such file")
-    from rplang.backends.tomlfile import parse_toml, read_text
-
     return sweep_from_table(parse_toml(read_text(path, "grid"), file), file, program, **options)
 
 
@@ -234,8 +233,6 @@ def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options
     top, grids, samples = Origin(file, ""), Origin(file, "grid"), Origin(file, "sample")
     for key in data:
         if key not in TOP_KEYS:
-            from rplang.backends.tomlfile import other_file
-
             raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)}){other_file(key)}", at="key")
     grid = data.get("grid", {})
     sample = data.get("sample")
@@ -320,8 +317,6 @@ def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
             _timeless(item, where, fail, index)
             shown = json.dumps(item, sort_keys=True)  # as the results label it
             if shown in seen:
-                from rplang.backends.tomlfile import show_value
-
                 twice = f"{show_value(item)} is given twice (values {seen[shown] + 1} and {index + 1})"
                 raise fail(where, twice, index=index)
             seen[shown] = index
