@@ -328,6 +328,10 @@ class Workspace:
         return None
 
 
+#: The ``[workspace]`` table a message shows when it is missing (a cell file's, a robot file's).
+WORKSPACE_EXAMPLE = "x = [-100, 1200]   # mm\ny = [-800, 900]\nz = [120, 1000]"
+
+
 def read_workspace(r: Reader, node: object) -> Workspace:
     """The ``[workspace]`` table: x, y, z intervals in mm (required), a, b, c in degrees (optional)."""
     t = r.table(node, "workspace", ("x", "y", "z"), ("a", "b", "c"))

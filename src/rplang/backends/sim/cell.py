@@ -50,6 +50,7 @@ from rplang.backends.sim.model import (
 )
 from rplang.backends.sim.sight import check_sight
 from rplang.backends.tomlfile import (
+    WORKSPACE_EXAMPLE,
     Interval,
     Reader,
     Vector,
@@ -170,7 +171,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 #: What a message about a missing top-level table shows to add (the paper's cell, shortened: docs/cell.md).
 EXAMPLES = {
-    "workspace": "x = [-100, 1200]   # mm\ny = [-800, 900]\nz = [120, 1000]",
+    "workspace": WORKSPACE_EXAMPLE,
     "motion": "speed = 250            # mm/s\nrotation_speed = 60    # degrees/s",
     "robot": "home = { x = 400, y = 0, z = 600, a = 0, b = 180, c = 0 }   # mm, degrees",
     "sensors": (

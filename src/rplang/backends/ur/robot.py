@@ -45,7 +45,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from rplang.backends.tomlfile import Reader, Workspace, parse_toml, read_text, read_workspace
+from rplang.backends.tomlfile import WORKSPACE_EXAMPLE, Reader, Workspace, parse_toml, read_text, read_workspace
 from rplang.backends.ur.pose import Frame
 from rplang.errors import ConfigError
 from rplang.geometry import Pose
@@ -173,7 +173,7 @@ EXAMPLES = {
     "robot": 'host = "192.168.0.10"\nhome = { x = 400, y = 0, z = 600, a = 0, b = 180, c = 0 }   # mm, degrees',
     "limits": "lin = { speed = 250, acceleration = 1000 }   # mm/s, mm/s²\n"
     "ptp = { speed = 60, acceleration = 80 }      # degrees/s, degrees/s² of the joints",
-    "workspace": "x = [-100, 1200]   # mm\ny = [-800, 900]\nz = [120, 1000]",
+    "workspace": WORKSPACE_EXAMPLE,
 }
 
 
