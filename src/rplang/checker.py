@@ -980,29 +980,31 @@ def _show_number(node: ast.Expr) -> str:
 
 def _code(node: ast.Expr | ast.Field | ast.Wait) -> str:
     """A parameter's use as unit messages show it, rebuilt from the tree (the checker has no text): ``{z: d}``,
-    ``d + 3 mm``, ``WAIT d``; an operand that is not a name, a literal or a component of a name is ``…``."""
+    ``d + 3 mm``, ``WAIT d``; its operands as :func:`_show_operand` names them, unquoted, else ``…``."""
     if isinstance(node, ast.Field):
         return f"{{{node.name}: {_code(node.value)}}}"
     if isinstance(node, ast.Wait):
         return f"WAIT {_code(node.seconds)}"
     if isinstance(node, ast.Binary):
         return f"{_code(node.left)} {node.op} {_code(node.right)}"
-    if isinstance(node, ast.Var):
-        return node.name
-    if isinstance(node, ast.Component) and isinstance(node.target, ast.Var):
-        return f"{node.target.name}.{node.name}"
-    return _show_number(node) or "…"
+    return _operand(node) or "…"
 
 
 def _show_operand(node: ast.Expr) -> str:
     """An operand a unit message names: a literal, a name (``'lift'``), a name's component (``'p.z'``) or a call
     (``distance(…)``), else "" (the caret shows it: "this is a length")."""
+    shown = _operand(node)
+    return f"'{shown}'" if shown and isinstance(node, ast.Var | ast.Component) else shown
+
+
+def _operand(node: ast.Expr) -> str:
+    """:func:`_show_operand`'s answer before a name is quoted."""
     if isinstance(node, ast.Var):
-        return f"'{node.name}'"
+        return node.name
     if isinstance(node, ast.Call):
         return f"{node.name}(…)"
     if isinstance(node, ast.Component) and isinstance(node.target, ast.Var):
-        return f"'{node.target.name}.{node.name}'"
+        return f"{node.target.name}.{node.name}"
     return _show_number(node)
 
 
