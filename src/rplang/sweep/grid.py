@@ -68,9 +68,6 @@ class Origin:
     file: str | None = None
     table: str = "--set"
 
-    def __str__(self) -> str:
-        return f"{self.file}: {self.table}" if self.file is not None else self.table
-
     def path(self, key: str) -> str:
         """``key``'s path in the grid file, as flattened tables name it: ``grid.sensors.Sensor1.noise``."""
         return ".".join(part for part in (self.table, key) if part)
@@ -90,7 +87,7 @@ class Origin:
     def error(self, key: str, message: str, *, index: int | None = None, at: str = "value") -> RpError:
         """The error about ``key``: a grid file's at its line and column (else naming the file), --set's exit 64."""
         if self.file is None:
-            return UsageError(f"{self}: {key}: {message}")
+            return UsageError(f"{self.table}: {key}: {message}")
         span, shown = self.span(key, index, at), self.path(key)
         return ConfigError(f"{shown}: {message}", span) if span else ConfigError(f"{self.file}: {shown}: {message}")
 
