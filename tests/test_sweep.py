@@ -542,3 +542,14 @@ def test_resume_says_a_run_without_a_fingerprint_came_from_an_older_rp(tmp_path:
     with pytest.raises(ConfigError, match=r"run 1 .* was written by an older rp"):
         run_sweep(sweep, workers=1, output=out, resume=True)
     assert out.read_bytes() == before  # nothing lost
+
+
+def test_a_run_whose_places_do_not_pair_with_its_settings_is_a_bug_said_at_once() -> None:
+    from rplang.sweep.keys import Key, KeyPathError
+    from rplang.sweep.runs import RunSpec, _placed
+
+    key = Key("mapping.Distance.FORGET", "mapping", (("Distance", "FORGET"),))
+    error = KeyPathError("mapping.Distance.FORGET: expected a factor", "mapping.Distance.FORGET")
+    assert _placed(error, RunSpec(0, 0, 1, ((key, 2.0),))) is error  # --set: no place to point at
+    with pytest.raises(ValueError, match="zip"):  # one place for two settings: not paired by chance
+        _placed(error, RunSpec(0, 0, 1, ((key, 2.0), (key, 3.0)), (None,)))

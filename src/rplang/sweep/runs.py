@@ -137,7 +137,9 @@ def run_one(job: Job, run: RunSpec) -> dict[str, Any]:
 def _placed(error: FileKeyError | KeyPathError, run: RunSpec) -> Exception:
     """``error`` about a value the point wrote, at the place of the grid file that wrote it (if it has one)."""
     key = error.key
-    for (setting, _), span in zip(run.settings, run.written, strict=False):
+    if not run.written:  # --set or code: nothing written in a file to point at
+        return error
+    for (setting, _), span in zip(run.settings, run.written, strict=True):  # one place per setting
         paths = [".".join(t) if setting.kind == "cell" else f"{setting.kind}.{'.'.join(t)}" for t in setting.targets]
         if span is not None and key is not None and any(key == p or key.startswith((f"{p}.", f"{p}[")) for p in paths):
             detail = error.detail if isinstance(error, FileKeyError) else str(error).removeprefix(f"{key}: ")
