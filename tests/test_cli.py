@@ -332,7 +332,11 @@ def test_a_calib_target_mistake_says_what_to_give(
     [
         ("--report", "{tmp}/nowhere/r.json", "cannot write the report to '{tmp}/nowhere/r.json': no folder"),
         ("--report", "{tmp}", "cannot write the report to '{tmp}': it is a folder"),
-        ("--coverage", "{tmp}/c.txt", "coverage report '{tmp}/c.txt': name it .json (rp's JSON) or .lcov/.info"),
+        (
+            "--coverage",
+            "{tmp}/c.txt",
+            "coverage report '{tmp}/c.txt': name it .json (rp's JSON) or .lcov/.info (LCOV) (nothing was run)",
+        ),
         ("--plot", "{tmp}/p.rp", "cannot write the plots to '{tmp}/p.rp': it is a file"),
     ],
 )

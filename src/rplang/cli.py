@@ -469,7 +469,10 @@ def _writable_outputs(args: argparse.Namespace) -> None:
     if args.coverage:
         from rplang.coverage import format_of
 
-        format_of(args.coverage)
+        try:
+            format_of(args.coverage)
+        except UsageError as error:
+            raise UsageError(f"{error.message} (nothing was run)") from None
     for path, what, folder in ((args.report, "report", False), (args.coverage, "coverage report", False),
                                (args.plot, "plots", True)):  # fmt: skip
         if path is None:
