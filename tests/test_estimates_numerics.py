@@ -444,7 +444,7 @@ def test_the_folds_curves_b_is_within_1e_11_of_exact(
 
     x, s, w, _ = _rational_case(seed, n, grid_mm, one_sided, sigma)
     rows = np.vstack((w, np.where(np.arange(n) == 0, 0.0, w)))  # every tuple; every tuple but the first
-    a, b = fit_curves(x, s, rows)
+    a, b, span = fit_curves(x, s, rows)
     for row in range(2):
         keep = rows[row] > 0
         xr, sr, wr = x[keep], s[keep], w[keep]
@@ -452,6 +452,7 @@ def test_the_folds_curves_b_is_within_1e_11_of_exact(
         if own is None:
             assert math.isnan(a[row]) and math.isnan(b[row])
             continue
+        assert span[row] == own[2]
         u = -xr * sr
         v = u - float(np.dot(wr * u, xr)) / float(np.dot(wr * xr, xr)) * xr
         exact = _linearised_b_exact(xr, sr, wr) if len(xr) >= 2 and np.ptp(xr) > 0 else None

@@ -249,7 +249,7 @@ def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, s
     x, s, w = _draw(seed, n, shape, ties)
     folds = n if n < LEAVE_ONE_OUT else 10
     fold = np.arange(n) % folds
-    a, b = fit_curves(x, s, np.where(fold == np.arange(folds)[:, None], 0.0, w))
+    a, b, _ = fit_curves(x, s, np.where(fold == np.arange(folds)[:, None], 0.0, w))
     for k in range(folds):
         keep = fold != k
         own = fit_curve(x[keep], s[keep], w[keep])
@@ -288,8 +288,63 @@ def test_the_choice_is_the_fold_by_fold_fits_one(seed: int, n: int, shape: str, 
     folds = _Folds(x, s, w, 1.0)
     isotonic, fold_by_fold = _isotonic_error_fold_by_fold(x, s, w), folds.rational_error_fold_by_fold()
     assert folds.isotonic_error() == isotonic
-    assert abs(folds.rational_error() - fold_by_fold) <= 1e-3 * CLOSE * folds.cap * float(np.sum(w))
+    batched, margin = folds.rational_error()
+    assert abs(batched - fold_by_fold) <= 1e-3 * CLOSE * folds.cap * float(np.sum(w)) < margin
     assert hybrid_prefers_isotonic(x, s, w) == (isotonic < fold_by_fold)
+
+
+def _far_draw(seed: int, n: int, width: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n tuples clustered within ``width`` of the root but one 10-300 away, its signal unrelated: every fold but
+    that tuple's holds a cluster alone, and the far tuple read on it extrapolates (the reviewer's draws)."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-width, width, n) if seed % 2 else rng.uniform(0.0, width, n)
+    x[0] = rng.choice([-1.0, 1.0]) * rng.uniform(10.0, 300.0)
+    b = rng.uniform(-0.9, 0.9) / float(np.max(np.abs(x)))
+    s = rng.uniform(-3.0, 3.0) * x / (1 + b * x) + rng.normal(0.0, rng.choice([0.0, 1e-6, 1.0, 5.0]), n)
+    s[0] = rng.normal(0.0, 100.0)
+    return x, s, 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(3, 40), st.sampled_from((1e-6, 1e-3)))
+def test_a_held_out_tuple_far_outside_its_fold_keeps_the_fold_by_fold_choice(seed: int, n: int, width: float) -> None:
+    """Extrapolated to a far held-out tuple, the curves' last bits grow by cap / the fold's max|x|: the margin
+    grows with it (the reviewer's worst of 3,000 such draws: 8.5e-8 of it), so the choice stays the fold-by-fold one."""
+    from rplang.engine.changefn import _Folds
+
+    x, s, w = _far_draw(seed, n, width)
+    folds = _Folds(x, s, w, 1.0)
+    with np.errstate(all="ignore"):
+        (batched, margin), fold_by_fold = folds.rational_error(), folds.rational_error_fold_by_fold()
+        assert abs(batched - fold_by_fold) <= 1e-3 * margin
+        assert hybrid_prefers_isotonic(x, s, w) == (folds.isotonic_error() < fold_by_fold)
+
+
+def test_the_reviewers_flip_is_decided_fold_by_fold() -> None:
+    """Ten offsets within ±1e-6 and one at 264 mm: the curves fitted at once and fold by fold differ by 2.1 times
+    the old margin (CLOSE · cap · Σw), the isotonic error between them; 0b048f3, fold by fold, chose isotonic."""
+    from rplang.engine.changefn import CLOSE, _Folds
+
+    x = np.array([
+        264.3580149308102, 3.430334394067128e-07, -1.9450383670692538e-07, -3.46872146586902e-07,
+        4.968669969766616e-07, -2.1491568717302426e-07, -9.62021036582936e-08, 2.241346161815487e-07,
+        9.959019438084873e-07, 6.220498129706701e-07, 2.7286963997120273e-07,
+    ])  # fmt: skip
+    s = np.array([
+        -266.59157072601937, 7.466598880407934e-08, -4.2336459506899946e-08, -7.550153685030294e-08,
+        1.0814999750663524e-07, -4.677938205227502e-08, -2.093972300897561e-08, 4.8786009834015563e-08,
+        2.1677187906712685e-07, 1.3539777466862015e-07, 5.9393864115756726e-08,
+    ])  # fmt: skip
+    w = 0.97 ** np.arange(10, -1, -1, dtype=float)
+    folds = _Folds(x, s, w, 1.0)
+    (batched, margin), fold_by_fold, isotonic = (
+        folds.rational_error(),
+        folds.rational_error_fold_by_fold(),
+        folds.isotonic_error(),
+    )
+    assert abs(batched - fold_by_fold) > 2 * CLOSE * folds.cap * float(np.sum(w))  # beyond the old margin
+    assert min(batched, fold_by_fold) < isotonic < max(batched, fold_by_fold) and abs(batched - isotonic) <= margin
+    assert hybrid_prefers_isotonic(x, s, w) is True
 
 
 def test_a_close_choice_is_summed_fold_by_fold(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -327,7 +382,8 @@ def test_tuples_on_both_fits_are_a_close_choice(x: list[float], s: list[float]) 
     w = 0.97 ** np.arange(len(xa) - 1, -1, -1, dtype=float)
     folds = _Folds(xa, sa, w, 1.0)
     isotonic, fold_by_fold = folds.isotonic_error(), folds.rational_error_fold_by_fold()
-    assert abs(isotonic - folds.rational_error()) <= CLOSE * folds.cap * float(np.sum(w))  # close: summed again
+    batched, margin = folds.rational_error()
+    assert abs(isotonic - batched) <= CLOSE * folds.cap * float(np.sum(w)) < margin  # close: summed again
     assert max(isotonic, fold_by_fold) < 1e-12
     assert hybrid_prefers_isotonic(xa, sa, w) == (isotonic < fold_by_fold)
 

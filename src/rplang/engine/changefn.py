@@ -80,8 +80,9 @@ KNOT_TIE = 2.0**-36
 LEAVE_ONE_OUT = 20
 #: ... and from there on this many interleaved folds: a fit then costs FOLDS isotonic and rational fits.
 FOLDS = 10
-#: ... and its two error sums decide at once unless they lie within this share of their bound (Σw · the cap), the
-#: last bits of the folds' curves fitted together (:func:`_isotonic_predicts_better`); closer, fold by fold.
+#: ... and its two error sums decide at once unless they lie within this share of their bound (Σw · the cap) times
+#: the folds' reach (the cap over the smallest fold's max|x|): the last bits of the folds' curves fitted together,
+#: magnified where a held-out tuple lies far outside its fold (:func:`_isotonic_predicts_better`); closer, fold by fold.
 CLOSE = 1e-9
 #: :func:`hybrid_schedule`: every |S| up to this is a decision size ...
 DECIDE_EVERY_UP_TO = 8
@@ -717,13 +718,14 @@ def _isotonic_predicts_better(x: FloatArray, s: FloatArray, w: FloatArray, initi
     :data:`FOLDS`, so the work is at most FOLDS fits of each kind.
 
     The folds' curves are fitted at once (:func:`~rplang.engine.rational.fit_curves`, issue 20), whose floats
-    differ from a fold's own :func:`~rplang.engine.rational.fit_curve` in their last bits; the choice is the
-    one fold-by-fold fits make, because where the two errors lie within :data:`CLOSE` of their bound the
-    curves' error is summed again fold by fold, as before (the same floats as every version before).
+    differ from a fold's own :func:`~rplang.engine.rational.fit_curve` in their last bits; where the two
+    errors lie within :meth:`_Folds.rational_error`'s margin the curves' error is summed again fold by fold,
+    as before (the same floats as every version before), so the choice is the fold-by-fold fits' one
+    wherever that margin holds. It is measured, not proven (see :meth:`_Folds.rational_error`).
     """
     held_out = _Folds(x, s, w, initial_slope)
-    isotonic_error, rational_error = held_out.isotonic_error(), held_out.rational_error()
-    if abs(isotonic_error - rational_error) <= CLOSE * held_out.cap * float(np.sum(w)):
+    isotonic_error, (rational_error, margin) = held_out.isotonic_error(), held_out.rational_error()
+    if abs(isotonic_error - rational_error) <= margin:
         rational_error = held_out.rational_error_fold_by_fold()
     return isotonic_error < rational_error
 
@@ -789,14 +791,29 @@ class _Folds:
         xs, ss = np.concatenate((self.x[keep], _ROOT)), np.concatenate((self.s[keep], _ROOT))
         return float(np.dot(np.concatenate((self.w[keep], _ROOT_WEIGHT)) * xs, ss))
 
-    def rational_error(self) -> float:
-        """The held-out error of the folds' rational curves, fitted at once (:func:`.rational.fit_curves`)."""
+    def rational_error(self) -> tuple[float, float]:
+        """(the held-out error of the folds' rational curves fitted at once (:func:`.rational.fit_curves`), the
+        margin within which :meth:`rational_error_fold_by_fold` may differ from it).
+
+        The margin is :data:`CLOSE` · cap · Σw · cap / min_k span_k (span_k: fold k's max|x|, over the folds with
+        a curve). Why it scales so: with fold k's curve off by Δa = α·a and Δb = β, a held-out guess
+        x̂ = s/(a − b·s) moves by x̂·(α·(1 + b·x̂) − β·x̂), and |b| ≤ 0.9/span_k, so a guess that counts (|x̂| below
+        cap plus max|x|: beyond it both are capped) moves by up to ~cap · (cap/span_k) · (α + β·span_k) — a
+        held-out tuple far outside its fold's offsets magnifies the curves' last bits by cap/span_k. With the
+        property tests' bounds on fit_curves' rows (α ≤ 1e-12, β·span_k ≤ 1e-11·|b|·span_k + 1e-15) that is
+        ~3e-11 of cap · cap/span_k a tuple, the sums' order adding ~n·2⁻⁵³ of cap · Σw: CLOSE (1e-9) is some
+        thirty times above. Those bounds are measured, not proven (on 3,000 draws of a fold clustered within
+        ±1e-6 and one tuple held out 10-300 away, the worst difference was 8.5e-8 of this margin; on ordinary
+        data the factor is ~2). A fold with no curve reads the initial line both ways: it adds nothing.
+        """
         x, s, w, fold = self.x, self.s, self.w, self.fold
-        a, b = fit_curves(x, s, np.where(fold == np.arange(self.count)[:, None], 0.0, w))
+        a, b, span = fit_curves(x, s, np.where(fold == np.arange(self.count)[:, None], 0.0, w))
+        cap = self.cap
+        margin = CLOSE * cap * float(np.sum(w)) * cap / float(np.min(span, where=~np.isnan(a), initial=cap))
         a, b = a[fold], b[fold]  # each tuple's fold's curve
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             guess = np.where(np.isnan(a), s / self.initial_slope, rational_inverse(a, b, s))
-        return float(np.dot(w, self._missed(guess, x)))
+        return float(np.dot(w, self._missed(guess, x))), margin
 
     def rational_error_fold_by_fold(self) -> float:
         """:meth:`rational_error` with each fold's curve fitted on its own (:func:`.rational.fit_rational`)."""

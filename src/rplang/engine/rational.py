@@ -23,8 +23,9 @@ The cross-validation's folds are fitted together (:func:`fit_curves`: one (folds
 the formulas above, a held-out tuple weighing 0), not one :func:`fit_curve` a fold: the same a and b but
 for their last bits (another order of summation). Only the hybrid's choice reads them, and it is made
 with a margin: where the two held-out errors are close, the curves' error is summed fold by fold with
-:func:`fit_curve`, as before (:func:`~rplang.engine.changefn.hybrid_prefers_isotonic`). No estimate's
-float moves.
+:func:`fit_curve`, as before (:func:`~rplang.engine.changefn.hybrid_prefers_isotonic`). The margin is
+measured, not proven: it holds while the rows' a and b stay within the property tests' bounds of
+:func:`fit_curve`'s (below). No estimate's float moves.
 
 A live refit on the curve does not sample it (issue 20, Rotation's refit): :class:`RationalKnots` holds
 (a, b) and the :data:`GRID` offsets, and computes a knot's signal only when a question reads it — the
@@ -123,19 +124,21 @@ def _linearised_b(x: FloatArray, s: FloatArray, w: FloatArray, through_root: flo
     return float(b)
 
 
-def fit_curves(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """(a, b) of :func:`fit_curve` for each row of weights ``w`` (shape (folds, n), 0 where a tuple is out), at once.
+def fit_curves(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(a, b, max|x|) of :func:`fit_curve` for each row of weights ``w`` (shape (folds, n), 0 where a tuple is out).
 
     The cross-validation's folds (issue 20: ten :func:`fit_curve` calls were ~40 % of a cross-validation's
     cost): the same formulas — the line through the root, b by the part of x·s orthogonal to x projected
     twice, a refitted for b, b held within the pole margin of the row's own max|x| — on (folds, n) arrays,
     a tuple that is out weighing exactly 0 (its products are 0: the sums are the row's tuples' alone).
     **Not bit-identical** to :func:`fit_curve`: numpy sums a row in another order than ``np.dot`` a vector,
-    so a and b differ in their last bits (as accurate: the same projections; within 1e-12 relative in a
-    property test). Only a decision made with a margin may rest on them (:func:`~rplang.engine.changefn.
-    hybrid_prefers_isotonic`). A row the closed form does not take as :func:`fit_curve` does (fewer than two
-    distinct offsets, no slope, columns nearly parallel: :data:`PARALLEL`) is handed to :func:`fit_curve`
-    itself. ``(nan, nan)`` for a row with no curve (where :func:`fit_curve` gives None).
+    so a and b differ in their last bits (as accurate: the same projections; in property tests a within 1e-12
+    relative, b within 1e-11 relative or 1e-15/max|x| absolute — a b near 0 has no relative bound: exactly
+    linear tuples give b = 0 here and ±5e-19 there). Only a decision made with a margin may rest on them
+    (:func:`~rplang.engine.changefn.hybrid_prefers_isotonic`, whose margin grows with the cap over a row's
+    max|x|). A row the closed form does not take as :func:`fit_curve` does (fewer than two distinct offsets,
+    no slope, columns nearly parallel: :data:`PARALLEL`) is handed to :func:`fit_curve` itself. ``(nan, nan)``
+    for a row with no curve (where :func:`fit_curve` gives None); its max|x| is its tuples' all the same.
     """
     kept = w > 0
     wx = w * x
@@ -151,7 +154,8 @@ def fit_curves(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray,
         b = -(wv @ s) / orthogonal
         low = np.where(kept, x, math.inf).min(axis=1)
         high = np.where(kept, x, -math.inf).max(axis=1)
-        limit = POLE_MARGIN / np.maximum(high, -low)
+        span = np.maximum(high, -low)
+        limit = POLE_MARGIN / span
         b = np.minimum(np.maximum(b, -limit), limit)
         d = x / (1.0 + b[:, None] * x)
         wd = w * d
@@ -169,7 +173,7 @@ def fit_curves(x: FloatArray, s: FloatArray, w: FloatArray) -> tuple[FloatArray,
         keep = kept[row]
         curve = fit_curve(x[keep], s[keep], w[row][keep])
         a[row], b[row] = (math.nan, math.nan) if curve is None else curve[:2]
-    return a, b
+    return a, b, span
 
 
 def rational_knots(a: float, b: float, span: float) -> tuple[FloatArray, FloatArray]:
