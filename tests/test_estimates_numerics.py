@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fold_by_fold import read_on_knots
 from rplang.engine.calibration import Calibration
 from rplang.engine.changefn import PAVA_IN_PYTHON_UP_TO, fit, isotonic_fit, pava
 from rplang.engine.spec import LinearCombination, MappingSpec
@@ -507,7 +508,7 @@ def test_a_folds_isotonic_fit_sorted_once_gives_the_same_floats(seed: int, n: in
 
     Offsets on a grid tie (a 240 mm grid: three offsets, ties everywhere), and offsets at 0 tie with the root.
     """
-    from rplang.engine.changefn import _ROOT, _ROOT_WEIGHT, FOLDS, LEAVE_ONE_OUT, _isotonic_knots
+    from rplang.engine.changefn import _ROOT, _ROOT_WEIGHT, FOLDS, LEAVE_ONE_OUT, _block_knots, _interp, _isotonic_knots
 
     rng = np.random.default_rng(seed)
     x = rng.uniform(-240, 240, n)
@@ -524,18 +525,14 @@ def test_a_folds_isotonic_fit_sorted_once_gives_the_same_floats(seed: int, n: in
     for k in {0, int(rng.integers(0, folds)), folds - 1}:
         keep = fold != k
         kept = order[np.append(fold, -1)[order] != k]
-        sorted_once = _isotonic_knots(x[keep], s[keep], w[keep], 1.0, (xe[kept], se[kept], we[kept]))
-        plain = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
-        assert sorted_once[2] == plain[2]
-        assert sorted_once[0].tobytes() == plain[0].tobytes() and sorted_once[1].tobytes() == plain[1].tobytes()
-        # The fold's held-out tuples read on its knots: the unguarded interpolation (knots' signals strictly
-        # ascending) gives the guarded one's floats.
-        from rplang.engine.changefn import _interp, _interp_many
-
-        xk, sk, increasing = plain
+        xk, sk, increasing = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
+        by_offset = (xe[kept], se[kept], we[kept])
+        sorted_x, sorted_s = _block_knots(*isotonic_fit(*by_offset, increasing, by_offset))  # as _Folds fits
+        assert sorted_x.tobytes() == xk.tobytes() and sorted_s.tobytes() == sk.tobytes()
+        # The fold's held-out tuples read on its knots: the tests' unguarded reference (knots' signals strictly
+        # ascending) gives the guarded _interp's floats.
         if len(xk) >= 2:
             step = 1 if increasing else -1
             held = np.concatenate((s[~keep], sk, [-1e300, 1e300, 0.0]))
-            strict = _interp_many(held, sk[::step], xk[::step], True)
-            assert strict.tobytes() == _interp_many(held, sk[::step], xk[::step]).tobytes()
-            assert strict.tolist() == [_interp(t, sk[::step], xk[::step]) for t in held.tolist()]
+            reference = read_on_knots(held, sk[::step], xk[::step])
+            assert reference.tolist() == [_interp(t, sk[::step], xk[::step]) for t in held.tolist()]

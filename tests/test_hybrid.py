@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fold_by_fold import read_on_knots
 from rplang.engine.calibration import Calibration
 from rplang.engine.changefn import (
     DECIDE_EVERY_UP_TO,
@@ -264,7 +265,7 @@ def test_the_folds_curves_fitted_at_once_are_each_folds_own(seed: int, n: int, s
 
 def _isotonic_error_fold_by_fold(x: np.ndarray, s: np.ndarray, w: np.ndarray) -> float:
     """The folds' isotonic error as the cross-validation summed it before issue 20's batching: fold by fold."""
-    from rplang.engine.changefn import FOLDS, _interp_many, _isotonic_knots
+    from rplang.engine.changefn import FOLDS, _isotonic_knots
 
     n = len(x)
     folds = n if n < LEAVE_ONE_OUT else FOLDS
@@ -273,7 +274,7 @@ def _isotonic_error_fold_by_fold(x: np.ndarray, s: np.ndarray, w: np.ndarray) ->
         out, keep = fold == k, fold != k
         xk, sk, increasing = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
         step = 1 if increasing else -1
-        monotone = _interp_many(s[out], sk[::step], xk[::step], True) if len(xk) >= 2 else s[out]
+        monotone = read_on_knots(s[out], sk[::step], xk[::step]) if len(xk) >= 2 else s[out]
         error += float(np.dot(w[out], np.minimum(np.abs(monotone - x[out]), cap)))
     return error
 

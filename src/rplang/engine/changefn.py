@@ -642,18 +642,16 @@ def _isotonic_knots(
     s: FloatArray,
     weights: FloatArray,
     initial_slope: float,
-    by_offset: tuple[FloatArray, FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, bool]:
     """The isotonic fit's knots (offsets ascending, signals) and its direction (True: increasing).
 
     The knots' signals are strictly monotone that way: blocks are more than :data:`KNOT_RESOLUTION` apart.
-    ``by_offset``: the tuples and the root already sorted (:func:`isotonic_fit`).
     """
     xs = np.concatenate((x, _ROOT))
     ss = np.concatenate((s, _ROOT))
     w = np.concatenate((weights, _ROOT_WEIGHT))
     increasing = _increasing(float(np.dot(w * xs, ss)), initial_slope)
-    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing, by_offset)), increasing)
+    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing)), increasing)
 
 
 def _increasing(trend: float, initial_slope: float) -> bool:
@@ -678,8 +676,9 @@ def _read_folds(
 
     ``knots``: fold k's (signals strictly ascending, offsets); its held-out signals are
     ``held_s[bounds[k]:bounds[k + 1]]``. The knots of every fold are put one after the other and each
-    signal's segment moved to its fold's: the same floats as :func:`_interp_many`'s strict reading fold by
-    fold, with a tenth of the numpy calls. A fold of fewer than two knots reads the initial line.
+    signal's segment moved to its fold's: the same floats as reading fold by fold (the tests' reference,
+    ``tests/fold_by_fold.py``), with a tenth of the numpy calls. A fold of fewer than two knots reads the
+    initial line.
     """
     signals, offsets, segments, lasts, starts, start = [], [], [], [], [], 0
     initial_line = []
@@ -876,24 +875,6 @@ def _interp(t: float, ts: FloatArray, vs: FloatArray) -> float:
     """Piecewise-linear through (ts, vs), ts ascending, extended by the outer segments."""
     i = _segment(ts, t)
     return _lerp(t, float(ts[i]), float(ts[i + 1]), float(vs[i]), float(vs[i + 1]))
-
-
-def _interp_many(t: FloatArray, ts: FloatArray, vs: FloatArray, strict: bool = False) -> FloatArray:
-    """:func:`_interp` at every element of ``t`` (ts ascending, at least two knots).
-
-    ``strict``: ts strictly ascending (isotonic knots' signals, more than :data:`KNOT_RESOLUTION` apart), so no
-    segment is empty and the guards against one are left out (the same floats). The segment is clamped by
-    ``maximum``/``minimum``, not ``np.clip`` (the same integers; clip's wrapper cost several times more).
-    """
-    i = np.minimum(np.maximum(np.searchsorted(ts, t, side="right") - 1, 0), len(ts) - 2)
-    after = i + 1
-    t0, t1, v0, v1 = ts[i], ts[after], vs[i], vs[after]
-    width = t1 - t0
-    if strict:
-        read: FloatArray = v0 + (v1 - v0) * (t - t0) / width
-        return read
-    flat = width <= 0
-    return np.where(flat, v0, v0 + (v1 - v0) * (t - t0) / np.where(flat, 1.0, width))
 
 
 def _lerp(t: float, t0: float, t1: float, v0: float, v1: float) -> float:
