@@ -279,12 +279,9 @@ class SlidingIsotonic:
                 q = p + 1
                 while q < end and xs[q] - xs[q - 1] <= RESOLUTION:
                     q += 1
-                if q == p + 1:  # one tuple: its own sums (fsum's of one term, -0.0 as 0.0)
-                    total = w[p]
-                    block, m, unit = p, (ws[p] + 0.0) / total, False
-                else:
-                    total = fsum(w[p:q])
-                    block, m, unit = p, fsum(ws[p:q]) / total, False
+                # one tuple: its own sums (fsum's of one term, -0.0 as 0.0)
+                total, weighted = (w[p], ws[p] + 0.0) if q == p + 1 else (fsum(w[p:q]), fsum(ws[p:q]))
+                block, m, unit = p, weighted / total, False
                 p = q
             elif right < count:  # a block right of the region, whole
                 block, m, unit, q = -1, mean[right], True, -1
