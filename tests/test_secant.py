@@ -25,7 +25,7 @@ def run_session(
 ) -> tuple[CorrectionSession, list[float]]:
     """Drive a session as a program would: read, move, read, ...; return it and the offsets read at."""
     r = f.scale
-    session = CorrectionSession(fit("linear", [], [], slope), snr, (-r, r), max_corrections=50, name="M")
+    session = CorrectionSession(lambda: fit("linear", [], [], slope), snr, (-r, r), max_corrections=50, name="M")
     offsets = []
     while True:
         offsets.append(x0 + session.correction)
@@ -72,7 +72,7 @@ def test_without_noise_and_with_the_true_curve_learnt_one_motion_suffices(f: Cha
     grid = [r * (i / 10 - 1) for i in range(21)]
     est = fit("pchip", grid, [f(x) for x in grid])
     snr = 0.02 * f.min_slope() * r
-    session = CorrectionSession(est, snr, (-r, r), 20)
+    session = CorrectionSession(lambda: est, snr, (-r, r), 20)
     x0 = where * r
     session.observe(f(x0))
     while not session.observe(f(x0 + session.next_correction())):
@@ -82,7 +82,7 @@ def test_without_noise_and_with_the_true_curve_learnt_one_motion_suffices(f: Cha
 
 def test_the_secant_step_is_the_papers_when_no_safeguard_applies() -> None:
     # Linear f with slope 2, a guess of slope 1: step 1 from f_est, step 2 is the exact secant root.
-    session = CorrectionSession(fit("linear", [], []), 0.1, (-100, 100), 20)
+    session = CorrectionSession(lambda: fit("linear", [], []), 0.1, (-100, 100), 20)
     x0 = 10.0
     session.observe(2 * x0)
     c1 = session.next_correction()
@@ -96,7 +96,7 @@ def test_the_secant_step_is_the_papers_when_no_safeguard_applies() -> None:
 
 def test_a_flat_secant_falls_back_to_the_estimate_slope() -> None:
     # Two readings within SNR of each other: the secant slope would be noise.
-    session = CorrectionSession(fit("linear", [], [], initial_slope=2.0), 5.0, (-100, 100), 20)
+    session = CorrectionSession(lambda: fit("linear", [], [], initial_slope=2.0), 5.0, (-100, 100), 20)
     session.observe(40.0)
     c1 = session.next_correction()
     assert c1 == pytest.approx(-20.0)
@@ -106,7 +106,7 @@ def test_a_flat_secant_falls_back_to_the_estimate_slope() -> None:
 
 def test_once_bracketed_the_steps_stay_in_the_bracket() -> None:
     f = ChangeFunction("gp2d12", 3.0, 50.0)
-    session = CorrectionSession(fit("linear", [], [], initial_slope=0.2), 0.01, (-50, 50), 40)
+    session = CorrectionSession(lambda: fit("linear", [], [], initial_slope=0.2), 0.01, (-50, 50), 40)
     x0 = 30.0
     session.observe(f(x0))
     brackets = []
@@ -125,7 +125,7 @@ def test_once_bracketed_the_steps_stay_in_the_bracket() -> None:
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_a_non_finite_reading_is_an_error(bad: float) -> None:
-    session = CorrectionSession(fit("linear", [], []), 1.0, (-10, 10), 20, name="Rot")
+    session = CorrectionSession(lambda: fit("linear", [], []), 1.0, (-10, 10), 20, name="Rot")
     with pytest.raises(SessionError, match="Rot: the signal is not a number"):
         session.observe(bad)
 
@@ -133,7 +133,7 @@ def test_a_non_finite_reading_is_an_error(bad: float) -> None:
 @given(st.floats(-1e6, 1e6).filter(lambda v: abs(v) > 1), st.sampled_from(("linear", "isotonic", "pchip")))
 def test_a_signal_that_never_moves_ends_in_an_error(value: float, kind: str) -> None:
     est = fit(kind, [5.0, -5.0], [7.0, -7.0])
-    session = CorrectionSession(est, 1.0, (-10, 10), 20, name="Rot")
+    session = CorrectionSession(lambda: est, 1.0, (-10, 10), 20, name="Rot")
     steps = 0
     with pytest.raises(SessionError, match="Rot: "):
         while not session.observe(value):
@@ -146,7 +146,7 @@ def test_a_signal_that_never_moves_ends_in_an_error(value: float, kind: str) -> 
 
 @given(st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=40))
 def test_arbitrary_readings_never_give_nan_or_an_endless_session(readings: list[float]) -> None:
-    session = CorrectionSession(fit("isotonic", [1.0, 2.0], [3.0, 5.0]), 0.5, (-30, 30), 10)
+    session = CorrectionSession(lambda: fit("isotonic", [1.0, 2.0], [3.0, 5.0]), 0.5, (-30, 30), 10)
     try:
         for value in readings:
             if session.observe(value):
@@ -176,9 +176,9 @@ def test_a_session_that_opens_within_the_snr_never_fits_and_one_that_moves_fits_
         fits.append(1)
         return fit("isotonic", [1.0, 2.0], [3.0, 5.0])
 
-    quiet = CorrectionSession(None, 1.0, (-10, 10), 20, fit=fit_now)
+    quiet = CorrectionSession(fit_now, 1.0, (-10, 10), 20)
     assert quiet.observe(0.5) and quiet.tuples() == [] and fits == []
-    moving = CorrectionSession(None, 1.0, (-10, 10), 20, fit=fit_now)
+    moving = CorrectionSession(fit_now, 1.0, (-10, 10), 20)
     assert not moving.observe(4.0)
     moving.next_correction()
     moving.observe(3.0)

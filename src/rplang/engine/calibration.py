@@ -294,6 +294,6 @@ class Calibration(Bookkeeping[float]):
         if self.session is None:
             spec = self.spec
             self.session = CorrectionSession(
-                None, spec.snr, spec.range, spec.max_corrections, spec.name, fit=lambda: self.estimate
+                lambda: self.estimate, spec.snr, spec.range, spec.max_corrections, spec.name
             )
         return self.session

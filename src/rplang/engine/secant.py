@@ -69,11 +69,11 @@ class _Reading:
 class CorrectionSession:
     """The state of one Case 2 session of one mapping.
 
-    ``estimate``: f_est; or None, and ``fit`` makes it when a step first needs it (then it is kept: the session
-    steps on one estimate throughout, as if given at the start — S does not change during a session).
+    ``fit`` makes f_est when a step first needs it (then it is kept: the session steps on one estimate
+    throughout, as if given at the start — S does not change during a session); ``lambda: est`` for one at hand.
     """
 
-    estimate: Estimate | None
+    fit: Callable[[], Estimate]
     snr: float
     range: tuple[float, float]
     max_corrections: int
@@ -82,7 +82,7 @@ class CorrectionSession:
     done: bool = False
     _bracket: tuple[tuple[float, float], tuple[float, float]] | None = None
     _held: bool = False  # the last step stayed put to read again
-    fit: Callable[[], Estimate] | None = None
+    _estimate: Estimate | None = field(default=None, init=False, repr=False)  # fit's, once a step asked
 
     @property
     def motions(self) -> int:
@@ -138,12 +138,10 @@ class CorrectionSession:
         return c
 
     def f_est(self) -> Estimate:
-        """The estimate the steps read: the one given, else ``fit``'s, made once."""
-        if self.estimate is None:
-            if self.fit is None:
-                raise TypeError("a CorrectionSession needs an estimate or a fit")
-            self.estimate = self.fit()
-        return self.estimate
+        """The estimate the steps read: ``fit``'s, made once."""
+        if self._estimate is None:
+            self._estimate = self.fit()
+        return self._estimate
 
     def tuples(self) -> list[tuple[float, float]]:
         """Once done: one (offset, signal) tuple per motion (the paper's stack)."""
