@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from rplang import backends, store_schema
 from rplang import store as store_module
-from rplang import store_schema
 from rplang.api import load, run
 from rplang.backends.sim import SimBackend
 from rplang.engine import sliding
@@ -344,6 +344,7 @@ def _rows(path: Path) -> dict[str, list[tuple[object, ...]]]:
             "hits": "SELECT mapping, execution, hit FROM hits ORDER BY rowid",
             "tuples": "SELECT mapping, x, s, time, source, execution FROM tuples ORDER BY rowid",
             "executions": "SELECT run, number, clock, error FROM executions ORDER BY rowid",
+            "nd_tuples": "SELECT mapping, x, s, time, source, execution FROM nd_tuples ORDER BY rowid",
             "mappings": "SELECT id, name, track_drift, s_ref FROM mappings ORDER BY id",
         }
         return {table: db.execute(query).fetchall() for table, query in queries.items()}
@@ -368,6 +369,24 @@ def test_one_group_of_many_executions_stores_the_rows_one_commit_each_would(
     assert len(rows["executions"]) == 75 and len(rows["hits"]) > 2 * store_module.ROWS_A_STATEMENT
     assert len(rows["tuples"]) % store_module.ROWS_A_STATEMENT != 0  # a rest inserted one by one, too
     assert [r[1] for r in rows["executions"]] == list(range(1, 76))
+
+
+def test_one_group_of_n_d_executions_stores_the_rows_one_commit_each_would(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The same for an n-D mapping's tuples (programs/locate_part.rp: three dimensions, JSON columns)."""
+    stored = {}
+    for window in (0.0, 3600.0):
+        monkeypatch.setattr(store_module, "GROUP_COMMIT_S", window)
+        path = tmp_path / f"{window}.sqlite"
+        program = ROOT / "programs" / "locate_part.rp"
+        with Store(path) as store:
+            run(load(program, backend=backends.for_program(program, seed=4)), 50, out=lambda _: None, store=store)
+        stored[window] = _rows(path)
+    rows = stored[3600.0]
+    assert rows == stored[0.0]
+    assert len(rows["nd_tuples"]) > store_module.ROWS_A_STATEMENT  # some inserted 32 to a statement
+    assert len(rows["nd_tuples"]) % store_module.ROWS_A_STATEMENT != 0  # and a rest one by one
 
 
 def test_ctrl_c_mid_execution_commits_the_finished_group_and_a_next_run_continues(

@@ -1,10 +1,11 @@
 """What the run's two bindings of mappings share: :mod:`rplang.calibrations` (1-D) and :mod:`rplang.ndcalibrations`.
 
-The readings of a mapping's sensor combination (:func:`combination_reader`,
-:func:`trimmed_mean`) and of its reference signal s_ref, what to say when
-they fail (:class:`CalibrationUseError` and its messages), the frame a
-mapping's dimensions are meant in (:func:`task_axes`), and the store both
-persist in (:class:`CalibrationStore`). Both bindings import this module;
+What to say when a mapping's readings fail (:class:`CalibrationUseError` and its messages), the frame a
+mapping's dimensions are meant in (:func:`task_axes`), and the store both persist in
+(:class:`CalibrationStore`), and :func:`trimmed_mean` (SAMPLES). The readings of a sensor combination and
+of s_ref (:func:`combination_reader`, :func:`reference_signal`, :func:`reference_given`) are the 1-D
+binding's and the CLI's: the n-D binding sums its expressions itself (a call a reading fewer).
+Both bindings import this module;
 the 1-D one makes the n-D one, which reaches it back only through the
 protocol :class:`~rplang.ndcalibrations.Owner` (no import circle).
 """

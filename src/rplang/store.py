@@ -511,13 +511,11 @@ class Store:
                 db = self._db
                 _insert(db, "hits", [(m, p.execution[1], int(hit)) for p in batch for m, hit in p.hits])
                 _insert(db, "tuples", [(m, *t) for p in batch for m, t in p.tuples])
-                nd_rows = [
-                    (m, _json(list(t.x)), _json(list(t.s)), t.time, t.source, t.execution)
-                    for p in batch
-                    for m, t in p.nd_tuples
-                ]
-                if nd_rows:
-                    _insert(db, "nd_tuples", nd_rows)
+                _insert(
+                    db,
+                    "nd_tuples",
+                    [(m, _json(t.x), _json(t.s), t.time, t.source, t.execution) for p in batch for m, t in p.nd_tuples],
+                )
                 drift = {id_: value for p in batch for id_, value in p.track_drift}  # the newest residual wins
                 db.executemany(
                     "UPDATE mappings SET track_drift = ? WHERE id = ?", [(v, id_) for id_, v in drift.items()]
@@ -738,10 +736,7 @@ class Store:
     @_guarded
     def add_tuples(self, mapping_id: int, tuples: Sequence[DataTuple]) -> None:
         with self._transaction():
-            self._db.executemany(
-                "INSERT INTO tuples (mapping, x, s, time, source, execution) VALUES (?, ?, ?, ?, ?, ?)",
-                [(mapping_id, *t) for t in tuples],
-            )
+            _insert(self._db, "tuples", [(mapping_id, *t) for t in tuples])
 
     @_guarded
     def archive(self, name: str | None = None) -> int:

@@ -567,7 +567,7 @@ class SimBackend:
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
-        mean, spread = spec.update_period
+        mean, spread = clock.mean, clock.spread  # as _Clocked.period() reads them
         (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
         fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
         version, distance, clean, signal = -1, None, None, 0.0
