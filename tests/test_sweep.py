@@ -124,6 +124,11 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         (65, "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n", "2:1", "also an axis of the sweep"),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
+        # a TOML date or time: no key takes one (its label could not be written to the results)
+        (65, "[grid]\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "2:32", "noise: a date or time is not a value"),
+        (65, "[grid]\nmapping.Distance.FORGET = 12:00:00\n", "2:27", "FORGET: a date or time is not a value"),
+        (65, "seeds = [1, 1979-05-27]\n", "1:13", "seeds: a date or time is not a value"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [[1979-05-27]]\n", "3:25", "a date or time is not"),
     ],
 )
 def test_a_grid_file_mistake_is_shown_at_its_line_and_column(
@@ -191,6 +196,8 @@ def test_a_key_that_names_nothing_is_refused_before_anything_runs(
         ("mapping.Distance.ESTIMATOR=linear,cubic", "mapping.Distance.ESTIMATOR: expected one of linear, isotonic"),
         ("mapping.*.FORGET=2", "mapping.*.FORGET: mapping.Distance.FORGET: expected a factor"),
         ("run.calibration=guess", "run.calibration: expected one of learn, frozen, oracle, got 'guess'"),
+        ("mapping.Distance.FORGET={a=1}", "mapping.Distance.FORGET: a sweep cannot write dict values"),
+        ("mapping.Distance.FORGET=12:00:00", "mapping.Distance.FORGET: a date or time is not a value a key takes"),
         ("sensors.Sensor1.noise=0.01,0.01", "sensors.Sensor1.noise: 0.01 is given twice (values 1 and 2)"),
         (
             "sensors.{Sensor1,Sensor2}.spike_rate=0.1,2",
@@ -208,6 +215,16 @@ def test_a_wrong_set_value_is_refused_before_anything_runs(
     assert not out.exists()
 
 
+def test_a_rule_between_rows_names_the_mapping_that_breaks_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Rotation keeps its hybrid ESTIMATOR, which takes FORGET: only Distance, made linear, breaks the rule
+    args = ["--set", "mapping.Distance.ESTIMATOR=linear", "--set", "mapping.*.FORGET=0.9", "--seeds", "1", "-n", "2"]
+    assert main(["sweep", PROGRAM, *args, "-o", str(tmp_path / "r.jsonl"), "-q", "--workers", "1"]) == 70
+    err = capsys.readouterr().err
+    assert "mapping Distance: FORGET weighs tuples" in err and "Rotation" not in err
+
+
 def test_a_rule_between_rows_is_judged_with_the_other_axes(tmp_path: Path) -> None:
     # FORGET alone would be refused with the program's linear ESTIMATOR; with the isotonic axis it runs
     args = ["--set", "mapping.*.FORGET=0.9", "--set", "mapping.*.ESTIMATOR=isotonic", "--seeds", "1", "-n", "2"]
@@ -220,6 +237,7 @@ def test_a_rule_between_rows_is_judged_with_the_other_axes(tmp_path: Path) -> No
         ("1,1", "--seeds 1,1: 1 is given twice (values 1 and 2)"),  # was "--set: seeds: ..."
         ("3..1", '--seeds 3..1: expected "low..high" with low <= high'),
         ("abc", "--seeds abc: expected a number of seeds, or seeds such as 1,2,3 or 1..20"),
+        ("1,1979-05-27", "--seeds 1,1979-05-27: a date or time is not a value a key takes"),
     ],
 )
 def test_wrong_seeds_are_named_as_given(capsys: pytest.CaptureFixture[str], seeds: str, message: str) -> None:
@@ -524,3 +542,14 @@ def test_resume_says_a_run_without_a_fingerprint_came_from_an_older_rp(tmp_path:
     with pytest.raises(ConfigError, match=r"run 1 .* was written by an older rp"):
         run_sweep(sweep, workers=1, output=out, resume=True)
     assert out.read_bytes() == before  # nothing lost
+
+
+def test_a_run_whose_places_do_not_pair_with_its_settings_is_a_bug_said_at_once() -> None:
+    from rplang.sweep.keys import Key, KeyPathError
+    from rplang.sweep.runs import RunSpec, _placed
+
+    key = Key("mapping.Distance.FORGET", "mapping", (("Distance", "FORGET"),))
+    error = KeyPathError("mapping.Distance.FORGET: expected a factor", "mapping.Distance.FORGET")
+    assert _placed(error, RunSpec(0, 0, 1, ((key, 2.0),))) is error  # --set: no place to point at
+    with pytest.raises(ValueError, match="zip"):  # one place for two settings: not paired by chance
+        _placed(error, RunSpec(0, 0, 1, ((key, 2.0), (key, 3.0)), (None,)))

@@ -34,6 +34,7 @@ may need one).
 
 from __future__ import annotations
 
+import datetime
 import itertools
 import json
 import math
@@ -44,13 +45,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
+from rplang.backends.tomlfile import GRID_KEYS, other_file, parse_toml, read_text, show_value
 from rplang.errors import ConfigError, RpError, Span, UsageError
 
 if TYPE_CHECKING:
     from rplang.backends.tomlplaces import Places
 _RANGE = re.compile(r"^(-?\d+)\.\.(-?\d+)$")
 DISTRIBUTIONS = ("uniform", "log_uniform", "integers")
-TOP_KEYS = ("executions", "seeds", "seed", "block", "grid", "sample", "configurations")
+TOP_KEYS = GRID_KEYS
 
 
 class Fail(Protocol):
@@ -65,9 +67,6 @@ class Origin:
 
     file: str | None = None
     table: str = "--set"
-
-    def __str__(self) -> str:
-        return f"{self.file}: {self.table}" if self.file is not None else self.table
 
     def path(self, key: str) -> str:
         """``key``'s path in the grid file, as flattened tables name it: ``grid.sensors.Sensor1.noise``."""
@@ -88,7 +87,7 @@ class Origin:
     def error(self, key: str, message: str, *, index: int | None = None, at: str = "value") -> RpError:
         """The error about ``key``: a grid file's at its line and column (else naming the file), --set's exit 64."""
         if self.file is None:
-            return UsageError(f"{self}: {key}: {message}")
+            return UsageError(f"{self.table}: {key}: {message}")
         span, shown = self.span(key, index, at), self.path(key)
         return ConfigError(f"{shown}: {message}", span) if span else ConfigError(f"{self.file}: {shown}: {message}")
 
@@ -222,8 +221,6 @@ def load_grid(path: str | Path, program: str, **options: Any) -> Sweep:
     file = str(path)
     if not Path(path).exists():
         raise UsageError(f"cannot read the grid '{file}': no such file")
-    from rplang.backends.tomlfile import parse_toml, read_text
-
     return sweep_from_table(parse_toml(read_text(path, "grid"), file), file, program, **options)
 
 
@@ -233,8 +230,6 @@ def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options
     top, grids, samples = Origin(file, ""), Origin(file, "grid"), Origin(file, "sample")
     for key in data:
         if key not in TOP_KEYS:
-            from rplang.backends.tomlfile import other_file
-
             raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)}){other_file(key)}", at="key")
     grid = data.get("grid", {})
     sample = data.get("sample")
@@ -303,7 +298,8 @@ def _is_leaf(value: Mapping[str, Any]) -> bool:
 def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
     """A grid key's values: a list, "a..b" (whole numbers a to b), or one value.
 
-    A value given twice is refused: its two points would be one (the same label, the same runs).
+    A value given twice is refused: its two points would be one (the same label, the same runs). So is a TOML
+    date or time, which no key takes (and a point's label could not be written to the results).
     """
     if isinstance(value, str) and (match := _RANGE.match(value)):
         low, high = int(match.group(1)), int(match.group(2))
@@ -315,15 +311,23 @@ def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
             raise fail(where, "expected at least one value")
         seen: dict[str, int] = {}
         for index, item in enumerate(value):
+            _timeless(item, where, fail, index)
             shown = json.dumps(item, sort_keys=True)  # as the results label it
             if shown in seen:
-                from rplang.backends.tomlfile import show_value
-
                 twice = f"{show_value(item)} is given twice (values {seen[shown] + 1} and {index + 1})"
                 raise fail(where, twice, index=index)
             seen[shown] = index
         return tuple(value)
+    _timeless(value, where, fail)
     return (value,)
+
+
+def _timeless(value: object, where: str, fail: Fail, index: int | None = None) -> None:
+    """Refuses a TOML date or time in ``value`` (or in its lists and tables)."""
+    if isinstance(value, datetime.date | datetime.time):
+        raise fail(where, "a date or time is not a value a key takes", index=index)
+    for item in value.values() if isinstance(value, dict) else value if isinstance(value, list) else ():
+        _timeless(item, where, fail, index)
 
 
 def _whole(value: object, key: str, fail: Fail, low: int = 1) -> int:
@@ -349,6 +353,7 @@ def _sample(node: Mapping[str, Any], origin: Origin) -> Sample:
     if not keys:  # its points would all be one
         raise origin.error("", 'no key to draw: add one, e.g. "sensors.Sensor1.noise" = { uniform = [0.005, 0.02] }')
     for key, how in keys.items():
+        _timeless(how, key, origin.error)
         ok: Any = isinstance(how, list) and how
         if isinstance(how, dict):
             ((kind, bounds),) = how.items()

@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows, validate_row
+from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows
 
 CALIBRATION_MODES = ("learn", "frozen", "oracle")
 #: Rows that say what the task measures, not how it learns: a sweep does not change them.
@@ -151,19 +151,30 @@ def mapping_variant(
     for key, value in settings:
         if key.kind == "mapping":
             for name, row in key.targets:
-                rows.setdefault(name, {})[row] = row_values(row, value)
-                try:  # each row alone first, so that a wrong value is known by its row (a rule between rows is not)
-                    validate_row(row, rows[name][row])
+                try:
+                    rows.setdefault(name, {})[row] = row_values(row, value)
                 except SpecError as error:
-                    raise KeyPathError(f"mapping.{name}.{row}: {error.message}", f"mapping.{name}.{row}") from None
-    try:
-        return {name: replace_rows(spec, rows[name]) if name in rows else spec for name, spec in mappings.items()}
-    except SpecError as error:
-        raise KeyPathError(f"mapping {name}: {error.message}") from None
+                    raise _row_error(name, row, error) from None
+    variant = dict(mappings)
+    for name, spec in mappings.items():
+        if name not in rows:
+            continue
+        try:
+            variant[name] = replace_rows(spec, rows[name])
+        except SpecError as error:  # a wrong value is known by its row; a rule between rows by its mapping
+            if error.row is not None:
+                raise _row_error(name, error.row, error) from None
+            raise KeyPathError(f"mapping {name}: {error.message}") from None
+    return variant
+
+
+def _row_error(name: str, row: str, error: SpecError) -> KeyPathError:
+    return KeyPathError(f"mapping.{name}.{row}: {error.message}", f"mapping.{name}.{row}")
 
 
 def row_values(row: str, value: object) -> list[Value]:
-    """A TOML value as the neutral values a program's row hands over (a name is a Symbol)."""
+    """A TOML value as the neutral values a program's row hands over (a name is a Symbol); another kind of value (a
+    table) is a SpecError, refused with its row as a wrong value is."""
     if isinstance(value, dict) and row == "INITIAL" and len(value) == 1:
         how, given = next(iter(value.items()))
         if how == "table" and isinstance(given, list):
@@ -173,7 +184,7 @@ def row_values(row: str, value: object) -> list[Value]:
         return [Symbol(value)]
     if isinstance(value, bool | int | float | list):
         return [float(value) if isinstance(value, int) and not isinstance(value, bool) else value]
-    raise KeyPathError(f"mapping row {row}: a sweep cannot write {type(value).__name__} values")
+    raise SpecError(f"a sweep cannot write {type(value).__name__} values")  # a wrong value, known by its row
 
 
 def calibration_mode(settings: Sequence[tuple[Key, object]]) -> str:
