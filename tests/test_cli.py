@@ -335,7 +335,7 @@ def test_a_calib_target_mistake_says_what_to_give(
         (
             "--coverage",
             "{tmp}/c.txt",
-            "coverage report '{tmp}/c.txt': name it .json (rp's JSON) or .lcov/.info (LCOV) (nothing was run)",
+            "coverage report '{tmp}/c.txt': name it .json for rp's JSON, or .lcov or .info for LCOV (nothing was run)",
         ),
         ("--plot", "{tmp}/p.rp", "cannot write the plots to '{tmp}/p.rp': it is a file"),
     ],

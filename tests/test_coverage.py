@@ -91,7 +91,8 @@ def test_rp_run_writes_the_report_and_prints_the_table(tmp_path: Path, capsys: p
     data = json.loads(out.read_text())
     assert data["files"][0]["file"] == str(PICKUP)
     assert main(["run", str(PICKUP), "--no-store", "--coverage", str(tmp_path / "cov.xml")]) == 64
-    assert "name it .json (rp's JSON) or .lcov/.info (LCOV)" in capsys.readouterr().err
+    wanted = f"coverage report '{tmp_path / 'cov.xml'}': name it .json for rp's JSON, or .lcov or .info for LCOV"
+    assert capsys.readouterr().err == f"rp: error: {wanted} (nothing was run)\n"
 
 
 def test_a_search_the_tests_never_exercise_shows_as_not_covered(pytester: pytest.Pytester) -> None:

@@ -238,7 +238,7 @@ def format_of(path: str) -> str:
     """ "json" or "lcov", by ``path``'s suffix; another is a UsageError (the CLI asks before anything runs)."""
     suffix = Path(path).suffix.lower()
     if suffix not in (".json", ".lcov", ".info"):
-        raise UsageError(f"coverage report '{path}': name it .json (rp's JSON) or .lcov/.info (LCOV)")
+        raise UsageError(f"coverage report '{path}': name it .json for rp's JSON, or .lcov or .info for LCOV")
     return "json" if suffix == ".json" else "lcov"
 
 
