@@ -72,6 +72,10 @@ class Origin:
         """``key``'s path in the grid file, as flattened tables name it: ``grid.sensors.Sensor1.noise``."""
         return ".".join(part for part in (self.table, key) if part)
 
+    def within(self, name: str) -> Origin:
+        """The origin of the keys of the table ``name`` within this one (a configuration's)."""
+        return replace(self, table=self.path(name))
+
     def span(self, key: str, index: int | None = None, at: str = "value", scanned: Places | None = None) -> Span | None:
         """Where ``key`` (its ``index``-th value, if a list) is written in the grid file, else the header of the
         table it is missing from; None for --set (or a file that cannot be read)."""
@@ -172,7 +176,7 @@ class Sweep:
 
     def configuration(self, name: str) -> Origin:
         """Where the keys of configuration ``name`` were written."""
-        return replace(self.origin, table=f"{self.origin.table}.{name}") if self.origin.file else self.origin
+        return self.origin.within(name) if self.origin.file else self.origin
 
     def points(self) -> list[Point]:
         """configurations × grid × sample points, numbered from 0."""
@@ -227,7 +231,7 @@ def load_grid(path: str | Path, program: str, **options: Any) -> Sweep:
 def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options: Any) -> Sweep:
     """A :class:`Sweep` from a grid file's tables; every mistake a ConfigError naming the file and key, at the
     line and column where the file writes it."""
-    top, grids, samples = Origin(file, ""), Origin(file, "grid"), Origin(file, "sample")
+    top, grids, samples, configs = (Origin(file, table) for table in ("", "grid", "sample", "configurations"))
     for key in data:
         if key not in TOP_KEYS:
             raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)}){other_file(key)}", at="key")
@@ -244,8 +248,8 @@ def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options
         "block": _whole(data["block"], "block", top.error) if "block" in data else None,
         "grid": tuple(Axis(k, axis_values(v, k, grids.error), grids) for k, v in flatten(grid).items()),
         "sample": _sample(sample, samples) if sample is not None else None,
-        "configurations": {n: _configuration(n, c, top.error) for n, c in configurations.items()},
-        "origin": Origin(file, "configurations"),
+        "configurations": {n: _configuration(n, c, configs) for n, c in configurations.items()},
+        "origin": configs,
     }
     fields.update({k: v for k, v in options.items() if v is not None})
     return Sweep(program, **fields)
@@ -366,10 +370,14 @@ def _sample(node: Mapping[str, Any], origin: Origin) -> Sample:
     return Sample(_whole(node.get("points"), "points", origin.error), keys, origin)
 
 
-def _configuration(name: str, node: object, fail: Fail) -> Mapping[str, object]:
+def _configuration(name: str, node: object, origin: Origin) -> Mapping[str, object]:
+    """A configuration's keys; a date or time among their values is refused here, as a grid key's is."""
     if not isinstance(node, dict):
-        raise fail(f"configurations.{name}", "expected a table of keys")  # the top's fail: its path is whole
-    return flatten(node)
+        raise origin.error(name, "expected a table of keys")
+    keys = flatten(node)
+    for key, value in keys.items():
+        _timeless(value, key, origin.within(name).error)
+    return keys
 
 
 def check_distinct(sweep: Sweep) -> None:
