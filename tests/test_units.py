@@ -7,11 +7,15 @@ from pathlib import Path
 
 import pytest
 
-from rplang import units
+from rplang import ast, units
 from rplang.api import load, load_source, run
 from rplang.backends.fake import PAPER_SENSORS, FakeBackend
+from rplang.checker import assigned_names
 from rplang.errors import CheckError, ErrorList, RpError, RpRuntimeError
+from rplang.parser import parse
+from rplang.reaching import reaching
 from rplang.units import Quantity
+from rplang.walk import walk
 
 PROGRAMS = sorted((Path(__file__).parent.parent / "programs").glob("*.rp"))
 #: A literal of each dimension (None: a bare number).
@@ -185,3 +189,67 @@ def test_a_builtin_formats_its_arguments_only_for_a_message(monkeypatch: pytest.
     with pytest.raises(BuiltinError, match=r"sin takes an angle .*, but 5 mm is a length"):
         units.builtin_dim("sin", [Quantity(5.0, "length")])
     assert formatted == [5.0]
+
+
+def _check_errors(source: str) -> list[str]:
+    """``line:column message`` of each error the checker reports, in order ([] if none)."""
+    try:
+        load_source(source, "u.rp", backend=_fake())
+    except ErrorList as errors:
+        return [f"{e.span.line}:{e.span.column} {e.message}" if e.span else e.message for e in errors.errors]
+    return []
+
+
+REASSIGNED = "PROCEDURE p(d) {{ {body} }}\nPROGRAM main() {{ p({arg}); }}"
+#: the call's error when a use at column {} of line 1 that sees the caller's value makes 'd' a length
+AS_A_LENGTH = (
+    "2:20 argument 1 of 'p': 2 deg is an angle, but 'p' uses its parameter 'd' as a length (at 1:{}: d + 1 mm)"
+)
+
+
+@pytest.mark.parametrize(
+    ("body", "arg", "errors"),
+    [
+        # a use after the reassignment judges the assigned value, and gives the parameter no dimension
+        ("d = 3 deg; x = d + 1 mm;", "2 deg", ["1:37 cannot add a length (1 mm) to an angle ('d')"]),
+        ("d = 3 deg; x = d + 1 deg; MOVE HERE + {c: d};", "2 mm", []),
+        # a use before it sees the caller's value: that use gives the dimension, the later one its own
+        ("x = d + 1 mm; d = 3 deg; y = d + 1 deg;", "2 deg", [AS_A_LENGTH.format(22)]),
+        # a use that may see either (a branch that may not run, a loop's next pass) still sees the caller's
+        ("IF HERE.z > 0 mm THEN d = 3 deg; x = d + 1 mm;", "2 deg", [AS_A_LENGTH.format(55)]),
+        ("WHILE HERE.z > 0 mm { x = d + 1 mm; d = 3 deg; }", "2 deg", [AS_A_LENGTH.format(44)]),
+    ],
+)
+def test_a_use_after_a_parameter_is_reassigned_judges_the_assigned_value(
+    body: str, arg: str, errors: list[str]
+) -> None:
+    assert _check_errors(REASSIGNED.format(body=body, arg=arg)) == errors
+
+
+def test_a_use_that_may_see_the_callers_value_or_an_assigned_one_of_another_dimension_is_left_to_the_run() -> None:
+    source = REASSIGNED.format(body="WHILE HERE.z > 0 mm { x = d + 1 mm; d = 3 deg; }", arg="2 mm")
+    assert load_source(source, "u.rp", backend=_fake()).program.runtime_units is True
+    proven = REASSIGNED.format(body="x = d + 1 mm; d = 3 deg; y = d + 1 deg;", arg="2 mm")
+    assert load_source(proven, "u.rp", backend=_fake()).program.runtime_units is False
+
+
+@pytest.mark.parametrize(
+    ("body", "seen"),
+    [
+        ("d = 1 deg; PRINT d;", {"set"}),
+        ("IF HERE.z > 0 mm THEN { d = 1 deg; RETURN; } PRINT d;", {"own"}),  # nothing is live after RETURN
+        ("IF HERE.z > 0 mm THEN d = 1 deg; ELSE d = 2 deg; PRINT d;", {"set"}),
+        ("DO { PRINT d; d = 1 deg; } WHILE HERE.z > 0 mm;", {"own", "set"}),
+        ("FOR i = 1 TO 3 { PRINT d; d = 1 deg; }", {"own", "set"}),
+        ("FOR d = 1 TO 3 { } PRINT d;", {"own", "set"}),  # a FOR may run no times
+        ("TRY { d = 1 deg; } ON ERROR { PRINT d; }", {"own", "set"}),  # the handler: from any point of the block
+        ("TRY { PRINT d; d = 1 deg; } ON ERROR { RETRY; }", {"own", "set"}),  # RETRY runs the block again
+        ("TRY { PRINT d; d = 1 deg; } ON ERROR { }", {"own"}),
+    ],
+)
+def test_a_read_of_a_parameter_sees_the_values_that_may_reach_it(body: str, seen: set[str]) -> None:
+    (routine,) = parse(f"PROCEDURE p(d) {{ {body} }}").decls
+    assert isinstance(routine, ast.Routine)
+    sees = reaching(routine, (name for name, _ in assigned_names(routine.body)))
+    (read,) = (n for s in routine.body for n in walk(s) if isinstance(n, ast.Var) and n.name == "d")
+    assert sees[id(read)] == seen

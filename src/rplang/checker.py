@@ -37,6 +37,7 @@ from rplang.engine.spec import MappingSpec
 from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
+from rplang.reaching import ONLY_OWN, OWN, SET, reaching
 from rplang.records import record
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
@@ -646,7 +647,9 @@ class _RoutineChecker(_Scope):
         }
         self.handlers = 0  # how many ON ERROR blocks enclose the statement being checked
         self.local_types: dict[str, StaticType] = {}  # locals whose every assignment has this one type
-        self.local_dims: dict[str, str] = {}  # locals whose every assignment has this one dimension
+        self.local_dims: dict[str, str] = {}  # locals whose every assignment has this one dimension (parameters too)
+        self.own_dims: dict[str, str] = {}  # parameters -> the dimension of their first use (the caller's value)
+        self.sees: dict[int, frozenset[str]] = {}  # id(read of a reassigned parameter) -> the values it may see
         self.local_items: dict[str, StaticType] = {}  # list locals whose every assignment has this item type
         self.params = {p.name for p in routine.params}
 
@@ -660,23 +663,40 @@ class _RoutineChecker(_Scope):
                 self.c.error(f"parameter '{p.name}' appears twice", p.span)
             seen.add(p.name)
             self._declare_local(p.name, p.span, "parameter")
-        for name, span in assigned_names(self.routine.body):
+        assigned = list(assigned_names(self.routine.body))
+        for name, span in assigned:
             self._declare_local(name, span, "variable")
+        self.sees = reaching(self.routine, (name for name, _ in assigned))
         self._infer()
         if not self.c.inferring:
-            self.c.param_dims[self.routine.name] = {p: self.local_dims.get(p) for p in self.params}
+            self.c.param_dims[self.routine.name] = {p: self.own_dims.get(p) for p in self.params}
         self.block(self.routine.body)
 
     def demand(self, node: ast.Expr, dim: str, use: ast.Field | ast.Binary | ast.Wait) -> None:
-        """A parameter's first use as a length, an angle or a duration gives it that dimension (the first pass)."""
-        if self.c.inferring and isinstance(node, ast.Var) and node.name in self.params:
+        """A parameter's first use as a length, an angle or a duration gives it that dimension (the first pass);
+        a use that sees only a value the routine assigned to it does not (:mod:`rplang.reaching`)."""
+        if self.c.inferring and isinstance(node, ast.Var) and node.name in self.params and OWN in self._sees(node):
             demands = self.c.demands.setdefault(self.routine.name, {})
             first = demands.get(node.name)  # the first in the text: the pass meets assigned values before the body
             if first is None or (node.span.line, node.span.column) < (first[1].line, first[1].column):
                 demands[node.name] = (dim, node.span, _code(use))
 
+    def _sees(self, node: ast.Var) -> frozenset[str]:
+        """The values of its parameter a read may see: the caller's (OWN), one the routine assigned (SET)."""
+        return self.sees.get(id(node), ONLY_OWN)
+
+    def _param_dim(self, node: ast.Var) -> str | None:
+        """A parameter read's dimension: its first use's for the caller's value, its assignments' for theirs."""
+        dims = {
+            self.own_dims.get(node.name) if seen == OWN else self.local_dims.get(node.name) for seen in self._sees(node)
+        }
+        if len(dims) == 1:
+            return dims.pop()
+        self.c.unproven()  # the caller's value and an assigned one differ here: the run checks units
+        return None
+
     def origin(self, node: ast.Expr) -> str:
-        if isinstance(node, ast.Var) and node.name in self.params:
+        if isinstance(node, ast.Var) and node.name in self.params and SET not in self._sees(node):
             first = self.c.demands.get(self.routine.name, {}).get(node.name)
             if first is not None:
                 return f"from line {first[1].line}: {first[2]}"
@@ -704,7 +724,7 @@ class _RoutineChecker(_Scope):
                 yield name, self.type_of(value), self.dim(value), self.items.get(id(value))
 
     def local(self, node: ast.Var) -> StaticType:
-        self._set_dim(node, self.local_dims.get(node.name))
+        self._set_dim(node, self._param_dim(node) if node.name in self.params else self.local_dims.get(node.name))
         self._set_items(node, self.local_items.get(node.name))
         return self.local_types.get(node.name, ANY)
 
@@ -715,12 +735,12 @@ class _RoutineChecker(_Scope):
         (a value that reads a local not yet known gives no information; each pass may know more, as a FOR … IN
         item's type once its list's is), and each later pass keeps only the locals whose every assignment still
         gives their type assuming the others': the greatest consistent set, so a loop's ``k = k + 1`` keeps k a
-        number. A parameter's dimension is its first use's (the first, quiet pass over every routine:
-        :meth:`demand`); its type stays unknown.
+        number. A parameter's own value has its first use's dimension (the first, quiet pass over every routine:
+        :meth:`demand`), a value assigned to it its assignments' (:meth:`_param_dim`); its type stays unknown.
         """
         assigns = [a for a in _assignments(self.routine.body) if a[0] in self.locals]
-        given = {} if self.c.inferring else {p: d for p, (d, _, _) in self.c.demands.get(self.routine.name, {}).items()}
-        self.local_dims = dict(given)
+        if not self.c.inferring:
+            self.own_dims = {p: d for p, (d, _, _) in self.c.demands.get(self.routine.name, {}).items()}
         if not assigns:
             return
         was = self.c.quiet
@@ -728,7 +748,7 @@ class _RoutineChecker(_Scope):
         try:
             for _ in range(len(assigns) + 1):
                 before = (self.local_types, self.local_dims, self.local_items)
-                self._gather(assigns, given)
+                self._gather(assigns)
                 if (self.local_types, self.local_dims, self.local_items) == before:
                     break
             for _ in range(len(assigns) + 1):
@@ -745,9 +765,7 @@ class _RoutineChecker(_Scope):
             self.dims.clear()
             self.items.clear()
 
-    def _gather(
-        self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]], given: dict[str, str]
-    ) -> None:
+    def _gather(self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]]) -> None:
         """One optimistic pass of :meth:`_infer`: the one type (dimension, item type) each local's assignments give."""
         types: dict[str, set[StaticType]] = {}
         dims: dict[str, set[str | None]] = {}
@@ -759,8 +777,7 @@ class _RoutineChecker(_Scope):
         known = {n: t - {ANY} for n, t in types.items()}
         self.local_types = {n: t.pop() for n, t in known.items() if len(t) == 1 and n not in self.params}
         measured = {n: {x for x in d if x is not None} for n, d in dims.items()}
-        self.local_dims = {n: d.pop() for n, d in measured.items() if len(d) == 1 and n not in self.params}
-        self.local_dims.update(given)
+        self.local_dims = {n: d.pop() for n, d in measured.items() if len(d) == 1}
         listed = {n: i - {None, ANY} for n, i in items.items()}
         self.local_items = {n: i.pop() for n, i in listed.items() if len(i) == 1 and n not in self.params}  # type: ignore[misc]
 
