@@ -218,6 +218,8 @@ AS_A_LENGTH = (
         # a use that may see either (a branch that may not run, a loop's next pass) still sees the caller's
         ("IF HERE.z > 0 mm THEN d = 3 deg; x = d + 1 mm;", "2 deg", [AS_A_LENGTH.format(55)]),
         ("WHILE HERE.z > 0 mm { x = d + 1 mm; d = 3 deg; }", "2 deg", [AS_A_LENGTH.format(44)]),
+        # a use no path reaches (after RETURN) gives the parameter no dimension
+        ("d = 3 deg; RETURN; x = d + 1 mm;", "2 deg", []),
     ],
 )
 def test_a_use_after_a_parameter_is_reassigned_judges_the_assigned_value(
@@ -245,6 +247,7 @@ def test_a_use_that_may_see_the_callers_value_or_an_assigned_one_of_another_dime
         ("TRY { d = 1 deg; } ON ERROR { PRINT d; }", {"own", "set"}),  # the handler: from any point of the block
         ("TRY { PRINT d; d = 1 deg; } ON ERROR { RETRY; }", {"own", "set"}),  # RETRY runs the block again
         ("TRY { PRINT d; d = 1 deg; } ON ERROR { }", {"own"}),
+        ("d = 1 deg; RETURN; PRINT d;", set()),  # no path reaches it
     ],
 )
 def test_a_read_of_a_parameter_sees_the_values_that_may_reach_it(body: str, seen: set[str]) -> None:

@@ -686,10 +686,12 @@ class _RoutineChecker(_Scope):
         return self.sees.get(id(node), ONLY_OWN)
 
     def _param_dim(self, node: ast.Var) -> str | None:
-        """A parameter read's dimension: its first use's for the caller's value, its assignments' for theirs."""
-        dims = {
-            self.own_dims.get(node.name) if seen == OWN else self.local_dims.get(node.name) for seen in self._sees(node)
-        }
+        """A parameter read's dimension: its first use's for the caller's value, its assignments' for theirs
+        (None for a read no path reaches: nothing to judge)."""
+        sees = self._sees(node)
+        if not sees:
+            return None
+        dims = {self.own_dims.get(node.name) if seen == OWN else self.local_dims.get(node.name) for seen in sees}
         if len(dims) == 1:
             return dims.pop()
         self.c.unproven()  # the caller's value and an assigned one differ here: the run checks units

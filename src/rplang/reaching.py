@@ -11,8 +11,11 @@ structured, so every join is an IF's two branches, a loop's head (walked until i
 most a few passes, the sets are small), or a TRY's end. RETURN, HALT, RAISE and RETRY leave nothing
 live after them. Where the exact answer would need more (an ON ERROR handler entered from any point of
 its TRY block; RETRY re-entering it; a FOR that may run no times), the walk over-approximates: a read
-may be said to see a value it cannot. That only costs precision (the run checks units where the
-checker cannot follow), never a false refusal: a read said to see :data:`OWN` alone does see only it.
+may be said to see a value it cannot. That never misjudges the body (a read said to see one kind of
+value alone sees only that kind; where both may reach, the run checks units), but it can make a call's
+check stricter than it need be: a read said to see :data:`OWN` gives the parameter its dimension even
+where only an assigned value reaches it (never a call the rule "every use counts" would accept).
+A read no path reaches (after RETURN ...) sees nothing: it neither gives nor is given a dimension.
 
 Parameters the routine never assigns are left out: every read of them sees :data:`OWN`.
 """
@@ -80,11 +83,10 @@ class _Flow:
 
     def read(self, state: State, *nodes: ast.Node | None) -> None:
         """Every read of a tracked parameter in ``nodes`` sees what ``state`` says is live (in one pass or another)."""
-        if state is None:
-            return
         for n in _below(nodes):
             if isinstance(n, ast.Var) and n.name in self.tracked:
-                self.seen[id(n)] = self.seen.get(id(n), frozenset()) | state[n.name]
+                live = frozenset() if state is None else state[n.name]  # None: no path reaches it
+                self.seen[id(n)] = self.seen.get(id(n), frozenset()) | live
 
     def assign(self, name: str, state: State) -> State:
         return {**state, name: frozenset({SET})} if state is not None and name in self.tracked else state
