@@ -552,6 +552,23 @@ def test_a_run_whose_places_do_not_pair_with_its_settings_is_a_bug_said_at_once(
 
     key = Key("mapping.Distance.FORGET", "mapping", (("Distance", "FORGET"),))
     error = KeyPathError("mapping.Distance.FORGET: expected a factor", "mapping.Distance.FORGET")
-    assert _placed(error, RunSpec(0, 0, 1, ((key, 2.0),))) is error  # --set: no place to point at
-    with pytest.raises(ValueError, match="zip"):  # one place for two settings: not paired by chance
+    assert _placed(error, RunSpec(0, 0, 1, ((key, 2.0),))) is error  # built in code: no place to point at
+    with pytest.raises(RuntimeError, match="1 places do not pair with its 2 settings"):  # a bug, not a bad value
         _placed(error, RunSpec(0, 0, 1, ((key, 2.0), (key, 3.0)), (None,)))
+
+
+def test_a_wrong_row_value_another_setting_writes_over_is_refused_all_the_same() -> None:
+    """`mapping.*.FORGET = 2.0` then `mapping.Distance.FORGET = 0.9`: Distance's 2.0 never stands, yet it is wrong
+    (a point that ran on 0.9 would be labelled FORGET 2.0)."""
+    from rplang.api import load
+    from rplang.sweep.keys import Key, KeyPathError, mapping_variant
+
+    mappings = load(PROGRAM).program.mappings
+    every = Key("mapping.*.FORGET", "mapping", (("Distance", "FORGET"), ("Rotation", "FORGET")))
+    one = Key("mapping.Distance.FORGET", "mapping", (("Distance", "FORGET"),))
+    other = Key("mapping.Rotation.FORGET", "mapping", (("Rotation", "FORGET"),))
+    variant = mapping_variant(mappings, [(every, 0.8), (one, 0.9), (other, 0.95)])
+    assert (variant["Distance"].forget_factor, variant["Rotation"].forget_factor) == (0.9, 0.95)
+    with pytest.raises(KeyPathError, match=r"mapping\.Distance\.FORGET: ") as caught:  # only shadowed values wrong
+        mapping_variant(mappings, [(every, 2.0), (one, 0.9), (other, 0.95)])
+    assert caught.value.key == "mapping.Distance.FORGET"

@@ -52,7 +52,6 @@ if TYPE_CHECKING:
     from rplang.backends.tomlplaces import Places
 _RANGE = re.compile(r"^(-?\d+)\.\.(-?\d+)$")
 DISTRIBUTIONS = ("uniform", "log_uniform", "integers")
-TOP_KEYS = GRID_KEYS
 
 
 class Fail(Protocol):
@@ -233,8 +232,8 @@ def sweep_from_table(data: Mapping[str, Any], file: str, program: str, **options
     line and column where the file writes it."""
     top, grids, samples, configs = (Origin(file, table) for table in ("", "grid", "sample", "configurations"))
     for key in data:
-        if key not in TOP_KEYS:
-            raise top.error(key, f"unknown key (known: {', '.join(TOP_KEYS)}){other_file(key)}", at="key")
+        if key not in GRID_KEYS:
+            raise top.error(key, f"unknown key (known: {', '.join(GRID_KEYS)}){other_file(key)}", at="key")
     grid = data.get("grid", {})
     sample = data.get("sample")
     configurations = data.get("configurations", {})

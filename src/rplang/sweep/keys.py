@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows
+from rplang.engine.spec import ROWS, MappingSpec, SpecError, Symbol, Value, replace_rows, validate_row
 
 CALIBRATION_MODES = ("learn", "frozen", "oracle")
 #: Rows that say what the task measures, not how it learns: a sweep does not change them.
@@ -146,21 +146,26 @@ def cell_variant(cell: Mapping[str, Any], settings: Sequence[tuple[Key, object]]
 def mapping_variant(
     mappings: Mapping[str, MappingSpec], settings: Sequence[tuple[Key, object]]
 ) -> dict[str, MappingSpec]:
-    """The program's mappings with every mapping row of ``settings`` written over them, validated as rows."""
+    """The program's mappings with every mapping row of ``settings`` written over them, validated as rows.
+
+    The rows that stand are validated by :func:`replace_rows`; a value a later setting writes over (``mapping.*``
+    and one mapping's row both set) is validated as it is overwritten: a wrong one is refused all the same.
+    """
     rows: dict[str, dict[str, list[Value]]] = {}
     for key, value in settings:
         if key.kind == "mapping":
             for name, row in key.targets:
+                written = rows.setdefault(name, {})
                 try:
-                    rows.setdefault(name, {})[row] = row_values(row, value)
+                    if row in written:
+                        validate_row(row, written[row])
+                    written[row] = row_values(row, value)
                 except SpecError as error:
                     raise _row_error(name, row, error) from None
     variant = dict(mappings)
-    for name, spec in mappings.items():
-        if name not in rows:
-            continue
+    for name, written in rows.items():
         try:
-            variant[name] = replace_rows(spec, rows[name])
+            variant[name] = replace_rows(mappings[name], written)
         except SpecError as error:  # a wrong value is known by its row; a rule between rows by its mapping
             if error.row is not None:
                 raise _row_error(name, error.row, error) from None

@@ -137,9 +137,11 @@ def run_one(job: Job, run: RunSpec) -> dict[str, Any]:
 def _placed(error: FileKeyError | KeyPathError, run: RunSpec) -> Exception:
     """``error`` about a value the point wrote, at the place of the grid file that wrote it (if it has one)."""
     key = error.key
-    if not run.written:  # --set or code: nothing written in a file to point at
+    if not run.written:  # a RunSpec built without places (in code): nothing written in a file to point at
         return error
-    for (setting, _), span in zip(run.settings, run.written, strict=True):  # one place per setting
+    if len(run.written) != len(run.settings):  # planning gives each setting its place: a bug, not a bad value
+        raise RuntimeError(f"a run's {len(run.written)} places do not pair with its {len(run.settings)} settings")
+    for (setting, _), span in zip(run.settings, run.written, strict=False):  # one place per setting (checked)
         paths = [".".join(t) if setting.kind == "cell" else f"{setting.kind}.{'.'.join(t)}" for t in setting.targets]
         if span is not None and key is not None and any(key == p or key.startswith((f"{p}.", f"{p}[")) for p in paths):
             detail = error.detail if isinstance(error, FileKeyError) else str(error).removeprefix(f"{key}: ")
