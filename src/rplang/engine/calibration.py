@@ -146,9 +146,14 @@ class Calibration(Bookkeeping[float]):
                 self._estimate = kind.from_knots(*sliding.knots(self.data), count, spec.initial_slope)
             else:
                 view = self.data.view(window, spec.age, self.now)
+                # An isotonic fit's order by offset, kept as the window slides (not under AGE: its view is no
+                # window); 0.0 is the root's offset, which the fit puts after the view's tuples.
+                uses_order = isotonic or spec.estimator in ("isotonic", "pchip")
+                order = self.data.by_offset(window, 0.0) if uses_order and spec.age is None else None
                 self._estimate = fit(
-                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic, checked=True
-                )
+                    spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic,
+                    checked=True, order=order,
+                )  # fmt: skip
         self._fitted_version, self._fitted_count, self._fitted_data = self.data.version, len(self.data), self.data
         return self._estimate
 

@@ -55,7 +55,7 @@ from typing import Self, cast
 import numpy as np
 import numpy.typing as npt
 
-from rplang.engine.dataset import FloatArray
+from rplang.engine.dataset import FloatArray, IntArray
 from rplang.engine.rational import (
     RationalKnots,
     fit_curve,
@@ -104,9 +104,12 @@ class Estimate(ABC):
         weights: npt.ArrayLike | None = None,
         *,
         checked: bool = False,
+        order: IntArray | None = None,
     ) -> None:
         """``checked``: x, s (and weights) are 1-D float arrays of one length, finite, weights > 0 — a
-        :class:`~rplang.engine.dataset.DataSet` view and its FORGET weights — so they are not checked again."""
+        :class:`~rplang.engine.dataset.DataSet` view and its FORGET weights — so they are not checked again.
+        ``order``: the stable order by offset of x and the root after it (``np.argsort(np.append(x, 0.0),
+        kind="stable")``: :meth:`~rplang.engine.dataset.DataSet.by_offset`'s), so an isotonic fit does not sort."""
         if initial_slope == 0 or not math.isfinite(initial_slope):
             raise ValueError("initial_slope must be finite and non-zero")
         self.initial_slope = initial_slope
@@ -121,11 +124,12 @@ class Estimate(ABC):
             if wa.shape != xa.shape or not (np.isfinite(wa).all() and (wa > 0).all()):
                 raise ValueError("weights must be positive, one per tuple")
         self.count = len(xa)  # tuples fitted, the root not counted
-        self._fit(xa, sa, wa)
+        self._fit(xa, sa, wa, order)
 
     @abstractmethod
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
-        """Fit to the tuples (validated, finite); ``w`` weighs them. Knots include the root."""
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
+        """Fit to the tuples (validated, finite); ``w`` weighs them; ``order`` as :class:`Estimate` says (or
+        None). Knots include the root."""
 
     def _set_knots(self, xk: FloatArray, sk: FloatArray, increasing: bool | None = None) -> None:
         """Keep f_est's knots (x ascending) and the inverse's (the same, by increasing s).
@@ -243,7 +247,7 @@ class LinearEstimate(Estimate):
 
     kind = "linear"
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
         # Group by signal (the inverse must be a function of s), averaging x; the root is a tuple too.
         s_all = np.append(_signal_keys(s), 0.0)
         x_all = np.append(x, 0.0)
@@ -319,8 +323,8 @@ class IsotonicEstimate(Estimate):
 
     kind = "isotonic"
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
-        self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope))
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
+        self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope, order))
 
     def _from_knots(self) -> None:
         pass
@@ -336,8 +340,8 @@ class PchipEstimate(Estimate):
 
     kind = "pchip"
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
-        xk, sk, increasing = _isotonic_knots(x, s, w, self.initial_slope)
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
+        xk, sk, increasing = _isotonic_knots(x, s, w, self.initial_slope, order)
         self._set_knots(xk, sk, increasing)
         if len(xk) >= 3:
             from scipy.interpolate import PchipInterpolator
@@ -401,21 +405,22 @@ class HybridEstimate(Estimate):
         isotonic: bool | None = None,
         *,
         checked: bool = False,
+        order: IntArray | None = None,
     ) -> None:
         """``isotonic``: the model chosen already (:func:`hybrid_prefers_isotonic`); None cross-validates here."""
         self._isotonic = isotonic
-        super().__init__(x, s, initial_slope, weights, checked=checked)
+        super().__init__(x, s, initial_slope, weights, checked=checked, order=order)
 
     #: The rational curve's knots read one by one (:class:`~rplang.engine.rational.RationalKnots`), or None.
     _curve: RationalKnots | None = None
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray) -> None:
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
         self.uses_prior = False
         isotonic = self._isotonic
         if isotonic is None:
             isotonic = hybrid_prefers_isotonic(x, s, w, self.initial_slope)
         if isotonic:
-            self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope))
+            self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope, order))
             return
         rational = fit_curve(x, s, w)
         if rational is None:  # no tuple off the root: the initial line
@@ -485,15 +490,17 @@ def fit(
     isotonic: bool | None = None,
     *,
     checked: bool = False,
+    order: IntArray | None = None,
 ) -> Estimate:
     """Fit the estimator called ``kind`` to tuples (x, s), optionally weighted (forgetting).
 
     ``isotonic`` is the ``hybrid``'s model, chosen already (None: cross-validated on these tuples); other
-    kinds ignore it. ``checked``: the tuples are known finite and well formed (:class:`Estimate`).
+    kinds ignore it. ``checked``: the tuples are known finite and well formed; ``order``: their stable
+    order by offset, the root last among its ties (both as :class:`Estimate` says).
     """
     if kind == "hybrid":
-        return HybridEstimate(x, s, initial_slope, weights, isotonic, checked=checked)
-    return ESTIMATORS[kind](x, s, initial_slope, weights, checked=checked)
+        return HybridEstimate(x, s, initial_slope, weights, isotonic, checked=checked, order=order)
+    return ESTIMATORS[kind](x, s, initial_slope, weights, checked=checked, order=order)
 
 
 def hybrid_schedule(size: int) -> int:
@@ -524,7 +531,7 @@ def isotonic_fit(
     s: FloatArray,
     weights: FloatArray,
     increasing: bool,
-    by_offset: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+    order: IntArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The weighted isotonic least-squares fit of s over x, tied offsets pooled first.
 
@@ -539,14 +546,13 @@ def isotonic_fit(
     The hot path of every refit: each step is the cheapest numpy call that gives the same floats
     (``a[1:] - a[:-1]`` is ``np.diff``; with no tied offsets, pooling is the identity and
     ``add.reduceat`` over one-element groups their elements; :func:`_pava_compiled`
-    is ``isotonic_regression`` without its wrapper). ``by_offset``: (x, s, weights) already in the stable
-    order of x (the cross-validation sorts once for all its folds).
+    is ``isotonic_regression`` without its wrapper). ``order``: the tuples to fit, by offset — the stable
+    order of x (``np.argsort(x, kind="stable")``, None sorts here), or of a subset of them (the
+    cross-validation sorts once for all its folds; a sliding window keeps its order: ``DataSet.by_offset``).
     """
-    if by_offset is None:
+    if order is None:
         order = np.argsort(x, kind="stable")
-        xs, ss, w = x[order], s[order], weights[order]
-    else:
-        xs, ss, w = by_offset
+    xs, ss, w = x[order], s[order], weights[order]
     apart = xs[1:] - xs[:-1] > KNOT_RESOLUTION
     if apart.all():  # every offset distinct: each group is one tuple
         wsum, xu, su = w, w * xs / w, w * ss / w
@@ -642,16 +648,18 @@ def _isotonic_knots(
     s: FloatArray,
     weights: FloatArray,
     initial_slope: float,
+    order: IntArray | None = None,
 ) -> tuple[FloatArray, FloatArray, bool]:
     """The isotonic fit's knots (offsets ascending, signals) and its direction (True: increasing).
 
     The knots' signals are strictly monotone that way: blocks are more than :data:`KNOT_RESOLUTION` apart.
+    ``order``: the stable order by offset of x and the root after it (None sorts).
     """
     xs = np.concatenate((x, _ROOT))
     ss = np.concatenate((s, _ROOT))
     w = np.concatenate((weights, _ROOT_WEIGHT))
     increasing = _increasing(float(np.dot(w * xs, ss)), initial_slope)
-    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing)), increasing)
+    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing, order)), increasing)
 
 
 def _increasing(trend: float, initial_slope: float) -> bool:
@@ -762,9 +770,8 @@ class _Folds:
         knots = []
         for k in range(count):
             kept = order[fold_by_offset != k]
-            by_offset = (xe[kept], se[kept], we[kept])
             increasing = _increasing(self._trend(k) if math.isnan(trends[k]) else trends[k], initial_slope)
-            xk, sk = _block_knots(*isotonic_fit(*by_offset, increasing, by_offset))
+            xk, sk = _block_knots(*isotonic_fit(xe, se, we, increasing, kept))
             step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal as is, or reversed
             knots.append((sk[::step], xk[::step]))
         missed = np.minimum(np.abs(_read_folds(knots, sf, bounds, initial_slope) - xf), self.cap)

@@ -7,12 +7,23 @@ execution: int32; source: int8). Estimators never see S itself, only a
 ``age`` seconds — so drift handling restricts what is fitted while the raw
 data stays untouched.
 
+An isotonic fit wants its view in the stable order by offset (ties by position, as
+``np.argsort(x, kind="stable")`` gives it: ~20 µs on FORGET's window of 454 tuples, a quarter of
+a refit). :meth:`DataSet.by_offset` keeps that order as the window slides (:class:`_ByOffset`):
+S only grows at its end, so between two refits the window loses its oldest tuples and gains the
+newest. A lost tuple is the first of its ties (it is older than every tuple left), so it sits
+where ``bisect_left`` finds its offset; a new one is the last of its ties, ``bisect_right``'s
+place. Each is a bisection of a list of floats and one slice moved in the index buffer, ~1 µs
+against the sort. Anything but such a slide — S cleared, the window's start moved back, many
+tuples at once — sorts again, so the order is the argsort's, bit for bit, whatever came before.
+
 Units: x in mm or degrees (the mapping's dimension), s in the signal's unit
 relative to s_ref, time in seconds of the backend's clock.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -27,6 +38,7 @@ SOURCES = ("initial", "update", "secant", "import")
 _SOURCE_CODE = {name: i for i, name in enumerate(SOURCES)}
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 
 #: The dtypes of a packed S's columns: x, s, time, execution, source code.
@@ -68,13 +80,15 @@ class DataSet:
         self._n = 0
         self.version = 0
         self._readonly()
+        self._by_offset = _ByOffset()
 
     def __getstate__(self) -> dict[str, Any]:  # the read-only views are views of the columns: rebuilt, not copied
-        return {k: v for k, v in self.__dict__.items() if k not in ("_x_ro", "_s_ro", "_t_ro")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("_x_ro", "_s_ro", "_t_ro", "_by_offset")}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._readonly()
+        self._by_offset = _ByOffset()
 
     def _readonly(self) -> None:
         """Read-only views of the columns: a view's slices of them are read-only already (no flag set a view)."""
@@ -172,6 +186,16 @@ class DataSet:
         self._n = 0
         self.version += 1
 
+    def by_offset(self, window: int | None, then: float) -> IntArray:
+        """The stable order by offset of :meth:`view` ``(window)``'s offsets followed by one more, ``then``.
+
+        ``np.argsort(np.append(self.view(window).x, then), kind="stable")``, the same permutation (ties
+        by position: ``then`` last among its equals), kept as the window slides rather than sorted again.
+        """
+        stop = self._n
+        start = 0 if window is None else max(0, stop - window)
+        return self._by_offset.order(self._x, start, stop, then, self.version - stop)
+
     def view(
         self, window: int | None = None, age: float | None = None, now: float | None = None, end: int | None = None
     ) -> View:
@@ -186,6 +210,72 @@ class DataSet:
             keep = t >= now - age
             x, s, t = _frozen(x[keep]), _frozen(s[keep]), _frozen(t[keep])
         return View(x, s, t)
+
+
+class _ByOffset:
+    """A window [start, stop) of S's offsets and one more point ``then``, in the stable order by offset.
+
+    ``keys``: the offsets so ordered (plain floats, for :mod:`bisect`); ``buffer[:size]``: their indices in
+    S (``then``'s slot holds anything: its index is the window's length, written when the order is read).
+    ``generation`` is S's ``version - len``, which changes only when S is cleared.
+    """
+
+    __slots__ = ("buffer", "generation", "keys", "size", "start", "stop", "then")
+
+    #: A slide of more tuples than this (gone and new) sorts again: then the sort is the cheaper.
+    SLIDE_AT_MOST = 64
+
+    def __init__(self) -> None:
+        self.generation, self.start, self.stop, self.then = -1, 0, 0, 0.0
+        self.keys: list[float] = []
+        self.buffer: IntArray = np.empty(0, dtype=np.intp)
+        self.size = 0
+
+    def order(self, x: FloatArray, start: int, stop: int, then: float, generation: int) -> IntArray:
+        """The stable order of ``x[start:stop]`` and ``then`` after it (indices into that, ``then``'s last)."""
+        moved = (start - self.start) + (stop - self.stop)
+        if (
+            generation != self.generation
+            or then != self.then
+            or start < self.start
+            or stop < self.stop
+            or moved > self.SLIDE_AT_MOST
+            or self.size + stop - self.stop > len(self.buffer)
+        ):
+            self._sort(x, start, stop, then, generation)
+        elif moved:
+            self._slide(x, start, stop)
+        order = self.buffer[: self.size] - start
+        order[bisect.bisect_right(self.keys, then) - 1] = stop - start  # then: the last of its ties
+        return order
+
+    def _sort(self, x: FloatArray, start: int, stop: int, then: float, generation: int) -> None:
+        offsets = np.append(x[start:stop], then)
+        order = np.argsort(offsets, kind="stable")
+        self.keys = offsets[order].tolist()
+        self.size = len(order)
+        self.buffer = np.empty(2 * self.size + self.SLIDE_AT_MOST, dtype=np.intp)
+        self.buffer[: self.size] = order + start
+        self.generation, self.start, self.stop, self.then = generation, start, stop, then
+
+    def _slide(self, x: FloatArray, start: int, stop: int) -> None:
+        """Drop the tuples before ``start`` (oldest first), take in those from :attr:`stop` to ``stop``."""
+        keys, buffer, size, then = self.keys, self.buffer, self.size, self.then
+        first_new = max(self.stop, start)  # a window that moved past its old end keeps none of it
+        for offset in x[self.start : min(start, self.stop)].tolist():  # older than all left: first of its ties
+            i = bisect.bisect_left(keys, offset)
+            del keys[i]
+            buffer[i : size - 1] = buffer[i + 1 : size]
+            size -= 1
+        for index, offset in enumerate(x[first_new:stop].tolist(), first_new):  # newer: the last, before then
+            i = bisect.bisect_right(keys, offset)
+            if offset == then:
+                i -= 1
+            keys.insert(i, offset)
+            buffer[i + 1 : size + 1] = buffer[i:size]
+            buffer[i] = index
+            size += 1
+        self.size, self.start, self.stop = size, start, stop
 
 
 def _frozen(a: FloatArray) -> FloatArray:
