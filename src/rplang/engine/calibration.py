@@ -58,7 +58,8 @@ TRACK_THRESHOLD = 0.35
 #: Case 1: an update within this distance (mm or deg) of x_est happened at the estimate's pose — a hit. It is
 #: a robot's repeatability: far below the 20 mm of a search probe, far above the rounding of a pose's offset.
 REPEATABILITY = 0.1
-#: The isotonic fit of a window of at most this many tuples is kept as it slides (:class:`SlidingIsotonic`).
+#: The isotonic fit of a window of at most this many tuples is kept as it slides (:class:`SlidingIsotonic`), and
+#: in Case 2 its order by offset (:meth:`~rplang.engine.dataset.DataSet.by_offset`).
 SLIDES_UP_TO = 100_000
 
 
@@ -146,10 +147,12 @@ class Calibration(Bookkeeping[float]):
                 self._estimate = kind.from_knots(*sliding.knots(self.data), count, spec.initial_slope)
             else:
                 view = self.data.view(window, spec.age, self.now)
-                # An isotonic fit's order by offset, kept as the window slides (not under AGE: its view is no
-                # window); 0.0 is the root's offset, which the fit puts after the view's tuples.
+                # An isotonic fit's order by offset, kept as the window slides (DataSet.by_offset: a list of
+                # floats and a buffer, ~50 B a tuple, so only for a window of at most SLIDES_UP_TO; not under
+                # AGE: its view is no window). 0.0 is the root's offset, which the fit puts after the tuples.
                 uses_order = isotonic or spec.estimator in ("isotonic", "pchip")
-                order = self.data.by_offset(window, 0.0) if uses_order and spec.age is None else None
+                slides = window is not None and window <= SLIDES_UP_TO and spec.age is None
+                order = self.data.by_offset(window, 0.0) if uses_order and slides else None
                 self._estimate = fit(
                     spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic,
                     checked=True, order=order,
