@@ -10,10 +10,9 @@ import pytest
 from rplang import ast, units
 from rplang.api import load, load_source, run
 from rplang.backends.fake import PAPER_SENSORS, FakeBackend
-from rplang.checker import assigned_names
 from rplang.errors import CheckError, ErrorList, RpError, RpRuntimeError
 from rplang.parser import parse
-from rplang.reaching import reaching
+from rplang.reaching import assigned_names, reaching
 from rplang.units import Quantity
 from rplang.walk import walk
 
@@ -256,3 +255,36 @@ def test_a_read_of_a_parameter_sees_the_values_that_may_reach_it(body: str, seen
     sees = reaching(routine, (name for name, _ in assigned_names(routine.body)))
     (read,) = (n for s in routine.body for n in walk(s) if isinstance(n, ast.Var) and n.name == "d")
     assert sees[id(read)] == seen
+
+
+def test_the_checker_walks_each_routine_s_values_once_for_both_passes(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rplang import checker
+
+    walked: list[str] = []
+
+    def counting(routine: ast.Routine, assigned: object) -> dict[int, frozenset[str]]:
+        walked.append(routine.name)
+        return reaching(routine, assigned)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(checker, "reaching", counting)
+    source = REASSIGNED.format(body="x = d + 1 mm; d = 3 deg; y = d + 1 deg;", arg="2 mm")
+    load_source(source, "u.rp", backend=_fake())
+    assert sorted(walked) == sorted(set(walked)) and walked  # each routine once, though checked twice
+
+
+def test_a_try_retried_widens_by_the_names_its_blocks_assign(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rplang import reaching as module
+
+    asked: list[tuple[str, ...]] = []
+    real = module.assigned_names
+
+    def recording(body: tuple[ast.Stmt, ...]) -> object:
+        names = list(real(body))
+        asked.append(tuple(name for name, _ in names))
+        return iter(names)
+
+    monkeypatch.setattr(module, "assigned_names", recording)
+    (routine,) = parse("PROCEDURE p(d) { TRY { PRINT d; d = 1 deg; } ON ERROR { RETRY; } }").decls
+    assert isinstance(routine, ast.Routine)
+    reaching(routine, ["d"])
+    assert ("d",) in asked  # one walk (assigned_names) says what a block assigns, for the checker and the flow

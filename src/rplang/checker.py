@@ -37,7 +37,7 @@ from rplang.engine.spec import MappingSpec
 from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
-from rplang.reaching import ONLY_OWN, OWN, SET, reaching
+from rplang.reaching import ONLY_OWN, OWN, SET, assigned_names, nested, reaching
 from rplang.records import record
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
@@ -82,6 +82,10 @@ class Program:
         return self.module.file
 
 
+#: A routine's assigned names with where, and id(read of a reassigned parameter) -> the values it may see.
+_Flow = tuple[list[tuple[str, Span]], dict[int, frozenset[str]]]
+
+
 @record(slots=True)
 class _Global:
     kind: Kind
@@ -121,11 +125,21 @@ class _Checker:
         self.func_dims: dict[str, str] = {}  # FUNCTION -> the one dimension every RETURN gives
         self.param_dims: dict[str, dict[str, str | None]] = {}  # routine -> parameter -> its dimension in the body
         self.arguments: list[tuple[str, int, ast.Expr, str]] = []  # calls passing a dimension: callee, index, arg
+        self._flows: dict[int, _Flow] = {}  # id(routine) -> its flow, computed once for both passes
         self.runtime_units = False
         self.quiet = False  # while a routine's local types are inferred: no errors, no suggestions
         self.budget = Budget()  # the comparisons all did-you-mean searches of this check may spend
         self._callables: Suggester | None = None
         self._global_names: NameIndex | None = None
+
+    def flow(self, routine: ast.Routine) -> _Flow:
+        """The names ``routine`` assigns (with where) and what each read of a parameter it reassigns may see
+        (:mod:`rplang.reaching`): walked once, though both passes check the routine."""
+        flow = self._flows.get(id(routine))
+        if flow is None:
+            assigned = list(assigned_names(routine.body))
+            flow = self._flows[id(routine)] = assigned, reaching(routine, (name for name, _ in assigned))
+        return flow
 
     def unproven(self) -> None:
         """A dimensioned value goes where the checker cannot follow it: the run checks units (rplang.units)."""
@@ -663,10 +677,9 @@ class _RoutineChecker(_Scope):
                 self.c.error(f"parameter '{p.name}' appears twice", p.span)
             seen.add(p.name)
             self._declare_local(p.name, p.span, "parameter")
-        assigned = list(assigned_names(self.routine.body))
+        assigned, self.sees = self.c.flow(self.routine)
         for name, span in assigned:
             self._declare_local(name, span, "variable")
-        self.sees = reaching(self.routine, (name for name, _ in assigned))
         self._infer()
         if not self.c.inferring:
             self.c.param_dims[self.routine.name] = {p: self.own_dims.get(p) for p in self.params}
@@ -945,16 +958,6 @@ def _fold(node: ast.Expr, constant: Callable[[str], float | bool | str | None]) 
     return None
 
 
-def assigned_names(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
-    """Every name a block assigns (assignments and FOR variables), nested blocks included, with where."""
-    for stmt in body:
-        if isinstance(stmt, ast.Assign):
-            yield stmt.name, stmt.name_span
-        elif isinstance(stmt, ast.For | ast.ForIn):
-            yield stmt.var, stmt.var_span
-        yield from assigned_names(_NESTED.get(type(stmt), _no_blocks)(stmt))
-
-
 @record(slots=True)
 class _Each:
     """What ``FOR name IN items`` assigns: an item of ``items``."""
@@ -972,22 +975,7 @@ def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | ast
             yield stmt.var, stmt
         elif isinstance(stmt, ast.ForIn):
             yield stmt.var, _Each(stmt.items)
-        yield from _assignments(_NESTED.get(type(stmt), _no_blocks)(stmt))
-
-
-def _no_blocks(stmt: Any) -> tuple[ast.Stmt, ...]:
-    return ()
-
-
-#: The statements nested in a statement, by its type.
-_NESTED: dict[type, Callable[[Any], tuple[ast.Stmt, ...]]] = {
-    ast.If: lambda s: s.then + (s.otherwise or ()),
-    ast.DoWhile: lambda s: s.body,
-    ast.While: lambda s: s.body,
-    ast.For: lambda s: s.body,
-    ast.ForIn: lambda s: s.body,
-    ast.Try: lambda s: s.body + s.handler,
-}
+        yield from _assignments(nested(stmt))
 
 
 def _show_number(node: ast.Expr) -> str:

@@ -18,6 +18,8 @@ where only an assigned value reaches it (never a call the rule "every use counts
 A read no path reaches (after RETURN ...) sees nothing: it neither gives nor is given a dimension.
 
 Parameters the routine never assigns are left out: every read of them sees :data:`OWN`.
+:func:`assigned_names` says which names a block assigns; the checker declares its locals with it, and
+the walk widens a TRY's state with it, so one walk serves both.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 from rplang import ast
+from rplang.errors import Span
 from rplang.walk import walk
 
 OWN = "own"  # the value the caller passed
@@ -47,7 +50,34 @@ def reaching(routine: ast.Routine, assigned: Iterable[str]) -> dict[int, frozens
     return flow.seen
 
 
-_ASSIGNING = (ast.Assign, ast.For, ast.ForIn)
+def assigned_names(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
+    """Every name a block assigns (assignments and FOR variables), nested blocks included, with where."""
+    for stmt in body:
+        if isinstance(stmt, ast.Assign):
+            yield stmt.name, stmt.name_span
+        elif isinstance(stmt, ast.For | ast.ForIn):
+            yield stmt.var, stmt.var_span
+        yield from assigned_names(nested(stmt))
+
+
+def nested(stmt: ast.Stmt) -> tuple[ast.Stmt, ...]:
+    """The statements directly nested in ``stmt`` (a block's, a branch's, a handler's), none for the others."""
+    return _NESTED.get(type(stmt), _no_blocks)(stmt)
+
+
+def _no_blocks(stmt: Any) -> tuple[ast.Stmt, ...]:
+    return ()
+
+
+#: The statements nested in a statement, by its type.
+_NESTED: dict[type, Callable[[Any], tuple[ast.Stmt, ...]]] = {
+    ast.If: lambda s: s.then + (s.otherwise or ()),
+    ast.DoWhile: lambda s: s.body,
+    ast.While: lambda s: s.body,
+    ast.For: lambda s: s.body,
+    ast.ForIn: lambda s: s.body,
+    ast.Try: lambda s: s.body + s.handler,
+}
 
 
 def _below(nodes: Iterable[ast.Node | None]) -> Iterator[Any]:
@@ -95,7 +125,7 @@ class _Flow:
         """``state`` where any assignment of ``body`` may already have run."""
         if state is None:
             return None
-        names = {n.name if isinstance(n, ast.Assign) else n.var for n in _below(body) if isinstance(n, _ASSIGNING)}
+        names = {name for name, _ in assigned_names(body)}
         return {p: s | {SET} if p in names else s for p, s in state.items()}
 
     def block(self, body: tuple[ast.Stmt, ...], state: State) -> State:

@@ -38,12 +38,12 @@ from typing import TYPE_CHECKING, Any, Protocol
 from rplang import ast
 from rplang.binding import task_axes
 from rplang.calib import estimate_lines, tuple_lines
-from rplang.checker import assigned_names
 from rplang.coverage import statements
 from rplang.errors import RpError, Span
 from rplang.geometry import Pose, matmul, transpose
 from rplang.hooks import Listener, Step
 from rplang.parser import parse
+from rplang.reaching import assigned_names
 from rplang.suggestions import suggest
 from rplang.trace import format_event
 from rplang.values import MappingValue, Value, show
