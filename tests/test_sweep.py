@@ -128,9 +128,11 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         (65, "[grid]\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "2:32", "noise: a date or time is not a value"),
         (65, "[grid]\nmapping.Distance.FORGET = 12:00:00\n", "2:27", "FORGET: a date or time is not a value"),
         (65, "seeds = [1, 1979-05-27]\n", "1:13", "seeds: a date or time is not a value"),
-        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [[1979-05-27]]\n", "3:25", "a date or time is not"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [[1979-05-27]]\n", "3:26", "a date or time is not"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "3:32", "noise: a date or time"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = {uniform = [0, 12:00:00]}\n", "3:40", "uniform: a date"),
         (65, "[configurations.a]\nmapping.Distance.FORGET = 1979-05-27\n", "2:27", "a.mapping.Distance.FORGET: a date"),
-        (65, "[configurations.a.sensors]\nSensor1 = {noise = [0.01, 12:00:00]}\n", "2:20", "Sensor1.noise: a date"),
+        (65, "[configurations.a.sensors]\nSensor1 = {noise = [0.01, 12:00:00]}\n", "2:27", "Sensor1.noise: a date"),
     ],
 )
 def test_a_grid_file_mistake_is_shown_at_its_line_and_column(

@@ -326,11 +326,17 @@ def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
 
 
 def _timeless(value: object, where: str, fail: Fail, index: int | None = None) -> None:
-    """Refuses a TOML date or time in ``value`` (or in its lists and tables)."""
+    """Refuses a TOML date or time in ``value`` (or in its lists and tables), pointing at it: at the entry of the
+    key's list (``index``, the grid's value that holds it, else the entry of the value's own list) and at the key
+    of its inline table (``{uniform = [...]}``: ``where.uniform``)."""
     if isinstance(value, datetime.date | datetime.time):
         raise fail(where, "a date or time is not a value a key takes", index=index)
-    for item in value.values() if isinstance(value, dict) else value if isinstance(value, list) else ():
-        _timeless(item, where, fail, index)
+    if isinstance(value, dict):
+        for name, item in value.items():
+            _timeless(item, where if index is not None else f"{where}.{name}", fail, index)
+    elif isinstance(value, list):
+        for entry, item in enumerate(value):
+            _timeless(item, where, fail, entry if index is None else index)
 
 
 def _whole(value: object, key: str, fail: Fail, low: int = 1) -> int:
