@@ -124,6 +124,20 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         (65, "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n", "2:1", "also an axis of the sweep"),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
+        # two keys that set one thing: the point would run on one value and be labelled with both
+        (
+            65,
+            '[grid]\n"mapping.*.FORGET" = [0.9]\nmapping.Distance.FORGET = [0.8]\n',
+            "3:1",
+            "set twice: mapping.*.FORGET (line 2) sets mapping.Distance.FORGET too; set the others by name "
+            "(mapping.Rotation.FORGET)",
+        ),
+        (
+            65,
+            '[grid]\n"sensors.*.noise" = [0.01]\n[configurations.a]\nsensors.Sensor1.noise = 0.03\n',
+            "4:1",
+            "a.sensors.Sensor1.noise: set twice: sensors.*.noise (line 2) sets sensors.Sensor1.noise too",
+        ),
         # a TOML date or time: no key takes one (its label could not be written to the results)
         (65, "[grid]\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "2:32", "noise: a date or time is not a value"),
         (65, "[grid]\nmapping.Distance.FORGET = 12:00:00\n", "2:27", "FORGET: a date or time is not a value"),
@@ -574,3 +588,21 @@ def test_a_wrong_row_value_another_setting_writes_over_is_refused_all_the_same()
     with pytest.raises(KeyPathError, match=r"mapping\.Distance\.FORGET: ") as caught:  # only shadowed values wrong
         mapping_variant(mappings, [(every, 2.0), (one, 0.9), (other, 0.95)])
     assert caught.value.key == "mapping.Distance.FORGET"
+
+
+def test_two_set_keys_that_set_one_thing_are_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["--set", "mapping.*.FORGET=0.9", "--set", "mapping.Distance.FORGET=0.8", "-o", str(tmp_path / "r.jsonl")]
+    assert main(["sweep", PROGRAM, *args]) == 64
+    assert capsys.readouterr().err.startswith(
+        "rp: error: --set: mapping.Distance.FORGET: set twice: --set mapping.*.FORGET sets mapping.Distance.FORGET"
+    )
+
+
+def test_two_configurations_may_set_one_thing_each_its_own_way() -> None:
+    from rplang.sweep.planning import plan
+
+    configurations = {"a": {"mapping.*.FORGET": 0.9}, "b": {"mapping.Distance.FORGET": 0.8}}
+    ready = plan(Sweep(PROGRAM, executions=2, seeds=(1,), configurations=configurations))
+    assert [p.label() for p in ready.points] == [{"configuration": "a"}, {"configuration": "b"}]

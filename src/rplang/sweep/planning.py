@@ -7,7 +7,8 @@ tables if the backend is the simulator, resolves every key path against
 them and the program's mappings — a key that names nothing is an error here,
 naming the key (exit 64 for ``--set``, 65 for a grid file, at its line
 and column), as is a wrong cell value of ``--set`` (each value is validated
-with the cell file) — and lists the runs: every point with every seed, and
+with the cell file) and a key that sets what another key of the same point
+sets (``mapping.*.FORGET`` and ``mapping.Distance.FORGET``) — and lists the runs: every point with every seed, and
 where each of its settings is written in the grid file, so that a bad
 point's message can point there (a worker on another machine has no grid
 file to look in).
@@ -70,6 +71,7 @@ def plan(sweep: Sweep) -> Plan:
                 _rows_known(resolved[key], probes, loaded.program.mappings)
         except KeyPathError as error:
             raise origin.error(key, str(error).removeprefix(f"{key}: "), at="key") from None
+    _apart(sweep, resolved)
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
               sweep.max_steps, sweep.block, tuple(imported.items()))  # fmt: skip
     points = tuple(sweep.points())
@@ -83,6 +85,44 @@ def plan(sweep: Sweep) -> Plan:
         for r, seed in enumerate(seeds)
     )
     return Plan(sweep, job, points, seeds, runs)
+
+
+def _apart(sweep: Sweep, resolved: Mapping[str, Key]) -> None:
+    """Two keys of one point that set one thing (``mapping.*.FORGET`` and ``mapping.Distance.FORGET``) are refused,
+    at the later (the grid's, the sample's, then a configuration's keys, as :func:`check_distinct` takes them):
+    the point would run on one value and be labelled with both. Two configurations may (they are never one point)."""
+    shared = [(a.key, a.origin) for a in sweep.grid]
+    shared += [(key, sweep.sample.origin) for key in sweep.sample.keys] if sweep.sample is not None else []
+    configured = [[(key, sweep.configuration(name)) for key in keys] for name, keys in sweep.configurations.items()]
+    for keys in [shared + own for own in configured] or [shared]:
+        setter: dict[tuple[str, tuple[str, ...]], tuple[str, Origin]] = {}
+        for key, origin in keys:
+            for target in resolved[key].targets:
+                first, where = setter.setdefault((resolved[key].kind, target), (key, origin))
+                if first != key:
+                    raise origin.error(key, _twice(resolved[first], where, resolved[key]), at="key")
+
+
+def _twice(first: Key, where: Origin, then: Key) -> str:
+    """Why ``then`` is refused: it sets what ``first`` (written at ``where``) sets; and what to write instead."""
+    mine, theirs = ({_target(k, t): None for t in k.targets} for k in (then, first))  # ordered sets
+    both = [t for t in theirs if t in mine]
+    others = [t for t in {**theirs, **mine} if t not in both]
+    span = where.span(first.text, at="key")
+    named = (
+        f"--set {first.text}"
+        if where.file is None
+        else f"{first.text} ({f'line {span.line}' if span else where.table})"
+    )
+    advice = f"set the others by name ({', '.join(others)})" if others else "keep one of them"
+    return f"set twice: {named} sets {', '.join(both)} too; {advice}"
+
+
+def _target(key: Key, target: tuple[str, ...]) -> str:
+    """One thing a key sets, as a key path names it: ``mapping.Distance.FORGET``, ``sensors.Sensor1.noise``."""
+    return ".".join(
+        ("mapping", *target) if key.kind == "mapping" else ("run", *target) if key.kind == "run" else target
+    )
 
 
 def _distinct(points: tuple[Point, ...], sweep: Sweep) -> None:
