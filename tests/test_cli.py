@@ -52,6 +52,29 @@ def test_missing_file_is_a_usage_error(tmp_path: Path, capsys: pytest.CaptureFix
     assert "no such file" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("command", "option", "what"),
+    [
+        *((command, None, "") for command in ("run", "check", "sweep")),  # the program
+        *((command, "--cell", "the cell file ") for command in ("run", "check", "sweep")),
+        ("sweep", "--grid", "the grid "),
+        ("run", "--robot", "the robot file "),
+    ],
+)
+def test_every_missing_input_file_the_command_line_names_exits_64(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, option: str | None, what: str
+) -> None:
+    """A program, a cell file, a grid or a robot file alike: a wrong command line, one message (a missing cell
+    file exited 65, as if it were there and wrong)."""
+    missing = tmp_path / ("missing.rp" if option is None else "missing.toml")
+    program = str(missing if option is None else ROOT / "programs" / "pickup_rod.rp")
+    given = [] if option is None else [option, str(missing)]
+    ur = ["--backend", "ur", "--dry-run"] if option == "--robot" else []
+    out = ["-o", str(tmp_path / "r.jsonl")] if command == "sweep" else []
+    assert main([command, program, *given, *ur, *out]) == 64
+    assert capsys.readouterr().err == f"rp: error: cannot read {what}'{missing}': no such file\n"
+
+
 # The four mistakes the issue names, made in the paper's program.
 MISTAKES = {
     "deleted ';'": ("  MOVE offsetest;", "  MOVE offsetest", "expected ';' after the MOVE statement"),
@@ -176,7 +199,9 @@ def test_a_typo_in_a_cell_file_is_65_naming_the_key(tmp_path: Path) -> None:
     other = tmp_path / "other.toml"
     other.write_text(text)
     assert rp("run", str(program), "--cell", str(other)).returncode == 0
-    assert rp("run", str(program), "--cell", str(tmp_path / "missing.toml")).returncode == 65
+    assert (
+        rp("run", str(program), "--cell", str(tmp_path / "missing.toml")).returncode == 64
+    )  # a wrong command line, as a missing program
 
 
 def test_stop_on_error_ends_the_run_at_the_first_failure(tmp_path: Path) -> None:

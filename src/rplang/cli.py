@@ -24,6 +24,7 @@ from rplang.errors import (
     ErrorList,
     NameNotFound,
     NoProgram,
+    NoSuchFile,
     RpError,
     UsageError,
     format_error,
@@ -609,7 +610,7 @@ def _plot_command(args: argparse.Namespace) -> int:
     try:
         data = json.loads(Path(args.report).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise UsageError(f"cannot read '{args.report}': no such file") from None
+        raise NoSuchFile(args.report) from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
         raise ConfigError(f"{args.report}: not a JSON report ({error})") from None
     if not isinstance(data, dict) or data.get("schema") != SCHEMA or "calibrations" not in data:

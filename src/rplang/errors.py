@@ -8,7 +8,10 @@ command line, the pytest plugin and the Python API.
 
 Exit codes follow the BSD ``sysexits`` convention the jlox test suite uses:
 64 usage, 65 bad program or configuration, 70 runtime failure; 130 (the
-shell's code for Ctrl-C) when a run was interrupted.
+shell's code for Ctrl-C) when a run was interrupted. A file the command line
+names that does not exist is a wrong command line (:class:`NoSuchFile`, 64),
+whatever it is; one a file names (an IMPORT, a cell's base) is that file's
+mistake (65, at its place).
 """
 
 from __future__ import annotations
@@ -83,6 +86,15 @@ class UsageError(RpError):
     """The command line was wrong (exit 64)."""
 
     exit_code = EX_USAGE
+
+
+class NoSuchFile(UsageError):
+    """An input file named on the command line does not exist (exit 64): a program, a cell file, a grid, a robot
+    file or a report alike; ``what`` says which where the command does not make it plain (``the cell file``)."""
+
+    def __init__(self, path: str | Path, what: str = "") -> None:
+        super().__init__(f"cannot read {f'the {what} ' if what else ''}'{path}': no such file")
+        self.path = str(path)
 
 
 class ProgramError(RpError):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rplang.errors import ProgramError, Span, UsageError
+from rplang.errors import NoSuchFile, ProgramError, Span, UsageError
 
 #: The largest source accepted (bytes of UTF-8; characters for text given directly).
 MAX_SOURCE_BYTES = 10_000_000
@@ -51,7 +51,7 @@ def read_source(path: str | Path) -> str:
         with open(path, "rb") as handle:
             data = handle.read(MAX_SOURCE_BYTES + 1)
     except FileNotFoundError:
-        raise UsageError(f"cannot read '{path}': no such file") from None
+        raise NoSuchFile(path) from None
     except IsADirectoryError:
         raise UsageError(f"'{path}' is a directory; give a .rp file") from None
     except OSError as error:

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, RpError, Span, UsageError
+from rplang.errors import ConfigError, NoSuchFile, RpError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -245,7 +245,7 @@ def read_text(path: str | Path, what: str) -> str:
     try:
         data = Path(path).read_bytes()
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such {what}") from None
+        raise NoSuchFile(path, what) from None
     except IsADirectoryError:
         raise ConfigError(f"{path}: is a directory, not a {what}") from None
     except OSError as error:

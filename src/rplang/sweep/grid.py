@@ -222,8 +222,6 @@ def _draw(sample: Sample, seed: int) -> list[tuple[tuple[str, object], ...]]:
 def load_grid(path: str | Path, program: str, **options: Any) -> Sweep:
     """A :class:`Sweep` of ``program`` from a grid file; ``options`` (Sweep fields) override the file's."""
     file = str(path)
-    if not Path(path).exists():
-        raise UsageError(f"cannot read the grid '{file}': no such file")
     return sweep_from_table(parse_toml(read_text(path, "grid"), file), file, program, **options)
 
 
