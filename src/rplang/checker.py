@@ -43,6 +43,7 @@ from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
 from rplang.units import DIMENSIONS, component_dimension, dimension_name
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
+from rplang.walk import walk
 
 _ARITHMETIC = {"+", "-", "*", "/"}
 _ORDERING = {"<", "<=", ">", ">="}
@@ -711,7 +712,27 @@ class _RoutineChecker(_Scope):
         return None
 
     def origin(self, node: ast.Expr) -> str:
-        if isinstance(node, ast.Var) and node.name in self.params and SET not in self._sees(node):
+        """A parameter read's ``from line 3: {z: d}``; an expression's, for each parameter it reads that has one
+        (``as 't' is, from line 2: WAIT t``, or ``'t' is a duration, …`` where the expression's dimension is
+        another): a message about a dimension says where a parameter's came from, however it is used."""
+        if isinstance(node, ast.Var):
+            return self._first_use(node)
+        dim, said = self.dim(node), {}
+        for read in walk(node):
+            if isinstance(read, ast.Var) and read.name not in said and (first := self._first_use(read)):
+                had = self.dim(read)
+                if had is not None:
+                    said[read.name] = (
+                        f"as '{read.name}' is, {first}"
+                        if had == dim
+                        else f"'{read.name}' is {dimension_name(had)}, {first}"
+                    )
+        return "; ".join(said.values())
+
+    def _first_use(self, node: ast.Var) -> str:
+        """``from line 3: {z: d}``: the use that gave the parameter ``node`` reads its dimension, if it reads the
+        caller's value; else ""."""
+        if node.name in self.params and SET not in self._sees(node):
             first = self.c.demands.get(self.routine.name, {}).get(node.name)
             if first is not None:
                 return f"from line {first[1].line}: {first[2]}"
