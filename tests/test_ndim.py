@@ -177,7 +177,7 @@ def _session(
     rng = np.random.default_rng(seed)
     snr = np.full(3, max(1.0, 4 * noise))
     est = LocalLinearEstimate(np.zeros((0, 3)), np.zeros((0, 3)), snr, prior)
-    session = BroydenSession(est, snr, np.array([[-limit, limit]] * 3), 40, "Part")
+    session = BroydenSession(lambda: est, snr, np.array([[-limit, limit]] * 3), 40, "Part")
     c, visited = np.zeros(3), []
 
     def f(x: np.ndarray) -> np.ndarray:
@@ -245,7 +245,7 @@ def test_a_step_beyond_range_is_clamped_and_a_range_too_narrow_fails_clearly() -
 
 def test_a_reading_that_is_not_a_number_ends_the_session() -> None:
     est = LocalLinearEstimate(np.zeros((0, 2)), np.zeros((0, 2)), [1, 1], np.eye(2))
-    session = BroydenSession(est, np.ones(2), np.array([[-5.0, 5.0]] * 2), 10, "Part")
+    session = BroydenSession(lambda: est, np.ones(2), np.array([[-5.0, 5.0]] * 2), 10, "Part")
     with pytest.raises(SessionError, match="not a number"):
         session.observe(np.array([np.nan, 1.0]))
 
@@ -338,3 +338,24 @@ def test_a_failed_case_2_session_adds_no_tuple_and_the_next_one_starts_afresh() 
     assert not done and np.allclose(step, [-8.0, 12.0, -6.0])  # f_est's first step: the initial line's inverse
     step, done = cal.step(np.array([0.5, 0.5, 0.5]), 21.0, 101)
     assert done and len(cal.data) == 1 and cal.stats.hit
+
+
+def test_a_case_2_session_that_opens_at_the_reference_does_not_fit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 20: f_est is fitted at the first step that needs it, so a session already within SNR costs no fit."""
+    import rplang.engine.ndcalibration as ndcalibration
+
+    fits: list[int] = []
+    real = ndcalibration.fit_nd
+    monkeypatch.setattr(ndcalibration, "fit_nd", lambda *a, **k: fits.append(len(a[1])) or real(*a, **k))
+    cal = NdCalibration(build_spec("Part", _nd_rows()))  # type: ignore[arg-type]
+    cal.start_execution(1)
+    cal.step(np.array([8.0, -12.0, 6.0]), 1.0, 1)
+    step, done = cal.step(np.array([0.5, 0.5, 0.5]), 2.0, 2)
+    assert done and len(cal.data) == 1 and fits == [0]  # one fit, on the empty S, for the session that moved
+    cal.start_execution(2)
+    step, done = cal.step(np.array([1.0, -2.0, 3.0]), 3.0, 3)  # within SNR 4 at once: no motion, no tuple
+    assert done and np.array_equal(step, np.zeros(3)) and len(cal.data) == 1
+    assert fits == [0]  # S grew to one tuple, but nothing needed a fit on it
+    cal.start_execution(3)
+    cal.step(np.array([8.0, 0.0, 0.0]), 4.0, 4)
+    assert fits == [0, 1]  # the next session that moves fits on S as it is now

@@ -8,7 +8,9 @@ the stack of (c_i, s_i); when it ends at c_final, the object's offset at
 reading i was c_i - c_final, and each motion yields one n-D data tuple —
 the paper's stack of corrections, unchanged.
 
-The first step comes from f_est: c_1 = -f_est⁻¹(s_0). Then the Jacobian
+The first step comes from f_est: c_1 = -f_est⁻¹(s_0). f_est is asked for at the first step that needs it
+(``fit``), not when the session opens: a session whose first reading is already within SNR ends without a
+motion, and costs no refit of the estimate (issue 20), as in the 1-D session. Then the Jacobian
 estimate B (m×n, initially f_est's at s_0) takes Broyden's "good" rank-one
 update after every motion,
 
@@ -41,6 +43,7 @@ reading), and their decisions are untouched by this module.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,10 +74,11 @@ class _Reading:
 class BroydenSession:
     """The state of one Case 2 session of one n-D mapping.
 
-    ``snr``: (m,) signal units; ``ranges``: (n, 2) mm or deg.
+    ``fit`` makes f_est when a step first needs it (then it is kept: S does not change during a session);
+    ``lambda: est`` for one at hand. ``snr``: (m,) signal units; ``ranges``: (n, 2) mm or deg.
     """
 
-    estimate: LocalLinearEstimate
+    fit: Callable[[], LocalLinearEstimate]
     snr: FloatArray
     ranges: FloatArray
     max_corrections: int
@@ -84,6 +88,7 @@ class BroydenSession:
     jacobian: FloatArray | None = None  # B, from f_est at the first signal
     _quiet: int = 0  # motions in a row whose signal change stayed within the noise
     _held: bool = False  # the last step stayed put to read again
+    _estimate: LocalLinearEstimate | None = field(default=None, init=False, repr=False)  # fit's, once asked
 
     @property
     def n(self) -> int:
@@ -97,6 +102,12 @@ class BroydenSession:
     def correction(self) -> FloatArray:
         """The cumulative correction (n,) the robot stands at now."""
         return self.readings[-1].correction.copy() if self.readings else np.zeros(self.n)
+
+    def f_est(self) -> LocalLinearEstimate:
+        """The estimate the steps read: ``fit``'s, made once."""
+        if self._estimate is None:
+            self._estimate = self.fit()
+        return self._estimate
 
     def observe(self, signal: FloatArray) -> bool:
         """Record a reading (m,) at the current correction; True (and done) when every signal is within SNR."""
@@ -138,10 +149,10 @@ class BroydenSession:
 
     def tuples(self) -> list[tuple[FloatArray, FloatArray]]:
         """Once done: one (offset (n,), signal (m,)) tuple per motion (the paper's stack)."""
-        if not self.done:
+        if not self.done or self.motions == 0:  # no motion, no tuple (and no fit for a reference)
             return []
         last = self.readings[-1]
-        jacobian = self.jacobian if self.jacobian is not None else self.estimate.jacobian(last.signal)
+        jacobian = self.jacobian if self.jacobian is not None else self.f_est().jacobian(last.signal)
         # "Within SNR" is not "at the reference": the session stops at the first reading inside the noise,
         # on the side it came from. Where the reference lies is the last correction minus the offset its
         # residual signal still shows, by B; without that, every tuple's offset leans towards the start.
@@ -153,9 +164,9 @@ class BroydenSession:
         current = self.readings[-1]
         s1 = current.signal
         if self.jacobian is None:
-            self.jacobian = self.estimate.jacobian(s1)
+            self.jacobian = self.f_est().jacobian(s1)
         if len(self.readings) == 1:
-            return current.correction - self.estimate.inverse(s1)
+            return current.correction - self.f_est().inverse(s1)
         previous = self.readings[-2]
         dc, ds = current.correction - previous.correction, s1 - previous.signal
         if (np.abs(ds) <= self.snr).all():  # the signals have not moved beyond the noise: keep B, double the step

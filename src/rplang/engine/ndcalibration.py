@@ -170,5 +170,5 @@ class NdCalibration(Bookkeeping[FloatArray]):
     def _session(self) -> BroydenSession:
         if self.session is None:
             spec = self.spec
-            self.session = BroydenSession(self.estimate, self.snr, self.ranges, spec.max_corrections, spec.name)
+            self.session = BroydenSession(lambda: self.estimate, self.snr, self.ranges, spec.max_corrections, spec.name)
         return self.session
