@@ -13,8 +13,9 @@ a refit). :meth:`DataSet.by_offset` keeps that order as the window slides (:clas
 S only grows at its end, so between two refits the window loses its oldest tuples and gains the
 newest. A lost tuple is the first of its ties (it is older than every tuple left), so it sits
 where ``bisect_left`` finds its offset; a new one is the last of its ties, ``bisect_right``'s
-place. Each is a bisection of a list of floats and one slice moved in the index buffer, ~1 µs
-against the sort. Anything but such a slide — S cleared, the window's start moved back, many
+place. Each is a bisection of a list of floats and one slice moved in the index buffer (Rotation's
+refits: ~7 k instructions an execution at the C level where the sort took ~53 k; about half the sort's
+CPU time with the Python around it). Anything but such a slide — S cleared, the window's start moved back, many
 tuples at once — sorts again, so the order is the argsort's, bit for bit, whatever came before.
 
 Units: x in mm or degrees (the mapping's dimension), s in the signal's unit
