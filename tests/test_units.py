@@ -199,6 +199,26 @@ def _check_errors(source: str) -> list[str]:
     return []
 
 
+#: a duration parameter 't', and a WAIT of {expr} that is not a duration
+WAITED = "FUNCTION twice(a) {{ RETURN 2 mm; }}\nPROCEDURE p(t) {{ WAIT t; WAIT {expr}; }}\nPROGRAM main() {{ p(1 s); }}"
+NOT_A_DURATION = "2:31 WAIT needs a duration (s, ms), but this is "
+
+
+@pytest.mark.parametrize(
+    ("expr", "said"),
+    [
+        # computed from 't' (through a sign and arithmetic): where its dimension came from is said
+        ("-(t * twice(t))", "in mm*s ('t' is a duration, from line 2: WAIT t)"),
+        # 't' only passed to a call, or in a list that is indexed: the value's dimension is not 't''s
+        ("twice(t) + 1 mm", "a length"),
+        ("-twice(t * 2)", "a length"),
+        ("[t, 2 s][1] * 1 mm", "a length"),
+    ],
+)
+def test_a_message_names_the_origin_of_the_parameters_an_expression_computes_with(expr: str, said: str) -> None:
+    assert _check_errors(WAITED.format(expr=expr)) == [NOT_A_DURATION + said]
+
+
 REASSIGNED = "PROCEDURE p(d) {{ {body} }}\nPROGRAM main() {{ p({arg}); }}"
 #: the call's error when a use at column {} of line 1 that sees the caller's value makes 'd' a length
 AS_A_LENGTH = (

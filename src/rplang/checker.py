@@ -43,7 +43,6 @@ from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
 from rplang.units import DIMENSIONS, component_dimension, dimension_name
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
-from rplang.walk import walk
 
 _ARITHMETIC = {"+", "-", "*", "/"}
 _ORDERING = {"<", "<=", ">", ">="}
@@ -533,7 +532,8 @@ class _Scope:
         return _show_operand(node), self.origin(node)
 
     def origin(self, node: ast.Expr) -> str:
-        """Where the dimension of the parameter ``node`` reads came from (``from line 3: {z: d}``), else ""."""
+        """Where the dimension of ``node`` came from, if it is a parameter or computed from parameters
+        (``from line 3: {z: d}``; only a routine has parameters: :class:`_RoutineChecker`), else ""."""
         return ""
 
     def expect(self, node: ast.Expr, wanted: StaticType, what: str) -> None:
@@ -712,14 +712,16 @@ class _RoutineChecker(_Scope):
         return None
 
     def origin(self, node: ast.Expr) -> str:
-        """A parameter read's ``from line 3: {z: d}``; an expression's, for each parameter it reads that has one
-        (``as 't' is, from line 2: WAIT t``, or ``'t' is a duration, …`` where the expression's dimension is
-        another): a message about a dimension says where a parameter's came from, however it is used."""
+        """A parameter read's ``from line 3: {z: d}``; an expression's, for each parameter that is one of its
+        operands (``as 't' is, from line 2: WAIT t``, or ``'t' is a duration, …`` where the expression's dimension
+        is another): a message about a dimension says where a parameter's came from, however it is computed with.
+        A parameter only passed to a call, or indexed, or whose component is taken, gives the value no dimension:
+        it is not named (:func:`_operands`)."""
         if isinstance(node, ast.Var):
             return self._first_use(node)
         dim, said = self.dim(node), {}
-        for read in walk(node):
-            if isinstance(read, ast.Var) and read.name not in said and (first := self._first_use(read)):
+        for read in _operands(node):
+            if read.name not in said and (first := self._first_use(read)):
                 had = self.dim(read)
                 if had is not None:
                     said[read.name] = (
@@ -997,6 +999,21 @@ def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | ast
         elif isinstance(stmt, ast.ForIn):
             yield stmt.var, _Each(stmt.items)
         yield from _assignments(nested(stmt))
+
+
+def _operands(node: ast.Expr) -> Iterator[ast.Var]:
+    """The variables ``node`` computes its value from: itself, or through the operands of a unary operator and
+    of arithmetic (``-t``, ``t * 2 + d``), in source order; not into a call's arguments, an index or a component,
+    whose value has a dimension of its own."""
+    stack = [node]
+    while stack:
+        current = stack.pop()
+        if isinstance(current, ast.Var):
+            yield current
+        elif isinstance(current, ast.Unary):
+            stack.append(current.operand)
+        elif isinstance(current, ast.Binary) and current.op in _ARITHMETIC:
+            stack += (current.right, current.left)
 
 
 def _show_number(node: ast.Expr) -> str:
