@@ -75,6 +75,20 @@ def test_every_missing_input_file_the_command_line_names_exits_64(
     assert capsys.readouterr().err == f"rp: error: cannot read {what}'{missing}': no such file\n"
 
 
+@pytest.mark.parametrize(
+    ("command", "option", "what"),
+    [("run", "--cell", "the cell file "), ("sweep", "--grid", "the grid "), ("run", "--robot", "the robot file ")],
+)
+def test_a_directory_given_as_an_input_file_exits_64(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, option: str, what: str
+) -> None:
+    """As a directory given as the program does, and as a missing file does (a --cell or --grid one exited 65)."""
+    ur = ["--backend", "ur", "--dry-run"] if option == "--robot" else []
+    out = ["-o", str(tmp_path / "r.jsonl")] if command == "sweep" else []
+    assert main([command, str(ROOT / "programs" / "pickup_rod.rp"), option, str(tmp_path), *ur, *out]) == 64
+    assert capsys.readouterr().err == f"rp: error: cannot read {what}'{tmp_path}': a directory, not a file\n"
+
+
 # The four mistakes the issue names, made in the paper's program.
 MISTAKES = {
     "deleted ';'": ("  MOVE offsetest;", "  MOVE offsetest", "expected ';' after the MOVE statement"),

@@ -9,9 +9,9 @@ command line, the pytest plugin and the Python API.
 Exit codes follow the BSD ``sysexits`` convention the jlox test suite uses:
 64 usage, 65 bad program or configuration, 70 runtime failure; 130 (the
 shell's code for Ctrl-C) when a run was interrupted. A file the command line
-names that does not exist is a wrong command line (:class:`NoSuchFile`, 64),
-whatever it is; one a file names (an IMPORT, a cell's base) is that file's
-mistake (65, at its place).
+names that does not exist, or is a directory, is a wrong command line
+(:class:`NoSuchFile`, :class:`NotAFile`, 64), whatever it is; one a file
+names (an IMPORT, a cell's base) is that file's mistake (65, at its place).
 """
 
 from __future__ import annotations
@@ -92,9 +92,17 @@ class NoSuchFile(UsageError):
     """An input file named on the command line does not exist (exit 64): a program, a cell file, a grid, a robot
     file or a report alike; ``what`` says which where the command does not make it plain (``the cell file``)."""
 
+    why = "no such file"
+
     def __init__(self, path: str | Path, what: str = "") -> None:
-        super().__init__(f"cannot read {f'the {what} ' if what else ''}'{path}': no such file")
+        super().__init__(f"cannot read {f'the {what} ' if what else ''}'{path}': {self.why}")
         self.path = str(path)
+
+
+class NotAFile(NoSuchFile):
+    """An input file named on the command line is a directory: no file there either (exit 64)."""
+
+    why = "a directory, not a file"
 
 
 class ProgramError(RpError):

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, NoSuchFile, RpError, Span, UsageError
+from rplang.errors import ConfigError, NoSuchFile, NotAFile, RpError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -236,8 +236,9 @@ def key_span(file: str, table: str, key: str) -> Span | None:
 
 
 def read_text(path: str | Path, what: str) -> str:
-    """The text of ``path``; a missing or unreadable file is a :class:`ConfigError` naming ``what`` it is, and
-    one that is not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
+    """The text of ``path``; a missing file or a directory is a usage error (:class:`NoSuchFile`, :class:`NotAFile`:
+    the command line named it), an unreadable file a :class:`ConfigError` naming ``what`` it is, and one that is
+    not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
     from rplang.source import decode
 
     if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
@@ -247,7 +248,7 @@ def read_text(path: str | Path, what: str) -> str:
     except FileNotFoundError:
         raise NoSuchFile(path, what) from None
     except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a {what}") from None
+        raise NotAFile(path, what) from None
     except OSError as error:
         raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
     try:
