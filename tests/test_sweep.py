@@ -606,3 +606,15 @@ def test_two_configurations_may_set_one_thing_each_its_own_way() -> None:
     configurations = {"a": {"mapping.*.FORGET": 0.9}, "b": {"mapping.Distance.FORGET": 0.8}}
     ready = plan(Sweep(PROGRAM, executions=2, seeds=(1,), configurations=configurations))
     assert [p.label() for p in ready.points] == [{"configuration": "a"}, {"configuration": "b"}]
+
+
+def test_a_key_s_paths_name_each_thing_it_sets_as_a_key_path_would() -> None:
+    """One spelling of a target, for a message that names what two keys both set and for a bad point's place."""
+    from rplang.sweep.keys import Key
+
+    assert Key("mapping.*.FORGET", "mapping", (("Distance", "FORGET"), ("Rotation", "FORGET"))).paths == (
+        "mapping.Distance.FORGET",
+        "mapping.Rotation.FORGET",
+    )
+    assert Key("run.calibration", "run", (("calibration",),)).paths == ("run.calibration",)
+    assert Key("sensors.*.noise", "cell", (("sensors", "Sensor1", "noise"),)).paths == ("sensors.Sensor1.noise",)

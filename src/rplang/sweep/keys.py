@@ -54,6 +54,11 @@ class Key:
     kind: str
     targets: tuple[tuple[str, ...], ...]
 
+    @property
+    def paths(self) -> tuple[str, ...]:
+        """Each target as a key path names it: ``sensors.Sensor1.noise``, ``mapping.Distance.FORGET``."""
+        return tuple(".".join(t) if self.kind == "cell" else f"{self.kind}.{'.'.join(t)}" for t in self.targets)
+
 
 def resolve(text: str, cell: Mapping[str, Any] | None, mappings: Mapping[str, MappingSpec]) -> Key:
     """Resolve ``text`` against the cell's tables (None: the backend has no cell file) and the program's mappings."""

@@ -105,7 +105,7 @@ def _apart(sweep: Sweep, resolved: Mapping[str, Key]) -> None:
 
 def _twice(first: Key, where: Origin, then: Key) -> str:
     """Why ``then`` is refused: it sets what ``first`` (written at ``where``) sets; and what to write instead."""
-    mine, theirs = ({_target(k, t): None for t in k.targets} for k in (then, first))  # ordered sets
+    mine, theirs = (dict.fromkeys(k.paths) for k in (then, first))  # ordered sets
     both = [t for t in theirs if t in mine]
     others = [t for t in {**theirs, **mine} if t not in both]
     span = where.span(first.text, at="key")
@@ -116,13 +116,6 @@ def _twice(first: Key, where: Origin, then: Key) -> str:
     )
     advice = f"set the others by name ({', '.join(others)})" if others else "keep one of them"
     return f"set twice: {named} sets {', '.join(both)} too; {advice}"
-
-
-def _target(key: Key, target: tuple[str, ...]) -> str:
-    """One thing a key sets, as a key path names it: ``mapping.Distance.FORGET``, ``sensors.Sensor1.noise``."""
-    return ".".join(
-        ("mapping", *target) if key.kind == "mapping" else ("run", *target) if key.kind == "run" else target
-    )
 
 
 def _distinct(points: tuple[Point, ...], sweep: Sweep) -> None:

@@ -142,7 +142,7 @@ def _placed(error: FileKeyError | KeyPathError, run: RunSpec) -> Exception:
     if len(run.written) != len(run.settings):  # planning gives each setting its place: a bug, not a bad value
         raise RuntimeError(f"a run's {len(run.written)} places do not pair with its {len(run.settings)} settings")
     for (setting, _), span in zip(run.settings, run.written, strict=False):  # one place per setting (checked)
-        paths = [".".join(t) if setting.kind == "cell" else f"{setting.kind}.{'.'.join(t)}" for t in setting.targets]
+        paths = setting.paths
         if span is not None and key is not None and any(key == p or key.startswith((f"{p}.", f"{p}[")) for p in paths):
             detail = error.detail if isinstance(error, FileKeyError) else str(error).removeprefix(f"{key}: ")
             return ConfigError(f"{key}: {detail}", span)
@@ -158,7 +158,7 @@ def _cell(job: Job, settings: Sequence[tuple[Key, object]]) -> Any:
         return None
     from rplang.backends.sim.cell import cell_from_data
 
-    written = [".".join(target) for key, _ in settings if key.kind == "cell" for target in key.targets]
+    written = [path for key, _ in settings if key.kind == "cell" for path in key.paths]
     return cell_from_data(cell_variant(job.cell, settings), job.cell_file or "<cell>", unplaced=written)
 
 
