@@ -121,7 +121,18 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         (65, "[sample]\npoints = 2\n", "1:1", "sample: no key to draw"),
         (65, "[sample]\nsensors.Sensor1.noise = [0.01]\n", "1:1", "sample.points: missing"),
         (65, "[sample]\npoints = 3\nsensors.Sensor1.noise = [0.01, 0.02]\n", "2:10", "drew the same values"),
-        (65, "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n", "2:1", "also an axis of the sweep"),
+        (
+            65,
+            "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n",
+            "2:1",
+            "a.motion.speed: set twice: motion.speed (line 4) sets motion.speed too; keep one of them",
+        ),
+        (
+            65,
+            '[grid]\n"motion.speed" = [1]\n[sample]\npoints = 1\nmotion.speed = [2]\n',
+            "5:1",
+            "sample.motion.speed: set twice: motion.speed (line 2) sets motion.speed too; keep one of them",
+        ),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
         # two keys that set one thing: the point would run on one value and be labelled with both

@@ -383,23 +383,6 @@ def _configuration(name: str, node: object, origin: Origin) -> Mapping[str, obje
     return keys
 
 
-def check_distinct(sweep: Sweep) -> None:
-    """A key set by two axes, or by an axis and a configuration, would leave one of them unused."""
-    seen: set[str] = set()
-    for axis in sweep.grid:
-        if axis.key in seen:
-            raise axis.origin.error(axis.key, "set twice", at="key")
-        seen.add(axis.key)
-    for key in sweep.sample.keys if sweep.sample is not None else ():
-        if key in seen:
-            raise sweep.sample.origin.error(key, "also a grid key", at="key")  # type: ignore[union-attr]
-        seen.add(key)
-    for name, settings in sweep.configurations.items():
-        for key in settings:
-            if key in seen:
-                raise sweep.configuration(name).error(key, "also an axis of the sweep", at="key")
-
-
 def override(sweep: Sweep, axes: Sequence[Axis]) -> Sweep:
     """``--set`` axes replace the grid file's for the same key, and add the others."""
     given = {a.key for a in axes}

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from rplang.errors import RpError, Span
-from rplang.sweep.grid import Origin, Point, Source, Sweep, check_distinct
+from rplang.sweep.grid import Origin, Point, Source, Sweep
 from rplang.sweep.keys import Key, KeyPathError, resolve
 from rplang.sweep.runs import Job, RunSpec
 
@@ -49,7 +49,6 @@ def plan(sweep: Sweep) -> Plan:
     from rplang.backends.sim import SimBackend
     from rplang.backends.sim.cell import read_cell_data
 
-    check_distinct(sweep)
     source = read_source(sweep.program)
     backend = backends.for_program(sweep.program, sweep.backend, cell=sweep.cell)
     imported: dict[str, str] = {}  # every file the program imports, as read now: the job carries them
@@ -88,34 +87,35 @@ def plan(sweep: Sweep) -> Plan:
 
 
 def _apart(sweep: Sweep, resolved: Mapping[str, Key]) -> None:
-    """Two keys of one point that set one thing (``mapping.*.FORGET`` and ``mapping.Distance.FORGET``) are refused,
-    at the later (the grid's, the sample's, then a configuration's keys, as :func:`check_distinct` takes them):
-    the point would run on one value and be labelled with both. Two configurations may (they are never one point)."""
+    """Two keys of one point that set one thing (``motion.speed`` twice; ``mapping.*.FORGET`` and
+    ``mapping.Distance.FORGET``) are refused (:func:`_twice`): the point would run on one value and be labelled
+    with both. Keys are told apart by their place among the grid's, the sample's and a configuration's keys, so
+    one key written twice is caught as two that overlap are. Two configurations may (they are never one point)."""
     shared = [(a.key, a.origin) for a in sweep.grid]
     shared += [(key, sweep.sample.origin) for key in sweep.sample.keys] if sweep.sample is not None else []
     configured = [[(key, sweep.configuration(name)) for key in keys] for name, keys in sweep.configurations.items()]
     for keys in [shared + own for own in configured] or [shared]:
-        setter: dict[tuple[str, tuple[str, ...]], tuple[str, Origin]] = {}
-        for key, origin in keys:
+        setter: dict[tuple[str, tuple[str, ...]], int] = {}
+        for at, (key, _) in enumerate(keys):
             for target in resolved[key].targets:
-                first, where = setter.setdefault((resolved[key].kind, target), (key, origin))
-                if first != key:
-                    raise origin.error(key, _twice(resolved[first], where, resolved[key]), at="key")
+                first = setter.setdefault((resolved[key].kind, target), at)
+                if first != at:
+                    raise _twice(keys[first], keys[at], resolved)
 
 
-def _twice(first: Key, where: Origin, then: Key) -> str:
-    """Why ``then`` is refused: it sets what ``first`` (written at ``where``) sets; and what to write instead."""
-    mine, theirs = (dict.fromkeys(k.paths) for k in (then, first))  # ordered sets
+def _twice(earlier: tuple[str, Origin], later: tuple[str, Origin], resolved: Mapping[str, Key]) -> RpError:
+    """The error about two keys that set one thing, at the later: it names the other key, where it is written,
+    what both set and what to write instead."""
+    (refused, at), (other, where) = later, earlier
+    mine, theirs = (dict.fromkeys(resolved[k].paths) for k in (refused, other))  # ordered sets
     both = [t for t in theirs if t in mine]
     others = [t for t in {**theirs, **mine} if t not in both]
-    span = where.span(first.text, at="key")
-    named = (
-        f"--set {first.text}"
-        if where.file is None
-        else f"{first.text} ({f'line {span.line}' if span else where.table})"
-    )
+    span = where.span(other, at="key")
+    place = f"line {span.line}" if span else where.table
+    named = f"--set {other}" if where.file is None else f"{other} ({place})"
+    what = ", ".join(both)
     advice = f"set the others by name ({', '.join(others)})" if others else "keep one of them"
-    return f"set twice: {named} sets {', '.join(both)} too; {advice}"
+    return at.error(refused, f"set twice: {named} sets {what} too; {advice}", at="key")
 
 
 def _distinct(points: tuple[Point, ...], sweep: Sweep) -> None:
