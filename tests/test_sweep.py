@@ -629,3 +629,25 @@ def test_a_key_s_paths_name_each_thing_it_sets_as_a_key_path_would() -> None:
     )
     assert Key("run.calibration", "run", (("calibration",),)).paths == ("run.calibration",)
     assert Key("sensors.*.noise", "cell", (("sensors", "Sensor1", "noise"),)).paths == ("sensors.Sensor1.noise",)
+
+
+@pytest.mark.parametrize(
+    ("text", "given", "message"),
+    [
+        # a --set key and one of the grid file's that set one thing: the --set key is refused, exit 64
+        ("[sample]\npoints = 1\nmotion.speed = [2]\n", "motion.speed=1", "motion.speed: set twice: motion.speed ("),
+        ("[configurations.a]\nmotion.speed = 9\n", "motion.speed=1", "motion.speed: set twice: motion.speed ("),
+        ('[sample]\npoints = 1\n"sensors.*.noise" = [0.01]\n', "sensors.Sensor1.noise=0.02", "sensors.Sensor1.noise:"),
+        ("[grid]\nmapping.Distance.FORGET = [0.9]\n", "mapping.*.FORGET=0.8", "mapping.*.FORGET: set twice: "),
+    ],
+)
+def test_a_set_key_that_sets_what_a_grid_file_key_sets_is_the_command_line_s_mistake(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, given: str, message: str
+) -> None:
+    """--set's keys join the grid file's at the end: the clash was blamed on the file's key (65, at its line)."""
+    grid = tmp_path / "g.sweep.toml"
+    grid.write_text(text)
+    args = ["--grid", str(grid), "--set", given, "-o", str(tmp_path / "r.jsonl"), "-q"]
+    assert main(["sweep", PROGRAM, *args]) == 64
+    err = capsys.readouterr().err
+    assert err.startswith(f"rp: error: --set: {message}")

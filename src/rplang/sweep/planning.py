@@ -104,9 +104,10 @@ def _apart(sweep: Sweep, resolved: Mapping[str, Key]) -> None:
 
 
 def _twice(earlier: tuple[str, Origin], later: tuple[str, Origin], resolved: Mapping[str, Key]) -> RpError:
-    """The error about two keys that set one thing, at the later: it names the other key, where it is written,
-    what both set and what to write instead."""
-    (refused, at), (other, where) = later, earlier
+    """The error about two keys that set one thing: at the later, or at the ``--set`` one if the other is the grid
+    file's (``--set`` keys come after the file's grid keys, but a mistake of the command line is its own, exit
+    64); it names the other key, where it is written, what both set and what to write instead."""
+    (refused, at), (other, where) = (earlier, later) if earlier[1].file is None and later[1].file else (later, earlier)
     mine, theirs = (dict.fromkeys(resolved[k].paths) for k in (refused, other))  # ordered sets
     both = [t for t in theirs if t in mine]
     others = [t for t in {**theirs, **mine} if t not in both]
