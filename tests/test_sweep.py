@@ -125,13 +125,13 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
             65,
             "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n",
             "2:1",
-            "a.motion.speed: set twice: motion.speed (line 4) sets motion.speed too; keep one of them",
+            "a.motion.speed: set twice: motion.speed (line 4) sets it too; keep one of them",
         ),
         (
             65,
             '[grid]\n"motion.speed" = [1]\n[sample]\npoints = 1\nmotion.speed = [2]\n',
             "5:1",
-            "sample.motion.speed: set twice: motion.speed (line 2) sets motion.speed too; keep one of them",
+            "sample.motion.speed: set twice: motion.speed (line 2) sets it too; keep one of them",
         ),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
@@ -147,7 +147,13 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
             65,
             '[grid]\n"sensors.*.noise" = [0.01]\n[configurations.a]\nsensors.Sensor1.noise = 0.03\n',
             "4:1",
-            "a.sensors.Sensor1.noise: set twice: sensors.*.noise (line 2) sets sensors.Sensor1.noise too",
+            "a.sensors.Sensor1.noise: set twice: sensors.*.noise (line 2) sets sensors.Sensor1.noise too; set",
+        ),
+        (
+            65,
+            '[grid]\nmapping.Distance.FORGET = [0.9]\n"mapping.*.FORGET" = [0.8]\n',
+            "3:1",
+            "set twice: mapping.Distance.FORGET (line 2) sets it too; set the others by name (mapping.Rotation.FORGET)",
         ),
         # a TOML date or time: no key takes one (its label could not be written to the results)
         (65, "[grid]\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "2:32", "noise: a date or time is not a value"),
@@ -650,4 +656,17 @@ def test_a_set_key_that_sets_what_a_grid_file_key_sets_is_the_command_line_s_mis
     args = ["--grid", str(grid), "--set", given, "-o", str(tmp_path / "r.jsonl"), "-q"]
     assert main(["sweep", PROGRAM, *args]) == 64
     err = capsys.readouterr().err
-    assert err.startswith(f"rp: error: --set: {message}")
+    assert err.startswith(f"rp: error: --set: {message}") and f"({grid}, line " in err
+
+
+def test_a_set_key_that_sets_what_another_sets_names_it() -> None:
+    from rplang.errors import UsageError
+    from rplang.sweep.planning import plan
+
+    both = (Axis("mapping.Distance.FORGET", (0.9,)), Axis("mapping.*.FORGET", (0.8,)))
+    with pytest.raises(UsageError) as caught:
+        plan(Sweep(PROGRAM, executions=2, seeds=(1,), grid=both))
+    assert caught.value.message == (
+        "--set: mapping.*.FORGET: set twice: --set mapping.Distance.FORGET sets it too; set the others by name "
+        "(mapping.Rotation.FORGET)"
+    )

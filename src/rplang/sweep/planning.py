@@ -113,8 +113,10 @@ def _twice(earlier: tuple[str, Origin], later: tuple[str, Origin], resolved: Map
     others = [t for t in {**theirs, **mine} if t not in both]
     span = where.span(other, at="key")
     place = f"line {span.line}" if span else where.table
+    if at.file is None:  # the refused key is --set's: the other's line is in the grid file
+        place = f"{where.file}, {place}"
     named = f"--set {other}" if where.file is None else f"{other} ({place})"
-    what = ", ".join(both)
+    what = "it" if len(theirs) == 1 else ", ".join(both)
     advice = f"set the others by name ({', '.join(others)})" if others else "keep one of them"
     return at.error(refused, f"set twice: {named} sets {what} too; {advice}", at="key")
 
