@@ -278,18 +278,27 @@ def test_a_read_of_a_parameter_sees_the_values_that_may_reach_it(body: str, seen
 
 
 def test_the_checker_walks_each_routine_s_values_once_for_both_passes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """What reaches each read, and the assignments (declared, then their types inferred in each pass)."""
     from rplang import checker
+    from rplang import reaching as module
 
     walked: list[str] = []
+    bodies: list[int] = []
 
     def counting(routine: ast.Routine, assigned: object) -> dict[int, frozenset[str]]:
         walked.append(routine.name)
         return reaching(routine, assigned)  # type: ignore[arg-type]
 
+    def listing(body: tuple[ast.Stmt, ...]) -> object:
+        bodies.append(id(body))
+        return module.assignments(body)
+
     monkeypatch.setattr(checker, "reaching", counting)
+    monkeypatch.setattr(checker, "assignments", listing)
     source = REASSIGNED.format(body="x = d + 1 mm; d = 3 deg; y = d + 1 deg;", arg="2 mm")
     load_source(source, "u.rp", backend=_fake())
     assert sorted(walked) == sorted(set(walked)) and walked  # each routine once, though checked twice
+    assert sorted(bodies) == sorted(set(bodies)) and len(bodies) == len(walked)
 
 
 def test_a_try_retried_widens_by_the_names_its_blocks_assign(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -25,7 +25,7 @@ The result is a :class:`Program`: the module plus what the interpreter needs
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -37,7 +37,7 @@ from rplang.engine.spec import MappingSpec
 from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
-from rplang.reaching import ONLY_OWN, OWN, SET, assigned_names, nested, reaching
+from rplang.reaching import ONLY_OWN, OWN, SET, Assigning, assigned, assignments, reaching
 from rplang.records import record
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
@@ -82,8 +82,25 @@ class Program:
         return self.module.file
 
 
-#: A routine's assigned names with where, and id(read of a reassigned parameter) -> the values it may see.
-_Flow = tuple[list[tuple[str, Span]], dict[int, frozenset[str]]]
+@record(slots=True)
+class _Each:
+    """What ``FOR name IN items`` assigns: an item of ``items``."""
+
+    items: ast.Expr
+
+
+#: What an assignment gives its name: a value, a FOR (its counter: a number in its bounds' dimension), an item.
+_Assigned = ast.Expr | ast.For | StaticType | _Each
+
+
+@record(slots=True)
+class _Flow:
+    """A routine's assignments, from one walk of its body (:func:`rplang.reaching.assignments`): the names they
+    assign with where, what each gives its name, and id(read of a reassigned parameter) -> the values it may see."""
+
+    names: tuple[tuple[str, Span], ...]
+    values: tuple[tuple[str, _Assigned], ...]
+    sees: dict[int, frozenset[str]]
 
 
 @record(slots=True)
@@ -133,12 +150,14 @@ class _Checker:
         self._global_names: NameIndex | None = None
 
     def flow(self, routine: ast.Routine) -> _Flow:
-        """The names ``routine`` assigns (with where) and what each read of a parameter it reassigns may see
-        (:mod:`rplang.reaching`): walked once, though both passes check the routine."""
+        """``routine``'s assignments and what each read of a parameter it reassigns may see (:mod:`rplang.reaching`):
+        walked once, though both passes check the routine."""
         flow = self._flows.get(id(routine))
         if flow is None:
-            assigned = list(assigned_names(routine.body))
-            flow = self._flows[id(routine)] = assigned, reaching(routine, (name for name, _ in assigned))
+            statements = tuple(assignments(routine.body))
+            names = tuple(map(assigned, statements))
+            values = tuple(map(_assigned_value, statements))
+            flow = self._flows[id(routine)] = _Flow(names, values, reaching(routine, (name for name, _ in names)))
         return flow
 
     def unproven(self) -> None:
@@ -678,8 +697,9 @@ class _RoutineChecker(_Scope):
                 self.c.error(f"parameter '{p.name}' appears twice", p.span)
             seen.add(p.name)
             self._declare_local(p.name, p.span, "parameter")
-        assigned, self.sees = self.c.flow(self.routine)
-        for name, span in assigned:
+        flow = self.c.flow(self.routine)
+        self.sees = flow.sees
+        for name, span in flow.names:
             self._declare_local(name, span, "variable")
         self._infer()
         if not self.c.inferring:
@@ -747,7 +767,7 @@ class _RoutineChecker(_Scope):
             self.c.unproven()
 
     def _assigned_types(
-        self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]]
+        self, assigns: list[tuple[str, _Assigned]]
     ) -> Iterator[tuple[str, StaticType, str | None, StaticType | None]]:
         """Each assignment's (name, type, dimension, item type)."""
         for name, value in assigns:
@@ -776,7 +796,7 @@ class _RoutineChecker(_Scope):
         number. A parameter's own value has its first use's dimension (the first, quiet pass over every routine:
         :meth:`demand`), a value assigned to it its assignments' (:meth:`_param_dim`); its type stays unknown.
         """
-        assigns = [a for a in _assignments(self.routine.body) if a[0] in self.locals]
+        assigns = [a for a in self.c.flow(self.routine).values if a[0] in self.locals]
         if not self.c.inferring:
             self.own_dims = {p: d for p, (d, _, _) in self.c.demands.get(self.routine.name, {}).items()}
         if not assigns:
@@ -803,7 +823,7 @@ class _RoutineChecker(_Scope):
             self.dims.clear()
             self.items.clear()
 
-    def _gather(self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]]) -> None:
+    def _gather(self, assigns: list[tuple[str, _Assigned]]) -> None:
         """One optimistic pass of :meth:`_infer`: the one type (dimension, item type) each local's assignments give."""
         types: dict[str, set[StaticType]] = {}
         dims: dict[str, set[str | None]] = {}
@@ -981,24 +1001,12 @@ def _fold(node: ast.Expr, constant: Callable[[str], float | bool | str | None]) 
     return None
 
 
-@record(slots=True)
-class _Each:
-    """What ``FOR name IN items`` assigns: an item of ``items``."""
-
-    items: ast.Expr
-
-
-def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | ast.For | StaticType | _Each]]:
-    """Every assignment of a block, nested blocks included: (name, value), or what a loop gives its variable
-    (a FOR counter is a number in its bounds' dimension, the loop given; a FOR … IN variable an item of its list)."""
-    for stmt in body:
-        if isinstance(stmt, ast.Assign):
-            yield stmt.name, stmt.value
-        elif isinstance(stmt, ast.For):
-            yield stmt.var, stmt
-        elif isinstance(stmt, ast.ForIn):
-            yield stmt.var, _Each(stmt.items)
-        yield from _assignments(nested(stmt))
+def _assigned_value(stmt: Assigning) -> tuple[str, _Assigned]:
+    """(name, value) of an assignment, or what a loop gives its variable (a FOR counter is a number in its bounds'
+    dimension, the loop given; a FOR … IN variable an item of its list)."""
+    if isinstance(stmt, ast.Assign):
+        return stmt.name, stmt.value
+    return stmt.var, stmt if isinstance(stmt, ast.For) else _Each(stmt.items)
 
 
 def _operands(node: ast.Expr) -> Iterator[ast.Var]:

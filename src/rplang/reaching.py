@@ -18,8 +18,9 @@ where only an assigned value reaches it (never a call the rule "every use counts
 A read no path reaches (after RETURN ...) sees nothing: it neither gives nor is given a dimension.
 
 Parameters the routine never assigns are left out: every read of them sees :data:`OWN`.
-:func:`assigned_names` says which names a block assigns; the checker declares its locals with it, and
-the walk widens a TRY's state with it, so one walk serves both.
+:func:`assignments` lists the statements of a block that assign a name: the checker declares its locals
+and infers their types from them, and the walk widens a TRY's state by the names they assign
+(:func:`assigned_names`), so one walk serves all three.
 """
 
 from __future__ import annotations
@@ -50,14 +51,26 @@ def reaching(routine: ast.Routine, assigned: Iterable[str]) -> dict[int, frozens
     return flow.seen
 
 
+#: A statement that assigns a name: an assignment, a FOR (its counter), a FOR … IN (its variable).
+Assigning = ast.Assign | ast.For | ast.ForIn
+
+
+def assignments(body: Iterable[ast.Stmt]) -> Iterator[Assigning]:
+    """Every statement of a block that assigns a name, nested blocks included, in source order."""
+    for stmt in body:
+        if isinstance(stmt, Assigning):
+            yield stmt
+        yield from assignments(nested(stmt))
+
+
+def assigned(stmt: Assigning) -> tuple[str, Span]:
+    """The name ``stmt`` assigns, and where it is written."""
+    return (stmt.name, stmt.name_span) if isinstance(stmt, ast.Assign) else (stmt.var, stmt.var_span)
+
+
 def assigned_names(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
     """Every name a block assigns (assignments and FOR variables), nested blocks included, with where."""
-    for stmt in body:
-        if isinstance(stmt, ast.Assign):
-            yield stmt.name, stmt.name_span
-        elif isinstance(stmt, ast.For | ast.ForIn):
-            yield stmt.var, stmt.var_span
-        yield from assigned_names(nested(stmt))
+    return map(assigned, assignments(body))
 
 
 def nested(stmt: ast.Stmt) -> tuple[ast.Stmt, ...]:
