@@ -255,6 +255,23 @@ def test_a_use_that_may_see_the_callers_value_or_an_assigned_one_of_another_dime
 
 
 @pytest.mark.parametrize(
+    ("body", "retried"),
+    [
+        ("TRY { x = d + 1 mm; d = 3 deg; } ON ERROR { RETRY; }", True),
+        ("TRY { x = d + 1 mm; IF HERE.z > 0 mm THEN { d = 3 deg; } } ON ERROR { RETRY; }", True),
+        ("TRY { x = d + 1 mm; d = 3 deg; } ON ERROR { }", False),
+    ],
+)
+def test_a_read_in_a_retried_try_whose_block_reassigns_the_parameter_may_see_the_assigned_value(
+    body: str, retried: bool
+) -> None:
+    """The block runs again after RETRY: its read of d may see the angle assigned on the last try, so the length
+    it is used as is left to the run; without RETRY, only the caller's value reaches it, and it is proven."""
+    source = REASSIGNED.format(body=body, arg="2 mm")
+    assert load_source(source, "u.rp", backend=_fake()).program.runtime_units is retried
+
+
+@pytest.mark.parametrize(
     ("body", "seen"),
     [
         ("d = 1 deg; PRINT d;", {"set"}),
@@ -265,6 +282,9 @@ def test_a_use_that_may_see_the_callers_value_or_an_assigned_one_of_another_dime
         ("FOR d = 1 TO 3 { } PRINT d;", {"own", "set"}),  # a FOR may run no times
         ("TRY { d = 1 deg; } ON ERROR { PRINT d; }", {"own", "set"}),  # the handler: from any point of the block
         ("TRY { PRINT d; d = 1 deg; } ON ERROR { RETRY; }", {"own", "set"}),  # RETRY runs the block again
+        # ... and so does an assignment nested in the block retried, or a FOR's
+        ("TRY { PRINT d; IF HERE.z > 0 mm THEN { d = 1 deg; } } ON ERROR { RETRY; }", {"own", "set"}),
+        ("TRY { PRINT d; FOR d = 1 TO 2 { } } ON ERROR { RETRY; }", {"own", "set"}),
         ("TRY { PRINT d; d = 1 deg; } ON ERROR { }", {"own"}),
         ("d = 1 deg; RETURN; PRINT d;", set()),  # no path reaches it
     ],
@@ -299,21 +319,3 @@ def test_the_checker_walks_each_routine_s_values_once_for_both_passes(monkeypatc
     load_source(source, "u.rp", backend=_fake())
     assert sorted(walked) == sorted(set(walked)) and walked  # each routine once, though checked twice
     assert sorted(bodies) == sorted(set(bodies)) and len(bodies) == len(walked)
-
-
-def test_a_try_retried_widens_by_the_names_its_blocks_assign(monkeypatch: pytest.MonkeyPatch) -> None:
-    from rplang import reaching as module
-
-    asked: list[tuple[str, ...]] = []
-    real = module.assigned_names
-
-    def recording(body: tuple[ast.Stmt, ...]) -> object:
-        names = list(real(body))
-        asked.append(tuple(name for name, _ in names))
-        return iter(names)
-
-    monkeypatch.setattr(module, "assigned_names", recording)
-    (routine,) = parse("PROCEDURE p(d) { TRY { PRINT d; d = 1 deg; } ON ERROR { RETRY; } }").decls
-    assert isinstance(routine, ast.Routine)
-    reaching(routine, ["d"])
-    assert ("d",) in asked  # one walk (assigned_names) says what a block assigns, for the checker and the flow
