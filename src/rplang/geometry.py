@@ -31,7 +31,8 @@ COMPONENTS = ("x", "y", "z", "a", "b", "c")
 #: Tolerances for pose equality: 0.01 mm and 0.01 degrees.
 POSITION_TOLERANCE_MM = 0.01
 ANGLE_TOLERANCE_DEG = 0.01
-_AXES = {"X": 0, "Y": 1, "Z": 2}
+#: A frame axis's index by its name in a mapping's DIMENSION.
+AXES = {"X": 0, "Y": 1, "Z": 2}
 #: The largest angle (degrees, either sign) a pose may be given: 2,777 turns. Beyond it an angle is no
 #: orientation a program means, and a double holds it ever more coarsely (at 1e16° not even to the degree).
 MAX_ANGLE_DEG = 1e6
@@ -141,7 +142,7 @@ class Pose:
     # ``==`` and ``hash`` written out as a dataclass writes them: a record's shared ones loop over the fields, and
     # poses are compared (Case 2's shared reading, the simulator's caches) on the hot path.
     def __eq__(self, other: object) -> bool:
-        if isinstance(other, Pose) and other.__class__ is self.__class__:
+        if other.__class__ is self.__class__:  # as a dataclass's: no isinstance first (187 -> 174 ns)
             p, q = self, other
             return (p.x, p.y, p.z, p.a, p.b, p.c) == (q.x, q.y, q.z, q.a, q.b, q.c)
         return NotImplemented
@@ -216,7 +217,7 @@ class Pose:
         or ``"Z"``. A rotation turns the orientation about the frame's axis and
         keeps the position (the tool point turns in place).
         """
-        k = _AXES[axis]
+        k = AXES[axis]
         rf = frame.rotation()
         if kind == "TRANSLATION":
             return Pose(
@@ -237,7 +238,7 @@ class Pose:
         the world passes the world's axes through its POSITION as ``frame`` and the POSITION as ``origin``:
         a rotation is then the turn from the POSITION's orientation to this one, about the world axis.
         """
-        k = _AXES[axis]
+        k = AXES[axis]
         rf = frame.rotation()
         if kind == "TRANSLATION":
             return sum((rf[0][k] * (self.x - frame.x), rf[1][k] * (self.y - frame.y), rf[2][k] * (self.z - frame.z)))

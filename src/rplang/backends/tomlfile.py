@@ -296,20 +296,24 @@ class Workspace:
         if why:
             raise BackendError(f"{kind} motion refused: {why}; {robot}")
 
-    _limits: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _limits: tuple[float | bool, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # What _inside compares, once (a plain attribute: a cached_property's is looked up the slow way): the
         # box, and each angle's start and span with its tolerance.
+        # A box with finite bounds holds no infinite or NaN coordinate (the comparisons refuse them), so only
+        # an unbounded one asks math.isfinite.
         turns = [(low, (high - low) + 1e-9) for low, high in (self.a, self.b, self.c)]
-        object.__setattr__(self, "_limits", (*self.x, *self.y, *self.z, *turns[0], *turns[1], *turns[2]))
+        unbounded = not all(math.isfinite(v) for v in (*self.x, *self.y, *self.z))
+        limits = (*self.x, *self.y, *self.z, unbounded, *turns[0], *turns[1], *turns[2])
+        object.__setattr__(self, "_limits", limits)
 
     def _inside(self, pose: Pose) -> bool:
         """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: ask them why)."""
-        x0, x1, y0, y1, z0, z1, a0, a_span, b0, b_span, c0, c_span = self._limits
+        x0, x1, y0, y1, z0, z1, unbounded, a0, a_span, b0, b_span, c0, c_span = self._limits
         if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
             return False
-        if not math.isfinite(pose.x + pose.y + pose.z):  # within infinite bounds; a pose's angles are finite
+        if unbounded and not math.isfinite(pose.x + pose.y + pose.z):  # a pose's angles are finite
             return False
         return (pose.a - a0) % 360.0 <= a_span and (pose.b - b0) % 360.0 <= b_span and (pose.c - c0) % 360.0 <= c_span
 

@@ -63,7 +63,7 @@ from rplang.backends.sim.cell import (
 from rplang.backends.sim.characteristics import curve
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
-from rplang.geometry import Matrix, Pose, matmul, transpose
+from rplang.geometry import AXES, Matrix, Pose, matmul, transpose
 
 # numpy is imported when the first random number is drawn, not to check a program: the functions that draw
 # import seeding (and so numpy) themselves, as `import … as`, which costs a third of `from … import` once loaded.
@@ -121,6 +121,10 @@ class _Clocked:
     The first update's phase is drawn on the first reading, for every sensor
     sharing the stream at once and in their order, so that nothing is drawn
     (and numpy not even imported) to merely check a program.
+
+    A period (the time to the next update, s) is the mean spread uniformly over ± its half-width,
+    ``mean + spread * (2u - 1)``: written out where it is drawn (:meth:`_phased`, :meth:`wait`, a distance
+    sensor's reader), as a call there cost more than the draw. The stream's uniforms are popped directly.
     """
 
     def __init__(self, period: tuple[float, float], timing: _Stream, peers: list[_Clocked]) -> None:
@@ -132,15 +136,11 @@ class _Clocked:
         self.peers = peers  # the clocks sharing the stream, in sensor order (this one among them)
         peers.append(self)
 
-    def period(self) -> float:
-        """The time to the next update (s): the mean period spread uniformly over ± its half-width."""
-        uniforms = self.uniforms
-        u = uniforms.pop() if uniforms else self.timing.uniform()  # the stream's list popped directly
-        return self.mean + self.spread * (2.0 * u - 1.0)
-
     def _phased(self, start: float) -> float:
         """An update drawn afresh after ``start``: a period's uniform share after it."""
-        period, uniforms = self.period(), self.uniforms
+        uniforms = self.uniforms
+        u = uniforms.pop() if uniforms else self.timing.uniform()
+        period = self.mean + self.spread * (2.0 * u - 1.0)
         return start + period * (uniforms.pop() if uniforms else self.timing.uniform())
 
     def wait(self, now: float) -> float:
@@ -153,7 +153,9 @@ class _Clocked:
             assert at is not None
         if at <= now:  # a phase after a long pause: as the first update's, from now
             at = self._phased(now)
-        self.next = at + self.period()  # a period later
+        uniforms = self.uniforms
+        u = uniforms.pop() if uniforms else self.timing.uniform()
+        self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # a period later
         return at
 
 
@@ -298,10 +300,10 @@ class SimBackend:
         if body is None:
             return None
         r = frame.rotation()
-        k = "XYZ".index(axis)
-        if kind == "TRANSLATION":
-            delta = world.sub(body.position, body.nominal)
-            return sum((r[0][k] * delta[0], r[1][k] * delta[1], r[2][k] * delta[2]))
+        k = AXES[axis]
+        if kind == "TRANSLATION":  # the offset from the nominal place along the axis: world.sub written out
+            (x, y, z), (nx, ny, nz) = body.position, body.nominal
+            return sum((r[0][k] * (x - nx), r[1][k] * (y - ny), r[2][k] * (z - nz)))
         if body.tilted:  # turned about more than z: the turn's rotation vector along the frame's axis
             turn = world.rotation_vector(matmul(body.rotation, transpose(body.nominal_rotation)))
             return sum(r[i][k] * turn[i] for i in range(3))
@@ -430,7 +432,8 @@ class SimBackend:
             if turn is rotation:
                 self._kept = (turn, angle)
         length = math.dist((start.x, start.y, start.z), (target.x, target.y, target.z))  # start.distance_to(target)
-        return max(length / motion.speed, angle / motion.rotation_speed)
+        travel, turning = length / motion.speed, angle / motion.rotation_speed
+        return turning if turning > travel else travel  # max(travel, turning): the same pick, without a call
 
     def _put_tool(self, pose: Pose, rotation: Matrix | None = None) -> None:
         """The tool at ``pose`` (whose rotation is ``rotation``, if the caller has it), and what it holds with it."""
@@ -567,7 +570,7 @@ class SimBackend:
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
-        mean, spread = clock.mean, clock.spread  # as _Clocked.period() reads them
+        mean, spread = clock.mean, clock.spread  # a period as _Clocked draws it
         (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
         fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
         version, distance, clean, signal = -1, None, None, 0.0
@@ -577,7 +580,7 @@ class SimBackend:
             at = clock.next
             if at is None or at <= self._clock:  # the first reading, or one after a pause
                 at = clock.wait(self._clock)
-            else:  # the update due next: clock.period() written out (a call a reading: ~9 k instructions an
+            else:  # the update due next: a period drawn as _Clocked does (a call a reading: ~9 k instructions an
                 # execution of pickup_rod.rp, callgrind), the same draw and the same float operations
                 u = uniforms.pop() if uniforms else stream.uniform()
                 clock.next = at + (mean + spread * (2.0 * u - 1.0))

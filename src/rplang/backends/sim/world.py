@@ -62,6 +62,10 @@ class Body:
     def __post_init__(self) -> None:
         self.shape: Shape = self.spec.shape
         self.bounds, self.plain, self.reach = self.shape.frame  # its bounding box, a plain box?, sphere radius
+        # held: the rotations and yaws it was carried to, by the tool's rotation (its id, the matrix kept with
+        # it): a tool turned back to an orientation it had (the paper's drop-off after the corrections) finds
+        # them again. Emptied at every grasp and release, as they hold for one grasp only.
+        self.turns: dict[int, tuple[Matrix, Matrix, float]] = {}
 
     def centre(self) -> Vector:
         """The centre of its bounding box, in the world (the bounding sphere's centre)."""
@@ -73,10 +77,12 @@ class Body:
         relative = apply(inverse, sub(self.position, (tool.x, tool.y, tool.z)))
         self.held = (relative, matmul(inverse, self.rotation))
         self.turned_by = None
+        self.turns = {}
 
     def release(self) -> None:
         self.held = None
         self.turned_by = None
+        self.turns = {}
 
 
 def sub(p: Vector, q: Vector) -> Vector:
@@ -138,8 +144,9 @@ def to_world(body: Body, local: Vector) -> Vector:
 
 def carry(body: Body, tool: Pose, r: Matrix | None = None) -> None:
     """A held body where the tool at ``tool`` (rotation ``r``, if the caller has it) has it. Its rotation is
-    made again only when the tool's is another matrix than last time: a pose's rotation is one cached matrix
-    per orientation, and most motions of a held part keep the orientation."""
+    made again only when the tool's is another matrix than last time and than any it was carried to before
+    (``body.turns``): a pose's rotation is one cached matrix per orientation, and most motions of a held part
+    keep the orientation or return to one."""
     assert body.held is not None
     rel, rot = body.held
     if r is None:
@@ -153,8 +160,13 @@ def carry(body: Body, tool: Pose, r: Matrix | None = None) -> None:
         tool.z + (r6 * x + r7 * y + r8 * z),
     )
     if r is not body.turned_by:
-        body.rotation = matmul(r, rot)
-        body.yaw = math.degrees(math.atan2(body.rotation[1][0], body.rotation[0][0])) - body.nominal_yaw
+        kept = body.turns.get(id(r))
+        if kept is not None and kept[0] is r:
+            body.rotation, body.yaw = kept[1], kept[2]
+        else:
+            body.rotation = rotation = matmul(r, rot)
+            body.yaw = yaw = math.degrees(math.atan2(rotation[1][0], rotation[0][0])) - body.nominal_yaw
+            body.turns[id(r)] = (r, rotation, yaw)
         body.turned_by = r
 
 
