@@ -288,7 +288,7 @@ class Workspace:
         """Refuse a ``kind`` motion to a ``target`` that is not finite or lies outside: a BackendError whose
         message ends with what the ``robot`` did ("the robot has not moved"). The simulator and the UR
         backend check every target so, before it moves anything."""
-        if self._inside(target):  # every motion asks: the plain comparisons first
+        if self.holds(target):  # the plain comparisons first
             return
         if not all(math.isfinite(v) for v in target.values()):
             raise BackendError(f"the target pose {target} is not finite")
@@ -299,7 +299,7 @@ class Workspace:
     _limits: tuple[float | bool, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        # What _inside compares, once (a plain attribute: a cached_property's is looked up the slow way): the
+        # What holds compares, once (a plain attribute: a cached_property's is looked up the slow way): the
         # box, and each angle's start and span with its tolerance.
         # A box with finite bounds holds no infinite or NaN coordinate (the comparisons refuse them), so only
         # an unbounded one asks math.isfinite.
@@ -308,8 +308,9 @@ class Workspace:
         limits = (*self.x, *self.y, *self.z, unbounded, *turns[0], *turns[1], *turns[2])
         object.__setattr__(self, "_limits", limits)
 
-    def _inside(self, pose: Pose) -> bool:
-        """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: ask them why)."""
+    def holds(self, pose: Pose) -> bool:
+        """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: :meth:`refuse` says why).
+        Every motion asks: a caller on the hot path asks this first and :meth:`refuse` only when it is False."""
         x0, x1, y0, y1, z0, z1, unbounded, a0, a_span, b0, b_span, c0, c_span = self._limits
         if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
             return False

@@ -63,7 +63,7 @@ from rplang.backends.sim.cell import (
 from rplang.backends.sim.characteristics import curve
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
-from rplang.geometry import AXES, Matrix, Pose, matmul, transpose
+from rplang.geometry import AXES, Matrix, Pose, abc_rotation, matmul, transpose
 
 # numpy is imported when the first random number is drawn, not to check a program: the functions that draw
 # import seeding (and so numpy) themselves, as `import … as`, which costs a third of `from … import` once loaded.
@@ -215,6 +215,7 @@ class SimBackend:
         self._looks: dict[str, str] = {}  # _look's text per sensor: the cell file is scanned once, not per fault
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
         self._turned: tuple[Pose | None, Matrix] = (None, self._pose.rotation())  # _put_tool's pose and rotation
+        self._home = (self._pose, self._pose.rotation())  # where reset puts the tool (as _put_tool keeps it)
         solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
         self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
         self._place(nominal=True)
@@ -266,6 +267,7 @@ class SimBackend:
         self._execution = execution
         self._gripped = False
         self._pose = self.cell.home  # the placement's new solids follow (a new version of the scene)
+        self._turned = self._home
         self._streams()
         self._place(nominal=False)
 
@@ -374,11 +376,13 @@ class SimBackend:
         return self._pose
 
     def move(self, target: Pose, kind: str) -> None:
-        self.cell.workspace.refuse(target, kind, "the robot has stopped")
+        workspace = self.cell.workspace
+        if not workspace.holds(target):  # every motion asks: refuse only says why
+            workspace.refuse(target, kind, "the robot has stopped")
         why = self._collision(target)
         if why:
             raise BackendError(f"{kind} motion refused: {why}; the robot has stopped")
-        rotation = target.rotation()
+        rotation = abc_rotation(target.a, target.b, target.c)  # target.rotation(), without its call
         self._clock += self._duration(target, rotation) + self.cell.motion.settle
         self._put_tool(target, rotation)
 
