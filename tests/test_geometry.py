@@ -120,3 +120,10 @@ def test_a_pose_is_made_by_position_or_keyword_and_stays_frozen() -> None:
     assert p == Pose(1.0, 2.0, 3.0, 0.0, 0.0, 170.0) and hash(p) == hash(Pose(1.0, 2.0, 3.0, 0.0, 0.0, 170.0))
     with pytest.raises(AttributeError):
         p.x = 5.0  # type: ignore[misc]
+
+
+def test_a_pose_equals_only_a_pose_as_a_dataclass_compares() -> None:
+    p = Pose(1.0, 2.0, 3.0)
+    assert p != (1.0, 2.0, 3.0, 0.0, 0.0, 0.0) and p != "p" and p != None  # noqa: E711 (== None is the case)
+    assert p.__eq__(p.values()) is NotImplemented
+    assert p != Pose(1.0, 2.0, 3.0, c=1.0)

@@ -96,3 +96,34 @@ def test_a_point_on_a_pockets_floor_is_on_the_surface() -> None:
     floor = world.to_world(body, (10.0, 0.0, -18.0))
     assert world.gap(body, floor)[0] == 0
     assert world.ray_hit(body, world.add(floor, (0.0, 0.0, 100.0)), (0.0, 0.0, -1.0)) == 100.0
+
+
+@settings(max_examples=100, deadline=None)
+@given(angles, angles, st.lists(st.tuples(angles, st.floats(150, 210), angles), min_size=1, max_size=6), angles)
+def test_a_held_body_turned_back_lies_as_if_carried_there_at_once(
+    a: float, b: float, turns: list[tuple[float, float, float]], regrip: float
+) -> None:
+    """carry keeps the rotations it made by the tool's: a tool back at an orientation finds the same bits as
+    a body carried straight there; a new grasp (another hold) forgets them."""
+    shape = Shape("box", (40.0, 1000.0, 40.0))
+    grip = Pose(600.0, 0.0, 150.0, 0.0, 180.0, 0.0)
+
+    def carried(body: world.Body, at: Pose, to: Pose) -> world.Body:
+        body.grasp(at)
+        world.carry(body, to)
+        return body
+
+    def state(body: world.Body) -> tuple[object, ...]:
+        return body.position, body.rotation, body.yaw
+
+    moved = body_of(shape, a, b, 0.0)
+    moved.grasp(grip)
+    for x, y, z in [*turns, turns[0]]:  # and back to the first
+        tool = Pose(600.0, 0.0, 170.0, x, y, z)
+        world.carry(moved, tool)
+        assert state(moved) == state(carried(body_of(shape, a, b, 0.0), grip, tool))
+    moved.release()
+    before = world.Body(moved.spec, moved.position, moved.rotation, moved.yaw)
+    again, first = Pose(600.0, 0.0, 170.0, regrip, 180.0, 0.0), Pose(600.0, 0.0, 170.0, *turns[0])
+    # held anew at another turn: what it was carried to before no longer holds
+    assert state(carried(moved, again, first)) == state(carried(before, again, first))
