@@ -151,10 +151,12 @@ class _Clocked:
                 clock.next = clock._phased(clock.start)
             at = self.next
             assert at is not None
-        if at <= now:  # a phase after a long pause: as the first update's, from now
-            at = self._phased(now)
-        uniforms = self.uniforms
-        u = uniforms.pop() if uniforms else self.timing.uniform()
+        uniforms, timing = self.uniforms, self.timing
+        if at <= now:  # a phase after a long pause: as the first update's, from now (_phased written out)
+            u = uniforms.pop() if uniforms else timing.uniform()
+            period = self.mean + self.spread * (2.0 * u - 1.0)
+            at = now + period * (uniforms.pop() if uniforms else timing.uniform())
+        u = uniforms.pop() if uniforms else timing.uniform()
         self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # a period later
         return at
 
@@ -577,6 +579,7 @@ class SimBackend:
         mean, spread = clock.mean, clock.spread  # a period as _Clocked draws it
         (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
         fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
+        ray_hit = world.ray_hit
         version, distance, clean, signal = -1, None, None, 0.0
 
         def read() -> float:
@@ -592,8 +595,12 @@ class SimBackend:
             if self._path is not None:
                 self._follow_path()
             if version != self._moved:  # sensing.distance, its cases chosen once
-                if fixed:  # the paper's sensors: one ray fixed in the world
-                    distance = sensing.first_hit(self._all, mount, direction)
+                if fixed:  # the paper's sensors: one ray fixed in the world (sensing.first_hit written out)
+                    distance = None
+                    for body in self._all:
+                        t = ray_hit(body, mount, direction)
+                        if t is not None and (distance is None or t < distance):
+                            distance = t
                 else:
                     distance = sensing.distance(spec, self._pose, self._all)
                 version = self._moved

@@ -120,8 +120,12 @@ class Doubles:
         return (word >> 11) * (1.0 / 9007199254740992.0)
 
     def uniform(self, low: float, high: float) -> float:
-        """``Generator.uniform(low, high)`` for two finite floats."""
-        return low + (high - low) * self.random()
+        """``Generator.uniform(low, high)`` for two finite floats (:meth:`random` written out: a placement's
+        draws)."""
+        state = self._state = (self._state * _PCG_MULT + self._increment) & _MASK_128
+        word, turn = (state >> 64 ^ state) & _MASK_64, state >> 122
+        word = (word >> turn | word << (64 - turn)) & _MASK_64
+        return low + (high - low) * ((word >> 11) * (1.0 / 9007199254740992.0))
 
     def normal(self, loc: float, scale: float) -> float:
         """Not drawn here (numpy's ziggurat): a stream that draws normals is a numpy generator."""
