@@ -63,7 +63,7 @@ from rplang.backends.sim.cell import (
 from rplang.backends.sim.characteristics import curve
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
-from rplang.geometry import Matrix, Pose, matmul, transpose
+from rplang.geometry import AXES, Matrix, Pose, abc_rotation, matmul, transpose
 
 # numpy is imported when the first random number is drawn, not to check a program: the functions that draw
 # import seeding (and so numpy) themselves, as `import … as`, which costs a third of `from … import` once loaded.
@@ -121,6 +121,10 @@ class _Clocked:
     The first update's phase is drawn on the first reading, for every sensor
     sharing the stream at once and in their order, so that nothing is drawn
     (and numpy not even imported) to merely check a program.
+
+    A period (the time to the next update, s) is the mean spread uniformly over ± its half-width,
+    ``mean + spread * (2u - 1)``: written out where it is drawn (:meth:`_phased`, :meth:`wait`, a distance
+    sensor's reader), as a call there cost more than the draw. The stream's uniforms are popped directly.
     """
 
     def __init__(self, period: tuple[float, float], timing: _Stream, peers: list[_Clocked]) -> None:
@@ -132,15 +136,11 @@ class _Clocked:
         self.peers = peers  # the clocks sharing the stream, in sensor order (this one among them)
         peers.append(self)
 
-    def period(self) -> float:
-        """The time to the next update (s): the mean period spread uniformly over ± its half-width."""
-        uniforms = self.uniforms
-        u = uniforms.pop() if uniforms else self.timing.uniform()  # the stream's list popped directly
-        return self.mean + self.spread * (2.0 * u - 1.0)
-
     def _phased(self, start: float) -> float:
         """An update drawn afresh after ``start``: a period's uniform share after it."""
-        period, uniforms = self.period(), self.uniforms
+        uniforms = self.uniforms
+        u = uniforms.pop() if uniforms else self.timing.uniform()
+        period = self.mean + self.spread * (2.0 * u - 1.0)
         return start + period * (uniforms.pop() if uniforms else self.timing.uniform())
 
     def wait(self, now: float) -> float:
@@ -151,9 +151,13 @@ class _Clocked:
                 clock.next = clock._phased(clock.start)
             at = self.next
             assert at is not None
-        if at <= now:  # a phase after a long pause: as the first update's, from now
-            at = self._phased(now)
-        self.next = at + self.period()  # a period later
+        uniforms, timing = self.uniforms, self.timing
+        if at <= now:  # a phase after a long pause: as the first update's, from now (_phased written out)
+            u = uniforms.pop() if uniforms else timing.uniform()
+            period = self.mean + self.spread * (2.0 * u - 1.0)
+            at = now + period * (uniforms.pop() if uniforms else timing.uniform())
+        u = uniforms.pop() if uniforms else timing.uniform()
+        self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # a period later
         return at
 
 
@@ -213,6 +217,7 @@ class SimBackend:
         self._looks: dict[str, str] = {}  # _look's text per sensor: the cell file is scanned once, not per fault
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
         self._turned: tuple[Pose | None, Matrix] = (None, self._pose.rotation())  # _put_tool's pose and rotation
+        self._home = (self._pose, self._pose.rotation())  # where reset puts the tool (as _put_tool keeps it)
         solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
         self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
         self._place(nominal=True)
@@ -264,6 +269,7 @@ class SimBackend:
         self._execution = execution
         self._gripped = False
         self._pose = self.cell.home  # the placement's new solids follow (a new version of the scene)
+        self._turned = self._home
         self._streams()
         self._place(nominal=False)
 
@@ -298,10 +304,10 @@ class SimBackend:
         if body is None:
             return None
         r = frame.rotation()
-        k = "XYZ".index(axis)
-        if kind == "TRANSLATION":
-            delta = world.sub(body.position, body.nominal)
-            return sum((r[0][k] * delta[0], r[1][k] * delta[1], r[2][k] * delta[2]))
+        k = AXES[axis]
+        if kind == "TRANSLATION":  # the offset from the nominal place along the axis: world.sub written out
+            (x, y, z), (nx, ny, nz) = body.position, body.nominal
+            return sum((r[0][k] * (x - nx), r[1][k] * (y - ny), r[2][k] * (z - nz)))
         if body.tilted:  # turned about more than z: the turn's rotation vector along the frame's axis
             turn = world.rotation_vector(matmul(body.rotation, transpose(body.nominal_rotation)))
             return sum(r[i][k] * turn[i] for i in range(3))
@@ -372,11 +378,13 @@ class SimBackend:
         return self._pose
 
     def move(self, target: Pose, kind: str) -> None:
-        self.cell.workspace.refuse(target, kind, "the robot has stopped")
+        workspace = self.cell.workspace
+        if not workspace.holds(target):  # every motion asks: refuse only says why
+            workspace.refuse(target, kind, "the robot has stopped")
         why = self._collision(target)
         if why:
             raise BackendError(f"{kind} motion refused: {why}; the robot has stopped")
-        rotation = target.rotation()
+        rotation = abc_rotation(target.a, target.b, target.c)  # target.rotation(), without its call
         self._clock += self._duration(target, rotation) + self.cell.motion.settle
         self._put_tool(target, rotation)
 
@@ -430,7 +438,8 @@ class SimBackend:
             if turn is rotation:
                 self._kept = (turn, angle)
         length = math.dist((start.x, start.y, start.z), (target.x, target.y, target.z))  # start.distance_to(target)
-        return max(length / motion.speed, angle / motion.rotation_speed)
+        travel, turning = length / motion.speed, angle / motion.rotation_speed
+        return turning if turning > travel else travel  # max(travel, turning): the same pick, without a call
 
     def _put_tool(self, pose: Pose, rotation: Matrix | None = None) -> None:
         """The tool at ``pose`` (whose rotation is ``rotation``, if the caller has it), and what it holds with it."""
@@ -567,9 +576,10 @@ class SimBackend:
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
-        mean, spread = clock.mean, clock.spread  # as _Clocked.period() reads them
+        mean, spread = clock.mean, clock.spread  # a period as _Clocked draws it
         (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
         fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
+        ray_hit = world.ray_hit
         version, distance, clean, signal = -1, None, None, 0.0
 
         def read() -> float:
@@ -577,7 +587,7 @@ class SimBackend:
             at = clock.next
             if at is None or at <= self._clock:  # the first reading, or one after a pause
                 at = clock.wait(self._clock)
-            else:  # the update due next: clock.period() written out (a call a reading: ~9 k instructions an
+            else:  # the update due next: a period drawn as _Clocked does (a call a reading: ~9 k instructions an
                 # execution of pickup_rod.rp, callgrind), the same draw and the same float operations
                 u = uniforms.pop() if uniforms else stream.uniform()
                 clock.next = at + (mean + spread * (2.0 * u - 1.0))
@@ -585,8 +595,12 @@ class SimBackend:
             if self._path is not None:
                 self._follow_path()
             if version != self._moved:  # sensing.distance, its cases chosen once
-                if fixed:  # the paper's sensors: one ray fixed in the world
-                    distance = sensing.first_hit(self._all, mount, direction)
+                if fixed:  # the paper's sensors: one ray fixed in the world (sensing.first_hit written out)
+                    distance = None
+                    for body in self._all:
+                        t = ray_hit(body, mount, direction)
+                        if t is not None and (distance is None or t < distance):
+                            distance = t
                 else:
                     distance = sensing.distance(spec, self._pose, self._all)
                 version = self._moved
