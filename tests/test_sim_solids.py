@@ -122,7 +122,6 @@ def test_a_held_body_turned_back_lies_as_if_carried_there_at_once(
         tool = Pose(600.0, 0.0, 170.0, x, y, z)
         world.carry(moved, tool)
         assert state(moved) == state(carried(body_of(shape, a, b, 0.0), grip, tool))
-    moved.release()
     before = world.Body(moved.spec, moved.position, moved.rotation, moved.yaw)
     again, first = Pose(600.0, 0.0, 170.0, regrip, 180.0, 0.0), Pose(600.0, 0.0, 170.0, *turns[0])
     # held anew at another turn: what it was carried to before no longer holds

@@ -32,7 +32,7 @@ COMPONENTS = ("x", "y", "z", "a", "b", "c")
 POSITION_TOLERANCE_MM = 0.01
 ANGLE_TOLERANCE_DEG = 0.01
 #: A frame axis's index by its name in a mapping's DIMENSION.
-AXES = {"X": 0, "Y": 1, "Z": 2}
+AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 #: The largest angle (degrees, either sign) a pose may be given: 2,777 turns. Beyond it an angle is no
 #: orientation a program means, and a double holds it ever more coarsely (at 1e16° not even to the degree).
 MAX_ANGLE_DEG = 1e6
@@ -217,7 +217,7 @@ class Pose:
         or ``"Z"``. A rotation turns the orientation about the frame's axis and
         keeps the position (the tool point turns in place).
         """
-        k = AXES[axis]
+        k = AXIS_INDEX[axis]
         rf = frame.rotation()
         if kind == "TRANSLATION":
             return Pose(
@@ -238,7 +238,7 @@ class Pose:
         the world passes the world's axes through its POSITION as ``frame`` and the POSITION as ``origin``:
         a rotation is then the turn from the POSITION's orientation to this one, about the world axis.
         """
-        k = AXES[axis]
+        k = AXIS_INDEX[axis]
         rf = frame.rotation()
         if kind == "TRANSLATION":
             return sum((rf[0][k] * (self.x - frame.x), rf[1][k] * (self.y - frame.y), rf[2][k] * (self.z - frame.z)))

@@ -63,7 +63,7 @@ from rplang.backends.sim.cell import (
 from rplang.backends.sim.characteristics import curve
 from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
-from rplang.geometry import AXES, Matrix, Pose, abc_rotation, matmul, transpose
+from rplang.geometry import AXIS_INDEX, Matrix, Pose, abc_rotation, matmul, transpose
 
 # numpy is imported when the first random number is drawn, not to check a program: the functions that draw
 # import seeding (and so numpy) themselves, as `import … as`, which costs a third of `from … import` once loaded.
@@ -152,10 +152,8 @@ class _Clocked:
             at = self.next
             assert at is not None
         uniforms, timing = self.uniforms, self.timing
-        if at <= now:  # a phase after a long pause: as the first update's, from now (_phased written out)
-            u = uniforms.pop() if uniforms else timing.uniform()
-            period = self.mean + self.spread * (2.0 * u - 1.0)
-            at = now + period * (uniforms.pop() if uniforms else timing.uniform())
+        if at <= now:  # a phase after a long pause: as the first update's, from now
+            at = self._phased(now)
         u = uniforms.pop() if uniforms else timing.uniform()
         self.next = at + (self.mean + self.spread * (2.0 * u - 1.0))  # a period later
         return at
@@ -216,8 +214,9 @@ class SimBackend:
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._looks: dict[str, str] = {}  # _look's text per sensor: the cell file is scanned once, not per fault
         self._kept: tuple[object, float] = (None, 0.0)  # a rotation and the angle between it and itself
-        self._turned: tuple[Pose | None, Matrix] = (None, self._pose.rotation())  # _put_tool's pose and rotation
-        self._home = (self._pose, self._pose.rotation())  # where reset puts the tool (as _put_tool keeps it)
+        # _put_tool's pose and rotation; where reset puts the tool (as _put_tool keeps it)
+        self._turned: tuple[Pose | None, Matrix] = (self._pose, self._pose.rotation())
+        self._home = self._turned
         solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
         self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
         self._place(nominal=True)
@@ -304,7 +303,7 @@ class SimBackend:
         if body is None:
             return None
         r = frame.rotation()
-        k = AXES[axis]
+        k = AXIS_INDEX[axis]
         if kind == "TRANSLATION":  # the offset from the nominal place along the axis: world.sub written out
             (x, y, z), (nx, ny, nz) = body.position, body.nominal
             return sum((r[0][k] * (x - nx), r[1][k] * (y - ny), r[2][k] * (z - nz)))

@@ -113,15 +113,12 @@ class Doubles:
         self._state = (state * _PCG_MULT + increment) & _MASK_128
 
     def random(self) -> float:
-        """``Generator.random()``: the top 53 bits of the next output over 2⁵³."""
-        state = self._state = (self._state * _PCG_MULT + self._increment) & _MASK_128
-        word, turn = (state >> 64 ^ state) & _MASK_64, state >> 122
-        word = (word >> turn | word << (64 - turn)) & _MASK_64
-        return (word >> 11) * (1.0 / 9007199254740992.0)
+        """``Generator.random()``: the top 53 bits of the next output over 2⁵³ (``0.0 + 1.0 · x`` is x)."""
+        return self.uniform(0.0, 1.0)
 
     def uniform(self, low: float, high: float) -> float:
-        """``Generator.uniform(low, high)`` for two finite floats (:meth:`random` written out: a placement's
-        draws)."""
+        """``Generator.uniform(low, high)`` for two finite floats: the top 53 bits of the next output over 2⁵³,
+        scaled (a placement's draws)."""
         state = self._state = (self._state * _PCG_MULT + self._increment) & _MASK_128
         word, turn = (state >> 64 ^ state) & _MASK_64, state >> 122
         word = (word >> turn | word << (64 - turn)) & _MASK_64
