@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, NoSuchFile, RpError, Span, UsageError
+from rplang.errors import ConfigError, NoSuchFile, NotAFile, RpError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -236,8 +236,9 @@ def key_span(file: str, table: str, key: str) -> Span | None:
 
 
 def read_text(path: str | Path, what: str) -> str:
-    """The text of ``path``; a missing or unreadable file is a :class:`ConfigError` naming ``what`` it is, and
-    one that is not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
+    """The text of ``path``; a missing file or a directory is a usage error (:class:`NoSuchFile`, :class:`NotAFile`:
+    the command line named it), an unreadable file a :class:`ConfigError` naming ``what`` it is, and one that is
+    not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
     from rplang.source import decode
 
     if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
@@ -247,7 +248,7 @@ def read_text(path: str | Path, what: str) -> str:
     except FileNotFoundError:
         raise NoSuchFile(path, what) from None
     except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a {what}") from None
+        raise NotAFile(path, what) from None
     except OSError as error:
         raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
     try:
@@ -288,7 +289,7 @@ class Workspace:
         """Refuse a ``kind`` motion to a ``target`` that is not finite or lies outside: a BackendError whose
         message ends with what the ``robot`` did ("the robot has not moved"). The simulator and the UR
         backend check every target so, before it moves anything."""
-        if self._inside(target):  # every motion asks: the plain comparisons first
+        if self.holds(target):  # the plain comparisons first
             return
         if not all(math.isfinite(v) for v in target.values()):
             raise BackendError(f"the target pose {target} is not finite")
@@ -296,20 +297,25 @@ class Workspace:
         if why:
             raise BackendError(f"{kind} motion refused: {why}; {robot}")
 
-    _limits: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _limits: tuple[float | bool, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        # What _inside compares, once (a plain attribute: a cached_property's is looked up the slow way): the
+        # What holds compares, once (a plain attribute: a cached_property's is looked up the slow way): the
         # box, and each angle's start and span with its tolerance.
+        # A box with finite bounds holds no infinite or NaN coordinate (the comparisons refuse them), so only
+        # an unbounded one asks math.isfinite.
         turns = [(low, (high - low) + 1e-9) for low, high in (self.a, self.b, self.c)]
-        object.__setattr__(self, "_limits", (*self.x, *self.y, *self.z, *turns[0], *turns[1], *turns[2]))
+        unbounded = not all(math.isfinite(v) for v in (*self.x, *self.y, *self.z))
+        limits = (*self.x, *self.y, *self.z, unbounded, *turns[0], *turns[1], *turns[2])
+        object.__setattr__(self, "_limits", limits)
 
-    def _inside(self, pose: Pose) -> bool:
-        """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: ask them why)."""
-        x0, x1, y0, y1, z0, z1, a0, a_span, b0, b_span, c0, c_span = self._limits
+    def holds(self, pose: Pose) -> bool:
+        """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: :meth:`refuse` says why).
+        Every motion asks: a caller on the hot path asks this first and :meth:`refuse` only when it is False."""
+        x0, x1, y0, y1, z0, z1, unbounded, a0, a_span, b0, b_span, c0, c_span = self._limits
         if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
             return False
-        if not math.isfinite(pose.x + pose.y + pose.z):  # within infinite bounds; a pose's angles are finite
+        if unbounded and not math.isfinite(pose.x + pose.y + pose.z):  # a pose's angles are finite
             return False
         return (pose.a - a0) % 360.0 <= a_span and (pose.b - b0) % 360.0 <= b_span and (pose.c - c0) % 360.0 <= c_span
 
