@@ -9,7 +9,7 @@ from collections import deque
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rplang.binding import combination_reader, trimmed_mean
+from rplang.binding import combination_mean, combination_reader, trimmed_mean
 from rplang.engine.record import ExecutionStats
 from rplang.report import TARGET, WINDOW, _Tally
 
@@ -34,13 +34,15 @@ def _bits(x: float) -> bytes:
 
 @given(st.lists(st.tuples(st.sampled_from(["S1", "S2", "S3"]), coefficients), min_size=1, max_size=3),
        st.integers(1, 9), st.data())  # fmt: skip
-def test_combination_reader_gives_the_sums_trimmed_mean(terms, samples, data):
+def test_combination_reader_and_mean_give_the_sums_trimmed_mean(terms, samples, data):
     values = data.draw(st.lists(readings, min_size=samples * len(terms), max_size=samples * len(terms)))
-    fast, plain = _Scripted(values), _Scripted(values)
+    fast, fused, plain = _Scripted(values), _Scripted(values), _Scripted(values)
     mine = trimmed_mean(combination_reader(fast, terms)(samples))  # type: ignore[arg-type]
+    mean = combination_mean(fused, terms, samples)()  # type: ignore[arg-type]  # the readings and mean in one
     theirs = trimmed_mean([sum(k * plain.read(name) for name, k in terms) for _ in range(samples)])
-    assert fast.asked == plain.asked  # the same sensors, in the same order
-    assert _bits(mine) == _bits(theirs) or (math.isnan(mine) and math.isnan(theirs))
+    assert fast.asked == plain.asked == fused.asked  # the same sensors, in the same order
+    for value in (mine, mean):
+        assert _bits(value) == _bits(theirs) or (math.isnan(value) and math.isnan(theirs))
 
 
 @given(st.lists(st.booleans(), max_size=80))

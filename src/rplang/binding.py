@@ -46,6 +46,40 @@ def combination_reader(backend: Backend, terms: Sequence[tuple[str, float]]) -> 
     return lambda n: [sum(k * read(name) for name, k in terms) for _ in range(n)]
 
 
+def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: int) -> Callable[[], float]:
+    """``mean()``: the :func:`trimmed_mean` of n readings of ``Σ k · sensor`` (:func:`combination_reader`'s).
+
+    What a mapping's signal reads on every call, so for one or two terms (every shipped mapping) the
+    readings and their mean are one function, written out: a call a signal instead of three (the reader,
+    its list and the mean), the same float — the same expressions in the same order.
+    """
+    if len(terms) > 2:
+        reader = combination_reader(backend, terms)
+        return lambda: trimmed_mean(reader(n))
+    read, trimmed = backend.read, n - 2
+    if len(terms) == 1:
+        ((name, k),) = terms
+
+        def mean() -> float:
+            readings = [k * read(name) for _ in range(n)]
+            if n < 3:
+                return sum(readings) / n
+            ordered = sorted(readings)
+            return sum(ordered[1:-1]) / trimmed
+
+        return mean
+    (first, k1), (second, k2) = terms
+
+    def mean_of_two() -> float:
+        readings = [k1 * read(first) + k2 * read(second) for _ in range(n)]
+        if n < 3:
+            return sum(readings) / n
+        ordered = sorted(readings)
+        return sum(ordered[1:-1]) / trimmed
+
+    return mean_of_two
+
+
 class CalibrationUseError(Exception):
     """A mapping was used wrongly at run time (update before getCorrection, a secant that cannot go on)."""
 

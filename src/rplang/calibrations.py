@@ -20,8 +20,8 @@ interpreter attaches the call's position.
 Cost: every execution calls this binding a few times and each call reads
 SAMPLES times, so what a mapping's calls share is worked out once, at its
 first use: a :class:`_Bound` holds its calibration, p_ref and task axes (both
-fixed for the run), and :func:`combination_reader` its sensor combination
-as one expression per sample (no generator and ``sum`` per reading). A
+fixed for the run), and :func:`combination_mean` the trimmed mean of its
+SAMPLES readings as one function (no generator, ``sum`` or call per reading). A
 mapping's three calls are closures made once (:meth:`Calibrations.calls`,
 :class:`MappingCalls`); a built-in call that names its mapping holds them
 from where it is compiled (``Builtin.bind``), so a call is one frame of the
@@ -31,7 +31,7 @@ binding, not a lookup, a readiness test and three forwarding frames.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
@@ -41,13 +41,12 @@ from rplang.binding import (
     CalibrationStore,
     CalibrationUseError,
     Trace,
-    combination_reader,
+    combination_mean,
     reference_failed,
     reference_given,
     reference_signal,
     reference_unread,
     task_axes,
-    trimmed_mean,
 )
 from rplang.engine.errors import CalibrationError
 from rplang.engine.record import DataTuple, ExecutionStats, NdTuple
@@ -78,7 +77,8 @@ class _Bound:
     cal: Calibration
     frame: Pose  # p_ref, the pose its POSITION names
     axes: Pose  # the frame its DIMENSION is meant in (:func:`task_axes`)
-    read: Callable[[int], list[float]]  # n readings of its sensor combination (:func:`combination_reader`)
+    mean: Callable[[], float]  # its sensor combination read ``samples`` times, averaged (:func:`combination_mean`)
+    samples: int  # its SAMPLES
 
 
 @record(slots=True)
@@ -188,8 +188,9 @@ class Calibrations:
         if bound is None:
             cal = self._made(mapping)
             frame = self.frames[mapping.name]
-            read = combination_reader(self.backend, cal.spec.sensors.terms)
-            bound = self._bound[mapping.name] = _Bound(cal, frame, task_axes(cal.spec, frame), read)
+            spec = cal.spec
+            mean = combination_mean(self.backend, spec.sensors.terms, spec.samples)
+            bound = self._bound[mapping.name] = _Bound(cal, frame, task_axes(spec, frame), mean, spec.samples)
         return bound
 
     def _made(self, mapping: MappingValue) -> Calibration:
@@ -310,22 +311,22 @@ class Calibrations:
         sizes = {name: len(cal.data) for name, cal in self.calibrations.items()}
         return sizes | {name: len(cal.data) for name, cal in self.nd.calibrations.items()}
 
-    def _raw(self, bound: _Bound, samples: int, relative: bool = False) -> float:
-        """The mapping's sensor combination, read now ``samples`` times and averaged (:func:`trimmed_mean`);
+    def _raw(self, bound: _Bound, relative: bool = True) -> float:
+        """The mapping's sensor combination, read now ``bound.samples`` times and averaged (``bound.mean``);
         ``relative``: less s_ref, the mapping's signal."""
-        readings = bound.read(samples)
+        value = bound.mean()
         cal = bound.cal
         cal.observed(self.backend.time() + self.time_offset)  # (self.time(), inline: this runs on every reading)
-        cal.stats.readings += samples
+        cal.stats.readings += bound.samples
         if not relative:
-            return trimmed_mean(readings)
+            return value
         s_ref = cal.s_ref
         assert s_ref is not None, "a bound mapping has its s_ref"
-        return trimmed_mean(readings) - s_ref
+        return value - s_ref
 
     def signal(self, cal: Calibration) -> float:
         """The mapping's signal relative to s_ref, the trimmed mean of SAMPLES readings."""
-        return self._raw(self._bound[cal.spec.name], cal.spec.samples, True)
+        return self._raw(self._bound[cal.spec.name])
 
     def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]:
         """Case 2: the signal at the pose the robot stands at — one reading per correction, as in the paper.
@@ -384,35 +385,29 @@ class Calibrations:
         """A 1-D mapping's calls. Each binds it at its first use (:meth:`_ready`: s_ref obtained; a failure
         leaves it unbound, to try again at the next call), then runs from its :class:`_Bound`."""
         spec = mapping.spec
-        name, kind, axis, samples, modifies, truth = (
-            spec.name,
-            spec.kind,
-            spec.axis,
-            spec.samples,
-            spec.modifies,
-            self._truth,
-        )
+        name, kind, axis, modifies, truth = spec.name, spec.kind, spec.axis, spec.modifies, self._truth
         bound: _Bound | None = None
 
+        def unbound() -> float:  # (only until ready(): correct and at_reference bind before they read)
+            return self._raw(ready())
+
+        signal: Callable[[], float] = unbound  # what a Case 2 reading reads (:meth:`_raw`)
+
         def ready() -> _Bound:
-            nonlocal bound
+            nonlocal bound, signal
             bound = self._ready(mapping)
             assert bound is not None, "a 1-D mapping"
+            signal = partial(self._raw, bound)  # (a call fewer a reading than a closure calling it)
             return bound
 
-        def signal() -> float:  # what a Case 2 reading reads (bound by then)
-            assert bound is not None
-            return self._raw(bound, samples, True)
-
-        def first_look(cal: Calibration, axes: Pose) -> None:  # the execution's first look: the truth, for reports
-            if cal.stats.signal is None and truth is not None:
-                cal.stats.x_true = truth.truth(axes, kind, axis)
-
+        # The execution's first look at a mapping records the truth, for reports (written out in estimate and
+        # correct: a call each fewer).
         def estimate() -> Pose:  # Case 1
             b = bound if bound is not None else ready()
             cal, frame, axes = b.cal, b.frame, b.axes
-            first_look(cal, axes)
-            signal = self._raw(b, samples, True)
+            if truth is not None and cal.stats.signal is None:
+                cal.stats.x_true = truth.truth(axes, kind, axis)
+            signal = self._raw(b)
             x_est = cal.locate(signal)
             corrected = frame.moved(axes, kind, axis, x_est)
             if self.trace is not None:
@@ -427,7 +422,8 @@ class Calibrations:
         def correct() -> Pose:  # Case 2
             b = bound if bound is not None else ready()
             cal, axes = b.cal, b.axes
-            first_look(cal, axes)
+            if truth is not None and cal.stats.signal is None:
+                cal.stats.x_true = truth.truth(axes, kind, axis)
             shared, reading = self.shared_reading(name, "getCorrection", signal)
             value, before = float(shared), len(cal.data)
             try:
@@ -474,7 +470,7 @@ class Calibrations:
                 shared, reading = self.shared_reading(name, "atReference", signal)
                 value: float = float(shared)
             else:
-                value, reading = self._raw(b, samples, True), None
+                value, reading = self._raw(b), None
             before = len(cal.data)
             try:
                 at = cal.settle(value, self.backend.time() + self.time_offset, reading)
@@ -499,7 +495,9 @@ class Calibrations:
         if mapping.spec.reference_signal is not None:
             raise CalibrationUseError(reference_given(mapping.name))
         try:
-            s_ref = self._raw(bound, REFERENCE_SAMPLES)
+            terms = bound.cal.spec.sensors.terms
+            mean = combination_mean(self.backend, terms, REFERENCE_SAMPLES)
+            s_ref = self._raw(replace(bound, mean=mean, samples=REFERENCE_SAMPLES), relative=False)
         except BackendError as error:
             raise CalibrationUseError(reference_unread(mapping.name, error)) from None
         self._set_reference(bound.cal, s_ref, how="read here")
