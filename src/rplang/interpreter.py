@@ -294,7 +294,8 @@ class Interpreter:
         except _HaltSignal as halt:
             return halt.span
         finally:
-            self._flush_unmet()
+            if self._unmet is not None:  # (_flush_unmet's test: a call fewer an execution)
+                self._flush_unmet()
         return None
 
     def eval(self, node: ast.Expr, scope: Mapping[str, Value]) -> Value:
@@ -502,11 +503,17 @@ class _Compiler:
         it, target, kind, span, target_span = self.it, self.expr(node.target), node.kind, node.span, node.target.span
         move = it.backend.move
         until = None if node.until is None else self.truth(node.until, "UNTIL")
+        known, value = self._known(node.target)
+        fixed = value if known and isinstance(value, Pose) else None  # MOVE pref: a taught pose, read once
 
         def run(slots: Slots) -> None:
-            pose = target(slots)
-            if not isinstance(pose, Pose):
-                raise RpRuntimeError(messages.needs("MOVE", "pose", type_name(pose)), target_span)
+            if fixed is not None:
+                pose = fixed
+            else:
+                value = target(slots)
+                if not isinstance(value, Pose):
+                    raise RpRuntimeError(messages.needs("MOVE", "pose", type_name(value)), target_span)
+                pose = value
             if until is None:
                 try:
                     move(pose, kind)
@@ -712,16 +719,19 @@ class _Compiler:
     def expr(self, node: ast.Expr) -> Eval:
         return self._exprs[type(node)](node)
 
-    def truth(self, node: ast.Expr, what: str) -> Callable[[Any], bool]:
-        """``node`` where TRUE or FALSE is needed (a condition, an operand of NOT, AND, OR)."""
+    def truth(self, node: ast.Expr, what: str, negated: bool = False) -> Callable[[Any], bool]:
+        """``node`` where TRUE or FALSE is needed (a condition, an operand of NOT, AND, OR); ``negated``: its
+        NOT, in the same call (``NOT atReference(…)`` ends every Case 2 loop's iteration)."""
         value, span = self.expr(node), node.span
         if _gives_truth(node):
+            if negated:
+                return lambda slots: not value(slots)
             return value  # type: ignore[return-value]
 
         def truth(slots: Any) -> bool:
             result = value(slots)
             if result is True or result is False:
-                return result
+                return result is not negated
             raise RpRuntimeError(f"{what} needs TRUE or FALSE, got a {type_name(result)}", span)
 
         return truth
@@ -841,9 +851,15 @@ class _Compiler:
         an error of ``kind`` at the call: the same errors at the same positions either way."""
         it, span, name = self.it, node.span, node.name
         first = 1 if bound else 0  # the index in ``checks`` of the first argument evaluated here
+        single = args[0] if len(args) == 1 else None  # (one argument: no list comprehension's call)
 
         def call(slots: Any) -> Value:
-            values = fixed if fixed is not None else [arg(slots) for arg in args] if args else ()
+            if fixed is not None:
+                values: Sequence[Value] = fixed
+            elif single is not None:
+                values = (single(slots),)
+            else:
+                values = [arg(slots) for arg in args] if args else ()
             for i, exact, want, arg_span in checks:
                 value = values[i - first]
                 if value.__class__ not in exact and type_name(value) != want:
@@ -899,15 +915,30 @@ class _Compiler:
 
         return run
 
+    def _fixed(self, node: ast.Expr) -> tuple[bool, Value]:
+        """:meth:`_known`, and a pose literal of plain numbers (:meth:`_fixed_pose`): an operand that an operator's
+        closure holds instead of calling for it (``HERE + {z: 20}``, ``ForceZ() < forcecontact``)."""
+        if isinstance(node, ast.PoseLiteral):
+            pose = self._fixed_pose(node)
+            return pose is not None, pose
+        return self._known(node)
+
+    def _fixed_pose(self, node: ast.PoseLiteral) -> Pose | None:
+        """The pose of a literal whose components are plain numbers known before the run (``{z: 20}``), made
+        once; else None (an angle beyond the bound too: that is the run's error, at the component)."""
+        known = [self._known(f.value) for f in node.fields]
+        if all(k and value.__class__ is float for k, value in known):
+            with contextlib.suppress(AngleError):
+                parts: dict[str, Any] = {f.name: value for f, (_, value) in zip(node.fields, known, strict=True)}
+                return Pose(**parts)
+        return None
+
     def _pose_literal(self, node: ast.PoseLiteral) -> Eval:
         fields = tuple((f.name, self.number(f.value, f"component {f.name}", f.name)) for f in node.fields)
         spans = {f.name: f.value.span for f in node.fields}
-        known = [self._known(f.value) for f in node.fields]
-        if all(k and value.__class__ is float for k, value in known):  # e.g. {z: 20}: one pose, made here
-            with contextlib.suppress(AngleError):  # (an angle beyond the bound is the run's error, as it was)
-                parts: dict[str, Any] = {f.name: value for f, (_, value) in zip(node.fields, known, strict=True)}
-                pose = Pose(**parts)
-                return lambda slots: pose
+        pose = self._fixed_pose(node)
+        if pose is not None:  # e.g. {z: 20}: one pose, made here
+            return lambda slots: pose
 
         def run(slots: Any) -> Value:
             parts = {name: value(slots) for name, value in fields}
@@ -935,8 +966,7 @@ class _Compiler:
 
     def _unary(self, node: ast.Unary) -> Eval:
         if node.op == "NOT":
-            operand = self.truth(node.operand, "NOT")
-            return lambda slots: not operand(slots)
+            return self.truth(node.operand, "NOT", negated=True)
         value, span = self.expr(node.operand), node.span
 
         def negate(slots: Any) -> Value:
@@ -957,10 +987,12 @@ class _Compiler:
                 return lambda slots: left(slots) and right(slots)
             return lambda slots: left(slots) or right(slots)
         first, second, concatenate = self.expr(node.left), self.expr(node.right), self.it._concatenate
+        fixed, constant = self._fixed(node.right)  # a right operand known before the run is held, not called
         if op == "+":
 
             def plus(slots: Any) -> Value:
-                a, b = first(slots), second(slots)
+                a = first(slots)
+                b = constant if fixed else second(slots)
                 if a.__class__ is Pose and b.__class__ is Pose:  # (as _apply: the fast path of p + {z: 20})
                     return _finite_pose(a + b, node)
                 if isinstance(a, str) or isinstance(b, str):
@@ -972,7 +1004,8 @@ class _Compiler:
         if order is not None:  # two plain floats (nearly every comparison) need none of _apply's tests
 
             def compare(slots: Any) -> Value:
-                a, b = first(slots), second(slots)
+                a = first(slots)
+                b = constant if fixed else second(slots)
                 if a.__class__ is float and b.__class__ is float:
                     return order(a, b)
                 return _apply(op, a, b, node)
