@@ -987,6 +987,7 @@ class _Compiler:
                 return lambda slots: left(slots) and right(slots)
             return lambda slots: left(slots) or right(slots)
         first, second, concatenate = self.expr(node.left), self.expr(node.right), self.it._concatenate
+        isfinite = math.isfinite
         fixed, constant = self._fixed(node.right)  # a right operand known before the run is held, not called
         if op == "+":
 
@@ -994,7 +995,10 @@ class _Compiler:
                 a = first(slots)
                 b = constant if fixed else second(slots)
                 if a.__class__ is Pose and b.__class__ is Pose:  # (as _apply: the fast path of p + {z: 20})
-                    return _finite_pose(a + b, node)
+                    pose = a + b
+                    if isfinite(pose.x + pose.y + pose.z + pose.a + pose.b + pose.c):  # finite: so is each part
+                        return pose
+                    return _finite_pose(pose, node)
                 if isinstance(a, str) or isinstance(b, str):
                     return concatenate(show(a), show(b), node)
                 return _apply(op, a, b, node)

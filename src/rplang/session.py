@@ -202,7 +202,8 @@ class Session:
             warnings=interpreter.warnings,  # the execution's own list (execute() starts a new one)
         )  # fmt: skip
         self._finishing = record
-        calibrations.commit(number, message)
+        if self.store is not None:  # (Calibrations.commit does nothing without one: a call fewer an execution)
+            calibrations.commit(number, message)
         return record
 
     def _details(self) -> dict[str, dict[str, Any]]:
