@@ -72,6 +72,7 @@ import operator
 import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, TypeVar
 
 from rplang import ast, messages, units
@@ -324,8 +325,10 @@ class Interpreter:
             self.backend.stop()
 
     # ---- routines
-    def _invoke(self, routine: _Routine, args: list[Value], site: CallSite | None) -> Value:
-        """Run ``routine`` with ``args``, called from ``site`` (None: the entry program, which has no call site)."""
+    def _invoke(self, routine: _Routine, args: list[Value], site: CallSite | None, caller: Any = None) -> Value:
+        """Run ``routine`` with ``args`` (not changed: its slots are a new list), called from ``site`` (None: the
+        entry program, which has no call site); ``caller``, the caller's variables, is not used (a call without
+        arguments is this method's partial, called as every compiled expression is: a frame fewer)."""
         node, routines = routine.node, self.routines
         if len(routines) >= MAX_CALL_DEPTH:
             raise LimitReached(
@@ -809,8 +812,8 @@ class _Compiler:
         routine = it._compiled.get(node.name)
         if routine is not None:
             invoke, site = it._invoke, None if self.routine is None else CallSite(node.span, self.routine)
-            if not args:
-                return lambda slots: invoke(routine, [], site)
+            if not args:  # ``graspRod();``: the call itself, with the caller's slots as its unused last argument
+                return partial(invoke, routine, [], site)
             return lambda slots: invoke(routine, [arg(slots) for arg in args], site)
         builtin = it.builtins.get(node.name)
         if builtin is None:  # pragma: no cover - the checker resolves every call
