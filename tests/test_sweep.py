@@ -121,16 +121,49 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         (65, "[sample]\npoints = 2\n", "1:1", "sample: no key to draw"),
         (65, "[sample]\nsensors.Sensor1.noise = [0.01]\n", "1:1", "sample.points: missing"),
         (65, "[sample]\npoints = 3\nsensors.Sensor1.noise = [0.01, 0.02]\n", "2:10", "drew the same values"),
-        (65, "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n", "2:1", "also an axis of the sweep"),
+        (
+            65,
+            "[configurations.a]\nmotion.speed = 9\n[grid]\nmotion.speed = [1]\n",
+            "2:1",
+            "a.motion.speed: set twice: motion.speed (line 4) sets it too; keep one of them",
+        ),
+        (
+            65,
+            '[grid]\n"motion.speed" = [1]\n[sample]\npoints = 1\nmotion.speed = [2]\n',
+            "5:1",
+            "sample.motion.speed: set twice: motion.speed (line 2) sets it too; keep one of them",
+        ),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
+        # two keys that set one thing: the point would run on one value and be labelled with both
+        (
+            65,
+            '[grid]\n"mapping.*.FORGET" = [0.9]\nmapping.Distance.FORGET = [0.8]\n',
+            "3:1",
+            "set twice: mapping.*.FORGET (line 2) sets mapping.Distance.FORGET too; set the others by name "
+            "(mapping.Rotation.FORGET)",
+        ),
+        (
+            65,
+            '[grid]\n"sensors.*.noise" = [0.01]\n[configurations.a]\nsensors.Sensor1.noise = 0.03\n',
+            "4:1",
+            "a.sensors.Sensor1.noise: set twice: sensors.*.noise (line 2) sets sensors.Sensor1.noise too; set",
+        ),
+        (
+            65,
+            '[grid]\nmapping.Distance.FORGET = [0.9]\n"mapping.*.FORGET" = [0.8]\n',
+            "3:1",
+            "set twice: mapping.Distance.FORGET (line 2) sets it too; set the others by name (mapping.Rotation.FORGET)",
+        ),
         # a TOML date or time: no key takes one (its label could not be written to the results)
         (65, "[grid]\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "2:32", "noise: a date or time is not a value"),
         (65, "[grid]\nmapping.Distance.FORGET = 12:00:00\n", "2:27", "FORGET: a date or time is not a value"),
         (65, "seeds = [1, 1979-05-27]\n", "1:13", "seeds: a date or time is not a value"),
-        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [[1979-05-27]]\n", "3:25", "a date or time is not"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [[1979-05-27]]\n", "3:26", "a date or time is not"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = [0.01, 1979-05-27]\n", "3:32", "noise: a date or time"),
+        (65, "[sample]\npoints = 2\nsensors.Sensor1.noise = {uniform = [0, 12:00:00]}\n", "3:40", "uniform: a date"),
         (65, "[configurations.a]\nmapping.Distance.FORGET = 1979-05-27\n", "2:27", "a.mapping.Distance.FORGET: a date"),
-        (65, "[configurations.a.sensors]\nSensor1 = {noise = [0.01, 12:00:00]}\n", "2:20", "Sensor1.noise: a date"),
+        (65, "[configurations.a.sensors]\nSensor1 = {noise = [0.01, 12:00:00]}\n", "2:27", "Sensor1.noise: a date"),
     ],
 )
 def test_a_grid_file_mistake_is_shown_at_its_line_and_column(
@@ -572,3 +605,68 @@ def test_a_wrong_row_value_another_setting_writes_over_is_refused_all_the_same()
     with pytest.raises(KeyPathError, match=r"mapping\.Distance\.FORGET: ") as caught:  # only shadowed values wrong
         mapping_variant(mappings, [(every, 2.0), (one, 0.9), (other, 0.95)])
     assert caught.value.key == "mapping.Distance.FORGET"
+
+
+def test_two_set_keys_that_set_one_thing_are_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["--set", "mapping.*.FORGET=0.9", "--set", "mapping.Distance.FORGET=0.8", "-o", str(tmp_path / "r.jsonl")]
+    assert main(["sweep", PROGRAM, *args]) == 64
+    assert capsys.readouterr().err.startswith(
+        "rp: error: --set: mapping.Distance.FORGET: set twice: --set mapping.*.FORGET sets mapping.Distance.FORGET"
+    )
+
+
+def test_two_configurations_may_set_one_thing_each_its_own_way() -> None:
+    from rplang.sweep.planning import plan
+
+    configurations = {"a": {"mapping.*.FORGET": 0.9}, "b": {"mapping.Distance.FORGET": 0.8}}
+    ready = plan(Sweep(PROGRAM, executions=2, seeds=(1,), configurations=configurations))
+    assert [p.label() for p in ready.points] == [{"configuration": "a"}, {"configuration": "b"}]
+
+
+def test_a_key_s_paths_name_each_thing_it_sets_as_a_key_path_would() -> None:
+    """One spelling of a target, for a message that names what two keys both set and for a bad point's place."""
+    from rplang.sweep.keys import Key
+
+    assert Key("mapping.*.FORGET", "mapping", (("Distance", "FORGET"), ("Rotation", "FORGET"))).paths == (
+        "mapping.Distance.FORGET",
+        "mapping.Rotation.FORGET",
+    )
+    assert Key("run.calibration", "run", (("calibration",),)).paths == ("run.calibration",)
+    assert Key("sensors.*.noise", "cell", (("sensors", "Sensor1", "noise"),)).paths == ("sensors.Sensor1.noise",)
+
+
+@pytest.mark.parametrize(
+    ("text", "given", "message"),
+    [
+        # a --set key and one of the grid file's that set one thing: the --set key is refused, exit 64
+        ("[sample]\npoints = 1\nmotion.speed = [2]\n", "motion.speed=1", "motion.speed: set twice: motion.speed ("),
+        ("[configurations.a]\nmotion.speed = 9\n", "motion.speed=1", "motion.speed: set twice: motion.speed ("),
+        ('[sample]\npoints = 1\n"sensors.*.noise" = [0.01]\n', "sensors.Sensor1.noise=0.02", "sensors.Sensor1.noise:"),
+        ("[grid]\nmapping.Distance.FORGET = [0.9]\n", "mapping.*.FORGET=0.8", "mapping.*.FORGET: set twice: "),
+    ],
+)
+def test_a_set_key_that_sets_what_a_grid_file_key_sets_is_the_command_line_s_mistake(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, given: str, message: str
+) -> None:
+    """--set's keys join the grid file's at the end: the clash was blamed on the file's key (65, at its line)."""
+    grid = tmp_path / "g.sweep.toml"
+    grid.write_text(text)
+    args = ["--grid", str(grid), "--set", given, "-o", str(tmp_path / "r.jsonl"), "-q"]
+    assert main(["sweep", PROGRAM, *args]) == 64
+    err = capsys.readouterr().err
+    assert err.startswith(f"rp: error: --set: {message}") and f"({grid}, line " in err
+
+
+def test_a_set_key_that_sets_what_another_sets_names_it() -> None:
+    from rplang.errors import UsageError
+    from rplang.sweep.planning import plan
+
+    both = (Axis("mapping.Distance.FORGET", (0.9,)), Axis("mapping.*.FORGET", (0.8,)))
+    with pytest.raises(UsageError) as caught:
+        plan(Sweep(PROGRAM, executions=2, seeds=(1,), grid=both))
+    assert caught.value.message == (
+        "--set: mapping.*.FORGET: set twice: --set mapping.Distance.FORGET sets it too; set the others by name "
+        "(mapping.Rotation.FORGET)"
+    )

@@ -25,7 +25,7 @@ The result is a :class:`Program`: the module plus what the interpreter needs
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -37,7 +37,7 @@ from rplang.engine.spec import MappingSpec
 from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
-from rplang.reaching import ONLY_OWN, OWN, SET, reaching
+from rplang.reaching import ONLY_OWN, OWN, SET, Assigning, assigned, assignments, reaching
 from rplang.records import record
 from rplang.suggestions import Budget, NameIndex, Suggester
 from rplang.suggestions import suggest as suggest
@@ -83,6 +83,27 @@ class Program:
 
 
 @record(slots=True)
+class _Each:
+    """What ``FOR name IN items`` assigns: an item of ``items``."""
+
+    items: ast.Expr
+
+
+#: What an assignment gives its name: a value, a FOR (its counter: a number in its bounds' dimension), an item.
+_Assigned = ast.Expr | ast.For | StaticType | _Each
+
+
+@record(slots=True)
+class _Flow:
+    """A routine's assignments, from one walk of its body (:func:`rplang.reaching.assignments`): the names they
+    assign with where, what each gives its name, and id(read of a reassigned parameter) -> the values it may see."""
+
+    names: tuple[tuple[str, Span], ...]
+    values: tuple[tuple[str, _Assigned], ...]
+    sees: dict[int, frozenset[str]]
+
+
+@record(slots=True)
 class _Global:
     kind: Kind
     type: StaticType
@@ -121,11 +142,23 @@ class _Checker:
         self.func_dims: dict[str, str] = {}  # FUNCTION -> the one dimension every RETURN gives
         self.param_dims: dict[str, dict[str, str | None]] = {}  # routine -> parameter -> its dimension in the body
         self.arguments: list[tuple[str, int, ast.Expr, str]] = []  # calls passing a dimension: callee, index, arg
+        self._flows: dict[int, _Flow] = {}  # id(routine) -> its flow, computed once for both passes
         self.runtime_units = False
         self.quiet = False  # while a routine's local types are inferred: no errors, no suggestions
         self.budget = Budget()  # the comparisons all did-you-mean searches of this check may spend
         self._callables: Suggester | None = None
         self._global_names: NameIndex | None = None
+
+    def flow(self, routine: ast.Routine) -> _Flow:
+        """``routine``'s assignments and what each read of a parameter it reassigns may see (:mod:`rplang.reaching`):
+        walked once, though both passes check the routine."""
+        flow = self._flows.get(id(routine))
+        if flow is None:
+            statements = tuple(assignments(routine.body))
+            names = tuple(map(assigned, statements))
+            values = tuple(map(_assigned_value, statements))
+            flow = self._flows[id(routine)] = _Flow(names, values, reaching(routine, (name for name, _ in names)))
+        return flow
 
     def unproven(self) -> None:
         """A dimensioned value goes where the checker cannot follow it: the run checks units (rplang.units)."""
@@ -518,7 +551,8 @@ class _Scope:
         return _show_operand(node), self.origin(node)
 
     def origin(self, node: ast.Expr) -> str:
-        """Where the dimension of the parameter ``node`` reads came from (``from line 3: {z: d}``), else ""."""
+        """Where the dimension of ``node`` came from, if it is a parameter or computed from parameters
+        (``from line 3: {z: d}``; only a routine has parameters: :class:`_RoutineChecker`), else ""."""
         return ""
 
     def expect(self, node: ast.Expr, wanted: StaticType, what: str) -> None:
@@ -663,10 +697,10 @@ class _RoutineChecker(_Scope):
                 self.c.error(f"parameter '{p.name}' appears twice", p.span)
             seen.add(p.name)
             self._declare_local(p.name, p.span, "parameter")
-        assigned = list(assigned_names(self.routine.body))
-        for name, span in assigned:
+        flow = self.c.flow(self.routine)
+        self.sees = flow.sees
+        for name, span in flow.names:
             self._declare_local(name, span, "variable")
-        self.sees = reaching(self.routine, (name for name, _ in assigned))
         self._infer()
         if not self.c.inferring:
             self.c.param_dims[self.routine.name] = {p: self.own_dims.get(p) for p in self.params}
@@ -698,7 +732,29 @@ class _RoutineChecker(_Scope):
         return None
 
     def origin(self, node: ast.Expr) -> str:
-        if isinstance(node, ast.Var) and node.name in self.params and SET not in self._sees(node):
+        """A parameter read's ``from line 3: {z: d}``; an expression's, for each parameter that is one of its
+        operands (``as 't' is, from line 2: WAIT t``, or ``'t' is a duration, …`` where the expression's dimension
+        is another): a message about a dimension says where a parameter's came from, however it is computed with.
+        A parameter only passed to a call, or indexed, or whose component is taken, gives the value no dimension:
+        it is not named (:func:`_operands`)."""
+        if isinstance(node, ast.Var):
+            return self._first_use(node)
+        dim, said = self.dim(node), {}
+        for read in _operands(node):
+            if read.name not in said and (first := self._first_use(read)):
+                had = self.dim(read)
+                if had is not None:
+                    said[read.name] = (
+                        f"as '{read.name}' is, {first}"
+                        if had == dim
+                        else f"'{read.name}' is {dimension_name(had)}, {first}"
+                    )
+        return "; ".join(said.values())
+
+    def _first_use(self, node: ast.Var) -> str:
+        """``from line 3: {z: d}``: the use that gave the parameter ``node`` reads its dimension, if it reads the
+        caller's value; else ""."""
+        if node.name in self.params and SET not in self._sees(node):
             first = self.c.demands.get(self.routine.name, {}).get(node.name)
             if first is not None:
                 return f"from line {first[1].line}: {first[2]}"
@@ -711,7 +767,7 @@ class _RoutineChecker(_Scope):
             self.c.unproven()
 
     def _assigned_types(
-        self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]]
+        self, assigns: list[tuple[str, _Assigned]]
     ) -> Iterator[tuple[str, StaticType, str | None, StaticType | None]]:
         """Each assignment's (name, type, dimension, item type)."""
         for name, value in assigns:
@@ -740,7 +796,7 @@ class _RoutineChecker(_Scope):
         number. A parameter's own value has its first use's dimension (the first, quiet pass over every routine:
         :meth:`demand`), a value assigned to it its assignments' (:meth:`_param_dim`); its type stays unknown.
         """
-        assigns = [a for a in _assignments(self.routine.body) if a[0] in self.locals]
+        assigns = [a for a in self.c.flow(self.routine).values if a[0] in self.locals]
         if not self.c.inferring:
             self.own_dims = {p: d for p, (d, _, _) in self.c.demands.get(self.routine.name, {}).items()}
         if not assigns:
@@ -767,7 +823,7 @@ class _RoutineChecker(_Scope):
             self.dims.clear()
             self.items.clear()
 
-    def _gather(self, assigns: list[tuple[str, ast.Expr | ast.For | StaticType | _Each]]) -> None:
+    def _gather(self, assigns: list[tuple[str, _Assigned]]) -> None:
         """One optimistic pass of :meth:`_infer`: the one type (dimension, item type) each local's assignments give."""
         types: dict[str, set[StaticType]] = {}
         dims: dict[str, set[str | None]] = {}
@@ -945,49 +1001,27 @@ def _fold(node: ast.Expr, constant: Callable[[str], float | bool | str | None]) 
     return None
 
 
-def assigned_names(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, Span]]:
-    """Every name a block assigns (assignments and FOR variables), nested blocks included, with where."""
-    for stmt in body:
-        if isinstance(stmt, ast.Assign):
-            yield stmt.name, stmt.name_span
-        elif isinstance(stmt, ast.For | ast.ForIn):
-            yield stmt.var, stmt.var_span
-        yield from assigned_names(_NESTED.get(type(stmt), _no_blocks)(stmt))
+def _assigned_value(stmt: Assigning) -> tuple[str, _Assigned]:
+    """(name, value) of an assignment, or what a loop gives its variable (a FOR counter is a number in its bounds'
+    dimension, the loop given; a FOR … IN variable an item of its list)."""
+    if isinstance(stmt, ast.Assign):
+        return stmt.name, stmt.value
+    return stmt.var, stmt if isinstance(stmt, ast.For) else _Each(stmt.items)
 
 
-@record(slots=True)
-class _Each:
-    """What ``FOR name IN items`` assigns: an item of ``items``."""
-
-    items: ast.Expr
-
-
-def _assignments(body: Iterable[ast.Stmt]) -> Iterator[tuple[str, ast.Expr | ast.For | StaticType | _Each]]:
-    """Every assignment of a block, nested blocks included: (name, value), or what a loop gives its variable
-    (a FOR counter is a number in its bounds' dimension, the loop given; a FOR … IN variable an item of its list)."""
-    for stmt in body:
-        if isinstance(stmt, ast.Assign):
-            yield stmt.name, stmt.value
-        elif isinstance(stmt, ast.For):
-            yield stmt.var, stmt
-        elif isinstance(stmt, ast.ForIn):
-            yield stmt.var, _Each(stmt.items)
-        yield from _assignments(_NESTED.get(type(stmt), _no_blocks)(stmt))
-
-
-def _no_blocks(stmt: Any) -> tuple[ast.Stmt, ...]:
-    return ()
-
-
-#: The statements nested in a statement, by its type.
-_NESTED: dict[type, Callable[[Any], tuple[ast.Stmt, ...]]] = {
-    ast.If: lambda s: s.then + (s.otherwise or ()),
-    ast.DoWhile: lambda s: s.body,
-    ast.While: lambda s: s.body,
-    ast.For: lambda s: s.body,
-    ast.ForIn: lambda s: s.body,
-    ast.Try: lambda s: s.body + s.handler,
-}
+def _operands(node: ast.Expr) -> Iterator[ast.Var]:
+    """The variables ``node`` computes its value from: itself, or through the operands of a unary operator and
+    of arithmetic (``-t``, ``t * 2 + d``), in source order; not into a call's arguments, an index or a component,
+    whose value has a dimension of its own."""
+    stack = [node]
+    while stack:
+        current = stack.pop()
+        if isinstance(current, ast.Var):
+            yield current
+        elif isinstance(current, ast.Unary):
+            stack.append(current.operand)
+        elif isinstance(current, ast.Binary) and current.op in _ARITHMETIC:
+            stack += (current.right, current.left)
 
 
 def _show_number(node: ast.Expr) -> str:

@@ -222,8 +222,6 @@ def _draw(sample: Sample, seed: int) -> list[tuple[tuple[str, object], ...]]:
 def load_grid(path: str | Path, program: str, **options: Any) -> Sweep:
     """A :class:`Sweep` of ``program`` from a grid file; ``options`` (Sweep fields) override the file's."""
     file = str(path)
-    if not Path(path).exists():
-        raise UsageError(f"cannot read the grid '{file}': no such file")
     return sweep_from_table(parse_toml(read_text(path, "grid"), file), file, program, **options)
 
 
@@ -326,11 +324,17 @@ def axis_values(value: object, where: str, fail: Fail) -> tuple[object, ...]:
 
 
 def _timeless(value: object, where: str, fail: Fail, index: int | None = None) -> None:
-    """Refuses a TOML date or time in ``value`` (or in its lists and tables)."""
+    """Refuses a TOML date or time in ``value`` (or in its lists and tables), pointing at it: at the entry of the
+    key's list (``index``, the grid's value that holds it, else the entry of the value's own list) and at the key
+    of its inline table (``{uniform = [...]}``: ``where.uniform``)."""
     if isinstance(value, datetime.date | datetime.time):
         raise fail(where, "a date or time is not a value a key takes", index=index)
-    for item in value.values() if isinstance(value, dict) else value if isinstance(value, list) else ():
-        _timeless(item, where, fail, index)
+    if isinstance(value, dict):
+        for name, item in value.items():
+            _timeless(item, where if index is not None else f"{where}.{name}", fail, index)
+    elif isinstance(value, list):
+        for entry, item in enumerate(value):
+            _timeless(item, where, fail, entry if index is None else index)
 
 
 def _whole(value: object, key: str, fail: Fail, low: int = 1) -> int:
@@ -377,23 +381,6 @@ def _configuration(name: str, node: object, origin: Origin) -> Mapping[str, obje
     for key, value in keys.items():
         _timeless(value, key, origin.within(name).error)
     return keys
-
-
-def check_distinct(sweep: Sweep) -> None:
-    """A key set by two axes, or by an axis and a configuration, would leave one of them unused."""
-    seen: set[str] = set()
-    for axis in sweep.grid:
-        if axis.key in seen:
-            raise axis.origin.error(axis.key, "set twice", at="key")
-        seen.add(axis.key)
-    for key in sweep.sample.keys if sweep.sample is not None else ():
-        if key in seen:
-            raise sweep.sample.origin.error(key, "also a grid key", at="key")  # type: ignore[union-attr]
-        seen.add(key)
-    for name, settings in sweep.configurations.items():
-        for key in settings:
-            if key in seen:
-                raise sweep.configuration(name).error(key, "also an axis of the sweep", at="key")
 
 
 def override(sweep: Sweep, axes: Sequence[Axis]) -> Sweep:

@@ -7,7 +7,8 @@ tables if the backend is the simulator, resolves every key path against
 them and the program's mappings — a key that names nothing is an error here,
 naming the key (exit 64 for ``--set``, 65 for a grid file, at its line
 and column), as is a wrong cell value of ``--set`` (each value is validated
-with the cell file) — and lists the runs: every point with every seed, and
+with the cell file) and a key that sets what another key of the same point
+sets (``mapping.*.FORGET`` and ``mapping.Distance.FORGET``) — and lists the runs: every point with every seed, and
 where each of its settings is written in the grid file, so that a bad
 point's message can point there (a worker on another machine has no grid
 file to look in).
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from rplang.errors import RpError, Span
-from rplang.sweep.grid import Origin, Point, Source, Sweep, check_distinct
+from rplang.sweep.grid import Origin, Point, Source, Sweep
 from rplang.sweep.keys import Key, KeyPathError, resolve
 from rplang.sweep.runs import Job, RunSpec
 
@@ -48,7 +49,6 @@ def plan(sweep: Sweep) -> Plan:
     from rplang.backends.sim import SimBackend
     from rplang.backends.sim.cell import read_cell_data
 
-    check_distinct(sweep)
     source = read_source(sweep.program)
     backend = backends.for_program(sweep.program, sweep.backend, cell=sweep.cell)
     imported: dict[str, str] = {}  # every file the program imports, as read now: the job carries them
@@ -70,6 +70,7 @@ def plan(sweep: Sweep) -> Plan:
                 _rows_known(resolved[key], probes, loaded.program.mappings)
         except KeyPathError as error:
             raise origin.error(key, str(error).removeprefix(f"{key}: "), at="key") from None
+    _apart(sweep, resolved)
     job = Job(sweep.program, source, sweep.executions, sweep.entry, sweep.backend, cell_file, cell,
               sweep.max_steps, sweep.block, tuple(imported.items()))  # fmt: skip
     points = tuple(sweep.points())
@@ -83,6 +84,41 @@ def plan(sweep: Sweep) -> Plan:
         for r, seed in enumerate(seeds)
     )
     return Plan(sweep, job, points, seeds, runs)
+
+
+def _apart(sweep: Sweep, resolved: Mapping[str, Key]) -> None:
+    """Two keys of one point that set one thing (``motion.speed`` twice; ``mapping.*.FORGET`` and
+    ``mapping.Distance.FORGET``) are refused (:func:`_twice`): the point would run on one value and be labelled
+    with both. Keys are told apart by their place among the grid's, the sample's and a configuration's keys, so
+    one key written twice is caught as two that overlap are. Two configurations may (they are never one point)."""
+    shared = [(a.key, a.origin) for a in sweep.grid]
+    shared += [(key, sweep.sample.origin) for key in sweep.sample.keys] if sweep.sample is not None else []
+    configured = [[(key, sweep.configuration(name)) for key in keys] for name, keys in sweep.configurations.items()]
+    for keys in [shared + own for own in configured] or [shared]:
+        setter: dict[tuple[str, tuple[str, ...]], int] = {}
+        for at, (key, _) in enumerate(keys):
+            for target in resolved[key].targets:
+                first = setter.setdefault((resolved[key].kind, target), at)
+                if first != at:
+                    raise _twice(keys[first], keys[at], resolved)
+
+
+def _twice(earlier: tuple[str, Origin], later: tuple[str, Origin], resolved: Mapping[str, Key]) -> RpError:
+    """The error about two keys that set one thing: at the later, or at the ``--set`` one if the other is the grid
+    file's (``--set`` keys come after the file's grid keys, but a mistake of the command line is its own, exit
+    64); it names the other key, where it is written, what both set and what to write instead."""
+    (refused, at), (other, where) = (earlier, later) if earlier[1].file is None and later[1].file else (later, earlier)
+    mine, theirs = (dict.fromkeys(resolved[k].paths) for k in (refused, other))  # ordered sets
+    both = [t for t in theirs if t in mine]
+    others = [t for t in {**theirs, **mine} if t not in both]
+    span = where.span(other, at="key")
+    place = f"line {span.line}" if span else where.table
+    if at.file is None:  # the refused key is --set's: the other's line is in the grid file
+        place = f"{where.file}, {place}"
+    named = f"--set {other}" if where.file is None else f"{other} ({place})"
+    what = "it" if len(theirs) == 1 else ", ".join(both)
+    advice = f"set the others by name ({', '.join(others)})" if others else "keep one of them"
+    return at.error(refused, f"set twice: {named} sets {what} too; {advice}", at="key")
 
 
 def _distinct(points: tuple[Point, ...], sweep: Sweep) -> None:
