@@ -140,3 +140,28 @@ def test_a_program_runs_on_the_cell_beside_it(tmp_path: Path) -> None:
     cell.write_text((Path(__file__).parents[1] / "programs" / "pickup_rod.cell.toml").read_text())
     chosen = for_program(program, seed=2)
     assert isinstance(chosen, SimBackend) and chosen.describe().cell == str(cell)
+
+
+def test_a_wrapper_hands_out_no_reader_so_its_read_sees_every_reading() -> None:
+    """``sensor_reader`` reads a wrapper (a tracer, a test's script, the throughput benchmark's recorder) through
+    its ``read``; the simulator hands out its own reader, the fake none."""
+    from rplang.backends.base import DelegatingBackend, HandsReaders, sensor_reader
+
+    class Counting(DelegatingBackend):
+        def __init__(self, inner: Backend) -> None:
+            super().__init__(inner)
+            self.seen: list[str] = []
+
+        def read(self, sensor: str) -> float:
+            self.seen.append(sensor)
+            return self.inner.read(sensor)
+
+    sim, twin = SimBackend(seed=4), SimBackend(seed=4)
+    assert isinstance(sim, HandsReaders) and not isinstance(FakeBackend(), HandsReaders)
+    wrapped = Counting(sim)
+    assert not isinstance(wrapped, HandsReaders)
+    sim.reset(1)
+    twin.reset(1)
+    read = sensor_reader(wrapped, "Sensor1")
+    assert [read() for _ in range(3)] == [sensor_reader(twin, "Sensor1")() for _ in range(3)]
+    assert wrapped.seen == ["Sensor1"] * 3

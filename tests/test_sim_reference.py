@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -181,8 +181,10 @@ class Traced(SimBackend):
         return super().read(sensor)
 
 
-def script(backend: SimBackend, rnd: random.Random) -> list[object]:
-    """Executions of random motions, readings, grips and releases on the workbench, every answer kept."""
+def script(backend: SimBackend, rnd: random.Random, read: Callable[[str], float] | None = None) -> list[object]:
+    """Executions of random motions, readings (through ``read``, else the backend's), grips and releases on the
+    workbench, every answer kept."""
+    read = read if read is not None else backend.read
     out: list[object] = []
     sensors, actions = list(backend.cell.sensors), list(backend.cell.actions)
     targets = [Pose(0, 300, 80, **DOWN), Pose(15, 0, 138, **DOWN), Pose(-10, 0, 300, **DOWN), Pose(0, 300, 77, **DOWN)]
@@ -196,7 +198,7 @@ def script(backend: SimBackend, rnd: random.Random) -> list[object]:
                     backend.move(rnd.choice(targets) + jog, "LIN")
                     out.append(backend.pose())
                 elif roll < 0.85:
-                    out.append(backend.read(rnd.choice(sensors)))
+                    out.append(read(rnd.choice(sensors)))
                 elif roll < 0.95:
                     out.append(backend.act(rnd.choice(actions), []))
                 else:
@@ -213,6 +215,40 @@ def test_a_trace_kept_between_motions_reads_as_one_made_afresh() -> None:
     assert kept == fresh
     assert sum(isinstance(x, float) for x in kept) > 300  # readings and clocks, not only faults
     assert any("grasp" not in str(x) and "fault" in str(x) for x in kept)  # faults are compared too
+
+
+def test_readers_handed_out_once_read_as_read_does() -> None:
+    """A sensor's reader asked for once, before any execution (what the binding and the interpreter hold all run
+    long), reads what ``read`` reads at every call: across executions, motions, faults and reference
+    measurements; an unknown sensor's faults at the reading, as ``read``'s."""
+    cell = load_cell(ROOT / "tests" / "cells" / "workbench.cell.toml")
+    handed = SimBackend(cell, seed=5)
+    readers = {name: handed.reader(name) for name in cell.sensors}
+    assert all(handed.reader(name) is readers[name] for name in cell.sensors)  # one function a sensor
+    plain = script(SimBackend(cell, seed=5), random.Random(3))
+    assert script(handed, random.Random(3), lambda name: readers[name]()) == plain
+    assert any("grasp" not in str(x) and "fault" in str(x) for x in plain)  # faults are compared too
+    unknown = handed.reader("Nope")  # no fault yet: at the reading, as read's
+    for read in (unknown, lambda: handed.read("Nope")):
+        with pytest.raises(BackendError, match="no sensor named 'Nope'"):
+            read()
+
+
+def test_a_reader_handed_out_reads_the_reference_stream_inside_presented() -> None:
+    """Inside :meth:`SimBackend.presented` (the reference's noise stream, which the UR fake controller reads in)
+    a reader handed out before reads what ``read`` reads there, and the execution's stream after it is untouched."""
+    twins = SimBackend(seed=3), SimBackend(seed=3)
+    readers = {name: twins[1].reader(name) for name in ("Sensor1", "Sensor2", "ForceZ")}
+    answers: list[list[float]] = [[], []]
+    for backend, out, read in zip(twins, answers, (twins[0].read, lambda name: readers[name]()), strict=True):
+        backend.reset(2)
+        out.append(read("Sensor1"))
+        with backend.presented():
+            out.extend(read(name) for name in ("Sensor1", "Sensor2", "ForceZ", "Sensor1"))
+        out.extend(read(name) for name in ("Sensor1", "ForceZ", "Sensor2"))
+        out.append(backend.time())
+    assert answers[0] == answers[1]
+    assert len(set(answers[0])) > 4
 
 
 coordinate = st.floats(-600.0, 600.0, allow_nan=False)

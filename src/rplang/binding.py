@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
-from rplang.backends.base import Backend, BackendError
+from rplang.backends.base import Backend, BackendError, sensor_reader
 from rplang.engine.record import DataTuple, NdTuple
 from rplang.geometry import Pose
 
@@ -34,16 +34,17 @@ def combination_reader(backend: Backend, terms: Sequence[tuple[str, float]]) -> 
 
     One or two terms (every shipped mapping) are one expression per reading. Each reading differs from
     ``sum(k * read(name) ...)`` at most in the sign of a zero (``sum`` starts from 0), which the trimmed mean
-    (a ``sum`` too) takes off again, so the signal is the same float.
+    (a ``sum`` too) takes off again, so the signal is the same float. Each sensor is read through its reader
+    (:func:`~rplang.backends.base.sensor_reader`: a call a reading where the backend hands one out).
     """
-    read = backend.read
-    if len(terms) == 1:
-        ((name, k),) = terms
-        return lambda n: [k * read(name) for _ in range(n)]
-    if len(terms) == 2:
-        (first, k1), (second, k2) = terms
-        return lambda n: [k1 * read(first) + k2 * read(second) for _ in range(n)]
-    return lambda n: [sum(k * read(name) for name, k in terms) for _ in range(n)]
+    reads = [(sensor_reader(backend, name), k) for name, k in terms]
+    if len(reads) == 1:
+        ((read, k),) = reads
+        return lambda n: [k * read() for _ in range(n)]
+    if len(reads) == 2:
+        (read1, k1), (read2, k2) = reads
+        return lambda n: [k1 * read1() + k2 * read2() for _ in range(n)]
+    return lambda n: [sum(k * read() for read, k in reads) for _ in range(n)]
 
 
 def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: int) -> Callable[[], float]:
@@ -51,17 +52,19 @@ def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: in
 
     What a mapping's signal reads on every call, so for one or two terms (every shipped mapping) the
     readings and their mean are one function, written out: a call a signal instead of three (the reader,
-    its list and the mean), the same float — the same expressions in the same order.
+    its list and the mean), the same float — the same expressions in the same order, each sensor read
+    through its reader.
     """
     if len(terms) > 2:
         reader = combination_reader(backend, terms)
         return lambda: trimmed_mean(reader(n))
-    read, trimmed = backend.read, n - 2
+    trimmed = n - 2
     if len(terms) == 1:
         ((name, k),) = terms
+        read = sensor_reader(backend, name)
 
         def mean() -> float:
-            readings = [k * read(name) for _ in range(n)]
+            readings = [k * read() for _ in range(n)]
             if n < 3:
                 return sum(readings) / n
             ordered = sorted(readings)
@@ -69,9 +72,10 @@ def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: in
 
         return mean
     (first, k1), (second, k2) = terms
+    read1, read2 = sensor_reader(backend, first), sensor_reader(backend, second)
 
     def mean_of_two() -> float:
-        readings = [k1 * read(first) + k2 * read(second) for _ in range(n)]
+        readings = [k1 * read1() + k2 * read2() for _ in range(n)]
         if n < 3:
             return sum(readings) / n
         ordered = sorted(readings)

@@ -12,6 +12,7 @@ sensor's own unit (ADC counts for the paper's distance sensors).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from functools import partial
 from typing import Protocol, runtime_checkable
 
 from rplang.geometry import Pose
@@ -158,6 +159,33 @@ class GuardsMotions(Protocol):
         ...
 
 
+@runtime_checkable
+class HandsReaders(Protocol):
+    """A backend that hands out a sensor's reading as a function of its own (:func:`sensor_reader`).
+
+    What the interpreter and the calibrations ask of a sensor for a whole run, once, and then call for every
+    reading: one call a reading instead of :meth:`Backend.read`'s two (its lookup of the sensor, then the
+    sensor's own reading). A backend that offers none is read through ``read``.
+    """
+
+    def reader(self, sensor: str) -> Callable[[], float]:
+        """``read(sensor)`` as a function: every call is one reading, the same as ``read(sensor)`` then, its
+        faults included (an unknown sensor's at the reading, as ``read``'s)."""
+        ...
+
+
+def sensor_reader(backend: Backend, sensor: str) -> Callable[[], float]:
+    """The function that reads ``sensor`` on ``backend``: its own (:class:`HandsReaders`), else ``read`` bound to
+    the name.
+
+    A :class:`DelegatingBackend` hands out none, so a wrapper that sees every ``read`` (a tracer, a test's
+    script, a recorder) keeps seeing every reading.
+    """
+    if isinstance(backend, HandsReaders):
+        return backend.reader(sensor)
+    return partial(backend.read, sensor)
+
+
 @record(slots=True)
 class Description:
     """Where a run's numbers came from: the random seed and the cell file, where the backend has them."""
@@ -222,7 +250,8 @@ class DelegatingBackend:
     It forwards the optional protocols too (:class:`Describes`, :class:`GroundTruth`, :class:`ResumesClock`,
     :class:`GuardsMotions`):
     where ``inner`` does not implement one, it answers as a backend that does not know (no seed, no truth, no
-    curve, a clock it cannot set).
+    curve, a clock it cannot set). It hands out no readers (:class:`HandsReaders`): every reading passes its
+    ``read``, which a subclass may change.
     """
 
     def __init__(self, inner: Backend) -> None:

@@ -46,6 +46,7 @@ import contextlib
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -534,25 +535,42 @@ class SimBackend:
         try:
             reader = self._readers[sensor]
         except KeyError:
-            reader = self._reader(sensor)
+            reader = self._reader(sensor, self._live)
         return reader()
 
-    def _reader(self, sensor: str) -> Callable[[], float]:
-        """The sensor's reading for this execution (its stream and clock bound: the noise streams change with
-        the execution and inside :meth:`presented`), made at its first reading."""
+    def reader(self, sensor: str) -> Callable[[], float]:
+        """``read(sensor)`` as one call (:class:`~rplang.backends.base.HandsReaders`): the sensor's reader on the
+        executions' noise stream, the same function all run long (its stream and clock are restarted for every
+        execution, not replaced), which inside :meth:`presented` reads as ``read`` does there; an unknown
+        sensor's ``read``, which faults at the reading."""
+        if sensor not in self.cell.sensors:
+            return partial(self.read, sensor)
+        noise = self._channels[_NOISE]
+        made = noise.readers.get(sensor)
+        return made if made is not None else self._reader(sensor, noise)
+
+    def _reader(self, sensor: str, channels: _Channels) -> Callable[[], float]:
+        """The sensor's reading on ``channels`` (its stream and clock bound: the noise streams change inside
+        :meth:`presented`), made at its first reading there."""
         spec = self.cell.sensors.get(sensor)
         if spec is None:
             raise BackendError(f"no sensor named '{sensor}'")
-        reader = self._force_reader(spec) if isinstance(spec, ForceSensor) else self._distance_reader(spec)
-        self._readers[sensor] = reader
+        if isinstance(spec, ForceSensor):
+            reader = self._force_reader(spec, channels)
+        else:
+            reader = self._distance_reader(spec, channels)
+        channels.readers[sensor] = reader
         return reader
 
-    def _force_reader(self, spec: ForceSensor) -> Callable[[], float]:
-        """A force sensor's reading: at its next update, the noise-free reading plus noise."""
-        clock, stream, noise = self._live.clocks[spec.name], self._live.stream, spec.noise
-        normals = stream.normals
+    def _force_reader(self, spec: ForceSensor, channels: _Channels) -> Callable[[], float]:
+        """A force sensor's reading: at its next update, the noise-free reading plus noise. Called while other
+        channels are live (a reader handed out, inside :meth:`presented`), it reads as :meth:`read` does."""
+        name, clock, stream, noise = spec.name, channels.clocks[spec.name], channels.stream, spec.noise
+        normals, readers = stream.normals, channels.readers
 
         def read() -> float:
+            if self._readers is not readers:
+                return self.read(name)
             self._clock = clock.wait(self._clock)
             if self._path is not None:
                 self._follow_path()
@@ -561,7 +579,7 @@ class SimBackend:
 
         return read
 
-    def _distance_reader(self, spec: DistanceSensor) -> Callable[[], float]:
+    def _distance_reader(self, spec: DistanceSensor, channels: _Channels) -> Callable[[], float]:
         """A distance sensor's reading, its constants bound once (every reading of the floor runs it): at its
         next update (:meth:`_Clocked.wait`), the trace kept from the last reading or a new one
         (:func:`sensing.distance`), the unit's gain and offset (drifting while the sensor warms up), noise, a rare
@@ -569,9 +587,10 @@ class SimBackend:
         methods.
 
         A trace is kept with the scene's version (``_moved``) and, without drift, with the unit's signal at
-        it (``gain * clean + offset``: the sum's first terms, the same bits)."""
-        name, clock, stream = spec.name, self._live.clocks[spec.name], self._live.stream
-        normals, uniforms = stream.normals, stream.uniforms
+        it (``gain * clean + offset``: the sum's first terms, the same bits). Called while other channels are
+        live (a reader handed out, inside :meth:`presented`), it reads as :meth:`read` does."""
+        name, clock, stream = spec.name, channels.clocks[spec.name], channels.stream
+        normals, uniforms, readers = stream.normals, stream.uniforms, channels.readers
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
@@ -583,6 +602,8 @@ class SimBackend:
 
         def read() -> float:
             nonlocal version, distance, clean, signal
+            if self._readers is not readers:
+                return self.read(name)
             at = clock.next
             if at is None or at <= self._clock:  # the first reading, or one after a pause
                 at = clock.wait(self._clock)
