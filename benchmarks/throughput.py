@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from rplang.api import Loaded, load, run  # noqa: E402
-from rplang.backends.base import Backend, DelegatingBackend  # noqa: E402
+from rplang.backends.base import Backend, DelegatingBackend, sensor_reader  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.report import Report  # noqa: E402
 from rplang.store import Store  # noqa: E402
@@ -85,12 +85,17 @@ Calls = list[tuple[str, tuple[object, ...]]]
 
 
 def replay(calls: Calls, seed: int, clock: Callable[[], float] = time.perf_counter) -> float:
-    """Seconds (of ``clock``) a fresh simulator takes to answer ``calls`` in order, with nothing around it."""
+    """Seconds (of ``clock``) a fresh simulator takes to answer ``calls`` in order, with nothing around it.
+
+    A reading is replayed through the sensor's reader, as the run reads it (``sensor_reader``: the recorder,
+    a wrapper, hands out none, so it saw every reading as a ``read``)."""
     backend = SimBackend(seed=seed)
     bound = {name: getattr(backend, name) for name in RECORDED}
+    readers = {name: sensor_reader(backend, name) for name in backend.sensors()}
+    steps = [(readers[args[0]], ()) if name == "read" else (bound[name], args) for name, args in calls]  # type: ignore[index]
     t0 = clock()
-    for name, args in calls:
-        bound[name](*args)
+    for call, args in steps:
+        call(*args)
     return clock() - t0
 
 
