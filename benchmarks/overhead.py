@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from rplang.api import load, run  # noqa: E402
-from rplang.backends.base import Backend, BackendError, sensor_reader  # noqa: E402
+from rplang.backends.base import Backend, BackendError  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.binding import CalibrationUseError  # noqa: E402
 from rplang.builtins import BuiltinError  # noqa: E402
@@ -43,19 +43,12 @@ FORCE_CONTACT = 5.0  # N, the program's CONST forcecontact
 SEARCH_STEP = 20.0  # mm, the program's CONST searchstep
 
 
-def pickup_rod(
-    engine: Calibrations,
-    backend: Backend,
-    poses: dict[str, Pose],
-    m: dict[str, MappingValue],
-    force_z: Callable[[], float],
-) -> None:
-    """programs/pickup_rod.rp's PROGRAM pickupRod, statement for statement; ``force_z`` reads ForceZ, the reader
-    the backend hands out, as the interpreter reads it (:func:`~rplang.backends.base.sensor_reader`)."""
+def pickup_rod(engine: Calibrations, backend: Backend, poses: dict[str, Pose], m: dict[str, MappingValue]) -> None:
+    """programs/pickup_rod.rp's PROGRAM pickupRod, statement for statement."""
     offsetest = engine.get_correction(m["Distance"])
     backend.move(offsetest, "PTP")
-    if force_z() < FORCE_CONTACT:
-        search_rod(backend, poses["p_pickup"], force_z)
+    if backend.read("ForceZ") < FORCE_CONTACT:
+        search_rod(backend, poses["p_pickup"])
     engine.update(m["Distance"], backend.pose())
     grasp_rod(backend)
     backend.move(backend.pose() + Pose(z=20.0), "LIN")
@@ -83,7 +76,7 @@ def grasp_rod(backend: Backend) -> None:
             backend.move(at, "LIN")
 
 
-def search_rod(backend: Backend, p_pickup: Pose, force_z: Callable[[], float]) -> None:
+def search_rod(backend: Backend, p_pickup: Pose) -> None:
     start = backend.pose()
     k = 1
     while True:
@@ -95,7 +88,7 @@ def search_rod(backend: Backend, p_pickup: Pose, force_z: Callable[[], float]) -
             backend.move(probe + Pose(z=30.0), "LIN")
             backend.move(probe, "LIN")
         k += 1
-        if not (force_z() < FORCE_CONTACT and k <= 48):
+        if not (backend.read("ForceZ") < FORCE_CONTACT and k <= 48):
             break
 
 
@@ -108,13 +101,12 @@ def by_hand(seed: int, executions: int) -> list[tuple[object, ...]]:
     helper.start()  # the POSE values and mappings, as the interpreter computes them; s_ref measured
     poses = {name: value for name, value in helper.globals.items() if isinstance(value, Pose)}
     mappings = {name: value for name, value in helper.globals.items() if isinstance(value, MappingValue)}
-    force_z = sensor_reader(backend, "ForceZ")  # once, as the interpreter asks at its call sites
     decisions = []
     for number in range(1, executions + 1):
         backend.reset(number)
         engine.start_execution(number)
         try:
-            pickup_rod(engine, backend, poses, mappings, force_z)
+            pickup_rod(engine, backend, poses, mappings)
         except (BuiltinError, CalibrationUseError, BackendError):  # the session records the failure and goes on
             backend.stop()
         decisions.append(tuple((c.stats.hit, c.stats.corrections, c.stats.tuples_added)

@@ -160,58 +160,6 @@ def test_a_built_in_whose_result_is_not_finite_fails_at_the_call(run_text: RunTe
     assert failure.message == "time(…) gave inf, not a finite number"
 
 
-class _Handing(FakeBackend):
-    """The fake, handing out a reader per sensor (HandsReaders) that keeps its readings apart from read's."""
-
-    def __init__(self) -> None:
-        super().__init__({"Sensor1": [1.0, 2.0, 3.0], "Sensor2": 7.0, "ForceZ": 10.0})
-        self.handed: list[str] = []
-        self.through: list[float] = []
-
-    def reader(self, sensor: str) -> Callable[[], float]:
-        self.handed.append(sensor)
-
-        def read() -> float:
-            self.through.append(self.read(sensor))
-            return self.through[-1]
-
-        return read
-
-
-def test_a_sensor_built_in_reads_through_the_reader_its_backend_hands_out() -> None:
-    """Each call site asks for its sensor's reader once and reads through it every time; an action of no
-    arguments reaches the backend as before."""
-    backend = _Handing()
-    text = "PROGRAM main() {\n  PRINT Sensor1();\n  vacuumOn();\n  PRINT Sensor1() + Sensor2();\n}"
-    output: list[str] = []
-    report = run(load_source(text, "t.rp", backend=backend), executions=2, out=output.append)
-    assert not report.failed and output == ["1", "9", "3", "10"]
-    assert backend.handed == ["Sensor1", "Sensor1", "Sensor2"] and backend.through == [1.0, 2.0, 7.0, 3.0, 3.0, 7.0]
-    assert backend.commands("act") == [("act", "vacuumOn", ())] * 2
-
-
-def test_a_sensor_built_in_replaced_in_the_registry_is_called_not_the_reader() -> None:
-    from dataclasses import replace
-
-    backend = _Handing()
-    loaded = load_source("PROGRAM main() { PRINT Sensor1(); vacuumOn(); }", "t.rp", backend=backend)
-    loaded.builtins["Sensor1"] = replace(loaded.builtins["Sensor1"], impl=lambda rt, args: 42.0)
-    loaded.builtins["vacuumOn"] = replace(loaded.builtins["vacuumOn"], impl=lambda rt, args: None)
-    output: list[str] = []
-    report = run(loaded, 1, out=output.append)
-    assert not report.failed and output == ["42"]
-    assert backend.handed == [] and backend.commands("act") == []
-
-
-def test_a_fault_read_through_a_reader_is_a_sensor_error_at_the_call() -> None:
-    backend = FakeBackend({"Sensor1": [None], "Sensor2": 1.0, "ForceZ": 1.0})
-    loaded = load_source("PROGRAM main() {\n  x = 1 + Sensor1();\n}", "t.rp", backend=backend)
-    failure = run(loaded, 1, out=lambda _: None).failed[0].failure
-    assert failure is not None and failure.span is not None and failure.error_kind == "SENSOR"
-    assert (failure.span.line, failure.span.column) == (2, 11)
-    assert failure.message == "sensor Sensor1 returned no valid reading"
-
-
 def test_string_limits_reset_with_each_execution(run_text: RunText) -> None:
     """The allocation budget is per execution, like the step budget: 3 x 60 MB built, none refused."""
     ran = run_text(

@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from functools import partial
 from typing import Any, Protocol
 
 from rplang import messages
-from rplang.backends.base import ActionValue, Backend, BackendError, sensor_reader
+from rplang.backends.base import ActionValue, Backend, BackendError
 from rplang.calibrations import Calibrations
 from rplang.errors import RpRuntimeError
 from rplang.geometry import Pose
@@ -258,63 +257,21 @@ STANDARD: tuple[Builtin, ...] = (
 _RESULT_TYPES = {"none": NONE, "number": NUMBER, "bool": BOOL, "string": STRING, "pose": POSE}
 
 
-class BackendCall:
-    """The implementation of a built-in the backend declares (a sensor's reading, an action): ``impl(rt, args)``
-    as any built-in's, and :meth:`direct`, the same call bound to a backend once, taking no arguments.
-
-    The interpreter calls ``direct(backend)`` instead of the implementation where a call passes nothing (every
-    reading, an action of no arguments): a Python call a reading or an action fewer than ``impl``'s, which
-    looks the backend up and calls it. A registry entry whose implementation was replaced (a test's script)
-    is no BackendCall, so it is called as it is.
-    """
-
-    __slots__ = ("name",)
-
-    def __init__(self, name: str) -> None:
-        self.name = name
-
-    def __call__(self, rt: Runtime, args: Sequence[Value]) -> Value:
-        raise NotImplementedError
-
-    def direct(self, backend: Backend) -> Callable[[], Value] | None:
-        """The call bound to ``backend``, taking no arguments; None where it needs its arguments."""
-        raise NotImplementedError
+def _sensor(name: str) -> Impl:
+    return lambda rt, args: rt.backend.read(name)
 
 
-class SensorReading(BackendCall):
-    """Sensor ``name``'s built-in: one reading of it; bound, the backend's reader of it
-    (:func:`~rplang.backends.base.sensor_reader`)."""
-
-    __slots__ = ()
-
-    def __call__(self, rt: Runtime, args: Sequence[Value]) -> Value:
-        return rt.backend.read(self.name)
-
-    def direct(self, backend: Backend) -> Callable[[], Value]:
-        return sensor_reader(backend, self.name)
-
-
-class ActionCall(BackendCall):
-    """Action ``name``'s built-in: the backend's action, given the call's values (not a mapping's); bound, for an
-    action of no arguments, ``backend.act(name, ())``."""
-
-    __slots__ = ("arity",)
-
-    def __init__(self, name: str, arity: int) -> None:
-        super().__init__(name)
-        self.arity = arity
-
-    def __call__(self, rt: Runtime, args: Sequence[Value]) -> Value:
+def _action(name: str) -> Impl:
+    def call(rt: Runtime, args: Sequence[Value]) -> Value:
         values: list[ActionValue] = []
         for a in args:
             if isinstance(a, tuple):
-                raise BuiltinError(f"{self.name}: an action takes numbers, truth values, strings and poses, not a list")
+                raise BuiltinError(f"{name}: an action takes numbers, truth values, strings and poses, not a list")
             if not isinstance(a, MappingValue):
                 values.append(a)
-        return rt.backend.act(self.name, values)
+        return rt.backend.act(name, values)
 
-    def direct(self, backend: Backend) -> Callable[[], Value] | None:
-        return partial(backend.act, self.name, ()) if self.arity == 0 else None
+    return call
 
 
 def registry(backend: Backend) -> dict[str, Builtin]:
@@ -322,27 +279,18 @@ def registry(backend: Backend) -> dict[str, Builtin]:
     table = {b.name: b for b in STANDARD}
     for sensor in backend.sensors().values():
         table[sensor.name] = Builtin(
-            sensor.name, (), NUMBER, SensorReading(sensor.name), f"read sensor {sensor.name}", sensor=True
+            sensor.name, (), NUMBER, _sensor(sensor.name), f"read sensor {sensor.name}", sensor=True
         )
     for action in backend.actions().values():
         table[action.name] = Builtin(
             action.name,
             (ANY,) * action.arity,
             _RESULT_TYPES.get(action.returns, ANY),
-            ActionCall(action.name, action.arity),
+            _action(action.name),
             action.doc,
             action=True,
         )
     return table
 
 
-__all__ = [
-    "ActionCall",
-    "BackendCall",
-    "BackendError",
-    "Builtin",
-    "BuiltinError",
-    "Runtime",
-    "SensorReading",
-    "registry",
-]
+__all__ = ["BackendError", "Builtin", "BuiltinError", "Runtime", "registry"]

@@ -78,7 +78,7 @@ from typing import Any, TypeVar
 from rplang import ast, messages, units
 from rplang.backends.base import Backend, BackendError, GuardsMotions, guards_unsupported
 from rplang.binding import CalibrationUseError
-from rplang.builtins import BackendCall, Builtin, BuiltinError, Impl, Runtime
+from rplang.builtins import Builtin, BuiltinError, Impl, Runtime
 from rplang.calibrations import Calibrations
 from rplang.checker import Program
 from rplang.errors import CallSite, LimitReached, RpRuntimeError, Span
@@ -829,10 +829,6 @@ class _Compiler:
             for i, want in enumerate(builtin.params[: len(args)])
             if want != ANY and self._static_type(node.args[i]) != want
         )
-        if not args and not it.units and isinstance(impl, BackendCall):  # a reading, an action of no arguments
-            direct = impl.direct(it.backend)  # (it.backend: a tracer's wrapper, not the registry's backend)
-            if direct is not None:
-                return self._calling(node, direct, (), (), kind, bound=True)
         known = [self._known(a) for a in node.args]
         if builtin.bind is not None and known and known[0][0] and not it.units and all(i for i, *_ in checks):
             return self._calling(node, builtin.bind(it, known[0][1]), args[1:], checks, kind, bound=True)
