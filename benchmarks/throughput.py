@@ -87,11 +87,12 @@ Calls = list[tuple[str, tuple[object, ...]]]
 def replay(calls: Calls, seed: int, clock: Callable[[], float] = time.perf_counter) -> float:
     """Seconds (of ``clock``) a fresh simulator takes to answer ``calls`` in order, with nothing around it.
 
-    A reading is replayed through the sensor's reader, as the run reads it (``sensor_reader``: the recorder,
-    a wrapper, hands out none, so it saw every reading as a ``read``)."""
+    A reading is replayed through the sensor's reader, as a mapping's readings are in the run (``sensor_reader``:
+    the recorder, a wrapper, hands out none, so it saw every reading as a ``read``; a built-in's, a ``read``
+    in the run, is replayed so too: one call less an execution)."""
     backend = SimBackend(seed=seed)
     bound = {name: getattr(backend, name) for name in RECORDED}
-    readers = {name: sensor_reader(backend, name) for name in backend.sensors()}
+    readers = {name: sensor_reader(backend, name) for name in backend.cell.sensors}
     steps = [(readers[args[0]], ()) if name == "read" else (bound[name], args) for name, args in calls]  # type: ignore[index]
     t0 = clock()
     for call, args in steps:

@@ -165,3 +165,23 @@ def test_a_wrapper_hands_out_no_reader_so_its_read_sees_every_reading() -> None:
     read = sensor_reader(wrapped, "Sensor1")
     assert [read() for _ in range(3)] == [sensor_reader(twin, "Sensor1")() for _ in range(3)]
     assert wrapped.seen == ["Sensor1"] * 3
+
+
+def test_a_simulator_subclass_that_overrides_read_is_read_through_it() -> None:
+    """A subclass's own ``read`` (a test's tracer on the simulator itself) is what its handed-out reader calls: the
+    channel's reader would skip it."""
+    from rplang.backends.base import sensor_reader
+
+    class Counting(SimBackend):
+        seen = 0
+
+        def read(self, sensor: str) -> float:
+            self.seen += 1
+            return super().read(sensor)
+
+    sim, twin = Counting(seed=4), SimBackend(seed=4)
+    sim.reset(1)
+    twin.reset(1)
+    read = sensor_reader(sim, "Sensor1")
+    assert [read() for _ in range(3)] == [sensor_reader(twin, "Sensor1")() for _ in range(3)]
+    assert sim.seen == 3

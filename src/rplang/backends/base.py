@@ -163,7 +163,7 @@ class GuardsMotions(Protocol):
 class HandsReaders(Protocol):
     """A backend that hands out a sensor's reading as a function of its own (:func:`sensor_reader`).
 
-    What the interpreter and the calibrations ask of a sensor for a whole run, once, and then call for every
+    What the calibrations ask of a mapping's sensor for a whole run, once, and then call for every
     reading: one call a reading instead of :meth:`Backend.read`'s two (its lookup of the sensor, then the
     sensor's own reading). A backend that offers none is read through ``read``.
     """

@@ -162,8 +162,8 @@ class _Clocked:
 
 class _Channels:
     """One purpose's stream (an execution's noise, or a reference's), the sensors' update schedules on it, and
-    the sensors' readers that hold them (made at a sensor's first reading): made once, restarted for every
-    execution."""
+    the sensors' readers that hold them (made at a sensor's first reading, or when handed out): made once,
+    restarted for every execution."""
 
     def __init__(self, sensors: Iterable[DistanceSensor | ForceSensor]) -> None:
         self.stream = _Stream()
@@ -542,8 +542,9 @@ class SimBackend:
         """``read(sensor)`` as one call (:class:`~rplang.backends.base.HandsReaders`): the sensor's reader on the
         executions' noise stream, the same function all run long (its stream and clock are restarted for every
         execution, not replaced), which inside :meth:`presented` reads as ``read`` does there; an unknown
-        sensor's ``read``, which faults at the reading."""
-        if sensor not in self.cell.sensors:
+        sensor's ``read``, which faults at the reading. A subclass that overrides ``read`` is read through it:
+        its reader would skip the override."""
+        if sensor not in self.cell.sensors or type(self).read is not SimBackend.read:
             return partial(self.read, sensor)
         noise = self._channels[_NOISE]
         made = noise.readers.get(sensor)
@@ -551,7 +552,8 @@ class SimBackend:
 
     def _reader(self, sensor: str, channels: _Channels) -> Callable[[], float]:
         """The sensor's reading on ``channels`` (its stream and clock bound: the noise streams change inside
-        :meth:`presented`), made at its first reading there."""
+        :meth:`presented`), made at its first reading there, or when handed out (:meth:`reader`, on the noise
+        channel)."""
         spec = self.cell.sensors.get(sensor)
         if spec is None:
             raise BackendError(f"no sensor named '{sensor}'")
