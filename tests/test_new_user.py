@@ -125,9 +125,12 @@ def test_a_closed_pipe_after_success_is_still_success(tmp_path: Path) -> None:
     assert child.returncode == 0
 
 
-def test_a_folder_given_as_the_program(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["run", "."]) == 64
-    assert "rp: error: '.' is a directory; give a .rp file" in capsys.readouterr().err
+@pytest.mark.parametrize("command", ["run", "check", "view", "debug", "fmt", "sweep"])
+@pytest.mark.parametrize("folder", [".", "/"])
+def test_a_folder_given_as_the_program(capsys: pytest.CaptureFixture[str], command: str, folder: str) -> None:
+    """A folder without a name ('.', '/') too: rp view looked for its cell file beside it first and crashed."""
+    assert main([command, folder]) == 64
+    assert capsys.readouterr().err == f"rp: error: '{folder}' is a directory; give a .rp file\n"
 
 
 def test_a_cell_file_given_as_the_program(capsys: pytest.CaptureFixture[str]) -> None:

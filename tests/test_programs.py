@@ -78,6 +78,26 @@ def test_a_broken_program_fails_with_its_own_message(pytester: pytest.Pytester) 
     assert "rplang/testing.py" not in text and "Traceback" not in text
 
 
+def test_a_folder_given_as_the_program_fails_the_test_with_one_message(pytester: pytest.Pytester) -> None:
+    """'.' crashed in the cell file's lookup (ValueError from pathlib), before the program was read."""
+    pytester.mkdir("sub")
+    pytester.makepyfile(
+        """
+        import pytest
+
+        @pytest.mark.parametrize("folder", [".", "sub"])
+        def test_folder(rp, folder):
+            rp.run(folder)
+        """
+    )
+    result = pytester.runpytest_subprocess()
+    result.assert_outcomes(failed=2)
+    text = result.stdout.str()
+    assert "rp: error: '.' is a directory; give a .rp file" in text
+    assert "rp: error: 'sub' is a directory; give a .rp file" in text
+    assert "Traceback" not in text and "ValueError" not in text
+
+
 def test_a_runtime_error_fails_the_test_with_the_line(pytester: pytest.Pytester) -> None:
     pytester.makefile(".rp", far="PROGRAM far() {\n  MOVE HERE + {x: 5000};\n}\n")
     pytester.makepyfile(

@@ -105,6 +105,13 @@ class NotAFile(NoSuchFile):
     why = "a directory, not a file"
 
 
+class ProgramIsADirectory(UsageError):
+    """A directory given where a program belongs (exit 64), ``rp run .`` or ``rp view /`` alike."""
+
+    def __init__(self, path: str | Path) -> None:
+        super().__init__(f"'{path}' is a directory; give a .rp file")
+
+
 class ProgramError(RpError):
     """The program text is wrong: syntax or static check (exit 65)."""
 

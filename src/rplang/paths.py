@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rplang.errors import ProgramIsADirectory
+
 
 def cell_beside(program: str | Path) -> Path:
     """``<program>.cell.toml`` beside the program, whether it exists or not."""
@@ -32,6 +34,8 @@ def store_path_for(program: str | Path) -> Path:
 
 def _named(program: str | Path, suffix: str) -> Path:
     path = Path(program)
+    if not path.name:  # '.', '/': a directory, and no name to put a file beside it (with_name raised ValueError)
+        raise ProgramIsADirectory(program)
     return path.with_name(path.stem + suffix)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rplang.errors import NoSuchFile, ProgramError, Span, UsageError
+from rplang.errors import NoSuchFile, ProgramError, ProgramIsADirectory, Span, UsageError
 
 #: The largest source accepted (bytes of UTF-8; characters for text given directly).
 MAX_SOURCE_BYTES = 10_000_000
@@ -53,7 +53,7 @@ def read_source(path: str | Path) -> str:
     except FileNotFoundError:
         raise NoSuchFile(path) from None
     except IsADirectoryError:
-        raise UsageError(f"'{path}' is a directory; give a .rp file") from None
+        raise ProgramIsADirectory(path) from None
     except OSError as error:
         raise UsageError(f"cannot read '{path}': {error}") from None
     if len(data) > MAX_SOURCE_BYTES:
