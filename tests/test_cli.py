@@ -77,7 +77,12 @@ def test_every_missing_input_file_the_command_line_names_exits_64(
 
 @pytest.mark.parametrize(
     ("command", "option", "what"),
-    [("run", "--cell", "the cell file "), ("sweep", "--grid", "the grid "), ("run", "--robot", "the robot file ")],
+    [
+        ("run", "--cell", "the cell file "),
+        ("sweep", "--grid", "the grid "),
+        ("run", "--robot", "the robot file "),
+        ("run", "--store", "the calibration store "),
+    ],
 )
 def test_a_directory_given_as_an_input_file_exits_64(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, option: str, what: str
@@ -87,6 +92,18 @@ def test_a_directory_given_as_an_input_file_exits_64(
     out = ["-o", str(tmp_path / "r.jsonl")] if command == "sweep" else []
     assert main([command, str(ROOT / "programs" / "pickup_rod.rp"), option, str(tmp_path), *ur, *out]) == 64
     assert capsys.readouterr().err == f"rp: error: cannot read {what}'{tmp_path}': a directory, not a file\n"
+
+
+@pytest.mark.parametrize("given", [["list"], ["list", "--store"], ["show", "--store"]])
+def test_a_directory_given_to_rp_calib_as_the_store_exits_64(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], given: list[str]
+) -> None:
+    """As --store does for rp run (both exited 65 with SQLite's "(Is a directory)")."""
+    assert main(["calib", *given, str(tmp_path), *(["Distance"] if "show" in given else [])]) == 64
+    assert (
+        capsys.readouterr().err
+        == f"rp: error: cannot read the calibration store '{tmp_path}': a directory, not a file\n"
+    )
 
 
 # The four mistakes the issue names, made in the paper's program.
