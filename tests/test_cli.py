@@ -106,6 +106,30 @@ def test_a_directory_given_to_rp_calib_as_the_store_exits_64(
     )
 
 
+@pytest.mark.parametrize("command", [["plot", "{}", "-o", "out"], ["calib", "import", "{store}", "{}"]])
+def test_a_missing_or_folder_input_of_rp_plot_and_rp_calib_import_reads_as_any_other(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: list[str]
+) -> None:
+    """One wording and exit 64 (rp plot DIR exited 65 with '[Errno 21] Is a directory'; rp calib import printed
+    Python's 'No such file or directory' text)."""
+    store = str(tmp_path / "s.sqlite")
+    assert main(["run", PROGRAM, "-n", "1", "--quiet", "--store", store]) == 0
+    for given, why in ((tmp_path / "none.json", "no such file"), (tmp_path, "a directory, not a file")):
+        args = [part.format(given, store=store) for part in command]
+        assert main(args) == 64
+        assert capsys.readouterr().err == f"rp: error: cannot read '{given}': {why}\n"
+
+
+def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    store = str(tmp_path / "s.sqlite")
+    out = tmp_path / "one.json"
+    assert main(["run", PROGRAM, "-n", "1", "--quiet", "--store", store]) == 0
+    assert main(["calib", "reset", store, "Rotation"]) == 0
+    capsys.readouterr()
+    assert main(["calib", "export", store, "-o", str(out)]) == 0
+    assert capsys.readouterr().out.startswith(f"{out}: 1 mapping exported as json")
+
+
 # The four mistakes the issue names, made in the paper's program.
 MISTAKES = {
     "deleted ';'": ("  MOVE offsetest;", "  MOVE offsetest", "expected ';' after the MOVE statement"),

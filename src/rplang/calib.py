@@ -27,7 +27,7 @@ from pathlib import Path
 from rplang.engine.changefn import fit
 from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
-from rplang.errors import ConfigError, UsageError
+from rplang.errors import ConfigError, UsageError, read_input
 from rplang.geometry import Pose
 from rplang.paths import store_path_for
 from rplang.report import WINDOW, tuple_json
@@ -194,9 +194,11 @@ def _decimal(value: float) -> str:
 def import_file(store: Store, file: str, mapping: str | None) -> list[str]:
     path = Path(file)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as error:
-        raise UsageError(f"cannot read '{file}': {error}") from None
+        text = read_input(path).decode("utf-8")
+    except OSError as error:
+        raise UsageError(f"cannot read '{file}': {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise UsageError(f"cannot read '{file}': not UTF-8 text ({error.reason} at byte {error.start})") from None
     now = store.last_clock()
     if path.suffix.lower() == ".json":
         return _import_json(store, file, text, mapping, now)

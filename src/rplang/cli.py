@@ -24,11 +24,12 @@ from rplang.errors import (
     ErrorList,
     NameNotFound,
     NoProgram,
-    NoSuchFile,
     RpError,
     UsageError,
     format_error,
+    read_input,
 )
+from rplang.messages import counted
 from rplang.streams import reader_may_go
 
 if TYPE_CHECKING:
@@ -266,7 +267,7 @@ def _calib(args: argparse.Namespace) -> int:
                 Path(args.output).write_text(text, encoding="utf-8")
             except OSError as error:
                 raise UsageError(f"cannot write '{args.output}': {error.strerror or error}") from None
-            lines = [f"{args.output}: {len(store.active())} mappings exported as {kind}"]
+            lines = [f"{args.output}: {counted(len(store.active()), 'mapping')} exported as {kind}"]
         elif command == "import":
             lines = calib.import_file(store, args.file, args.mapping)
         else:
@@ -440,8 +441,6 @@ def _run(args: argparse.Namespace) -> int:
         assert data is not None
         print(dumps(data))  # made whole before anything is printed: never half a document
     elif not args.quiet:
-        from rplang.messages import counted
-
         plots = [f"  plots: {counted(len(plotted), 'PNG')} in {args.plot}"] if args.plot else []
         _print_summary(args, report, backend, [where, *plots], quit_debugger)
     if coverage is not None:
@@ -608,9 +607,7 @@ def _plot_command(args: argparse.Namespace) -> int:
     from rplang.report import SCHEMA
 
     try:
-        data = json.loads(Path(args.report).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise NoSuchFile(args.report) from None
+        data = json.loads(read_input(args.report).decode("utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
         raise ConfigError(f"{args.report}: not a JSON report ({error})") from None
     if not isinstance(data, dict) or data.get("schema") != SCHEMA or "calibrations" not in data:
@@ -644,7 +641,7 @@ def _open_store(args: argparse.Namespace, program: Program) -> contextlib.Abstra
     if args.fresh:
         count = store.archive()
         if count:
-            _warn(f"--fresh: {count} stored mapping{'s' if count != 1 else ''} archived in {store.path}")
+            _warn(f"--fresh: {counted(count, 'stored mapping')} archived in {store.path}")
     return store
 
 

@@ -105,6 +105,18 @@ class NotAFile(NoSuchFile):
     why = "a directory, not a file"
 
 
+def read_input(path: str | Path, what: str = "") -> bytes:
+    """The bytes of an input file the command line names: a missing one is :class:`NoSuchFile`, a directory
+    :class:`NotAFile` (both exit 64, one wording for every kind of file); any other ``OSError`` is the caller's
+    to word (a file there but unreadable is the file's mistake, not the command line's)."""
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise NoSuchFile(path, what) from None
+    except IsADirectoryError:
+        raise NotAFile(path, what) from None
+
+
 class ProgramIsADirectory(UsageError):
     """A directory given where a program belongs (exit 64), ``rp run .`` or ``rp view /`` alike."""
 

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, NoSuchFile, NotAFile, RpError, Span, UsageError
+from rplang.errors import ConfigError, RpError, Span, UsageError, read_input
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -244,11 +244,7 @@ def read_text(path: str | Path, what: str) -> str:
     if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
         raise UsageError(f"'{path}' is a program, not a {what}: give the {what} (a .toml file)")
     try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise NoSuchFile(path, what) from None
-    except IsADirectoryError:
-        raise NotAFile(path, what) from None
+        data = read_input(path, what)
     except OSError as error:
         raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
     try:
