@@ -228,6 +228,23 @@ def test_the_papers_experiment_prints_its_summary(tmp_path: Path) -> None:
     data = json.loads(report.read_text())
     assert data["schema"] == "rplang.report/2" and len(data["executions"]) == 40
     assert set(data["summary"]["mappings"]) == {"Distance", "Rotation"}
+    documented = (ROOT / "docs" / "report.md").read_text().split("```json\n", 1)[1].split("```", 1)[0]
+    assert _key_paths(json.loads(documented)) == _key_paths(data)  # docs/report.md's example has every key, no other
+
+
+def _key_paths(value: object, at: str = "") -> set[str]:
+    """Every key path of a report ('summary.mappings.*.hit_rate'); a list by its first item, a spec as a whole
+    (the documented example elides its rows), mapping names as '*' (the example shows one calibration)."""
+    if isinstance(value, list):
+        return _key_paths(value[0], f"{at}[]") if value else set()
+    if not isinstance(value, dict) or at.endswith(".spec"):
+        return set()
+    named = at.endswith(("mappings", "calibrations"))
+    paths = set()
+    for key, item in value.items():
+        path = f"{at}.{'*' if named else key}"
+        paths |= {path, *_key_paths(item, path)}
+    return paths
 
 
 def test_a_move_outside_the_workspace_stops_with_70_at_the_move(tmp_path: Path) -> None:
