@@ -27,7 +27,7 @@ from rplang.engine.spec import (
 )
 from rplang.engine.spec import Value as RowNeutral
 from rplang.errors import Span
-from rplang.suggestions import suggest
+from rplang.suggestions import Suggester, did_you_mean, suggest
 from rplang.units import DIMENSIONS, UNIT_OF, UNITS, is_
 
 
@@ -66,6 +66,7 @@ class RowValueError(Exception):
 def check_mapping(decl: ast.Mapping, names: Names) -> MappingSpec | None:
     """The validated spec of ``decl``, or ``None`` after reporting its errors to ``names``."""
     rows: dict[str, tuple[RowNeutral, ...]] = {}
+    misspelt: set[str] = set()  # the rows unknown rows were taken for: their error says it, not "lacks the row"
     ok = True
     for row in decl.rows:
         if row.key in rows:
@@ -73,8 +74,10 @@ def check_mapping(decl: ast.Mapping, names: Names) -> MappingSpec | None:
             ok = False
             continue
         if row.key not in ROWS:
+            meant = Suggester(ROWS).closest(row.key)
+            misspelt |= {meant} if meant is not None else set()
             names.error(
-                f"unknown mapping row '{row.key}'{suggest(row.key, ROWS)}; rows are {', '.join(ROWS)}", row.key_span
+                f"unknown mapping row '{row.key}'{did_you_mean(meant)}; rows are {', '.join(ROWS)}", row.key_span
             )
             ok = False
             continue
@@ -93,7 +96,7 @@ def check_mapping(decl: ast.Mapping, names: Names) -> MappingSpec | None:
             continue
         rows[row.key] = values
         _check_row_names(row, values, names)
-    missing = missing_rows(list(rows) + [r.key for r in decl.rows])
+    missing = [m for m in missing_rows(list(rows) + [r.key for r in decl.rows]) if m not in misspelt]
     if missing:
         plural = "s" if len(missing) > 1 else ""
         names.error(f"mapping '{decl.name}' lacks the row{plural} {', '.join(missing)}", decl.name_span)

@@ -71,14 +71,18 @@ class Suggester:
         return self.memo[name]
 
     def _suggest(self, name: str) -> str:
+        return did_you_mean(self.closest(name))
+
+    def closest(self, name: str) -> str | None:
+        """The candidate a suggestion for ``name`` names, or ``None``."""
         folded = name.lower()
         same = next((p.folded[folded] for p in reversed(self.pools) if folded in p.folded), None)
         if same is not None and same != name:
-            return f" (did you mean '{same}'?)"
+            return same
         buckets = [pool.by_length[length] for pool in self.pools for length in pool.lengths(len(name))]
         size = sum(len(bucket) for bucket in buckets)  # counted before any comparison, so the budget holds
         if not size or not self.budget.take(size):
-            return ""
+            return None
         from difflib import SequenceMatcher  # only for a misspelt name: not on a correct program's path
 
         matcher = SequenceMatcher()
@@ -88,7 +92,12 @@ class Suggester:
             matcher.set_seq1(candidate)
             if matcher.quick_ratio() >= CUTOFF and (score := matcher.ratio()) >= CUTOFF:
                 best = max(best, (score, candidate)) if best is not None else (score, candidate)
-        return f" (did you mean '{best[1]}'?)" if best is not None else ""
+        return best[1] if best is not None else None
+
+
+def did_you_mean(best: str | None) -> str:
+    """`` (did you mean 'x'?)`` for ``best``, or ``""`` for ``None``: the words of every suggestion."""
+    return f" (did you mean '{best}'?)" if best is not None else ""
 
 
 def suggest(name: str, candidates: Iterable[str]) -> str:
