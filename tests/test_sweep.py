@@ -135,6 +135,7 @@ def test_a_bad_point_is_recorded_and_the_sweep_goes_on_to_exit_70(
         ),
         (65, "[grid]\nsensors.Sensor1.noise = [0.01] # \udcff\n", "2:34", "not UTF-8 text: byte 0xff"),
         (65, "this is not toml\n", "1:6", "not valid TOML: Expected '=' after a key"),
+        (65, "executions = 5\n  executions = 6 # again\n", "2:3", "not valid TOML: this key is set twice in the file"),
         # two keys that set one thing: the point would run on one value and be labelled with both
         (
             65,

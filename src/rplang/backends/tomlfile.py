@@ -263,6 +263,15 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         if where:
             line, column = int(where.group(1)), int(where.group(2))
             message = message[: where.start()].strip()
+            if message == "Cannot overwrite a value":  # tomllib points past the value: point at the key instead
+                text_line = text.split("\n")[line - 1]
+                key = text_line.split("=", 1)[0]
+                column = len(key) - len(key.lstrip()) + 1
+                end = len(key.rstrip()) + 1
+                raise ConfigError(
+                    "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
+                    Span(file, line, column, line, max(end, column + 1)),
+                ) from None
         else:  # "(at end of document)": a truncated file; point at its end
             lines = text.split("\n")
             line, column = len(lines), len(lines[-1]) + 1
