@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, NoSuchFile, NotAFile, RpError, Span, UsageError
+from rplang.errors import ConfigError, RpError, Span, UsageError, read_input
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -244,11 +244,7 @@ def read_text(path: str | Path, what: str) -> str:
     if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
         raise UsageError(f"'{path}' is a program, not a {what}: give the {what} (a .toml file)")
     try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise NoSuchFile(path, what) from None
-    except IsADirectoryError:
-        raise NotAFile(path, what) from None
+        data = read_input(path, what)
     except OSError as error:
         raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
     try:
@@ -267,6 +263,15 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         if where:
             line, column = int(where.group(1)), int(where.group(2))
             message = message[: where.start()].strip()
+            if message == "Cannot overwrite a value":  # tomllib points past the value: point at the key instead
+                text_line = text.split("\n")[line - 1]
+                key = text_line.split("=", 1)[0]
+                column = len(key) - len(key.lstrip()) + 1
+                end = len(key.rstrip()) + 1
+                raise ConfigError(
+                    "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
+                    Span(file, line, column, line, max(end, column + 1)),
+                ) from None
         else:  # "(at end of document)": a truncated file; point at its end
             lines = text.split("\n")
             line, column = len(lines), len(lines[-1]) + 1
