@@ -100,6 +100,10 @@ def test_a_cell_base_that_is_wrong_points_at_cell_base(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"cell\.base: no such cell file 'nowhere.cell.toml'") as info:
         load_cell(over)
     assert info.value.span is not None and (info.value.span.line, info.value.span.column) == (2, 8)
+    over.write_text('[cell]\nbase = "/tmp"\n')  # a directory: said so, not "no such" (it exists)
+    with pytest.raises(ConfigError, match=r"cell\.base: '/tmp' is a directory, not a cell file") as info:
+        load_cell(over)
+    assert info.value.span is not None and (info.value.span.line, info.value.span.column) == (2, 8)
 
 
 def test_without_a_place_the_message_names_the_file_as_before(tmp_path: Path) -> None:

@@ -147,6 +147,8 @@ def _with_base(data: dict[str, Any], path: Path, seen: list[Path]) -> dict[str, 
     base_path = (path.parent / base).resolve()
     if base_path in seen or base_path == path.resolve():
         raise Reader(str(path)).error("cell.base", f"'{base}' is based on itself")
+    if base_path.is_dir():
+        raise Reader(str(path)).error("cell.base", f"'{base}' is a directory, not a cell file (looked for {base_path})")
     if not base_path.is_file():
         raise Reader(str(path)).error("cell.base", f"no such cell file '{base}' (looked for {base_path})")
     return _merge(_read_toml(base_path, [*seen, path.resolve()]), data)
