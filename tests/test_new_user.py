@@ -133,10 +133,12 @@ def test_a_folder_given_as_the_program(capsys: pytest.CaptureFixture[str], comma
     assert capsys.readouterr().err == f"rp: error: '{folder}' is a directory; give a .rp file\n"
 
 
-def test_a_cell_file_given_as_the_program(capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize("command", ["run", "fmt"])
+def test_a_cell_file_given_as_the_program(capsys: pytest.CaptureFixture[str], command: str) -> None:
+    """The advice fits every command (fmt takes no --cell)."""
     cell = str(ROOT / "programs" / "pickup_rod.cell.toml")
-    assert main(["run", cell]) == 64
-    assert f"is a cell file, not a program: give the .rp file, and the cell with --cell {cell}" in (
+    assert main([command, cell]) == 64
+    assert f"is a cell file, not a program: give the .rp file (a run or a check takes the cell with --cell {cell})" in (
         capsys.readouterr().err
     )
 

@@ -46,7 +46,10 @@ def read_source(path: str | Path) -> str:
     A folder or a cell file given where a program belongs is a usage error that says what to give instead.
     """
     if str(path).endswith(".toml"):
-        raise UsageError(f"'{path}' is a cell file, not a program: give the .rp file, and the cell with --cell {path}")
+        raise UsageError(
+            f"'{path}' is a cell file, not a program: give the .rp file (a run or a check takes the cell with "
+            f"--cell {path})"
+        )
     try:
         with open(path, "rb") as handle:
             data = handle.read(MAX_SOURCE_BYTES + 1)
