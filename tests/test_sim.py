@@ -97,6 +97,26 @@ def test_a_toml_syntax_error_has_a_position() -> None:
     assert info.value.span is not None and (info.value.span.file, info.value.span.line) == ("c.toml", 2)
 
 
+@pytest.mark.parametrize(
+    ("text", "where", "written"),
+    [
+        ("x = 1\nx = [\n -100,\n 1200,\n]\n", (2, 1), "x"),  # tomllib says where the value ends: line 5
+        ('"a=b" = 1\n"a=b" = 2\n', (2, 1), '"a=b"'),  # a quoted key holding '=' is not cut at it
+        ('"e\\"=x" = 1\n  "e\\"=x" = 2\n', (2, 3), '"e\\"=x"'),
+        ("[cell]\na = 1\n[cell]\nb = 2\n", (3, 1), "[cell]"),  # a table declared twice: at its header
+        ("[cell]\na = 1\n  [ cell ]  # again\n", (3, 3), "[ cell ]"),
+        ("[a]\nb = 1\n[a.b]\n", (3, 1), "[a.b]"),
+    ],
+)
+def test_a_key_set_twice_is_shown_at_the_key(text: str, where: tuple[int, int], written: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        parse_cell(text, "c.toml")
+    span = info.value.span
+    assert info.value.message.startswith("not valid TOML: this key is set twice in the file")
+    assert span is not None and (span.line, span.column) == where
+    assert text.split("\n")[span.line - 1][span.column - 1 : span.end_column - 1] == written
+
+
 def test_a_cell_can_extend_another(tmp_path: Path) -> None:
     base = tmp_path / "base.cell.toml"
     base.write_text(PAPER_CELL)

@@ -263,20 +263,61 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         if where:
             line, column = int(where.group(1)), int(where.group(2))
             message = message[: where.start()].strip()
-            if message == "Cannot overwrite a value":  # tomllib points past the value: point at the key instead
-                text_line = text.split("\n")[line - 1]
-                key = text_line.split("=", 1)[0]
-                column = len(key) - len(key.lstrip()) + 1
-                end = len(key.rstrip()) + 1
-                raise ConfigError(
+            if message == "Cannot overwrite a value" or message.startswith("Cannot declare"):
+                raise ConfigError(  # tomllib points past the value (or the header): point at the key instead
                     "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
-                    Span(file, line, column, line, max(end, column + 1)),
+                    _statement_span(text, line, file),
                 ) from None
         else:  # "(at end of document)": a truncated file; point at its end
             lines = text.split("\n")
             line, column = len(lines), len(lines[-1]) + 1
             message = message.replace("(at end of document)", "").strip() + " at the end of the file"
         raise ConfigError(f"not valid TOML: {message}", Span(file, line, column, line, column + 1)) from None
+
+
+def _statement_span(text: str, line: int, file: str) -> Span:
+    """Where the key or ``[table]`` header of the statement tomllib stopped in at ``line`` is written: the
+    statement starts on the last line before which the file parses (a value may run over several lines, and
+    tomllib reports where it ends). Error path only: it parses the lines before, once per line back."""
+    lines = text.split("\n")
+    start = line
+    while start > 1 and not _parses("\n".join(lines[: start - 1])):
+        start -= 1
+    written = lines[start - 1]
+    column = len(written) - len(written.lstrip()) + 1
+    return Span(file, start, column, start, max(_key_end(written, column - 1) + 1, column + 1))
+
+
+def _parses(text: str) -> bool:
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        return False
+    return True
+
+
+def _key_end(line: str, at: int) -> int:
+    """The index just past the key (before its ``=``, quoted parts skipped) or the ``[table]`` header that
+    starts at ``line[at]``; the line's end if neither ends on it."""
+    quote = ""
+    for i in range(at, len(line)):
+        char = line[i]
+        if quote:
+            if char == quote and not (quote == '"' and _escaped(line, i)):
+                quote = ""
+        elif char in "\"'":
+            quote = char
+        elif char == "=" and line[at] != "[":
+            return len(line[:i].rstrip())
+        elif char == "]" and line[at] == "[":
+            return i + 2 if line[i + 1 : i + 2] == "]" and line[at + 1 : at + 2] == "[" else i + 1
+    return len(line.rstrip())
+
+
+def _escaped(line: str, i: int) -> bool:
+    """True if the quote at ``line[i]`` follows an odd number of backslashes."""
+    slashes = len(line[:i]) - len(line[:i].rstrip("\\"))
+    return slashes % 2 == 1
 
 
 @dataclass(frozen=True)  # a dataclass, not a record: its _limits is a field(init=False, compare=False)
