@@ -120,6 +120,30 @@ def test_a_missing_or_folder_input_of_rp_plot_and_rp_calib_import_reads_as_any_o
         assert capsys.readouterr().err == f"rp: error: cannot read '{given}': {why}\n"
 
 
+@pytest.mark.parametrize("command", [["plot", "{}", "-o", "out"], ["calib", "import", "{store}", "{}"]])
+def test_a_non_utf8_or_unreadable_input_of_rp_plot_and_rp_calib_import_reads_as_a_cell_file_does(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, command: list[str]
+) -> None:
+    """The file's mistake, exit 65, at its first bad byte (rp calib import said it in its own words with exit 64,
+    rp plot in Python's codec text; an unreadable file exited 64 from rp calib import)."""
+    store = str(tmp_path / "s.sqlite")
+    assert main(["run", PROGRAM, "-n", "1", "--quiet", "--store", store]) == 0
+    given = tmp_path / "bad.json"
+    given.write_bytes(b'{"schema":\n "\xff"}\n')
+    args = [part.format(given, store=store) for part in command]
+    assert main(args) == 65
+    assert f"{given}:2:3: error: not UTF-8 text: byte 0xff cannot start or continue a character" in (
+        capsys.readouterr().err
+    )
+
+    def refused(path: Path) -> bytes:
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(Path, "read_bytes", refused)
+    assert main(args) == 65
+    assert capsys.readouterr().err == f"rp: error: {given}: cannot read the file: Permission denied\n"
+
+
 def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     store = str(tmp_path / "s.sqlite")
     out = tmp_path / "one.json"

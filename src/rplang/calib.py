@@ -27,10 +27,11 @@ from pathlib import Path
 from rplang.engine.changefn import fit
 from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
-from rplang.errors import ConfigError, UsageError, read_input
+from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
 from rplang.paths import store_path_for
 from rplang.report import WINDOW, tuple_json
+from rplang.source import read_text
 from rplang.store import Store, StoredMapping
 
 EXPORT_SCHEMA = "rplang.calibration/1"
@@ -193,12 +194,7 @@ def _decimal(value: float) -> str:
 
 def import_file(store: Store, file: str, mapping: str | None) -> list[str]:
     path = Path(file)
-    try:
-        text = read_input(path).decode("utf-8")
-    except OSError as error:
-        raise UsageError(f"cannot read '{file}': {error.strerror or error}") from None
-    except UnicodeDecodeError as error:
-        raise UsageError(f"cannot read '{file}': not UTF-8 text ({error.reason} at byte {error.start})") from None
+    text = read_text(path)
     now = store.last_clock()
     if path.suffix.lower() == ".json":
         return _import_json(store, file, text, mapping, now)

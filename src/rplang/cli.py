@@ -27,7 +27,6 @@ from rplang.errors import (
     RpError,
     UsageError,
     format_error,
-    read_input,
 )
 from rplang.messages import counted
 from rplang.streams import reader_may_go
@@ -605,10 +604,12 @@ def _plot_command(args: argparse.Namespace) -> int:
     import json
 
     from rplang.report import SCHEMA
+    from rplang.source import read_text
 
+    text = read_text(args.report)  # missing, a directory, unreadable, not UTF-8: as any input file
     try:
-        data = json.loads(read_input(args.report).decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
         raise ConfigError(f"{args.report}: not a JSON report ({error})") from None
     if not isinstance(data, dict) or data.get("schema") != SCHEMA or "calibrations" not in data:
         raise ConfigError(f"{args.report}: not an rp run report (schema {SCHEMA}); write one with rp run --report")

@@ -11,7 +11,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rplang.errors import NoSuchFile, ProgramError, ProgramIsADirectory, Span, UsageError
+from rplang.errors import (
+    ConfigError,
+    NoSuchFile,
+    ProgramError,
+    ProgramIsADirectory,
+    RpError,
+    Span,
+    UsageError,
+    read_input,
+)
 
 #: The largest source accepted (bytes of UTF-8; characters for text given directly).
 MAX_SOURCE_BYTES = 10_000_000
@@ -38,6 +47,21 @@ def decode(data: bytes, file: str) -> str:
         raise ProgramError(
             f"not UTF-8 text: byte 0x{data[start]:02x} cannot start or continue a character", span
         ) from None
+
+
+def read_text(path: str | Path, what: str = "") -> str:
+    """The text of an input file that is not a program (a cell, robot or grid file, a report, a file to
+    import): missing or a directory is :func:`~rplang.errors.read_input`'s usage error, unreadable a
+    :class:`ConfigError` naming ``what`` it is, and not UTF-8 a ConfigError at its first bad byte (as a
+    program's is). One wording and one exit code for every such file."""
+    try:
+        data = read_input(path, what)
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read the {what or 'file'}: {error.strerror or error}") from None
+    try:
+        return decode(data, str(path))
+    except RpError as error:
+        raise ConfigError(error.message, error.span) from None
 
 
 def read_source(path: str | Path) -> str:

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, RpError, Span, UsageError, read_input
+from rplang.errors import ConfigError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -239,18 +239,11 @@ def read_text(path: str | Path, what: str) -> str:
     """The text of ``path``; a missing file or a directory is a usage error (:class:`NoSuchFile`, :class:`NotAFile`:
     the command line named it), an unreadable file a :class:`ConfigError` naming ``what`` it is, and one that is
     not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
-    from rplang.source import decode
+    from rplang.source import read_text as read_input_text
 
     if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
         raise UsageError(f"'{path}' is a program, not a {what}: give the {what} (a .toml file)")
-    try:
-        data = read_input(path, what)
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
-    try:
-        return decode(data, str(path))
-    except RpError as error:
-        raise ConfigError(error.message, error.span) from None
+    return read_input_text(path, what)
 
 
 def parse_toml(text: str, file: str) -> dict[str, Any]:
