@@ -144,6 +144,20 @@ def test_a_non_utf8_or_unreadable_input_of_rp_plot_and_rp_calib_import_reads_as_
     assert capsys.readouterr().err == f"rp: error: {given}: cannot read the file: Permission denied\n"
 
 
+def test_a_failed_rp_calib_import_leaves_no_new_store_behind(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The file is read before the store is opened (a new, empty prog.calib.sqlite was left beside the program)."""
+    program = tmp_path / "prog.rp"
+    program.write_text(Path(PROGRAM).read_text())
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(b"x,s\n\xff\n")
+    for given, code in ((tmp_path / "missing.csv", 64), (tmp_path, 64), (bad, 65)):
+        assert main(["calib", "import", str(program), str(given)]) == code
+        assert "cannot read" in capsys.readouterr().err or code == 65
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "prog.rp"]
+
+
 def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     store = str(tmp_path / "s.sqlite")
     out = tmp_path / "one.json"

@@ -466,7 +466,7 @@ def test_export_then_import_reproduces_the_estimate(tmp_path: Path) -> None:
         (tmp_path / "e.json").write_text(export_text(store, "json"))
         original = {m.name: m for m in store.active()}
     with Store(tmp_path / "b.sqlite") as fresh:
-        import_file(fresh, str(tmp_path / "e.json"), None)
+        import_file(fresh, str(tmp_path / "e.json"), (tmp_path / "e.json").read_text(), None)
         copied = {m.name: m for m in fresh.active()}
     assert set(copied) == set(original)
     for name, m in original.items():
@@ -485,7 +485,7 @@ def test_csv_import_of_hand_measured_tuples(tmp_path: Path) -> None:
         paper(store, 1)
         n = len(store.find("Distance").tuples)  # type: ignore[union-attr]
         (tmp_path / "sheet.csv").write_text("x,s\n-100,60\n100,-35\n")
-        lines = import_file(store, str(tmp_path / "sheet.csv"), "Distance")
+        lines = import_file(store, str(tmp_path / "sheet.csv"), (tmp_path / "sheet.csv").read_text(), "Distance")
         assert lines == [f"Distance: 2 tuples imported into {store.path}"]
         tuples = store.find("Distance").tuples  # type: ignore[union-attr]
         assert len(tuples) == n + 2 and tuples[-1][:2] == (100.0, -35.0) and tuples[-1][3] == "import"

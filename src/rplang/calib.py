@@ -31,7 +31,6 @@ from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
 from rplang.paths import store_path_for
 from rplang.report import WINDOW, tuple_json
-from rplang.source import read_text
 from rplang.store import Store, StoredMapping
 
 EXPORT_SCHEMA = "rplang.calibration/1"
@@ -192,11 +191,11 @@ def _decimal(value: float) -> str:
     return f"{value:.10g}"
 
 
-def import_file(store: Store, file: str, mapping: str | None) -> list[str]:
-    path = Path(file)
-    text = read_text(path)
+def import_file(store: Store, file: str, text: str, mapping: str | None) -> list[str]:
+    """Import ``text``, read from ``file`` (with :func:`~rplang.source.read_text`, before the store is opened: a
+    file that cannot be read leaves no new store behind), as JSON if ``file`` ends in .json, else as CSV."""
     now = store.last_clock()
-    if path.suffix.lower() == ".json":
+    if Path(file).suffix.lower() == ".json":
         return _import_json(store, file, text, mapping, now)
     return _import_csv(store, file, text, mapping, now)
 

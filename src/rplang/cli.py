@@ -248,6 +248,10 @@ def _calib(args: argparse.Namespace) -> int:
         return _reref(args)
     _resolve_target(args)
     looking = command in ("list", "show", "export")  # these work on a read-only store
+    if command == "import":  # read first: a file that cannot be read leaves no new, empty store behind
+        from rplang.source import read_text
+
+        text = read_text(args.file)
     store = calib.open_store(args.target, must_exist=command != "import", read_only=looking)
     with store:
         if command == "list":
@@ -268,7 +272,7 @@ def _calib(args: argparse.Namespace) -> int:
                 raise UsageError(f"cannot write '{args.output}': {error.strerror or error}") from None
             lines = [f"{args.output}: {counted(len(store.active()), 'mapping')} exported as {kind}"]
         elif command == "import":
-            lines = calib.import_file(store, args.file, args.mapping)
+            lines = calib.import_file(store, args.file, text, args.mapping)
         else:
             lines = calib.reset_lines(store, args.mapping)
     for line in lines:
