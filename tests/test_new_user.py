@@ -133,6 +133,13 @@ def test_a_folder_given_as_the_program(capsys: pytest.CaptureFixture[str], comma
     assert capsys.readouterr().err == f"rp: error: '{folder}' is a directory; give a .rp file\n"
 
 
+@pytest.mark.parametrize("command", ["run", "check", "view", "debug", "fmt", "sweep"])
+def test_an_empty_name_given_as_the_program_is_no_such_file(capsys: pytest.CaptureFixture[str], command: str) -> None:
+    """Not a directory: pathlib reads '' as '.', and rp view said "'' is a directory" where rp run said no file."""
+    assert main([command, ""]) == 64
+    assert capsys.readouterr().err == "rp: error: cannot read '': no such file\n"
+
+
 @pytest.mark.parametrize("command", ["run", "fmt"])
 def test_a_cell_file_given_as_the_program(capsys: pytest.CaptureFixture[str], command: str) -> None:
     """The advice fits every command (fmt takes no --cell)."""
