@@ -541,3 +541,17 @@ def test_a_second_run_starts_where_the_first_one_ended() -> None:
     # Equal in expectation (800 executions each way: 98.0 % and 97.8 %); 100 executions carry about ±2 % of noise.
     assert statistics.fmean(second_first) >= statistics.fmean(first_last) - 0.04
     assert statistics.fmean(second_first) >= statistics.fmean(fresh_first) + 0.2
+
+
+@pytest.mark.parametrize("read_only", [False, True])
+def test_a_directory_as_the_store_is_refused_by_the_header_check(tmp_path: Path, read_only: bool) -> None:
+    """Every open reads the header first: a directory is a wrong command line there (exit 64), with no stat
+    of its own in Store; nothing is written into the directory."""
+    from rplang.errors import NotAFile
+
+    with pytest.raises(NotAFile) as info:
+        store_schema.check_header(tmp_path)
+    assert info.value.exit_code == 64 and "calibration store" in info.value.message
+    with pytest.raises(NotAFile):
+        Store(tmp_path, read_only=read_only)
+    assert list(tmp_path.iterdir()) == []

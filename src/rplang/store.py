@@ -75,7 +75,7 @@ from typing import Any, ParamSpec, TypeVar, overload
 
 from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import DEFAULT_FRAME, MappingSpec, spec_to_json
-from rplang.errors import NotAFile, RpError
+from rplang.errors import RpError
 from rplang.geometry import Pose
 from rplang.records import record
 from rplang.store_schema import (
@@ -338,8 +338,6 @@ class Store:
 
     def __init__(self, path: str | Path, *, read_only: bool = False) -> None:
         self.path = Path(path)
-        if self.path.is_dir():  # a wrong command line (--store, rp calib's TARGET), as a directory as --cell is
-            raise NotAFile(self.path, "calibration store")
         self.read_only = read_only
         self._lock: int | None = None
         self._checked: dict[int, Unpacked] = {}  # the snapshots validate checked, unpacked, until S is loaded

@@ -19,7 +19,7 @@ from array import array
 from pathlib import Path
 
 from rplang.engine.spec import AXES, ESTIMATORS, FRAMES, KINDS, REFERENCE_MODES, MappingSpec, spec_from_json
-from rplang.errors import ConfigError, RpError
+from rplang.errors import ConfigError, NotAFile, RpError
 from rplang.geometry import Pose
 
 SCHEMA_VERSION = 7
@@ -210,11 +210,14 @@ def statements(script: str) -> list[str]:
 
 
 def check_header(path: Path) -> None:
-    """Refuse a file that is not SQLite, or is cut short of a whole page, without writing a byte to it."""
+    """Refuse a file that is not SQLite, or is cut short of a whole page, without writing a byte to it; a
+    directory is :class:`NotAFile` (every open of a store comes here first)."""
     try:
         with path.open("rb") as handle:
             header = handle.read(100)
             size = os.fstat(handle.fileno()).st_size
+    except IsADirectoryError:  # a wrong command line (--store, rp calib's TARGET), as a directory as --cell is
+        raise NotAFile(path, "calibration store") from None
     except OSError as error:
         raise StoreError(f"{path}: cannot read the calibration store ({error.strerror or error})") from None
     if not header.startswith(_SQLITE_HEADER):
