@@ -127,3 +127,29 @@ def test_a_runtime_error_in_a_procedure_fails_the_test_with_its_call_chain(pytes
     text = result.stdout.str()
     assert "far.rp:6:3: error: PTP motion refused" in text
     assert "called from far.rp:2:3 in far" in text
+
+
+def test_unknown_mapping_rows_are_suggested_from_one_index_of_the_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The row names are indexed once, not once for every unknown row; the suggestions are the same."""
+    from rplang import suggestions
+    from rplang.api import load_source
+    from rplang.engine.spec import ROWS
+    from rplang.errors import ProgramError
+
+    built: list[list[str]] = []
+    plain = suggestions.NameIndex.__init__
+
+    def counted(self: suggestions.NameIndex, candidates: object) -> None:
+        names = list(candidates)  # type: ignore[call-overload]
+        if names == list(ROWS):
+            built.append(names)
+        plain(self, names)
+
+    monkeypatch.setattr(suggestions.NameIndex, "__init__", counted)
+    source = (Path(__file__).parent / "programs" / "check" / "mapping_misspelt_rows.rp").read_text()
+    with pytest.raises(ProgramError) as info:
+        load_source(source, "m.rp")
+    text = str(info.value)
+    assert "'SNRR' (did you mean 'SNR'?)" in text and "'MODIFY' (did you mean 'MODIFIES'?)" in text
+    assert "lacks the row RANGE" in text and "lacks the row SNR" not in text  # the misspelt rows are not missing
+    assert built == []

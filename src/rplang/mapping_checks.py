@@ -27,8 +27,11 @@ from rplang.engine.spec import (
 )
 from rplang.engine.spec import Value as RowNeutral
 from rplang.errors import Span
-from rplang.suggestions import Suggester, did_you_mean, suggest
+from rplang.suggestions import NameIndex, Suggester, did_you_mean, suggest
 from rplang.units import DIMENSIONS, UNIT_OF, UNITS, is_
+
+#: The row names indexed once, for the suggestion an unknown row gets.
+_ROW_INDEX = NameIndex(ROWS)
 
 
 class Names(Protocol):
@@ -74,8 +77,9 @@ def check_mapping(decl: ast.Mapping, names: Names) -> MappingSpec | None:
             ok = False
             continue
         if row.key not in ROWS:
-            meant = Suggester(ROWS).closest(row.key)
-            misspelt |= {meant} if meant is not None else set()
+            meant = Suggester(_ROW_INDEX).closest(row.key)
+            if meant:
+                misspelt.add(meant)
             names.error(
                 f"unknown mapping row '{row.key}'{did_you_mean(meant)}; rows are {', '.join(ROWS)}", row.key_span
             )
