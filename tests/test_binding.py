@@ -9,7 +9,7 @@ from collections import deque
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rplang.binding import combination_mean, combination_reader, trimmed_mean
+from rplang.binding import combination_mean, trimmed_mean
 from rplang.engine.record import ExecutionStats
 from rplang.report import TARGET, WINDOW, _Tally
 
@@ -34,15 +34,31 @@ def _bits(x: float) -> bytes:
 
 @given(st.lists(st.tuples(st.sampled_from(["S1", "S2", "S3"]), coefficients), min_size=1, max_size=3),
        st.integers(1, 9), st.data())  # fmt: skip
-def test_combination_reader_and_mean_give_the_sums_trimmed_mean(terms, samples, data):
+def test_combination_mean_gives_the_sums_trimmed_mean(terms, samples, data):
     values = data.draw(st.lists(readings, min_size=samples * len(terms), max_size=samples * len(terms)))
-    fast, fused, plain = _Scripted(values), _Scripted(values), _Scripted(values)
-    mine = trimmed_mean(combination_reader(fast, terms)(samples))  # type: ignore[arg-type]
+    fused, plain = _Scripted(values), _Scripted(values)
     mean = combination_mean(fused, terms, samples)()  # type: ignore[arg-type]  # the readings and mean in one
-    theirs = trimmed_mean([sum(k * plain.read(name) for name, k in terms) for _ in range(samples)])
-    assert fast.asked == plain.asked == fused.asked  # the same sensors, in the same order
-    for value in (mine, mean):
-        assert _bits(value) == _bits(theirs) or (math.isnan(value) and math.isnan(theirs))
+    theirs = _plain_trimmed_mean([sum(k * plain.read(name) for name, k in terms) for _ in range(samples)])
+    assert fused.asked == plain.asked  # the same sensors, in the same order
+    assert _bits(mean) == _bits(theirs) or (math.isnan(mean) and math.isnan(theirs))
+
+
+def _plain_trimmed_mean(values: list[float]) -> float:
+    """The trimmed mean as first written: fewer than three readings summed as they came, unsorted."""
+    if len(values) < 3:
+        return sum(values) / len(values)
+    return sum(sorted(values)[1:-1]) / (len(values) - 2)
+
+
+@given(st.lists(readings, min_size=1, max_size=9))
+def test_trimmed_mean_sorts_few_readings_without_changing_a_bit(values):
+    # one or two readings are summed sorted (one rule for every n): the bits of the unsorted sum, -0.0 included
+    assert _bits(trimmed_mean(values)) == _bits(_plain_trimmed_mean(values)) or math.isnan(trimmed_mean(values))
+
+
+def test_two_readings_keep_the_sign_of_a_zero_either_way():
+    for values in ([-0.0, -0.0], [0.0, -0.0], [-0.0, 0.0], [-0.0, 1e-300], [1e308, 1e308]):
+        assert _bits(trimmed_mean(values)) == _bits(_plain_trimmed_mean(values))
 
 
 @given(st.lists(st.booleans(), max_size=80))

@@ -2,11 +2,9 @@
 
 What to say when a mapping's readings fail (:class:`CalibrationUseError` and its messages), the frame a
 mapping's dimensions are meant in (:func:`task_axes`), and the store both persist in
-(:class:`CalibrationStore`), and :func:`trimmed_mean` (SAMPLES). The readings of a sensor combination and
-of s_ref (:func:`combination_reader`, :func:`reference_signal`, :func:`reference_given`) are the 1-D
-binding's and the CLI's: the n-D binding sums its expressions itself (a call a reading fewer).
-Both bindings import this module;
-the 1-D one makes the n-D one, which reaches it back only through the
+(:class:`CalibrationStore`), and :func:`trimmed_mean` (SAMPLES). A sensor combination's signal
+(:func:`combination_mean`) is the 1-D binding's alone: the n-D binding sums its expressions itself (a call a
+reading fewer). Both bindings import this module; the 1-D one makes the n-D one, which reaches it back only through the
 protocol :class:`~rplang.ndcalibrations.Owner` (no import circle).
 """
 
@@ -29,59 +27,33 @@ REFERENCE_SAMPLES = 10
 Trace = Callable[[dict[str, Any]], None]
 
 
-def combination_reader(backend: Backend, terms: Sequence[tuple[str, float]]) -> Callable[[int], list[float]]:
-    """``read(n)``: n readings of ``Σ k · sensor``, each sensor read in the order of ``terms`` per reading.
+def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: int) -> Callable[[], float]:
+    """``mean()``: the :func:`trimmed_mean` of n readings of ``Σ k · sensor``, each sensor read in the order of
+    ``terms`` per reading, through its reader (:func:`~rplang.backends.base.sensor_reader`).
 
-    One or two terms (every shipped mapping) are one expression per reading. Each reading differs from
-    ``sum(k * read(name) ...)`` at most in the sign of a zero (``sum`` starts from 0), which the trimmed mean
-    (a ``sum`` too) takes off again, so the signal is the same float. Each sensor is read through its reader
-    (:func:`~rplang.backends.base.sensor_reader`: a call a reading where the backend hands one out).
+    What a mapping's signal reads on every call, so for one or two terms (every shipped mapping) the readings
+    and their mean are one function, written out: a call a signal instead of three (a reader, its list and the
+    mean), the same float — the same expressions in the same order. Which readings the mean keeps is decided
+    here, once (:func:`_kept`). More terms sum each reading (which differs from ``sum(k * read(name) ...)`` at
+    most in the sign of a zero, which the mean, a ``sum`` too, takes off again).
     """
+    first, last, kept = _kept(n)
     reads = [(sensor_reader(backend, name), k) for name, k in terms]
     if len(reads) == 1:
         ((read, k),) = reads
-        return lambda n: [k * read() for _ in range(n)]
-    if len(reads) == 2:
-        (read1, k1), (read2, k2) = reads
-        return lambda n: [k1 * read1() + k2 * read2() for _ in range(n)]
-    return lambda n: [sum(k * read() for read, k in reads) for _ in range(n)]
-
-
-def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: int) -> Callable[[], float]:
-    """``mean()``: the :func:`trimmed_mean` of n readings of ``Σ k · sensor`` (:func:`combination_reader`'s).
-
-    What a mapping's signal reads on every call, so for one or two terms (every shipped mapping) the
-    readings and their mean are one function, written out: a call a signal instead of three (the reader,
-    its list and the mean), the same float — the same expressions in the same order, each sensor read
-    through its reader.
-    """
-    if len(terms) > 2:
-        reader = combination_reader(backend, terms)
-        return lambda: trimmed_mean(reader(n))
-    trimmed = n - 2
-    if len(terms) == 1:
-        ((name, k),) = terms
-        read = sensor_reader(backend, name)
 
         def mean() -> float:
-            readings = [k * read() for _ in range(n)]
-            if n < 3:
-                return sum(readings) / n
-            ordered = sorted(readings)
-            return sum(ordered[1:-1]) / trimmed
+            return sum(sorted([k * read() for _ in range(n)])[first:last]) / kept
 
         return mean
-    (first, k1), (second, k2) = terms
-    read1, read2 = sensor_reader(backend, first), sensor_reader(backend, second)
+    if len(reads) == 2:
+        (read1, k1), (read2, k2) = reads
 
-    def mean_of_two() -> float:
-        readings = [k1 * read1() + k2 * read2() for _ in range(n)]
-        if n < 3:
-            return sum(readings) / n
-        ordered = sorted(readings)
-        return sum(ordered[1:-1]) / trimmed
+        def mean_of_two() -> float:
+            return sum(sorted([k1 * read1() + k2 * read2() for _ in range(n)])[first:last]) / kept
 
-    return mean_of_two
+        return mean_of_two
+    return lambda: trimmed_mean([sum(k * read() for read, k in reads) for _ in range(n)])
 
 
 class CalibrationUseError(Exception):
@@ -138,10 +110,17 @@ def trimmed_mean(readings: Sequence[float]) -> float:
     Distance searches per 100 fell from 4.35 to 3.80 at 10 mV and from 5.25 to
     5.05 at 20 mV; seeds 21-60: 4.08 to 3.88 and 5.80 to 5.58.
     """
-    if len(readings) < 3:
-        return sum(readings) / len(readings)
-    ordered = sorted(readings)
-    return sum(ordered[1:-1]) / (len(ordered) - 2)
+    first, last, kept = _kept(len(readings))
+    return sum(sorted(readings)[first:last]) / kept
+
+
+def _kept(n: int) -> tuple[int, int, int]:
+    """Of n readings, sorted: the slice the trimmed mean sums, and how many it keeps (all of fewer than three).
+
+    Summing one or two readings sorted gives the bits their sum unsorted gives (``a + b`` is ``b + a``, the
+    sign of a zero included, as ``sum`` starts from 0), so one rule serves every n.
+    """
+    return (0, n, n) if n < 3 else (1, n - 1, n - 2)
 
 
 def reference_signal(backend: Backend, spec: MappingSpec, position: Pose | None = None) -> float:
