@@ -268,3 +268,19 @@ def test_a_steps_scope_is_a_live_read_only_mapping_of_the_assigned_variables() -
     assert scope is not None and dict(scope) == {"x": 2.0, "y": 3.0} and len(scope) == 2 and "b" not in scope
     with pytest.raises(TypeError):
         scope["x"] = 5.0  # type: ignore[index]
+
+
+def test_move_to_a_pose_literal_holds_the_pose_and_one_of_variables_makes_it_each_time(run_text: RunText) -> None:
+    from rplang.geometry import Pose
+
+    backend = FakeBackend()
+    source = "PROGRAM main() { FOR i = 1 TO 2 { MOVE {x: 10, y: 20, z: 30}; MOVE {x: i}; } }"
+    run_text(source, backend=backend)
+    held_1, made_1, held_2, made_2 = (entry[2] for entry in backend.log if entry[0] == "move")
+    assert held_1 == Pose(x=10, y=20, z=30) and held_1 is held_2  # made once, when the program was compiled
+    assert (made_1.x, made_2.x) == (1.0, 2.0)
+
+
+def test_an_operator_holds_a_pose_literal_as_its_right_operand(run_text: RunText) -> None:
+    ran = run_text("PROGRAM main() { MOVE {x: 10} + {z: 20}; PRINT HERE.z; PRINT (HERE + {z: 5}).z < 3; }")
+    assert ran.output == ["20", "FALSE"]

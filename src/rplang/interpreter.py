@@ -503,11 +503,11 @@ class _Compiler:
         return assign
 
     def _move(self, node: ast.Move) -> Exec:
-        it, target, kind, span, target_span = self.it, self.expr(node.target), node.kind, node.span, node.target.span
+        it, kind, span, target_span = self.it, node.kind, node.span, node.target.span
         move = it.backend.move
         until = None if node.until is None else self.truth(node.until, "UNTIL")
-        known, value = self._known(node.target)
-        fixed = value if known and isinstance(value, Pose) else None  # MOVE pref: a taught pose, read once
+        known, held, target = self._operand(node.target)
+        fixed = held if known and isinstance(held, Pose) else None  # MOVE pref or {x: 10, ...}: a pose, made once
 
         def run(slots: Slots) -> None:
             if fixed is not None:
@@ -926,6 +926,12 @@ class _Compiler:
             return pose is not None, pose
         return self._known(node)
 
+    def _operand(self, node: ast.Expr) -> tuple[bool, Value, Eval]:
+        """:meth:`_fixed`, and the operand's closure: where it is fixed, one giving that value (a pose literal
+        is made once, not again by :meth:`expr`)."""
+        fixed, constant = self._fixed(node)
+        return fixed, constant, (lambda slots: constant) if fixed else self.expr(node)
+
     def _fixed_pose(self, node: ast.PoseLiteral) -> Pose | None:
         """The pose of a literal whose components are plain numbers known before the run (``{z: 20}``), made
         once; else None (an angle beyond the bound too: that is the run's error, at the component)."""
@@ -989,10 +995,10 @@ class _Compiler:
             if op == "AND":
                 return lambda slots: left(slots) and right(slots)
             return lambda slots: left(slots) or right(slots)
-        first, second, concatenate = self.expr(node.left), self.expr(node.right), self.it._concatenate
-        isfinite = math.isfinite
-        fixed, constant = self._fixed(node.right)  # a right operand known before the run is held, not called
+        first = self.expr(node.left)
         if op == "+":
+            isfinite, concatenate = math.isfinite, self.it._concatenate
+            fixed, constant, second = self._operand(node.right)  # known before the run: held, not called
 
             def plus(slots: Any) -> Value:
                 a = first(slots)
@@ -1009,6 +1015,7 @@ class _Compiler:
             return plus
         order = _ORDER.get(op)
         if order is not None:  # two plain floats (nearly every comparison) need none of _apply's tests
+            fixed, constant, second = self._operand(node.right)
 
             def compare(slots: Any) -> Value:
                 a = first(slots)
@@ -1018,6 +1025,7 @@ class _Compiler:
                 return _apply(op, a, b, node)
 
             return compare
+        second = self.expr(node.right)
         return lambda slots: _apply(op, first(slots), second(slots), node)
 
 
