@@ -81,6 +81,12 @@ class _Bound:
     samples: int  # its SAMPLES
 
 
+def _unbound() -> float:
+    """A 1-D mapping's Case 2 signal before its first use: never read, as correct and at_reference bind it
+    (``ready()``, which sets the signal) before they read; here to say so should that ever change."""
+    raise AssertionError("a mapping's signal read before the mapping was bound")
+
+
 @record(slots=True)
 class MappingCalls:
     """A mapping's calibration calls with the mapping bound (:meth:`Calibrations.calls`): what a built-in's call
@@ -388,10 +394,7 @@ class Calibrations:
         name, kind, axis, modifies, truth = spec.name, spec.kind, spec.axis, spec.modifies, self._truth
         bound: _Bound | None = None
 
-        def unbound() -> float:  # (only until ready(): correct and at_reference bind before they read)
-            return self._raw(ready())
-
-        signal: Callable[[], float] = unbound  # what a Case 2 reading reads (:meth:`_raw`)
+        signal: Callable[[], float] = _unbound  # what a Case 2 reading reads (:meth:`_raw`), set by ready()
 
         def ready() -> _Bound:
             nonlocal bound, signal
