@@ -221,3 +221,15 @@ def test_a_changed_frame_archives_the_old_data_and_the_tool_frame_keeps_its_key(
         run(load_source(world, "t.rp", backend=backend), 1, out=lambda _: None, store=store, warn=warnings.append)
         assert store.archived_count() == 1
     assert len(warnings) == 1 and "mapping M: DIMENSION changed" in warnings[0]
+
+
+def test_reference_called_again_reads_s_ref_anew_where_the_robot_is() -> None:
+    backend = FakeBackend({"Sensor1": lambda b: b.pose().x}, reference={"Sensor1": 0.0})
+    source = mapping() + (
+        "PROGRAM q() { MOVE {x: 10}; reference(M); PRINT signal(M); MOVE {x: 30}; PRINT signal(M); "
+        "reference(M); PRINT signal(M); }"
+    )
+    out: list[str] = []
+    run(load_source(source, "t.rp", backend=backend), 2, out=out.append)
+    assert out == ["0", "20", "0"] * 2  # s_ref read at x = 10, then at x = 30; again in the next execution
+    assert backend.commands("reference") == []

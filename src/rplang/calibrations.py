@@ -31,7 +31,7 @@ binding, not a lookup, a readiness test and three forwarding frames.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
@@ -79,6 +79,8 @@ class _Bound:
     axes: Pose  # the frame its DIMENSION is meant in (:func:`task_axes`)
     mean: Callable[[], float]  # its sensor combination read ``samples`` times, averaged (:func:`combination_mean`)
     samples: int  # its SAMPLES
+    #: the same, its combination read REFERENCE_SAMPLES times: what reference(M) reads (None in that one)
+    reference: _Bound | None = None
 
 
 def _unbound() -> float:
@@ -195,8 +197,12 @@ class Calibrations:
             cal = self._made(mapping)
             frame = self.frames[mapping.name]
             spec = cal.spec
-            mean = combination_mean(self.backend, spec.sensors.terms, spec.samples)
-            bound = self._bound[mapping.name] = _Bound(cal, frame, task_axes(spec, frame), mean, spec.samples)
+            terms, axes = spec.sensors.terms, task_axes(spec, frame)
+            mean = combination_mean(self.backend, terms, spec.samples)
+            at_reference = _Bound(
+                cal, frame, axes, combination_mean(self.backend, terms, REFERENCE_SAMPLES), REFERENCE_SAMPLES
+            )
+            bound = self._bound[mapping.name] = _Bound(cal, frame, axes, mean, spec.samples, at_reference)
         return bound
 
     def _made(self, mapping: MappingValue) -> Calibration:
@@ -498,9 +504,8 @@ class Calibrations:
         if mapping.spec.reference_signal is not None:
             raise CalibrationUseError(reference_given(mapping.name))
         try:
-            terms = bound.cal.spec.sensors.terms
-            mean = combination_mean(self.backend, terms, REFERENCE_SAMPLES)
-            s_ref = self._raw(replace(bound, mean=mean, samples=REFERENCE_SAMPLES), relative=False)
+            assert bound.reference is not None, "a mapping's bound has its reference's"
+            s_ref = self._raw(bound.reference, relative=False)
         except BackendError as error:
             raise CalibrationUseError(reference_unread(mapping.name, error)) from None
         self._set_reference(bound.cal, s_ref, how="read here")
