@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rplang.engine.changefn import fit
-from rplang.engine.dataset import SOURCES, DataSet
+from rplang.engine.dataset import ROOT, SOURCES, DataSet
 from rplang.engine.record import DataTuple
 
 
@@ -27,12 +27,13 @@ def test_since_gives_what_indexing_gives() -> None:
 # ---- DataSet.by_offset: the stable order by offset, kept as the window slides ----------------------------------
 
 
-def _argsort(data: DataSet, window: int | None, then: float) -> np.ndarray:
-    return np.argsort(np.append(data.view(window).x, then), kind="stable")
+def _argsort(data: DataSet, window: int | None) -> np.ndarray:
+    return np.argsort(np.append(data.view(window).x, ROOT), kind="stable")
 
 
 def _offset(rng: np.random.Generator) -> float:
-    """Offsets with many ties, both zeros (argsort and bisect count -0.0 equal to 0.0) and the odd distinct one."""
+    """Offsets with many ties, both zeros (the root's ties: argsort and bisect count -0.0 equal to 0.0) and the odd
+    distinct one."""
     return float(rng.choice([0.0, -0.0, 1.0, -1.0, 0.5 * int(rng.integers(-4, 5)), rng.normal()]))
 
 
@@ -51,33 +52,34 @@ def test_by_offset_is_the_stable_argsort_over_random_slides_with_ties(seed: int)
         for _ in range(int(rng.integers(0, 4))):  # a session's tuples (mostly one gone, one new)
             data.append(_offset(rng), float(rng.normal()), 0.0, "secant", 0)
         asked = window if rng.random() > 0.05 else int(rng.integers(1, 60))  # FORGET's window changed
-        then = 0.0 if rng.random() > 0.02 else 0.5  # another point after the window sorts again
-        got = data.by_offset(asked, then)
-        assert got.tolist() == _argsort(data, asked, then).tolist()
+        got = data.by_offset(asked)
+        assert got.tolist() == _argsort(data, asked).tolist()
         slides += len(data) > 0
     assert slides > 300
 
 
-def test_by_offset_puts_the_point_after_the_window_last_among_its_ties() -> None:
+def test_by_offset_puts_the_root_after_the_window_last_among_its_ties() -> None:
     data = DataSet()
     for x in (0.0, 1.0, -0.0, 0.0):
         data.append(x, 1.0, 0.0, "update", 0)
-    assert data.by_offset(None, 0.0).tolist() == [0, 2, 3, 4, 1]
-    for x in (0.0, -1.0):  # slid: the new zero goes before the point after the window, not after it
+    assert data.by_offset(None).tolist() == [0, 2, 3, 4, 1]
+    for x in (0.0, -1.0):  # slid: the new zero goes before the root, not after it
         data.append(x, 1.0, 0.0, "update", 0)
-    assert data.by_offset(4, 0.0).tolist() == [3, 0, 1, 2, 4]
+    assert data.by_offset(4).tolist() == [3, 0, 1, 2, 4]
+    data.append(-0.0, 1.0, 0.0, "update", 0)  # slid by one: a new -0.0 ties with the root as 0.0 does
+    assert data.by_offset(4).tolist() == [2, 0, 1, 3, 4] == _argsort(data, 4).tolist()
 
 
 def test_by_offset_survives_a_pickle() -> None:
     data = DataSet()
     for i in range(30):
         data.append(float(i % 7) - 3.0, 1.0, 0.0, "update", 0)
-    before = data.by_offset(10, 0.0).tolist()
+    before = data.by_offset(10).tolist()
     copy = pickle.loads(pickle.dumps(data))
     copy.append(0.0, 1.0, 0.0, "update", 0)
     data.append(0.0, 1.0, 0.0, "update", 0)
-    assert copy.by_offset(10, 0.0).tolist() == data.by_offset(10, 0.0).tolist() == _argsort(data, 10, 0.0).tolist()
-    assert before != data.by_offset(10, 0.0).tolist()
+    assert copy.by_offset(10).tolist() == data.by_offset(10).tolist() == _argsort(data, 10).tolist()
+    assert before != data.by_offset(10).tolist()
 
 
 @pytest.mark.parametrize(("kind", "isotonic"), [("isotonic", None), ("pchip", None), ("hybrid", True)])
@@ -91,7 +93,7 @@ def test_a_fit_given_the_kept_order_has_the_sorted_fits_floats(kind: str, isoton
         data.append(x, float(np.round(2.0 * x + rng.normal(0.0, 1.0))), 0.0, "secant", 0)
         view = data.view(window)
         w = weights[-len(view) :]
-        kept = fit(kind, view.x, view.s, 1.0, w, isotonic, checked=True, order=data.by_offset(window, 0.0))
+        kept = fit(kind, view.x, view.s, 1.0, w, isotonic, checked=True, order=data.by_offset(window))
         sorted_here = fit(kind, view.x, view.s, 1.0, w, isotonic, checked=True)
         assert kept.knots_x.tobytes() == sorted_here.knots_x.tobytes(), step
         assert kept.knots_s.tobytes() == sorted_here.knots_s.tobytes(), step

@@ -149,10 +149,10 @@ class Calibration(Bookkeeping[float]):
                 view = self.data.view(window, spec.age, self.now)
                 # An isotonic fit's order by offset, kept as the window slides (DataSet.by_offset: a list of
                 # floats and a buffer, ~50 B a tuple, so only for a window of at most SLIDES_UP_TO; not under
-                # AGE: its view is no window). 0.0 is the root's offset, which the fit puts after the tuples.
+                # AGE: its view is no window), the root's offset after the tuples, as the fit puts it.
                 uses_order = isotonic or spec.estimator in ("isotonic", "pchip")
                 slides = window is not None and window <= SLIDES_UP_TO and spec.age is None
-                order = self.data.by_offset(window, 0.0) if uses_order and slides else None
+                order = self.data.by_offset(window) if uses_order and slides else None
                 self._estimate = fit(
                     spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic,
                     checked=True, order=order,

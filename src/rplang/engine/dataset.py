@@ -38,6 +38,9 @@ from rplang.engine.record import DataTuple
 SOURCES = ("initial", "update", "secant", "import")
 _SOURCE_CODE = {name: i for i, name in enumerate(SOURCES)}
 
+#: The root's offset (x = 0 at s_ref), which an isotonic fit puts after the window's tuples (:meth:`DataSet.by_offset`).
+ROOT = 0.0
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
@@ -187,15 +190,15 @@ class DataSet:
         self._n = 0
         self.version += 1
 
-    def by_offset(self, window: int | None, then: float) -> IntArray:
-        """The stable order by offset of :meth:`view` ``(window)``'s offsets followed by one more, ``then``.
+    def by_offset(self, window: int | None) -> IntArray:
+        """The stable order by offset of :meth:`view` ``(window)``'s offsets followed by the root's (:data:`ROOT`).
 
-        ``np.argsort(np.append(self.view(window).x, then), kind="stable")``, the same permutation (ties
-        by position: ``then`` last among its equals), kept as the window slides rather than sorted again.
+        ``np.argsort(np.append(self.view(window).x, ROOT), kind="stable")``, the same permutation (ties by
+        position: the root last among its equals, -0.0 too), kept as the window slides rather than sorted again.
         """
         stop = self._n
         start = 0 if window is None else max(0, stop - window)
-        return self._by_offset.order(self._x, start, stop, then, self.version - stop)
+        return self._by_offset.order(self._x, start, stop, self.version - stop)
 
     def view(
         self, window: int | None = None, age: float | None = None, now: float | None = None, end: int | None = None
@@ -214,63 +217,62 @@ class DataSet:
 
 
 class _ByOffset:
-    """A window [start, stop) of S's offsets and one more point ``then``, in the stable order by offset.
+    """A window [start, stop) of S's offsets and the root's (:data:`ROOT`) after it, in the stable order by offset.
 
     ``keys``: the offsets so ordered (plain floats, for :mod:`bisect`); ``buffer[:size]``: their indices in
-    S (``then``'s slot holds anything: its index is the window's length, written when the order is read).
+    S (the root's slot holds anything: its index is the window's length, written when the order is read).
     ``generation`` is S's ``version - len``, which changes only when S is cleared.
     """
 
-    __slots__ = ("buffer", "generation", "keys", "size", "start", "stop", "then")
+    __slots__ = ("buffer", "generation", "keys", "size", "start", "stop")
 
     #: A slide of more tuples than this (gone and new) sorts again: then the sort is the cheaper.
     SLIDE_AT_MOST = 64
 
     def __init__(self) -> None:
-        self.generation, self.start, self.stop, self.then = -1, 0, 0, 0.0
+        self.generation, self.start, self.stop = -1, 0, 0
         self.keys: list[float] = []
         self.buffer: IntArray = np.empty(0, dtype=np.intp)
         self.size = 0
 
-    def order(self, x: FloatArray, start: int, stop: int, then: float, generation: int) -> IntArray:
-        """The stable order of ``x[start:stop]`` and ``then`` after it (indices into that, ``then``'s last)."""
+    def order(self, x: FloatArray, start: int, stop: int, generation: int) -> IntArray:
+        """The stable order of ``x[start:stop]`` and the root after it (indices into that, the root's last)."""
         moved = (start - self.start) + (stop - self.stop)
         if (
             generation != self.generation
-            or then != self.then
             or start < self.start
             or stop < self.stop
             or moved > self.SLIDE_AT_MOST
             or self.size + stop - self.stop > len(self.buffer)
         ):
-            self._sort(x, start, stop, then, generation)
+            self._sort(x, start, stop, generation)
         elif moved:
             self._slide(x, start, stop)
         order = self.buffer[: self.size] - start
-        order[bisect.bisect_right(self.keys, then) - 1] = stop - start  # then: the last of its ties
+        order[bisect.bisect_right(self.keys, ROOT) - 1] = stop - start  # the root: the last of its ties
         return order
 
-    def _sort(self, x: FloatArray, start: int, stop: int, then: float, generation: int) -> None:
-        offsets = np.append(x[start:stop], then)
+    def _sort(self, x: FloatArray, start: int, stop: int, generation: int) -> None:
+        offsets = np.append(x[start:stop], ROOT)
         order = np.argsort(offsets, kind="stable")
         self.keys = offsets[order].tolist()
         self.size = len(order)
         self.buffer = np.empty(2 * self.size + self.SLIDE_AT_MOST, dtype=np.intp)
         self.buffer[: self.size] = order + start
-        self.generation, self.start, self.stop, self.then = generation, start, stop, then
+        self.generation, self.start, self.stop = generation, start, stop
 
     def _slide(self, x: FloatArray, start: int, stop: int) -> None:
         """Drop the tuples before ``start`` (oldest first), take in those from :attr:`stop` to ``stop``."""
-        keys, buffer, size, then = self.keys, self.buffer, self.size, self.then
+        keys, buffer, size = self.keys, self.buffer, self.size
         first_new = max(self.stop, start)  # a window that moved past its old end keeps none of it
         for offset in x[self.start : min(start, self.stop)].tolist():  # older than all left: first of its ties
             i = bisect.bisect_left(keys, offset)
             del keys[i]
             buffer[i : size - 1] = buffer[i + 1 : size]
             size -= 1
-        for index, offset in enumerate(x[first_new:stop].tolist(), first_new):  # newer: the last, before then
+        for index, offset in enumerate(x[first_new:stop].tolist(), first_new):  # newer: the last, before the root
             i = bisect.bisect_right(keys, offset)
-            if offset == then:
+            if offset == ROOT:  # (-0.0 too)
                 i -= 1
             keys.insert(i, offset)
             buffer[i + 1 : size + 1] = buffer[i:size]
