@@ -81,10 +81,17 @@ class Calibration(Bookkeeping[float]):
         self.session: CorrectionSession | None = None
         self._window = self._fitted_window(spec)
         self._ageless = spec.age is None  # AGE's view moves with the clock: refitted at every ask
-        self._sliding = self._sliding_fit(spec, self._window)
+        self._slides = slides = self._slide_window(spec, self._window)
+        self._sliding = None if slides is None else self._sliding_fit(spec, slides)
 
     @staticmethod
-    def _sliding_fit(spec: MappingSpec, window: int | None) -> SlidingIsotonic | None:
+    def _slide_window(spec: MappingSpec, window: int | None) -> int | None:
+        """The window a fit sees where what is kept of it may slide with it (else None): one of at most
+        :data:`SLIDES_UP_TO` tuples (that state grows with it), not under AGE (its view follows the clock)."""
+        return window if window is not None and window <= SLIDES_UP_TO and spec.age is None else None
+
+    @staticmethod
+    def _sliding_fit(spec: MappingSpec, window: int) -> SlidingIsotonic | None:
         """The isotonic fit kept as FORGET's (or WINDOW's) window slides, where the estimate may be isotonic.
 
         Only in Case 1 (MODIFIES FALSE). Case 2 (MODIFIES TRUE) was made to slide too (branch case2, with
@@ -92,12 +99,10 @@ class Calibration(Bookkeeping[float]):
         secant's segment) and every decision held, but it did not pay: whole-count signals make blocks of
         7.5 tuples on average, and a step re-pushes ~38 points through Python, ~60-65 µs against the batch
         refit's ~70 (benchmarks/README.md). There the batch refit stays, with its exact floats.
-        Not under AGE (its view follows the clock), nor without a window (S unbounded: the batch refit) or with
-        one over :data:`SLIDES_UP_TO` tuples (the state keeps five lists of Python floats: ~160 B a tuple).
+        Only for a window that slides (:meth:`_slide_window`; without one S is unbounded: the batch refit; the
+        state keeps five lists of Python floats, ~160 B a tuple).
         """
-        if window is None or window > SLIDES_UP_TO or spec.age is not None or spec.modifies:
-            return None
-        if spec.estimator not in ("isotonic", "hybrid"):
+        if spec.modifies or spec.estimator not in ("isotonic", "hybrid"):
             return None
         return SlidingIsotonic(spec.forget_factor, window, REFERENCE_WEIGHT, spec.initial_slope)
 
@@ -148,11 +153,9 @@ class Calibration(Bookkeeping[float]):
             else:
                 view = self.data.view(window, spec.age, self.now)
                 # An isotonic fit's order by offset, kept as the window slides (DataSet.by_offset: a list of
-                # floats and a buffer, ~50 B a tuple, so only for a window of at most SLIDES_UP_TO; not under
-                # AGE: its view is no window), the root's offset after the tuples, as the fit puts it.
+                # floats and a buffer, ~50 B a tuple: only where it slides), the root's offset after the tuples.
                 uses_order = isotonic or spec.estimator in ("isotonic", "pchip")
-                slides = window is not None and window <= SLIDES_UP_TO and spec.age is None
-                order = self.data.by_offset(window) if uses_order and slides else None
+                order = self.data.by_offset(window) if uses_order and self._slides is not None else None
                 self._estimate = fit(
                     spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic,
                     checked=True, order=order,
