@@ -77,7 +77,12 @@ def test_every_missing_input_file_the_command_line_names_exits_64(
 
 @pytest.mark.parametrize(
     ("command", "option", "what"),
-    [("run", "--cell", "the cell file "), ("sweep", "--grid", "the grid "), ("run", "--robot", "the robot file ")],
+    [
+        ("run", "--cell", "the cell file "),
+        ("sweep", "--grid", "the grid "),
+        ("run", "--robot", "the robot file "),
+        ("run", "--store", "the calibration store "),
+    ],
 )
 def test_a_directory_given_as_an_input_file_exits_64(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, option: str, what: str
@@ -87,6 +92,42 @@ def test_a_directory_given_as_an_input_file_exits_64(
     out = ["-o", str(tmp_path / "r.jsonl")] if command == "sweep" else []
     assert main([command, str(ROOT / "programs" / "pickup_rod.rp"), option, str(tmp_path), *ur, *out]) == 64
     assert capsys.readouterr().err == f"rp: error: cannot read {what}'{tmp_path}': a directory, not a file\n"
+
+
+@pytest.mark.parametrize("given", [["list"], ["list", "--store"], ["show", "--store"]])
+def test_a_directory_given_to_rp_calib_as_the_store_exits_64(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], given: list[str]
+) -> None:
+    """As --store does for rp run (both exited 65 with SQLite's "(Is a directory)")."""
+    assert main(["calib", *given, str(tmp_path), *(["Distance"] if "show" in given else [])]) == 64
+    assert (
+        capsys.readouterr().err
+        == f"rp: error: cannot read the calibration store '{tmp_path}': a directory, not a file\n"
+    )
+
+
+@pytest.mark.parametrize("command", [["plot", "{}", "-o", "out"], ["calib", "import", "{store}", "{}"]])
+def test_a_missing_or_folder_input_of_rp_plot_and_rp_calib_import_reads_as_any_other(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: list[str]
+) -> None:
+    """One wording and exit 64 (rp plot DIR exited 65 with '[Errno 21] Is a directory'; rp calib import printed
+    Python's 'No such file or directory' text)."""
+    store = str(tmp_path / "s.sqlite")
+    assert main(["run", PROGRAM, "-n", "1", "--quiet", "--store", store]) == 0
+    for given, why in ((tmp_path / "none.json", "no such file"), (tmp_path, "a directory, not a file")):
+        args = [part.format(given, store=store) for part in command]
+        assert main(args) == 64
+        assert capsys.readouterr().err == f"rp: error: cannot read '{given}': {why}\n"
+
+
+def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    store = str(tmp_path / "s.sqlite")
+    out = tmp_path / "one.json"
+    assert main(["run", PROGRAM, "-n", "1", "--quiet", "--store", store]) == 0
+    assert main(["calib", "reset", store, "Rotation"]) == 0
+    capsys.readouterr()
+    assert main(["calib", "export", store, "-o", str(out)]) == 0
+    assert capsys.readouterr().out.startswith(f"{out}: 1 mapping exported as json")
 
 
 # The four mistakes the issue names, made in the paper's program.
@@ -187,6 +228,23 @@ def test_the_papers_experiment_prints_its_summary(tmp_path: Path) -> None:
     data = json.loads(report.read_text())
     assert data["schema"] == "rplang.report/2" and len(data["executions"]) == 40
     assert set(data["summary"]["mappings"]) == {"Distance", "Rotation"}
+    documented = (ROOT / "docs" / "report.md").read_text().split("```json\n", 1)[1].split("```", 1)[0]
+    assert _key_paths(json.loads(documented)) == _key_paths(data)  # docs/report.md's example has every key, no other
+
+
+def _key_paths(value: object, at: str = "") -> set[str]:
+    """Every key path of a report ('summary.mappings.*.hit_rate'); a list by its first item, a spec as a whole
+    (the documented example elides its rows), mapping names as '*' (the example shows one calibration)."""
+    if isinstance(value, list):
+        return _key_paths(value[0], f"{at}[]") if value else set()
+    if not isinstance(value, dict) or at.endswith(".spec"):
+        return set()
+    named = at.endswith(("mappings", "calibrations"))
+    paths = set()
+    for key, item in value.items():
+        path = f"{at}.{'*' if named else key}"
+        paths |= {path, *_key_paths(item, path)}
+    return paths
 
 
 def test_a_move_outside_the_workspace_stops_with_70_at_the_move(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rplang.errors import NoSuchFile, ProgramError, Span, UsageError
+from rplang.errors import NoSuchFile, ProgramError, ProgramIsADirectory, Span, UsageError
 
 #: The largest source accepted (bytes of UTF-8; characters for text given directly).
 MAX_SOURCE_BYTES = 10_000_000
@@ -46,14 +46,17 @@ def read_source(path: str | Path) -> str:
     A folder or a cell file given where a program belongs is a usage error that says what to give instead.
     """
     if str(path).endswith(".toml"):
-        raise UsageError(f"'{path}' is a cell file, not a program: give the .rp file, and the cell with --cell {path}")
+        raise UsageError(
+            f"'{path}' is a cell file, not a program: give the .rp file (a run or a check takes the cell with "
+            f"--cell {path})"
+        )
     try:
         with open(path, "rb") as handle:
             data = handle.read(MAX_SOURCE_BYTES + 1)
     except FileNotFoundError:
         raise NoSuchFile(path) from None
     except IsADirectoryError:
-        raise UsageError(f"'{path}' is a directory; give a .rp file") from None
+        raise ProgramIsADirectory(path) from None
     except OSError as error:
         raise UsageError(f"cannot read '{path}': {error}") from None
     if len(data) > MAX_SOURCE_BYTES:
