@@ -466,7 +466,7 @@ def test_export_then_import_reproduces_the_estimate(tmp_path: Path) -> None:
         (tmp_path / "e.json").write_text(export_text(store, "json"))
         original = {m.name: m for m in store.active()}
     with Store(tmp_path / "b.sqlite") as fresh:
-        import_file(fresh, str(tmp_path / "e.json"), None)
+        import_file(fresh, str(tmp_path / "e.json"), (tmp_path / "e.json").read_text(), None)
         copied = {m.name: m for m in fresh.active()}
     assert set(copied) == set(original)
     for name, m in original.items():
@@ -485,7 +485,7 @@ def test_csv_import_of_hand_measured_tuples(tmp_path: Path) -> None:
         paper(store, 1)
         n = len(store.find("Distance").tuples)  # type: ignore[union-attr]
         (tmp_path / "sheet.csv").write_text("x,s\n-100,60\n100,-35\n")
-        lines = import_file(store, str(tmp_path / "sheet.csv"), "Distance")
+        lines = import_file(store, str(tmp_path / "sheet.csv"), (tmp_path / "sheet.csv").read_text(), "Distance")
         assert lines == [f"Distance: 2 tuples imported into {store.path}"]
         tuples = store.find("Distance").tuples  # type: ignore[union-attr]
         assert len(tuples) == n + 2 and tuples[-1][:2] == (100.0, -35.0) and tuples[-1][3] == "import"
@@ -541,3 +541,17 @@ def test_a_second_run_starts_where_the_first_one_ended() -> None:
     # Equal in expectation (800 executions each way: 98.0 % and 97.8 %); 100 executions carry about ±2 % of noise.
     assert statistics.fmean(second_first) >= statistics.fmean(first_last) - 0.04
     assert statistics.fmean(second_first) >= statistics.fmean(fresh_first) + 0.2
+
+
+@pytest.mark.parametrize("read_only", [False, True])
+def test_a_directory_as_the_store_is_refused_by_the_header_check(tmp_path: Path, read_only: bool) -> None:
+    """Every open reads the header first: a directory is a wrong command line there (exit 64), with no stat
+    of its own in Store; nothing is written into the directory."""
+    from rplang.errors import NotAFile
+
+    with pytest.raises(NotAFile) as info:
+        store_schema.check_header(tmp_path)
+    assert info.value.exit_code == 64 and "calibration store" in info.value.message
+    with pytest.raises(NotAFile):
+        Store(tmp_path, read_only=read_only)
+    assert list(tmp_path.iterdir()) == []

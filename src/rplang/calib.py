@@ -27,7 +27,7 @@ from pathlib import Path
 from rplang.engine.changefn import fit
 from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
-from rplang.errors import ConfigError, UsageError, read_input
+from rplang.errors import ConfigError, UsageError
 from rplang.geometry import Pose
 from rplang.paths import store_path_for
 from rplang.report import WINDOW, tuple_json
@@ -191,16 +191,11 @@ def _decimal(value: float) -> str:
     return f"{value:.10g}"
 
 
-def import_file(store: Store, file: str, mapping: str | None) -> list[str]:
-    path = Path(file)
-    try:
-        text = read_input(path).decode("utf-8")
-    except OSError as error:
-        raise UsageError(f"cannot read '{file}': {error.strerror or error}") from None
-    except UnicodeDecodeError as error:
-        raise UsageError(f"cannot read '{file}': not UTF-8 text ({error.reason} at byte {error.start})") from None
+def import_file(store: Store, file: str, text: str, mapping: str | None) -> list[str]:
+    """Import ``text``, read from ``file`` (with :func:`~rplang.source.read_text`, before the store is opened: a
+    file that cannot be read leaves no new store behind), as JSON if ``file`` ends in .json, else as CSV."""
     now = store.last_clock()
-    if path.suffix.lower() == ".json":
+    if Path(file).suffix.lower() == ".json":
         return _import_json(store, file, text, mapping, now)
     return _import_csv(store, file, text, mapping, now)
 

@@ -27,7 +27,6 @@ from rplang.errors import (
     RpError,
     UsageError,
     format_error,
-    read_input,
 )
 from rplang.messages import counted
 from rplang.streams import reader_may_go
@@ -249,6 +248,10 @@ def _calib(args: argparse.Namespace) -> int:
         return _reref(args)
     _resolve_target(args)
     looking = command in ("list", "show", "export")  # these work on a read-only store
+    if command == "import":  # read first: a file that cannot be read leaves no new, empty store behind
+        from rplang.source import read_text
+
+        text = read_text(args.file)
     store = calib.open_store(args.target, must_exist=command != "import", read_only=looking)
     with store:
         if command == "list":
@@ -269,7 +272,7 @@ def _calib(args: argparse.Namespace) -> int:
                 raise UsageError(f"cannot write '{args.output}': {error.strerror or error}") from None
             lines = [f"{args.output}: {counted(len(store.active()), 'mapping')} exported as {kind}"]
         elif command == "import":
-            lines = calib.import_file(store, args.file, args.mapping)
+            lines = calib.import_file(store, args.file, text, args.mapping)
         else:
             lines = calib.reset_lines(store, args.mapping)
     for line in lines:
@@ -605,10 +608,12 @@ def _plot_command(args: argparse.Namespace) -> int:
     import json
 
     from rplang.report import SCHEMA
+    from rplang.source import read_text
 
+    text = read_text(args.report)  # missing, a directory, unreadable, not UTF-8: as any input file
     try:
-        data = json.loads(read_input(args.report).decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
         raise ConfigError(f"{args.report}: not a JSON report ({error})") from None
     if not isinstance(data, dict) or data.get("schema") != SCHEMA or "calibrations" not in data:
         raise ConfigError(f"{args.report}: not an rp run report (schema {SCHEMA}); write one with rp run --report")

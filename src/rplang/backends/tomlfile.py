@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
-from rplang.errors import ConfigError, RpError, Span, UsageError, read_input
+from rplang.errors import ConfigError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 
 T = TypeVar("T")
@@ -239,18 +239,11 @@ def read_text(path: str | Path, what: str) -> str:
     """The text of ``path``; a missing file or a directory is a usage error (:class:`NoSuchFile`, :class:`NotAFile`:
     the command line named it), an unreadable file a :class:`ConfigError` naming ``what`` it is, and one that is
     not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
-    from rplang.source import decode
+    from rplang.source import read_text as read_input_text
 
     if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
         raise UsageError(f"'{path}' is a program, not a {what}: give the {what} (a .toml file)")
-    try:
-        data = read_input(path, what)
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read the {what}: {error.strerror or error}") from None
-    try:
-        return decode(data, str(path))
-    except RpError as error:
-        raise ConfigError(error.message, error.span) from None
+    return read_input_text(path, what)
 
 
 def parse_toml(text: str, file: str) -> dict[str, Any]:
@@ -263,20 +256,61 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         if where:
             line, column = int(where.group(1)), int(where.group(2))
             message = message[: where.start()].strip()
-            if message == "Cannot overwrite a value":  # tomllib points past the value: point at the key instead
-                text_line = text.split("\n")[line - 1]
-                key = text_line.split("=", 1)[0]
-                column = len(key) - len(key.lstrip()) + 1
-                end = len(key.rstrip()) + 1
-                raise ConfigError(
+            if message == "Cannot overwrite a value" or message.startswith("Cannot declare"):
+                raise ConfigError(  # tomllib points past the value (or the header): point at the key instead
                     "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
-                    Span(file, line, column, line, max(end, column + 1)),
+                    _statement_span(text, line, file),
                 ) from None
         else:  # "(at end of document)": a truncated file; point at its end
             lines = text.split("\n")
             line, column = len(lines), len(lines[-1]) + 1
             message = message.replace("(at end of document)", "").strip() + " at the end of the file"
         raise ConfigError(f"not valid TOML: {message}", Span(file, line, column, line, column + 1)) from None
+
+
+def _statement_span(text: str, line: int, file: str) -> Span:
+    """Where the key or ``[table]`` header of the statement tomllib stopped in at ``line`` is written: the
+    statement starts on the last line before which the file parses (a value may run over several lines, and
+    tomllib reports where it ends). Error path only: it parses the lines before, once per line back."""
+    lines = text.split("\n")
+    start = line
+    while start > 1 and not _parses("\n".join(lines[: start - 1])):
+        start -= 1
+    written = lines[start - 1]
+    column = len(written) - len(written.lstrip()) + 1
+    return Span(file, start, column, start, max(_key_end(written, column - 1) + 1, column + 1))
+
+
+def _parses(text: str) -> bool:
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        return False
+    return True
+
+
+def _key_end(line: str, at: int) -> int:
+    """The index just past the key (before its ``=``, quoted parts skipped) or the ``[table]`` header that
+    starts at ``line[at]``; the line's end if neither ends on it."""
+    quote = ""
+    for i in range(at, len(line)):
+        char = line[i]
+        if quote:
+            if char == quote and not (quote == '"' and _escaped(line, i)):
+                quote = ""
+        elif char in "\"'":
+            quote = char
+        elif char == "=" and line[at] != "[":
+            return len(line[:i].rstrip())
+        elif char == "]" and line[at] == "[":
+            return i + 2 if line[i + 1 : i + 2] == "]" and line[at + 1 : at + 2] == "[" else i + 1
+    return len(line.rstrip())
+
+
+def _escaped(line: str, i: int) -> bool:
+    """True if the quote at ``line[i]`` follows an odd number of backslashes."""
+    slashes = len(line[:i]) - len(line[:i].rstrip("\\"))
+    return slashes % 2 == 1
 
 
 @dataclass(frozen=True)  # a dataclass, not a record: its _limits is a field(init=False, compare=False)
