@@ -555,3 +555,12 @@ def test_a_directory_as_the_store_is_refused_by_the_header_check(tmp_path: Path,
     with pytest.raises(NotAFile):
         Store(tmp_path, read_only=read_only)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["list", "export"])
+def test_an_empty_store_name_is_no_such_file_not_the_folder(capsys: pytest.CaptureFixture[str], command: str) -> None:
+    """``rp calib list ''`` named the folder '.' a directory; an empty name is no file at all."""
+    from rplang.cli import main
+
+    assert main(["calib", command, ""]) == 64
+    assert capsys.readouterr().err == "rp: error: cannot read the calibration store '': no such file\n"
