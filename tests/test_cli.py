@@ -106,9 +106,12 @@ def test_a_directory_given_to_rp_calib_as_the_store_exits_64(
     )
 
 
-@pytest.mark.parametrize("command", [["plot", "{}", "-o", "out"], ["calib", "import", "{store}", "{}"]])
+PLOT_AND_IMPORT = [(["plot", "{}", "-o", "out"], "report"), (["calib", "import", "{store}", "{}"], "file to import")]
+
+
+@pytest.mark.parametrize(("command", "what"), PLOT_AND_IMPORT)
 def test_a_missing_or_folder_input_of_rp_plot_and_rp_calib_import_reads_as_any_other(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: list[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: list[str], what: str
 ) -> None:
     """One wording and exit 64 (rp plot DIR exited 65 with '[Errno 21] Is a directory'; rp calib import printed
     Python's 'No such file or directory' text)."""
@@ -117,12 +120,12 @@ def test_a_missing_or_folder_input_of_rp_plot_and_rp_calib_import_reads_as_any_o
     for given, why in ((tmp_path / "none.json", "no such file"), (tmp_path, "a directory, not a file")):
         args = [part.format(given, store=store) for part in command]
         assert main(args) == 64
-        assert capsys.readouterr().err == f"rp: error: cannot read '{given}': {why}\n"
+        assert capsys.readouterr().err == f"rp: error: cannot read the {what} '{given}': {why}\n"
 
 
-@pytest.mark.parametrize("command", [["plot", "{}", "-o", "out"], ["calib", "import", "{store}", "{}"]])
+@pytest.mark.parametrize(("command", "what"), PLOT_AND_IMPORT)
 def test_a_non_utf8_or_unreadable_input_of_rp_plot_and_rp_calib_import_reads_as_a_cell_file_does(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, command: list[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, command: list[str], what: str
 ) -> None:
     """The file's mistake, exit 65, at its first bad byte (rp calib import said it in its own words with exit 64,
     rp plot in Python's codec text; an unreadable file exited 64 from rp calib import)."""
@@ -141,7 +144,7 @@ def test_a_non_utf8_or_unreadable_input_of_rp_plot_and_rp_calib_import_reads_as_
 
     monkeypatch.setattr(Path, "read_bytes", refused)
     assert main(args) == 65
-    assert capsys.readouterr().err == f"rp: error: {given}: cannot read the file: Permission denied\n"
+    assert capsys.readouterr().err == f"rp: error: {given}: cannot read the {what}: Permission denied\n"
 
 
 def test_a_failed_rp_calib_import_leaves_no_new_store_behind(
@@ -152,10 +155,31 @@ def test_a_failed_rp_calib_import_leaves_no_new_store_behind(
     program.write_text(Path(PROGRAM).read_text())
     bad = tmp_path / "bad.csv"
     bad.write_bytes(b"x,s\n\xff\n")
-    for given, code in ((tmp_path / "missing.csv", 64), (tmp_path, 64), (bad, 65)):
-        assert main(["calib", "import", str(program), str(given)]) == code
-        assert "cannot read" in capsys.readouterr().err or code == 65
-        assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "prog.rp"]
+    unknown = tmp_path / "unknown.csv"  # read well, but it names a mapping the (new) store lacks
+    unknown.write_text("mapping,x,s\nfoo,1,2\n")
+    columns = tmp_path / "columns.csv"
+    columns.write_text("a,b\n1,2\n")
+    given = [(tmp_path / "missing.csv", 64), (tmp_path, 64), (bad, 65), (unknown, 64), (columns, 65)]
+    for file, code in given:
+        assert main(["calib", "import", str(program), str(file)]) == code
+        capsys.readouterr()
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "columns.csv", "prog.rp", "unknown.csv"]
+
+
+@pytest.mark.parametrize("option", ["--store", "--cell", "--report", "--trace-file"])
+def test_a_path_option_given_empty_is_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, option: str
+) -> None:
+    """``--store ''`` read as not given (the default store written quietly beside the program), ``--cell ''`` as
+    the folder '.'."""
+    program = tmp_path / "prog.rp"
+    program.write_text(Path(PROGRAM).read_text())
+    (tmp_path / "prog.cell.toml").write_text((Path(PROGRAM).parent / "pickup_rod.cell.toml").read_text())
+    monkeypatch.chdir(tmp_path)
+    for given in ([option, ""], [f"{option}="]):
+        assert main(["run", str(program), "-n", "1", *given]) == 64
+        assert capsys.readouterr().err == f"rp: error: {option} '': an empty path; give the file's name\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["prog.cell.toml", "prog.rp"]
 
 
 def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

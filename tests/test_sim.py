@@ -106,6 +106,9 @@ def test_a_toml_syntax_error_has_a_position() -> None:
         ("[cell]\na = 1\n[cell]\nb = 2\n", (3, 1), "[cell]"),  # a table declared twice: at its header
         ("[cell]\na = 1\n  [ cell ]  # again\n", (3, 3), "[ cell ]"),
         ("[a]\nb = 1\n[a.b]\n", (3, 1), "[a.b]"),
+        ("[a]\r\nb = 1\r\n[a]\r\n", (3, 1), "[a]"),  # CRLF lines: each keeps its "\r" (it said 1:1)
+        ("[m]\r\nspeed = 1\r\nx = [\r\n 1,\r\n]\r\nspeed = 2\r\n", (6, 1), "speed"),
+        ("x = 1\nx = 2", (2, 1), "x"),  # the last line without a newline: tomllib says "at end of document"
     ],
 )
 def test_a_key_set_twice_is_shown_at_the_key(text: str, where: tuple[int, int], written: str) -> None:

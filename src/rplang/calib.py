@@ -194,8 +194,8 @@ def _decimal(value: float) -> str:
 
 
 def import_file(store: Store, file: str, text: str, mapping: str | None) -> list[str]:
-    """Import ``text``, read from ``file`` (with :func:`~rplang.source.read_text`, before the store is opened: a
-    file that cannot be read leaves no new store behind), as JSON if ``file`` ends in .json, else as CSV."""
+    """Import ``text``, read from ``file``, as JSON if ``file`` ends in .json, else as CSV. ``rp calib import``
+    reads the file before it opens the store, and removes a store it created if this fails."""
     now = store.last_clock()
     if Path(file).suffix.lower() == ".json":
         return _import_json(store, file, text, mapping, now)

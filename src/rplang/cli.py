@@ -247,13 +247,10 @@ def _calib(args: argparse.Namespace) -> int:
     if command == "reref":
         return _reref(args)
     _resolve_target(args)
+    if command == "import":
+        return _calib_import(args)
     looking = command in ("list", "show", "export")  # these work on a read-only store
-    if command == "import":  # read first: a file that cannot be read leaves no new, empty store behind
-        from rplang.source import read_text
-
-        text = read_text(args.file)
-    store = calib.open_store(args.target, must_exist=command != "import", read_only=looking)
-    with store:
+    with calib.open_store(args.target, read_only=looking) as store:
         if command == "list":
             lines = calib.list_lines(store)
         elif command == "show":
@@ -271,10 +268,31 @@ def _calib(args: argparse.Namespace) -> int:
             except OSError as error:
                 raise UsageError(f"cannot write '{args.output}': {error.strerror or error}") from None
             lines = [f"{args.output}: {counted(len(store.active()), 'mapping')} exported as {kind}"]
-        elif command == "import":
-            lines = calib.import_file(store, args.file, text, args.mapping)
         else:
             lines = calib.reset_lines(store, args.mapping)
+    for line in lines:
+        print(line)
+    return EX_OK
+
+
+def _calib_import(args: argparse.Namespace) -> int:
+    """rp calib import: the file is read first, and a store this import created is removed again if the import
+    fails (a file that cannot be read or parsed, a mapping the store lacks): a failed first import leaves
+    nothing behind."""
+    from rplang import calib
+    from rplang.source import read_text
+
+    text = read_text(args.file, "file to import")
+    path = calib.store_path(args.target)
+    fresh = not path.exists()
+    try:
+        with calib.open_store(args.target, must_exist=False) as store:
+            lines = calib.import_file(store, args.file, text, args.mapping)
+    except BaseException:
+        if fresh:
+            for made in (path, path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")):
+                made.unlink(missing_ok=True)
+        raise
     for line in lines:
         print(line)
     return EX_OK
@@ -610,7 +628,7 @@ def _plot_command(args: argparse.Namespace) -> int:
     from rplang.report import SCHEMA
     from rplang.source import read_text
 
-    text = read_text(args.report)  # missing, a directory, unreadable, not UTF-8: as any input file
+    text = read_text(args.report, "report")  # missing, a directory, unreadable, not UTF-8: as any input file
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
@@ -701,6 +719,7 @@ def _main(argv: Sequence[str] | None) -> int:
         args, extra = _parser(_command_of(words)).parse_known_args(words)
         if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
             raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
+        _no_empty_paths(args, words)
         if args.command in _SUBCOMMANDS:
             return _SUBCOMMANDS[args.command].run(args)
         _parser().print_help()
@@ -717,6 +736,21 @@ def _main(argv: Sequence[str] | None) -> int:
         traceback.print_exc()
         print("rp: internal error (a bug in rp, not in your program): please report it", file=sys.stderr)
         return EX_SOFTWARE
+
+
+#: The options that name a file or a folder (their dests). Given empty (``--store ''``) one would read as not
+#: given at all (the default store written quietly) or as the folder '.'.
+PATH_OPTIONS = ("cell", "robot", "store", "grid", "report", "plot", "coverage", "output", "trace_file")
+
+
+def _no_empty_paths(args: argparse.Namespace, words: Sequence[str]) -> None:
+    """Refuse an option of :data:`PATH_OPTIONS` given empty (an operand of the same name, ``rp plot ''``, is
+    the input reader's to refuse: no such file)."""
+    for dest in PATH_OPTIONS:
+        flag = "--" + dest.replace("_", "-")
+        given = any(word == flag or word.startswith(flag + "=") for word in words)
+        if given and getattr(args, dest, None) == "":
+            raise UsageError(f"{flag} '': an empty path; give the file's name")
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -108,7 +108,10 @@ class NotAFile(NoSuchFile):
 def read_input(path: str | Path, what: str = "") -> bytes:
     """The bytes of an input file the command line names: a missing one is :class:`NoSuchFile`, a directory
     :class:`NotAFile` (both exit 64, one wording for every kind of file); any other ``OSError`` is the caller's
-    to word (a file there but unreadable is the file's mistake, not the command line's)."""
+    to word (a file there but unreadable is the file's mistake, not the command line's). An empty name is no
+    file (pathlib would read it as the folder '.')."""
+    if not str(path):
+        raise NoSuchFile(path, what)
     try:
         return Path(path).read_bytes()
     except FileNotFoundError:

@@ -256,15 +256,17 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         if where:
             line, column = int(where.group(1)), int(where.group(2))
             message = message[: where.start()].strip()
-            if message == "Cannot overwrite a value" or message.startswith("Cannot declare"):
-                raise ConfigError(  # tomllib points past the value (or the header): point at the key instead
-                    "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
-                    _statement_span(text, line, file),
-                ) from None
-        else:  # "(at end of document)": a truncated file; point at its end
+        else:  # "(at end of document)": a truncated file, or a mistake on a last line without a newline
             lines = text.split("\n")
             line, column = len(lines), len(lines[-1]) + 1
-            message = message.replace("(at end of document)", "").strip() + " at the end of the file"
+            message = message.replace("(at end of document)", "").strip()
+        if message == "Cannot overwrite a value" or message.startswith("Cannot declare"):
+            raise ConfigError(  # tomllib points past the value (or the header): point at the key instead
+                "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
+                _statement_span(text, line, file),
+            ) from None
+        if not where:
+            message += " at the end of the file"
         raise ConfigError(f"not valid TOML: {message}", Span(file, line, column, line, column + 1)) from None
 
 
@@ -274,7 +276,7 @@ def _statement_span(text: str, line: int, file: str) -> Span:
     tomllib reports where it ends). Error path only: it parses the lines before, once per line back."""
     lines = text.split("\n")
     start = line
-    while start > 1 and not _parses("\n".join(lines[: start - 1])):
+    while start > 1 and not _parses("\n".join(lines[: start - 1]) + "\n"):  # "\n": a CRLF line's "\r" ends
         start -= 1
     written = lines[start - 1]
     column = len(written) - len(written.lstrip()) + 1

@@ -59,6 +59,7 @@ from rplang.backends.tomlfile import (
     read_text,
     read_workspace,
 )
+from rplang.errors import NoSuchFile
 from rplang.geometry import Pose
 from rplang.resources import data_path
 
@@ -117,6 +118,8 @@ def load_cell(path: str | Path) -> Cell:
 
 def read_cell_data(path: str | Path) -> dict[str, Any]:
     """A cell file's TOML tables, its ``cell.base`` merged in, not yet validated (a sweep sets keys in them)."""
+    if not str(path):  # Path('') is the folder '.'
+        raise NoSuchFile(path, "cell file")
     return _read_toml(Path(path), [])
 
 
