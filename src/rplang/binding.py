@@ -2,7 +2,8 @@
 
 What to say when a mapping's readings fail (:class:`CalibrationUseError` and its messages), the frame a
 mapping's dimensions are meant in (:func:`task_axes`), and the store both persist in
-(:class:`CalibrationStore`), and :func:`trimmed_mean` (SAMPLES). A sensor combination's signal
+(:class:`CalibrationStore`), :func:`trimmed_mean` (SAMPLES), and a reference signal measured or given
+(:func:`reference_signal`, :func:`reference_given`). A sensor combination's signal
 (:func:`combination_mean`) is the 1-D binding's alone: the n-D binding sums its expressions itself (a call a
 reading fewer). Both bindings import this module; the 1-D one makes the n-D one, which reaches it back only through the
 protocol :class:`~rplang.ndcalibrations.Owner` (no import circle).
@@ -33,9 +34,9 @@ def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: in
 
     What a mapping's signal reads on every call, so for one or two terms (every shipped mapping) the readings
     and their mean are one function, written out: a call a signal instead of three (a reader, its list and the
-    mean), the same float — the same expressions in the same order. Which readings the mean keeps is decided
-    here, once (:func:`_kept`). More terms sum each reading (which differs from ``sum(k * read(name) ...)`` at
-    most in the sign of a zero, which the mean, a ``sum`` too, takes off again).
+    mean), the same float — the same expressions in the same order (a written-out ``k1 * a + k2 * b`` differs
+    from ``sum(k * read() ...)`` at most in the sign of a zero, which the mean, a ``sum`` too, takes off again).
+    Which readings the mean keeps is decided here, once (:func:`_kept`), for any number of terms.
     """
     first, last, kept = _kept(n)
     reads = [(sensor_reader(backend, name), k) for name, k in terms]
@@ -53,7 +54,7 @@ def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: in
             return sum(sorted([k1 * read1() + k2 * read2() for _ in range(n)])[first:last]) / kept
 
         return mean_of_two
-    return lambda: trimmed_mean([sum(k * read() for read, k in reads) for _ in range(n)])
+    return lambda: sum(sorted([sum(k * read() for read, k in reads) for _ in range(n)])[first:last]) / kept
 
 
 class CalibrationUseError(Exception):
