@@ -109,6 +109,8 @@ def test_a_toml_syntax_error_has_a_position() -> None:
         ("[a]\r\nb = 1\r\n[a]\r\n", (3, 1), "[a]"),  # CRLF lines: each keeps its "\r" (it said 1:1)
         ("[m]\r\nspeed = 1\r\nx = [\r\n 1,\r\n]\r\nspeed = 2\r\n", (6, 1), "speed"),
         ("x = 1\nx = 2", (2, 1), "x"),  # the last line without a newline: tomllib says "at end of document"
+        ("a = {b = 1}\na.c = 2\n", (2, 1), "a.c"),  # a table set whole by its inline table, then again
+        ("[a.b]\nc = 1\n[a]\nb.c = 1\n", (4, 1), "b.c"),  # a table declared, then a key into it again
     ],
 )
 def test_a_key_set_twice_is_shown_at_the_key(text: str, where: tuple[int, int], written: str) -> None:

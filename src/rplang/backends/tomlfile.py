@@ -260,7 +260,7 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
             lines = text.split("\n")
             line, column = len(lines), len(lines[-1]) + 1
             message = message.replace("(at end of document)", "").strip()
-        if message == "Cannot overwrite a value" or message.startswith("Cannot declare"):
+        if message == "Cannot overwrite a value" or message.startswith(_SET_TWICE):
             raise ConfigError(  # tomllib points past the value (or the header): point at the key instead
                 "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
                 _statement_span(text, line, file),
@@ -268,6 +268,10 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
         if not where:
             message += " at the end of the file"
         raise ConfigError(f"not valid TOML: {message}", Span(file, line, column, line, column + 1)) from None
+
+
+#: tomllib's words for a key or table set again (a key after its inline table, a table after a key into it).
+_SET_TWICE = ("Cannot declare", "Cannot mutate immutable namespace", "Cannot redefine namespace")
 
 
 def _statement_span(text: str, line: int, file: str) -> Span:
