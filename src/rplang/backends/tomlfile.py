@@ -22,6 +22,7 @@ from rplang.backends.base import BackendError
 from rplang.backends.tomlplaces import locate
 from rplang.errors import ConfigError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
+from rplang.source import read_text as read_input_text
 
 T = TypeVar("T")
 Interval = tuple[float, float]
@@ -239,8 +240,6 @@ def read_text(path: str | Path, what: str) -> str:
     """The text of ``path``; a missing file or a directory is a usage error (:class:`NoSuchFile`, :class:`NotAFile`:
     the command line named it), an unreadable file a :class:`ConfigError` naming ``what`` it is, and one that is
     not UTF-8 a ConfigError at its first bad byte (as a program's is)."""
-    from rplang.source import read_text as read_input_text
-
     if str(path).endswith(".rp"):  # "not valid TOML: Invalid statement" under its first comment
         raise UsageError(f"'{path}' is a program, not a {what}: give the {what} (a .toml file)")
     return read_input_text(path, what)
