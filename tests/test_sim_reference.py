@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 
 from rplang.backends.base import BackendError
 from rplang.backends.sim import SimBackend, load_cell, sensing, world
+from rplang.backends.sim.backend import _ROUNDING
 from rplang.backends.sim.cell import Cell, DistanceSensor, ForceSensor
 from rplang.backends.sim.model import Drift
 from rplang.geometry import Matrix, Pose, abc_rotation
@@ -287,3 +288,10 @@ def test_the_slab_method_written_out_is_the_loop(
     for top in (0.0, math.inf):
         bounds = ((xs[0], xs[1]), (ys[0], ys[1]), (-depth, top))
         assert world.slab(o, d, bounds) == slab(o, d, bounds)
+
+
+@settings(max_examples=1000, deadline=None)
+@given(st.one_of(st.floats(0.5, 2.0**24, exclude_min=True), st.integers(1, 2**24).map(lambda k: k - 0.5)))
+def test_an_adc_level_rounds_as_round_does(counts: float) -> None:
+    """The reader's two additions are round()'s answer (ties to even) for any level an ADC of 24 bits reads."""
+    assert (counts + _ROUNDING) - _ROUNDING == float(round(counts))

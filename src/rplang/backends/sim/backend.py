@@ -73,6 +73,11 @@ if TYPE_CHECKING:
 
 _BLOCK = 64  # an execution reads a sensor a few dozen times at most
 
+#: 1.5 * 2**52: a positive double below 2**51 plus this, minus this, is that double rounded to a whole number,
+#: ties to even (the sum's spacing is 1, and IEEE 754 rounds to nearest, ties to even), which is round()'s
+#: answer: two additions instead of round() and float() (an ADC's reading, a sixth of its cost).
+_ROUNDING = 6755399441055744.0
+
 # Random streams, by purpose.
 _PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
 
@@ -596,6 +601,7 @@ class SimBackend:
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
+        below_top = top - 0.5  # counts below it round to top - 1 at most (24 bits at most: far below 2**51)
         mean, spread = clock.mean, clock.spread  # a period as _Clocked draws it
         (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
         fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
@@ -606,12 +612,16 @@ class SimBackend:
             nonlocal version, distance, clean, signal
             if self._readers is not readers:
                 return self.read(name)
-            at = clock.next
-            if at is None or at <= self._clock:  # the first reading, or one after a pause
-                at = clock.wait(self._clock)
-            else:  # the update due next: a period drawn as _Clocked does (a call a reading: ~9 k instructions an
-                # execution of pickup_rod.rp, callgrind), the same draw and the same float operations
-                u = uniforms.pop() if uniforms else stream.uniform()
+            at, now = clock.next, self._clock
+            if at is None:  # the execution's first reading: every sensor's first update drawn at once
+                at = clock.wait(now)
+            else:  # _Clocked.wait written out (two calls a reading after a motion): the same draws, the same
+                # float operations
+                if at <= now:  # a phase after a pause: as the first update's, from now (_Clocked._phased)
+                    u = uniforms.pop() if uniforms else stream.uniform()
+                    period = mean + spread * (2.0 * u - 1.0)
+                    at = now + period * (uniforms.pop() if uniforms else stream.uniform())
+                u = uniforms.pop() if uniforms else stream.uniform()  # the update after it, a period later
                 clock.next = at + (mean + spread * (2.0 * u - 1.0))
             self._clock = at
             if self._path is not None:
@@ -641,7 +651,10 @@ class SimBackend:
             if rate and (uniforms.pop() if uniforms else stream.uniform()) < rate:
                 size = low_v + (high_v - low_v) * stream.uniform()
                 volts += size if stream.uniform() < 0.5 else -size
-            level = round(volts / reference * top)
+            counts: float = volts / reference * top
+            if 0.5 < counts < below_top:  # round(counts) is 1 … top - 1, a measurement: the nearest whole
+                return (counts + _ROUNDING) - _ROUNDING  # number, ties to even, as round() gives it, as a float
+            level = round(counts)
             if not 0 < level < top:  # clipped: the signal is somewhere beyond the rail, its value unknown
                 rail = 0 if level <= 0 else top
                 raise BackendError(

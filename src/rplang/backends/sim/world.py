@@ -174,14 +174,20 @@ def carry(body: Body, tool: Pose, r: Matrix | None = None) -> None:
 
 
 def slab(o: Vector, d: Vector, bounds: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
-    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None.
+    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None."""
+    return box_interval(*o, *d, bounds)
 
-    Every reading that traces a ray asks, so the first axis is written out (the interval is its own there)
-    and max/min are comparisons (they pick the same: the first of equals).
+
+def box_interval(
+    ox: float, oy: float, oz: float, dx: float, dy: float, dz: float, bounds: Sequence[tuple[float, float]]
+) -> tuple[float, float] | None:
+    """:func:`slab` of the ray (ox, oy, oz) + t·(dx, dy, dz), its coordinates passed one by one.
+
+    Every reading that traces a ray asks (:func:`ray_hit` passes its frame change's sums straight in), so the
+    first axis is written out (the interval is its own there) and max/min are comparisons (they pick the same:
+    the first of equals).
     """
     (x0, x1), (y0, y1), (z0, z1) = bounds
-    ox, oy, oz = o
-    dx, dy, dz = d
     near, far = -math.inf, math.inf
     if -1e-12 < dx < 1e-12:  # along the slab
         if not x0 <= ox <= x1:
@@ -287,8 +293,15 @@ def ray_hit(body: Body, origin: Vector, direction: Vector) -> float | None:
     bx, by, bz = body.position
     x, y, z = px - bx, py - by, pz - bz
     u, v, w = direction
-    o = (r0 * x + r3 * y + r6 * z, r1 * x + r4 * y + r7 * z, r2 * x + r5 * y + r8 * z)
-    inside = slab(o, (r0 * u + r3 * v + r6 * w, r1 * u + r4 * v + r7 * w, r2 * u + r5 * v + r8 * w), body.bounds)
+    inside = box_interval(
+        r0 * x + r3 * y + r6 * z,
+        r1 * x + r4 * y + r7 * z,
+        r2 * x + r5 * y + r8 * z,
+        r0 * u + r3 * v + r6 * w,
+        r1 * u + r4 * v + r7 * w,
+        r2 * u + r5 * v + r8 * w,
+        body.bounds,
+    )
     if inside is None or inside[1] < 0:
         return None
     near = inside[0]
