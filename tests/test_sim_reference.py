@@ -16,6 +16,7 @@ import random
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -23,11 +24,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rplang.backends.base import BackendError
-from rplang.backends.sim import SimBackend, load_cell, sensing, world
+from rplang.backends.sim import SimBackend, load_cell, parse_cell, sensing, world
 from rplang.backends.sim.backend import _ROUNDING
 from rplang.backends.sim.cell import Cell, DistanceSensor, ForceSensor
 from rplang.backends.sim.model import Drift
-from rplang.geometry import Matrix, Pose, abc_rotation
+from rplang.geometry import Matrix, Pose, abc_rotation, matmul, rotation_z
 
 ROOT = Path(__file__).resolve().parents[1]
 DOWN = {"a": 0.0, "b": 180.0, "c": 0.0}
@@ -295,3 +296,66 @@ def test_the_slab_method_written_out_is_the_loop(
 def test_an_adc_level_rounds_as_round_does(counts: float) -> None:
     """The reader's two additions are round()'s answer (ties to even) for any level an ADC of 24 bits reads."""
     assert (counts + _ROUNDING) - _ROUNDING == float(round(counts))
+
+
+def plain_placement(cell: Cell, rng: np.random.Generator | None) -> dict[str, tuple[Any, ...]]:
+    """Every solid as its offsets place it, the plain way: supports first, then objects, each offset drawn in
+    its own order; a yaw alone through the yaw's matrix, else R = Rz(a) Ry(b) Rx(c); on a support, in its frame."""
+    placed: dict[str, tuple[Any, ...]] = {}
+    for name, spec in [*cell.supports.items(), *cell.objects.items()]:
+        drawn = {k: 0.0 for k in "xyzabc"}
+        for k, d in spec.offsets.items():
+            if rng is not None:
+                drawn[k] = float(rng.uniform(d.a, d.b) if d.kind == "uniform" else rng.normal(d.a, d.b))
+        p = spec.pose
+        a, b, c = p.a + drawn["a"], p.b + drawn["b"], p.c + drawn["c"]
+        turn = rotation_z(a) if b == 0.0 and c == 0.0 else abc_rotation(a, b, c)
+        nominal_turn = rotation_z(p.a) if p.b == 0.0 and p.c == 0.0 else abc_rotation(p.a, p.b, p.c)
+        at, nominal = (p.x + drawn["x"], p.y + drawn["y"], p.z + drawn["z"]), (p.x, p.y, p.z)
+        tilted = p.b != 0.0 or p.c != 0.0 or "b" in spec.offsets or "c" in spec.offsets
+        yaw, nominal_yaw = drawn["a"], p.a
+        on = getattr(spec, "on", None)
+        if on is not None:
+            s_at, s_turn, s_yaw, s_nominal, s_tilted, s_nominal_turn, s_nominal_yaw = placed[on]
+            at = world.add(s_at, world.apply(s_turn, at))
+            turn = matmul(s_turn, turn)
+            nominal = world.add(s_nominal, world.apply(s_nominal_turn, nominal))
+            nominal_turn = matmul(s_nominal_turn, nominal_turn)
+            yaw, nominal_yaw = yaw + s_yaw, nominal_yaw + s_nominal_yaw
+            tilted = tilted or bool(s_tilted)
+        placed[name] = (at, turn, yaw, nominal, tilted, nominal_turn, nominal_yaw)
+    return placed
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        None,
+        ("offsets.z = { normal = [0, 0] }", "offsets.z = { normal = [0, 3] }\noffsets.b = { uniform = [-4, 4] }"),
+        (
+            'pose = { x = 0, y = 0 }\non = "lift"',
+            'pose = { x = 0, y = 0, c = 7 }\non = "lift"\noffsets.a = { uniform = [-9, 9] }',
+        ),
+    ],
+)
+@pytest.mark.parametrize("execution", [1, 1024, 70_001])
+def test_a_placement_is_the_plain_computation(edit: tuple[str, str] | None, execution: int) -> None:
+    """The placer's constants worked out once and the doubles drawn for a block (the paper's cell) place every
+    solid where the plain computation does, to the bit: the workbench's supports (a lift turned about y, a
+    crate tilted on it), normal offsets, the paper's rod."""
+    paper = SimBackend(seed=5)
+    text = (ROOT / "tests" / "cells" / "workbench.cell.toml").read_text(encoding="utf-8")
+    bench = SimBackend(parse_cell(text if edit is None else text.replace(*edit), "bench.cell.toml"), seed=5)
+    for backend in (paper, bench):
+        backend.reset(execution)
+        for drawn, rng in ((backend.placed(execution), np.random.default_rng([5, 0, execution, 0])),
+                           (backend.placed(None), None)):  # fmt: skip
+            expected = plain_placement(backend.cell, rng)
+            bodies = {**drawn[1], **drawn[0]}
+            assert set(bodies) == set(expected)
+            for name, body in bodies.items():
+                got = (body.position, body.rotation, body.yaw, body.nominal, body.tilted)
+                assert (*got, body.nominal_rotation, body.nominal_yaw) == expected[name], name
+        assert {n: b.position for n, b in backend._bodies.items()} == {
+            n: b.position for n, b in backend.placed(execution)[0].items()
+        }

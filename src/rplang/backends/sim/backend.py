@@ -57,7 +57,6 @@ from rplang.backends.sim.cell import (
     DistanceSensor,
     Distribution,
     ForceSensor,
-    Support,
     WorldObject,
     load_cell,
 )
@@ -223,8 +222,7 @@ class SimBackend:
         # _put_tool's pose and rotation; where reset puts the tool (as _put_tool keeps it)
         self._turned: tuple[Pose | None, Matrix] = (self._pose, self._pose.rotation())
         self._home = self._turned
-        solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
-        self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
+        self._placer = placement.Placer(self.cell)
         self._place(nominal=True)
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
@@ -279,16 +277,16 @@ class SimBackend:
         self._place(nominal=False)
 
     def _place(self, nominal: bool) -> None:
-        self._set_world(*placement.place(self.cell, None if nominal else self._placement(self._execution)))
+        self._set_world(*self._placer.place(None if nominal else self._placement(self._execution)))
 
     def _placement(self, execution: int) -> placement.Draws:
         """The placement's stream of execution ``execution``: ``_rng(_PLACEMENT, execution)``, or its doubles
         drawn in plain Python (:class:`seeding.Doubles`) when the cell's offsets are all uniform (the paper's)."""
-        if not self._uniform_offsets:
+        if not self._placer.uniform:
             return self._rng(_PLACEMENT, execution)
         import rplang.backends.sim.seeding as seeding
 
-        return seeding.doubles((self.seed, _PLACEMENT, execution, 0), vary=2)
+        return seeding.doubles((self.seed, _PLACEMENT, execution, 0), 2, self._placer.draws)
 
     def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
         """The objects and supports from now on (a placement, or the saved one back)."""
@@ -298,7 +296,7 @@ class SimBackend:
 
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
-        return placement.place(self.cell, None if execution is None else self._placement(execution))
+        return self._placer.place(None if execution is None else self._placement(execution))
 
     def describe(self) -> Description:
         return Description(self.seed, self.cell.file)
@@ -716,7 +714,7 @@ class SimBackend:
         can measure s_ref."""
         saved = self._bodies, self._supports
         held = {name for name, body in self._bodies.items() if body.held is not None}
-        bodies, supports = placement.place(self.cell, None)
+        bodies, supports = self._placer.place(None)
         for name in held:
             body = bodies[name]
             body.grasp(position if position is not None else self._pose)

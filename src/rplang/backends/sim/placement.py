@@ -3,16 +3,19 @@
 Every offset (x, y, z in mm; a, b, c in degrees) is drawn from one generator per execution, supports in the
 cell's order and then objects, each in its own key order: a cell without supports draws exactly what it drew
 before supports existed, so its executions stay the same bit for bit.
+
+Every reset places the cell anew, so what does not depend on the draws — a solid's nominal place and
+rotation, whether it tilts, which offsets it draws — is worked out once per cell (:class:`Placer`); a
+placement then draws, adds and turns, the same operations in the same order as ever.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from functools import lru_cache
 from typing import Protocol
 
-from rplang.backends.sim.model import Cell, Distribution, Support, WorldObject
-from rplang.backends.sim.world import Body, add, apply
+from rplang.backends.sim.model import Cell, Support, WorldObject
+from rplang.backends.sim.world import Body, Vector, add, apply
 from rplang.geometry import Matrix, abc_rotation, matmul, rotation_z
 
 
@@ -30,20 +33,33 @@ _KEYS = ("x", "y", "z", "a", "b", "c")
 
 def place(cell: Cell, rng: Draws | None) -> tuple[dict[str, Body], dict[str, Body]]:
     """The objects and the supports of one execution (``rng`` None: every offset zero, the reference)."""
-    supports = {name: _body(spec, _draw(spec.offsets, rng), None) for name, spec in cell.supports.items()}
-    objects = {
-        name: _body(spec, _draw(spec.offsets, rng), supports[spec.on] if spec.on is not None else None)
-        for name, spec in cell.objects.items()
-    }
-    return objects, supports
+    return Placer(cell).place(rng)
 
 
-def _draw(offsets: Mapping[str, Distribution], rng: Draws | None) -> dict[str, float]:
-    drawn = dict.fromkeys(_KEYS, 0.0)
-    if rng is not None:
-        for k, dist in offsets.items():
-            drawn[k] = float(rng.uniform(dist.a, dist.b) if dist.kind == "uniform" else rng.normal(dist.a, dist.b))
-    return drawn
+class Placer:
+    """A cell's placements: :meth:`place` for each execution, the solids' constants worked out once.
+
+    ``draws`` is how many offsets a placement draws (one number each); ``uniform`` says they are all
+    uniform (then a :class:`~rplang.backends.sim.seeding.Doubles` may serve as ``rng``).
+    """
+
+    def __init__(self, cell: Cell) -> None:
+        self.supports = [_Solid(name, spec, None) for name, spec in cell.supports.items()]
+        nominal = {solid.name: solid for solid in self.supports}
+        self.objects = [
+            _Solid(name, spec, nominal[spec.on] if spec.on is not None else None) for name, spec in cell.objects.items()
+        ]
+        solids = [*self.supports, *self.objects]
+        self.draws = sum(len(solid.draws) for solid in solids)
+        self.uniform = all(uniform for solid in solids for _, uniform, _, _ in solid.draws)
+
+    def place(self, rng: Draws | None) -> tuple[dict[str, Body], dict[str, Body]]:
+        """The objects and the supports of one execution (``rng`` None: every offset zero, the reference)."""
+        supports = {solid.name: solid.body(rng, None) for solid in self.supports}
+        objects = {
+            solid.name: solid.body(rng, supports[solid.on] if solid.on is not None else None) for solid in self.objects
+        }
+        return objects, supports
 
 
 def _rotation(a: float, b: float, c: float) -> Matrix:
@@ -56,23 +72,49 @@ def _rotation(a: float, b: float, c: float) -> Matrix:
 _nominal_rotation = lru_cache(maxsize=64)(_rotation)
 
 
-def _tilts(spec: WorldObject | Support) -> bool:
-    return spec.pose.b != 0.0 or spec.pose.c != 0.0 or "b" in spec.offsets or "c" in spec.offsets
+class _Solid:
+    """One support or object of a cell: what its placements share."""
 
+    nominal: Vector  # mm: its top centre with every offset zero (its own and its support's)
+    nominal_rotation: Matrix
+    nominal_yaw: float  # degrees
 
-def _body(spec: WorldObject | Support, offset: dict[str, float], support: Body | None) -> Body:
-    p = spec.pose
-    position = (p.x + offset["x"], p.y + offset["y"], p.z + offset["z"])
-    rotation = _rotation(p.a + offset["a"], p.b + offset["b"], p.c + offset["c"])
-    nominal = (p.x, p.y, p.z)
-    nominal_rotation = _nominal_rotation(p.a, p.b, p.c)
-    yaw, tilted, nominal_yaw = offset["a"], _tilts(spec), p.a
-    if support is not None:
-        position = add(support.position, apply(support.rotation, position))
-        rotation = matmul(support.rotation, rotation)
-        nominal = add(support.nominal, apply(support.nominal_rotation, nominal))
-        nominal_rotation = matmul(support.nominal_rotation, nominal_rotation)
-        yaw += support.yaw
-        tilted = tilted or support.tilted
-        nominal_yaw += support.nominal_yaw
-    return Body(spec, position, rotation, yaw, None, nominal, tilted, nominal_rotation, nominal_yaw)
+    def __init__(self, name: str, spec: WorldObject | Support, support: _Solid | None) -> None:
+        self.name, self.spec = name, spec
+        self.on = spec.on if isinstance(spec, WorldObject) else None
+        #: (index in x … c, uniform?, its two numbers), in the offsets' own order: the order they are drawn in
+        self.draws = [(_KEYS.index(k), d.kind == "uniform", d.a, d.b) for k, d in spec.offsets.items()]
+        p = spec.pose
+        # A yaw alone unless it turns about x or y (nominally or by an offset): b and c stay 0.0 + 0.0 = 0.0.
+        self.turns_over = p.b != 0.0 or p.c != 0.0 or "b" in spec.offsets or "c" in spec.offsets
+        self.tilted = self.turns_over
+        nominal: Vector = (p.x, p.y, p.z)
+        nominal_rotation, nominal_yaw = _nominal_rotation(p.a, p.b, p.c), p.a
+        if support is not None:
+            nominal = add(support.nominal, apply(support.nominal_rotation, nominal))
+            nominal_rotation = matmul(support.nominal_rotation, nominal_rotation)
+            nominal_yaw += support.nominal_yaw
+            self.tilted = self.tilted or support.tilted
+        self.nominal, self.nominal_rotation, self.nominal_yaw = nominal, nominal_rotation, nominal_yaw
+
+    def body(self, rng: Draws | None, support: Body | None) -> Body:
+        """The solid as ``rng``'s draws place it, on ``support`` (placed already) if it stands on one."""
+        offset = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        if rng is not None:
+            for i, uniform, a, b in self.draws:
+                offset[i] = float(rng.uniform(a, b) if uniform else rng.normal(a, b))
+        p = self.spec.pose
+        ox, oy, oz, oa, ob, oc = offset
+        position = (p.x + ox, p.y + oy, p.z + oz)
+        if self.turns_over:
+            rotation = _rotation(p.a + oa, p.b + ob, p.c + oc)
+        else:  # b and c are 0.0 + 0.0: _rotation's yaw
+            rotation = rotation_z(p.a + oa)
+        yaw = oa
+        if support is not None:
+            position = add(support.position, apply(support.rotation, position))
+            rotation = matmul(support.rotation, rotation)
+            yaw += support.yaw
+        return Body(
+            self.spec, position, rotation, yaw, None, self.nominal, self.tilted, self.nominal_rotation, self.nominal_yaw
+        )
