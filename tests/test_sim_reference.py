@@ -359,3 +359,20 @@ def test_a_placement_is_the_plain_computation(edit: tuple[str, str] | None, exec
         assert {n: b.position for n, b in backend._bodies.items()} == {
             n: b.position for n, b in backend.placed(execution)[0].items()
         }
+
+
+def test_a_reset_places_the_bodies_again_as_new_ones_and_lets_go_of_a_held_one() -> None:
+    """Reset places the bodies it placed before anew: as a fresh backend places them, held or not before."""
+    backend = SimBackend(seed=9)
+    backend.reset(4)
+    rod = backend._bodies["rod"]
+    backend.move(Pose(rod.position[0], 0, 150, **DOWN), "LIN")
+    backend.act("vacuumOn", [])
+    backend.move(Pose(rod.position[0], 0, 200, a=5.0, b=180.0, c=0.0), "LIN")
+    assert rod.held is not None and rod.turns
+    backend.reset(5)
+    fresh = SimBackend(seed=9)
+    fresh.reset(5)
+    assert backend._bodies["rod"] is rod and rod.held is None and rod.turned_by is None and not rod.turns
+    assert vars(rod) == vars(fresh._bodies["rod"])
+    assert backend.read("Sensor1") == fresh.read("Sensor1")

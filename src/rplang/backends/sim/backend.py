@@ -223,7 +223,7 @@ class SimBackend:
         self._turned: tuple[Pose | None, Matrix] = (self._pose, self._pose.rotation())
         self._home = self._turned
         self._placer = placement.Placer(self.cell)
-        self._place(nominal=True)
+        self._set_world(*self._placer.place(None))
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
         """``numpy.random.default_rng([seed, purpose, index, execution])``, made from blocks of executions
@@ -271,13 +271,15 @@ class SimBackend:
         """Execution ``execution``: a new rod (its offsets drawn from (seed, execution)), the robot at home."""
         self._execution = execution
         self._gripped = False
-        self._pose = self.cell.home  # the placement's new solids follow (a new version of the scene)
+        self._pose = self.cell.home
         self._turned = self._home
-        self._streams()
-        self._place(nominal=False)
-
-    def _place(self, nominal: bool) -> None:
-        self._set_world(*self._placer.place(None if nominal else self._placement(self._execution)))
+        noise = self._live = self._channels[_NOISE]  # _streams(): the executions' noise channels, restarted
+        self._readers = noise.readers
+        noise.restart((self.seed, _NOISE, execution), self._clock)
+        # the solids placed anew (the bodies the last placement made: reset is never inside nominal()), a new
+        # version of the scene
+        self._placer.place_again(self._bodies, self._supports, self._placement(execution))
+        self._moved += 1
 
     def _placement(self, execution: int) -> placement.Draws:
         """The placement's stream of execution ``execution``: ``_rng(_PLACEMENT, execution)``, or its doubles

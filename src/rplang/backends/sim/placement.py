@@ -11,6 +11,7 @@ placement then draws, adds and turns, the same operations in the same order as e
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import lru_cache
 from typing import Protocol
 
@@ -61,6 +62,14 @@ class Placer:
         }
         return objects, supports
 
+    def place_again(self, objects: Mapping[str, Body], supports: Mapping[str, Body], rng: Draws) -> None:
+        """The bodies :meth:`place` made, placed anew as it would place new ones (the next execution's), and
+        let go of if held: a body's other state is its solid's, the same in every placement."""
+        for solid in self.supports:
+            solid.put(supports[solid.name], rng, None)
+        for solid in self.objects:
+            solid.put(objects[solid.name], rng, supports[solid.on] if solid.on is not None else None)
+
 
 def _rotation(a: float, b: float, c: float) -> Matrix:
     # A yaw alone through rotation_z, as before b and c existed: the paper's rod turns bit for bit as it did.
@@ -99,6 +108,19 @@ class _Solid:
 
     def body(self, rng: Draws | None, support: Body | None) -> Body:
         """The solid as ``rng``'s draws place it, on ``support`` (placed already) if it stands on one."""
+        position, rotation, yaw = self.pose(rng, support)
+        return Body(
+            self.spec, position, rotation, yaw, None, self.nominal, self.tilted, self.nominal_rotation, self.nominal_yaw
+        )
+
+    def put(self, body: Body, rng: Draws, support: Body | None) -> None:
+        """``body`` (this solid's) where ``rng``'s draws place it, as :meth:`body` would make it."""
+        body.position, body.rotation, body.yaw = self.pose(rng, support)
+        if body.held is not None:
+            body.release()
+
+    def pose(self, rng: Draws | None, support: Body | None) -> tuple[Vector, Matrix, float]:
+        """Its top centre (mm), rotation and yaw (degrees) as ``rng``'s draws place it, on ``support``."""
         offset = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         if rng is not None:
             for i, uniform, a, b in self.draws:
@@ -115,6 +137,4 @@ class _Solid:
             position = add(support.position, apply(support.rotation, position))
             rotation = matmul(support.rotation, rotation)
             yaw += support.yaw
-        return Body(
-            self.spec, position, rotation, yaw, None, self.nominal, self.tilted, self.nominal_rotation, self.nominal_yaw
-        )
+        return position, rotation, yaw
