@@ -341,27 +341,36 @@ class Workspace:
         if why:
             raise BackendError(f"{kind} motion refused: {why}; {robot}")
 
-    _limits: tuple[float | bool, ...] = field(init=False, repr=False, compare=False)
+    #: x0, x1, y0, y1, z0, z1 (mm), unbounded?, and per angle: whole turn?, start, span with its tolerance
+    _limits: tuple[Any, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # What holds compares, once (a plain attribute: a cached_property's is looked up the slow way): the
         # box, and each angle's start and span with its tolerance.
         # A box with finite bounds holds no infinite or NaN coordinate (the comparisons refuse them), so only
         # an unbounded one asks math.isfinite.
+        # An angle whose interval is the whole turn holds every angle (the remainder is below 360°, at most 360.0
+        # rounded up): asked first, so that a full turn (A's default) skips the remainder.
         turns = [(low, (high - low) + 1e-9) for low, high in (self.a, self.b, self.c)]
         unbounded = not all(math.isfinite(v) for v in (*self.x, *self.y, *self.z))
-        limits = (*self.x, *self.y, *self.z, unbounded, *turns[0], *turns[1], *turns[2])
+        angles = [v for low, span in turns for v in (span >= 360.0, low, span)]
+        limits = (*self.x, *self.y, *self.z, unbounded, *angles)
         object.__setattr__(self, "_limits", limits)
 
     def holds(self, pose: Pose) -> bool:
         """True only if ``pose`` is finite and :meth:`violation` finds nothing (False: :meth:`refuse` says why).
         Every motion asks: a caller on the hot path asks this first and :meth:`refuse` only when it is False."""
-        x0, x1, y0, y1, z0, z1, unbounded, a0, a_span, b0, b_span, c0, c_span = self._limits
+        x0, x1, y0, y1, z0, z1, unbounded, a_all, a0, a_span, b_all, b0, b_span, c_all, c0, c_span = self._limits
         if not (x0 <= pose.x <= x1 and y0 <= pose.y <= y1 and z0 <= pose.z <= z1):
             return False
         if unbounded and not math.isfinite(pose.x + pose.y + pose.z):  # a pose's angles are finite
             return False
-        return (pose.a - a0) % 360.0 <= a_span and (pose.b - b0) % 360.0 <= b_span and (pose.c - c0) % 360.0 <= c_span
+        held: bool = (
+            (a_all or (pose.a - a0) % 360.0 <= a_span)
+            and (b_all or (pose.b - b0) % 360.0 <= b_span)
+            and (c_all or (pose.c - c0) % 360.0 <= c_span)
+        )
+        return held
 
     def violation(self, pose: Pose) -> str | None:
         """Why ``pose`` is outside, or None."""

@@ -442,7 +442,8 @@ class SimBackend:
             angle = world.angle_between(turn, rotation)
             if turn is rotation:
                 self._kept = (turn, angle)
-        length = math.dist((start.x, start.y, start.z), (target.x, target.y, target.z))  # start.distance_to(target)
+        # start.distance_to(target): math.dist is math.hypot of the differences (one C routine: the same bits)
+        length = math.hypot(start.x - target.x, start.y - target.y, start.z - target.z)
         travel, turning = length / motion.speed, angle / motion.rotation_speed
         return turning if turning > travel else travel  # max(travel, turning): the same pick, without a call
 
