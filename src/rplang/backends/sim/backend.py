@@ -66,9 +66,11 @@ from rplang.backends.tomlfile import key_span
 from rplang.geometry import AXIS_INDEX, Matrix, Pose, abc_rotation, matmul, transpose
 
 # numpy is imported when the first random number is drawn, not to check a program: the functions that draw
-# import seeding (and so numpy) themselves, as `import … as`, which costs a third of `from … import` once loaded.
+# import seeding (and so numpy) then (_Seeding), and keep its makers.
 if TYPE_CHECKING:
     import numpy as np
+
+    from rplang.backends.sim.seeding import Doubles
 
 _BLOCK = 64  # an execution reads a sensor a few dozen times at most
 
@@ -76,6 +78,22 @@ _BLOCK = 64  # an execution reads a sensor a few dozen times at most
 #: ties to even (the sum's spacing is 1, and IEEE 754 rounds to nearest, ties to even), which is round()'s
 #: answer: two additions instead of round() and float() (an ADC's reading, a sixth of its cost).
 _ROUNDING = 6755399441055744.0
+
+
+class _Seeding:
+    """:mod:`~rplang.backends.sim.seeding`'s two makers, kept here once imported (with numpy) at the first draw:
+    a function's ``import`` statement costs ~1,000 instructions every time, and every execution makes a
+    placement's stream and a noise stream."""
+
+    generator: Callable[[Sequence[int], int], np.random.Generator] | None = None
+    doubles: Callable[[Sequence[int], int, int], Doubles | np.random.Generator] | None = None
+
+    @classmethod
+    def load(cls) -> None:
+        import rplang.backends.sim.seeding as seeding
+
+        cls.generator, cls.doubles = seeding.generator, seeding.doubles
+
 
 # Random streams, by purpose.
 _PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
@@ -104,9 +122,10 @@ class _Stream:
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
-            import rplang.backends.sim.seeding as seeding
-
-            self._rng = seeding.generator(self.key, vary=2)  # default_rng(key); the execution is key[2]
+            if _Seeding.generator is None:
+                _Seeding.load()
+            assert _Seeding.generator is not None
+            self._rng = _Seeding.generator(self.key, 2)  # default_rng(key); the execution is key[2]
         return self._rng
 
     def normal(self) -> float:
@@ -228,9 +247,10 @@ class SimBackend:
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
         """``numpy.random.default_rng([seed, purpose, index, execution])``, made from blocks of executions
         (:mod:`~rplang.backends.sim.seeding`): the execution runs on in ``index`` (placement) or ``execution``."""
-        import rplang.backends.sim.seeding as seeding
-
-        return seeding.generator((self.seed, purpose, index, execution), vary=3 if execution else 2)
+        if _Seeding.generator is None:
+            _Seeding.load()
+        assert _Seeding.generator is not None
+        return _Seeding.generator((self.seed, purpose, index, execution), 3 if execution else 2)
 
     def _draw_units(self) -> dict[str, tuple[float, float]]:
         """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` (at the first reading:
@@ -286,9 +306,10 @@ class SimBackend:
         drawn in plain Python (:class:`seeding.Doubles`) when the cell's offsets are all uniform (the paper's)."""
         if not self._placer.uniform:
             return self._rng(_PLACEMENT, execution)
-        import rplang.backends.sim.seeding as seeding
-
-        return seeding.doubles((self.seed, _PLACEMENT, execution, 0), 2, self._placer.draws)
+        if _Seeding.doubles is None:
+            _Seeding.load()
+        assert _Seeding.doubles is not None
+        return _Seeding.doubles((self.seed, _PLACEMENT, execution, 0), 2, self._placer.draws)
 
     def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
         """The objects and supports from now on (a placement, or the saved one back)."""
