@@ -61,7 +61,7 @@ def tuple_json(t: DataTuple) -> list[Any]:
     return [t.x, t.s, t.execution, t.source]
 
 
-@dataclass
+@dataclass(slots=True)
 class ExecutionRecord:
     """What one execution of the entry program did."""
 
@@ -101,7 +101,7 @@ class MappingSummary:
     readings: float | None = None  # mean sensor readings per execution that used the mapping
 
 
-@dataclass
+@dataclass(slots=True)
 class _Tally:
     """One mapping's rates, kept as the executions come (so a report need not keep them all)."""
 
@@ -145,7 +145,7 @@ class _Tally:
             self.recognised_hits += record.hit
 
 
-@dataclass
+@dataclass(slots=True)
 class Report:
     """The result of a run.
 
