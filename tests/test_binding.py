@@ -43,6 +43,16 @@ def test_combination_mean_gives_the_sums_trimmed_mean(terms, samples, data):
     assert _bits(mean) == _bits(theirs) or (math.isnan(mean) and math.isnan(theirs))
 
 
+def test_one_reading_is_its_own_mean_to_the_bit():
+    # SAMPLES 1 skips the list, sort and sum: a zero of either sign, and the sum of two, come out as sum() has them
+    for k1, k2 in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-0.0, 1.0), (2.0, -0.5)):
+        for a, b in ((-0.0, -0.0), (-0.0, 0.0), (0.0, -0.0), (5.0, 5.0), (-1e-300, 1e-300), (1e308, 1e308)):
+            for terms, values in (([("S1", k1)], [a]), ([("S1", k1), ("S2", k2)], [a, b])):
+                mean = combination_mean(_Scripted(values), terms, 1)()  # type: ignore[arg-type]
+                plain = _Scripted(values)
+                assert _bits(mean) == _bits(_plain_trimmed_mean([sum(k * plain.read(n) for n, k in terms)]))
+
+
 def _plain_trimmed_mean(values: list[float]) -> float:
     """The trimmed mean as first written: fewer than three readings summed as they came, unsorted."""
     if len(values) < 3:

@@ -36,12 +36,17 @@ def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: in
     and their mean are one function, written out: a call a signal instead of three (a reader, its list and the
     mean), the same float — the same expressions in the same order (a written-out ``k1 * a + k2 * b`` differs
     from ``sum(k * read() ...)`` at most in the sign of a zero, which the mean, a ``sum`` too, takes off again).
-    Which readings the mean keeps is decided here, once (:func:`_kept`), for any number of terms.
+    Which readings the mean keeps is decided here, once (:func:`_kept`), for any number of terms. One reading
+    (SAMPLES 1, a Case 2 mapping's every correction) is its own mean: ``0.0 + v`` is what ``sum([v]) / 1``
+    gives, the sign of a zero included (``sum`` adds to 0; ``/ 1`` changes no bit), without the list, its sort,
+    slice and sum.
     """
     first, last, kept = _kept(n)
     reads = [(sensor_reader(backend, name), k) for name, k in terms]
     if len(reads) == 1:
         ((read, k),) = reads
+        if n == 1:
+            return lambda: 0.0 + k * read()
 
         def mean() -> float:
             return sum(sorted([k * read() for _ in range(n)])[first:last]) / kept
@@ -49,6 +54,8 @@ def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: in
         return mean
     if len(reads) == 2:
         (read1, k1), (read2, k2) = reads
+        if n == 1:
+            return lambda: 0.0 + (k1 * read1() + k2 * read2())
 
         def mean_of_two() -> float:
             return sum(sorted([k1 * read1() + k2 * read2() for _ in range(n)])[first:last]) / kept
