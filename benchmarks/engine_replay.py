@@ -29,7 +29,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from rplang.api import load, run  # noqa: E402
+from rplang.api import Loaded, load, run  # noqa: E402
 from rplang.backends.sim import SimBackend  # noqa: E402
 from rplang.engine import calibration as calibration_module  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
@@ -41,8 +41,9 @@ CALLS = ("start_execution", "observed", "set_reference", "locate", "update", "st
 Call = tuple[int, str, tuple[Any, ...], Any]  # which calibration, the method, its arguments, its answer
 
 
-def record(executions: int, seed: int) -> tuple[list[Calibration], list[Call]]:
-    """The calibrations of a run of the shipped program, and every call the run made into them, in order."""
+def record(executions: int, seed: int, program: Loaded | None = None) -> tuple[list[Calibration], list[Call]]:
+    """The calibrations of a run of the shipped program (or of ``program``: another estimator, a recording
+    backend), and every call the run made into them, in order."""
     calls: list[Call] = []
     made: dict[int, int] = {}
     calibrations: list[Calibration] = []
@@ -70,7 +71,7 @@ def record(executions: int, seed: int) -> tuple[list[Calibration], list[Call]]:
     for name in CALLS:
         setattr(Calibration, name, recording(name))
     try:
-        run(load(PROGRAM, backend=SimBackend(seed=seed)), executions, out=lambda _: None, keep=100)
+        run(program or load(PROGRAM, backend=SimBackend(seed=seed)), executions, out=lambda _: None, keep=100)
     finally:
         for name, method in originals.items():
             setattr(Calibration, name, method)
