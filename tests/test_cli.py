@@ -182,6 +182,58 @@ def test_a_path_option_given_empty_is_refused_before_anything_runs(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["prog.cell.toml", "prog.rp"]
 
 
+# An empty path however it is typed: abbreviated, short, with '=', in every subcommand that takes one.
+EMPTY_PATHS = [
+    (["run", "P", "--stor", ""], "--store"),
+    (["run", "P", "--rep="], "--report"),
+    (["debug", "P", "--trace-f", ""], "--trace-file"),
+    (["check", "--ce", "", "P"], "--cell"),
+    (["calib", "export", "P", "-o", ""], "--output"),
+    (["calib", "export", "P", "-o="], "--output"),
+    (["calib", "list", "--store", ""], "--store"),
+    (["calib", "show", "P", "Distance", "--pl", ""], "--plot"),
+    (["calib", "reref", "P", "Distance", "--st="], "--store"),
+    (["plot", "report.json", "-o", ""], "--output"),
+    (["view", "P", "-o", ""], "--output"),
+    (["sweep", "P", "-o", ""], "--output"),
+    (["sweep", "P", "--gr", ""], "--grid"),
+]
+
+
+@pytest.mark.parametrize(("argv", "option"), EMPTY_PATHS, ids=[" ".join(a) for a, _ in EMPTY_PATHS])
+def test_an_empty_path_option_is_refused_however_it_is_typed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, argv: list[str], option: str
+) -> None:
+    """``--stor ''`` and ``-o ''`` slipped past a check of the words as typed (the default store was written)."""
+    program = tmp_path / "prog.rp"
+    program.write_text(Path(PROGRAM).read_text())
+    monkeypatch.chdir(tmp_path)
+    assert main([str(program) if word == "P" else word for word in argv]) == 64
+    assert capsys.readouterr().err == f"rp: error: {option} '': an empty path; give the file's name\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["prog.rp"]
+
+
+def test_every_option_that_names_a_file_is_a_path_option() -> None:
+    """A new option taking a FILE, DIR or PATH is refused empty too: its dest must be in PATH_OPTIONS."""
+    import argparse
+
+    from rplang.cli import PATH_OPTIONS, _parser
+
+    def options(parser: argparse.ArgumentParser) -> list[argparse.Action]:
+        found = []
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for each in action.choices.values():
+                    found.extend(options(each))
+            elif action.option_strings:
+                found.append(action)
+        return found
+
+    kinds = ("FILE", "DIR", "PATH", "OUT", "SWEEP")  # SWEEP.toml
+    named = {a.dest for a in options(_parser()) if str(a.metavar).split(".")[0] in kinds}
+    assert named == set(PATH_OPTIONS)
+
+
 def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     store = str(tmp_path / "s.sqlite")
     out = tmp_path / "one.json"

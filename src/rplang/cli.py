@@ -716,10 +716,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     try:
         words = sys.argv[1:] if argv is None else argv
-        args, extra = _parser(_command_of(words)).parse_known_args(words)
+        parser = _parser(_command_of(words))
+        args, extra = parser.parse_known_args(words)
         if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
             raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
-        _no_empty_paths(args, words)
+        _no_empty_paths(parser, args)
         if args.command in _SUBCOMMANDS:
             return _SUBCOMMANDS[args.command].run(args)
         _parser().print_help()
@@ -743,14 +744,25 @@ def _main(argv: Sequence[str] | None) -> int:
 PATH_OPTIONS = ("cell", "robot", "store", "grid", "report", "plot", "coverage", "output", "trace_file")
 
 
-def _no_empty_paths(args: argparse.Namespace, words: Sequence[str]) -> None:
-    """Refuse an option of :data:`PATH_OPTIONS` given empty (an operand of the same name, ``rp plot ''``, is
-    the input reader's to refuse: no such file)."""
-    for dest in PATH_OPTIONS:
-        flag = "--" + dest.replace("_", "-")
-        given = any(word == flag or word.startswith(flag + "=") for word in words)
-        if given and getattr(args, dest, None) == "":
+def _no_empty_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse an option of :data:`PATH_OPTIONS` given empty, however it was typed (``--store ''``, ``--stor=``,
+    ``-o ''``): the parsed values are looked at, and the option named by its long spelling. An operand of the
+    same name (``rp plot ''``) is the input reader's to refuse: no such file."""
+    for action in _chosen_options(parser, args):
+        if action.dest in PATH_OPTIONS and getattr(args, action.dest, None) == "":
+            flag = max(action.option_strings, key=len)  # --output, not -o
             raise UsageError(f"{flag} '': an empty path; give the file's name")
+
+
+def _chosen_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Iterator[argparse.Action]:
+    """The options of ``parser`` and of the subcommand parsers ``args`` chose (rp calib export's, say)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            chosen = action.choices.get(getattr(args, action.dest, None) or "")
+            if chosen is not None:
+                yield from _chosen_options(chosen, args)
+        elif action.option_strings:
+            yield action
 
 
 def _sweep(args: argparse.Namespace) -> int:
