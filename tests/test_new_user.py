@@ -140,6 +140,25 @@ def test_an_empty_name_given_as_the_program_is_no_such_file(capsys: pytest.Captu
     assert capsys.readouterr().err == "rp: error: cannot read '': no such file\n"
 
 
+def test_an_empty_name_is_no_such_file_in_every_reader() -> None:
+    """The four places that take a file's name refuse '' alike (one helper): not the folder '.', and exit 64."""
+    from rplang.backends.sim.cell import read_cell_data
+    from rplang.calib import store_path
+    from rplang.errors import EX_USAGE, NoSuchFile, read_input
+    from rplang.paths import cell_beside, store_path_for
+
+    readers = {
+        "cannot read '': no such file": [read_input, cell_beside, store_path_for],
+        "cannot read the cell file '': no such file": [read_cell_data],
+        "cannot read the calibration store '': no such file": [store_path],
+    }
+    for message, each in readers.items():
+        for reader in each:
+            with pytest.raises(NoSuchFile) as info:
+                reader("")
+            assert (info.value.message, info.value.exit_code) == (message, EX_USAGE), reader
+
+
 @pytest.mark.parametrize("command", ["run", "fmt"])
 def test_a_cell_file_given_as_the_program(capsys: pytest.CaptureFixture[str], command: str) -> None:
     """The advice fits every command (fmt takes no --cell)."""

@@ -27,7 +27,7 @@ from pathlib import Path
 from rplang.engine.changefn import fit
 from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
-from rplang.errors import ConfigError, NoSuchFile, UsageError
+from rplang.errors import ConfigError, UsageError, named_file
 from rplang.geometry import Pose
 from rplang.paths import store_path_for
 from rplang.report import WINDOW, tuple_json
@@ -38,9 +38,7 @@ EXPORT_SCHEMA = "rplang.calibration/1"
 
 def store_path(target: str) -> Path:
     """A program's default store, or the store file given (an empty name is no file, not the folder '.')."""
-    if not target:
-        raise NoSuchFile(target, "calibration store")
-    path = Path(target)
+    path = named_file(target, "calibration store")
     if path.suffix == ".rp":
         return store_path_for(path)
     return path

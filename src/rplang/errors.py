@@ -105,15 +105,23 @@ class NotAFile(NoSuchFile):
     why = "a directory, not a file"
 
 
+def named_file(path: str | Path, what: str = "") -> Path:
+    """``path`` as a :class:`~pathlib.Path`; an empty name is no file, :class:`NoSuchFile` (pathlib reads it as
+    the folder '.', which a program, a cell file or a store would then be looked for in, or beside).
+    ``what`` is as :class:`NoSuchFile` takes it."""
+    if not str(path):
+        raise NoSuchFile(path, what)
+    return Path(path)
+
+
 def read_input(path: str | Path, what: str = "") -> bytes:
     """The bytes of an input file the command line names: a missing one is :class:`NoSuchFile`, a directory
     :class:`NotAFile` (both exit 64, one wording for every kind of file); any other ``OSError`` is the caller's
     to word (a file there but unreadable is the file's mistake, not the command line's). An empty name is no
-    file (pathlib would read it as the folder '.')."""
-    if not str(path):
-        raise NoSuchFile(path, what)
+    file (:func:`named_file`)."""
+    file = named_file(path, what)
     try:
-        return Path(path).read_bytes()
+        return file.read_bytes()
     except FileNotFoundError:
         raise NoSuchFile(path, what) from None
     except IsADirectoryError:

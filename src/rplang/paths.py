@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rplang.errors import NoSuchFile, ProgramIsADirectory
+from rplang.errors import ProgramIsADirectory, named_file
 
 
 def cell_beside(program: str | Path) -> Path:
@@ -33,9 +33,7 @@ def store_path_for(program: str | Path) -> Path:
 
 
 def _named(program: str | Path, suffix: str) -> Path:
-    if not str(program):  # '' (pathlib reads it as '.'): no file by that name, as rp run says
-        raise NoSuchFile(program)
-    path = Path(program)
+    path = named_file(program)  # '': no file by that name, as rp run says
     if not path.name:  # '.', '/': a directory, and no name to put a file beside it (with_name raised ValueError)
         raise ProgramIsADirectory(program)
     return path.with_name(path.stem + suffix)

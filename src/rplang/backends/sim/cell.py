@@ -59,7 +59,7 @@ from rplang.backends.tomlfile import (
     read_text,
     read_workspace,
 )
-from rplang.errors import NoSuchFile
+from rplang.errors import named_file
 from rplang.geometry import Pose
 from rplang.resources import data_path
 
@@ -118,9 +118,7 @@ def load_cell(path: str | Path) -> Cell:
 
 def read_cell_data(path: str | Path) -> dict[str, Any]:
     """A cell file's TOML tables, its ``cell.base`` merged in, not yet validated (a sweep sets keys in them)."""
-    if not str(path):  # Path('') is the folder '.'
-        raise NoSuchFile(path, "cell file")
-    return _read_toml(Path(path), [])
+    return _read_toml(named_file(path, "cell file"), [])
 
 
 def cell_from_data(data: dict[str, Any], file: str, unplaced: Collection[str] = ()) -> Cell:
