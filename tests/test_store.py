@@ -491,6 +491,36 @@ def test_csv_import_of_hand_measured_tuples(tmp_path: Path) -> None:
         assert len(tuples) == n + 2 and tuples[-1][:2] == (100.0, -35.0) and tuples[-1][3] == "import"
 
 
+def test_an_import_that_fails_midway_keeps_nothing(tmp_path: Path) -> None:
+    """All or nothing: a JSON export whose second mapping is bad, a CSV whose second mapping the store lacks, left
+    the first mapping's tuples (and its new s_ref, or a new mapping) in the store."""
+    from rplang.calib import export_text, import_file
+    from rplang.errors import ConfigError, UsageError
+
+    with Store(tmp_path / "a.sqlite") as source:
+        paper(source, 15)
+        data = json.loads(export_text(source, "json"))
+    assert [m["name"] for m in data["mappings"]] == ["Distance", "Rotation"]
+    data["mappings"][0]["name"] = data["mappings"][0]["spec"]["name"] = "Distance2"  # new to the target store
+    data["mappings"][1]["tuples"][-1]["x"] = "not a number"
+    sheet = "mapping,x,s\nDistance,-100,60\nNoSuchMapping,100,-35\n"
+    with Store(tmp_path / "b.sqlite") as store:
+        paper(store, 3, seed=9)
+        before = export_text(store, "json")
+        with pytest.raises(ConfigError, match="not a valid rp calib export"):
+            import_file(store, "e.json", json.dumps(data), None)
+        assert export_text(store, "json") == before
+        with pytest.raises(UsageError, match="no mapping 'NoSuchMapping'"):
+            import_file(store, "sheet.csv", sheet, None)
+        assert export_text(store, "json") == before
+        assert import_file(store, "sheet.csv", sheet.replace("NoSuchMapping", "Rotation"), None) == [
+            f"Distance: 1 tuples imported into {store.path}",
+            f"Rotation: 1 tuples imported into {store.path}",
+        ]  # the store is still open for writing after the rollbacks
+    with Store(tmp_path / "b.sqlite", read_only=True) as reopened:
+        assert export_text(reopened, "json") != before
+
+
 def test_rp_calib_commands(tmp_path: Path) -> None:
     program = tmp_path / "task.rp"
     program.write_text(PROGRAM.read_text())

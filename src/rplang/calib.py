@@ -10,7 +10,8 @@ beside it) or a store file. Commands return lines to print and raise
   carries the specification and s_ref, so it can be imported into an empty store).
 * ``import FILE [--mapping NAME]`` — tuples from a JSON export or a CSV file
   (columns ``x, s`` and optionally ``mapping, time``), recorded with source
-  ``import``. In a CSV, s is the signal's change from the reference signal.
+  ``import``. In a CSV, s is the signal's change from the reference signal. All or nothing: an import
+  that fails midway leaves the store as it was.
 * ``reset MAPPING`` — archive its data: the next run starts it afresh.
 * ``reref MAPPING`` — measure s_ref again now, on the backend.
 """
@@ -192,12 +193,14 @@ def _decimal(value: float) -> str:
 
 
 def import_file(store: Store, file: str, text: str, mapping: str | None) -> list[str]:
-    """Import ``text``, read from ``file``, as JSON if ``file`` ends in .json, else as CSV. ``rp calib import``
-    reads the file before it opens the store, and removes a store it created if this fails."""
+    """Import ``text``, read from ``file``, as JSON if ``file`` ends in .json, else as CSV: all of it or, if it
+    fails midway (a bad entry, a mapping the store lacks), nothing — one transaction. ``rp calib import`` reads
+    the file before it opens the store, and removes a store it created if this fails."""
     now = store.last_clock()
-    if Path(file).suffix.lower() == ".json":
-        return _import_json(store, file, text, mapping, now)
-    return _import_csv(store, file, text, mapping, now)
+    with store.all_or_nothing():
+        if Path(file).suffix.lower() == ".json":
+            return _import_json(store, file, text, mapping, now)
+        return _import_csv(store, file, text, mapping, now)
 
 
 def _import_json(store: Store, file: str, text: str, only: str | None, now: float) -> list[str]:

@@ -276,9 +276,9 @@ def _calib(args: argparse.Namespace) -> int:
 
 
 def _calib_import(args: argparse.Namespace) -> int:
-    """rp calib import: the file is read first, and a store this import created is removed again if the import
-    fails (a file that cannot be read or parsed, a mapping the store lacks): a failed first import leaves
-    nothing behind."""
+    """rp calib import: the file is read first, the import is one transaction (a failure midway keeps none of
+    it), and a store this import created is removed again if the import fails (a file that cannot be read or
+    parsed, a mapping the store lacks): a failed import leaves the store as it was, a failed first one nothing."""
     from rplang import calib
     from rplang.source import read_text
 

@@ -342,6 +342,7 @@ class Store:
         self._lock: int | None = None
         self._checked: dict[int, Unpacked] = {}  # the snapshots validate checked, unpacked, until S is loaded
         self._pending: list[_Pending] = []  # executions queued for the group's commit (commit_execution)
+        self._joined = False  # inside all_or_nothing: every write joins its one transaction
         self._committed_at = time.monotonic()
         if read_only:
             check_header(self.path)
@@ -431,10 +432,22 @@ class Store:
         with contextlib.suppress(RpError):  # the error on its way out says more than a failing commit would
             self.close()
 
-    def _transaction(self) -> _Transaction:
-        """A write transaction, after the queued executions' (the store's commits keep the order of events)."""
+    def _transaction(self) -> contextlib.AbstractContextManager[None]:
+        """A write transaction, after the queued executions' (the store's commits keep the order of events); inside
+        :meth:`all_or_nothing`, that one."""
         self.flush()
-        return _Transaction(self._db, self.path)
+        return contextlib.nullcontext() if self._joined else _Transaction(self._db, self.path)
+
+    @contextlib.contextmanager
+    def all_or_nothing(self) -> Iterator[None]:
+        """One transaction for every write made inside (``rp calib import``): they commit together at the end, and
+        an error anywhere (or Ctrl-C) rolls back all of them. Not for a run's executions, which commit as they go."""
+        with self._transaction():
+            self._joined = True
+            try:
+                yield
+            finally:
+                self._joined = False
 
     # ---- runs and executions
     @_guarded
