@@ -234,6 +234,34 @@ def test_every_option_that_names_a_file_is_a_path_option() -> None:
     assert named == set(PATH_OPTIONS)
 
 
+def test_rp_check_beside_a_broken_cell_shows_the_programs_syntax_errors_too(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Only the cell file's error was shown: a user fixed it, checked again, and only then met the program's."""
+    cell = (Path(PROGRAM).parent / "pickup_rod.cell.toml").read_text() + "units = = 3\n"
+    broken = f"{len(cell.splitlines())}:9: error: not valid TOML: Invalid value"
+    text = Path(PROGRAM).read_text()
+    for name, program in (("bad", text.replace("  MOVE offsetest;", "  MOVE offsetest", 1)), ("good", text)):
+        (tmp_path / f"{name}.cell.toml").write_text(cell)
+        (tmp_path / f"{name}.rp").write_text(program)
+    bad, good = tmp_path / "bad", tmp_path / "good"
+
+    def check(program: Path) -> tuple[list[str], list[str]]:
+        assert main(["check", f"{program}.rp"]) == 65
+        err = capsys.readouterr().err.splitlines()
+        return [line for line in err if ": error: " in line], [line for line in err if "note: " in line]
+
+    assert check(bad) == (
+        [f"{bad}.cell.toml:{broken}", f"{bad}.rp:37:17: error: expected ';' after the MOVE statement"],
+        [f"  note: of {bad}.rp only the syntax and IMPORTs were checked; its names, types and units are checked "
+         "once the cell reads"],
+    )  # fmt: skip
+    assert check(good) == (
+        [f"{good}.cell.toml:{broken}"],
+        [f"  note: {good}.rp parses, IMPORTs included; its names, types and units are checked once the cell reads"],
+    )
+
+
 def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     store = str(tmp_path / "s.sqlite")
     out = tmp_path / "one.json"

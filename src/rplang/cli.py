@@ -378,7 +378,10 @@ def _check(args: argparse.Namespace) -> int:
         backend = None
         try:
             sources[file] = read_source(file)
-            backend = _backend(args.backend, file, args.cell)
+            try:
+                backend = _backend(args.backend, file, args.cell)
+            except ConfigError as broken:  # a cell (or robot) file that does not read: the program's own errors too
+                raise _beside_broken_cell(broken, sources[file], file) from None
             loaded = load_source(sources[file], file, backend=backend)
         except RpError as error:
             if isinstance(error, ErrorList) and any(isinstance(e, NoProgram) for e in error.errors):
@@ -394,6 +397,27 @@ def _check(args: argparse.Namespace) -> int:
             print(f"{file}: ok")
             _blind(file, args, loaded)
     return worst
+
+
+def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorList:
+    """The errors of the cell file that does not read, and those of the program that no cell changes: its syntax
+    and its IMPORTs' (a file missing, a cycle). The rest of the check (names, types, units) rests on the cell's
+    sensors, actions and taught poses; checked against another cell it would call names undefined that the
+    user's cell has, so it waits for the cell. Exit 65, as either alone."""
+    from rplang.modules import link
+    from rplang.parser import parse
+
+    try:
+        link(parse(source, file))
+        own: Sequence[RpError] = ()
+    except RpError as error:
+        own = error.diagnostics()
+    except RecursionError:  # too deeply nested: the check proper says so, once the cell reads
+        own = ()
+    checked = f"of {file} only the syntax and IMPORTs were checked" if own else f"{file} parses, IMPORTs included"
+    last = broken.diagnostics()[-1]
+    last.notes = (*last.notes, f"{checked}; its names, types and units are checked once the cell reads")
+    return ErrorList([*broken.diagnostics(), *own])
 
 
 def _blind(file: str, args: argparse.Namespace, loaded: Loaded) -> None:
