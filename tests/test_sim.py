@@ -103,21 +103,51 @@ def test_a_toml_syntax_error_has_a_position() -> None:
         ("x = 1\nx = [\n -100,\n 1200,\n]\n", (2, 1), "x"),  # tomllib says where the value ends: line 5
         ('"a=b" = 1\n"a=b" = 2\n', (2, 1), '"a=b"'),  # a quoted key holding '=' is not cut at it
         ('"e\\"=x" = 1\n  "e\\"=x" = 2\n', (2, 3), '"e\\"=x"'),
-        ("[cell]\na = 1\n[cell]\nb = 2\n", (3, 1), "[cell]"),  # a table declared twice: at its header
-        ("[cell]\na = 1\n  [ cell ]  # again\n", (3, 3), "[ cell ]"),
-        ("[a]\nb = 1\n[a.b]\n", (3, 1), "[a.b]"),
-        ("[a]\r\nb = 1\r\n[a]\r\n", (3, 1), "[a]"),  # CRLF lines: each keeps its "\r" (it said 1:1)
         ("[m]\r\nspeed = 1\r\nx = [\r\n 1,\r\n]\r\nspeed = 2\r\n", (6, 1), "speed"),
         ("x = 1\nx = 2", (2, 1), "x"),  # the last line without a newline: tomllib says "at end of document"
         ("a = {b = 1}\na.c = 2\n", (2, 1), "a.c"),  # a table set whole by its inline table, then again
         ("[a.b]\nc = 1\n[a]\nb.c = 1\n", (4, 1), "b.c"),  # a table declared, then a key into it again
+        # inside an inline table: at the inner key (it said foo, at 1:1)
+        ("foo = { a = 1, a.b = 2 }\n", (1, 16), "a.b"),
+        ("foo = { a = 1, a = 2 }\n", (1, 16), "a"),  # tomllib's "Duplicate inline table key", past the value
+        ("foo = { b = 1, a = { c = 1 }, a.d = 2 }\n", (1, 31), "a.d"),
+        ("p = { s = 'x,}', s = 'y' }\n", (1, 18), "s"),  # a ',' or '}' in a string ends nothing
+        ("m = { k = [1,\n 2], k = 3 }\n", (2, 6), "k"),  # the value runs over two lines
+        ("a = [{b = 1, b = 'q'}]\n", (1, 14), "b"),
     ],
 )
 def test_a_key_set_twice_is_shown_at_the_key(text: str, where: tuple[int, int], written: str) -> None:
     with pytest.raises(ConfigError) as info:
         parse_cell(text, "c.toml")
     span = info.value.span
-    assert info.value.message.startswith("not valid TOML: this key is set twice in the file")
+    assert info.value.message == (
+        "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one"
+    )
+    assert span is not None and (span.line, span.column) == where
+    assert text.split("\n")[span.line - 1][span.column - 1 : span.end_column - 1] == written
+
+
+@pytest.mark.parametrize(
+    ("text", "where", "written"),
+    [
+        ("[cell]\na = 1\n[cell]\nb = 2\n", (3, 1), "[cell]"),
+        ("[cell]\na = 1\n  [ cell ]  # again\n", (3, 3), "[ cell ]"),
+        ("[a]\nb = 1\n[a.b]\n", (3, 1), "[a.b]"),  # a key of [a] named it
+        ("[a]\r\nb = 1\r\n[a]\r\n", (3, 1), "[a]"),  # CRLF lines: each keeps its "\r" (it said 1:1)
+        ("[[t]]\n[t]\n", (2, 1), "[t]"),
+        ("a.b = 1\n[a]\n", (2, 1), "[a]"),
+    ],
+)
+def test_a_table_declared_twice_is_called_a_table_at_its_header(
+    text: str, where: tuple[int, int], written: str
+) -> None:
+    """It said "this key is set twice" at the header."""
+    with pytest.raises(ConfigError) as info:
+        parse_cell(text, "c.toml")
+    span = info.value.span
+    assert info.value.message == (
+        "not valid TOML: this table is declared twice in the file (an earlier [header] or key names it too); merge them"
+    )
     assert span is not None and (span.line, span.column) == where
     assert text.split("\n")[span.line - 1][span.column - 1 : span.end_column - 1] == written
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from rplang.backends.base import BackendError
-from rplang.backends.tomlplaces import locate
+from rplang.backends.tomlplaces import Places, locate
 from rplang.errors import ConfigError, Span, UsageError
 from rplang.geometry import MAX_ANGLE_DEG, AngleError, Pose
 from rplang.source import read_text as read_input_text
@@ -260,17 +260,44 @@ def parse_toml(text: str, file: str) -> dict[str, Any]:
             line, column = len(lines), len(lines[-1]) + 1
             message = message.replace("(at end of document)", "").strip()
         if message == "Cannot overwrite a value" or message.startswith(_SET_TWICE):
-            raise ConfigError(  # tomllib points past the value (or the header): point at the key instead
-                "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one",
-                _statement_span(text, line, file),
-            ) from None
+            raise _set_twice(text, line, column, file) from None
         if not where:
             message += " at the end of the file"
         raise ConfigError(f"not valid TOML: {message}", Span(file, line, column, line, column + 1)) from None
 
 
-#: tomllib's words for a key or table set again (a key after its inline table, a table after a key into it).
-_SET_TWICE = ("Cannot declare", "Cannot mutate immutable namespace", "Cannot redefine namespace")
+#: tomllib's words for a key or table set again (a key after its inline table, a table after a key into it, a key
+#: twice in one inline table).
+_SET_TWICE = (
+    "Cannot declare",
+    "Cannot mutate immutable namespace",
+    "Cannot redefine namespace",
+    "Duplicate inline table key",
+)
+
+
+def _set_twice(text: str, line: int, column: int, file: str) -> ConfigError:
+    """A key or table set twice, at the key or the ``[header]`` that sets it again (tomllib points past its value or
+    header): inside an inline table (``foo = { a = 1, a.b = 2 }``) at the inner key, not at ``foo``."""
+    statement = _statement_span(text, line, file)
+    if text.split("\n")[statement.line - 1][statement.column - 1] == "[":
+        message = "this table is declared twice in the file (an earlier [header] or key names it too); merge them"
+        return ConfigError(f"not valid TOML: {message}", statement)
+    message = "this key is set twice in the file (TOML takes one value per key); keep one"
+    return ConfigError(f"not valid TOML: {message}", _last_key(text, line, column, file) or statement)
+
+
+def _last_key(text: str, line: int, column: int, file: str) -> Span | None:
+    """The whole key of the last key/value pair before ``line:column``, where tomllib stopped: right after that
+    pair's value, so the text before it is TOML as far as a scan of positions needs (:class:`Places`); None if
+    the scan cannot tell."""
+    lines = text.split("\n")
+    stop = sum(len(each) + 1 for each in lines[: line - 1]) + column - 1
+    try:
+        keys = Places(text[:stop], file, {}).whole_keys.values()
+    except (IndexError, tomllib.TOMLDecodeError):
+        return None
+    return max(keys, key=lambda span: (span.line, span.column), default=None)
 
 
 def _statement_span(text: str, line: int, file: str) -> Span:
