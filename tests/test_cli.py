@@ -334,11 +334,33 @@ def test_entry_selection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     two.write_text('// two programs\nPROGRAM a() { PRINT "a"; }\nPROGRAM b() { PRINT "b"; }\n')
     assert main(["run", str(two), "--entry", "b"]) == 0
     assert capsys.readouterr().out.startswith("b\n")
-    assert main(["run", str(two), "--entry", "c"]) == 65
-    # at the first PROGRAM's name (it was the file's first character: here, under the comment)
-    assert capsys.readouterr().err.startswith(
-        f"{two}:2:9: error: no PROGRAM named 'c' in this file; its programs: a, b"
-    )
+    assert main(["run", str(two), "--entry", "c"]) == 64  # the command line's mistake (it was 65, the file's)
+    assert capsys.readouterr().err == f"rp: error: no PROGRAM named 'c' in {two}; its programs: a, b\n"
+
+
+@pytest.mark.parametrize(
+    ("entry", "hint"),
+    [
+        ("pik", " (did you mean 'pickupRod'?)"),  # its letters in order: too short to be close as a misspelling
+        ("pickupRd", " (did you mean 'pickupRod'?)"),  # close
+        ("main", ""),  # neither: the list says what there is
+    ],
+)
+def test_an_entry_that_names_no_program_is_a_usage_error_with_the_nearest_name(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], entry: str, hint: str
+) -> None:
+    """rp run and rp sweep alike; the program's own errors are reported beside it, and then it is the file's (65)."""
+    listed = f"no PROGRAM named '{entry}' in {PROGRAM}{hint}; its programs: pickupRod"
+    for command in (["run", PROGRAM, "--no-store"], ["sweep", PROGRAM, "-n", "1", "-o", str(tmp_path / "o")]):
+        assert main([*command, "--entry", entry]) == 64
+        assert capsys.readouterr().err == f"rp: error: {listed}\n"
+    typo = tmp_path / "typo.rp"
+    typo.write_text(Path(PROGRAM).read_text().replace("getCorrection(Distance)", "getCorrection(Distnce)"))
+    assert main(["check", str(typo)]) == 65
+    capsys.readouterr()
+    assert main(["run", str(typo), "--no-store", "--entry", entry]) == 65
+    err = capsys.readouterr().err
+    assert err.startswith(f"rp: error: {listed.replace(PROGRAM, str(typo))}\n{typo}:36:29: error: undefined name")
 
 
 def test_halt_exits_zero_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -34,7 +34,7 @@ from rplang import ast, messages, units
 from rplang.backends.base import Taught
 from rplang.builtins import Builtin
 from rplang.engine.spec import MappingSpec
-from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, Span
+from rplang.errors import ERROR_KINDS, CheckError, ErrorList, NameNotFound, NoProgram, NoSuchEntry, RpError, Span
 from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.reaching import ONLY_OWN, OWN, SET, Assigning, assigned, assignments, reaching
@@ -125,7 +125,7 @@ class _Checker:
         self.module = module
         self.builtins = builtins
         self.taught = taught
-        self.errors: list[CheckError] = []
+        self.errors: list[RpError] = []  # CheckErrors, and a NoSuchEntry (the command line's)
         self.globals: dict[str, _Global] = {}
         self.routines: dict[str, ast.Routine] = {}
         self.constants: list[ast.Const] = []
@@ -303,12 +303,9 @@ class _Checker:
                 if p.name == entry:
                     return p
             names = [p.name for p in programs]
-            # at the first PROGRAM's name, where the entry names would be chosen from (the file's head, if none)
-            where = programs[0].name_span if programs else Span(self.module.file, 1, 1, 1, 1)
-            self.error(
-                f"no PROGRAM named '{entry}' in this file{suggest(entry, names)}"
-                + (f"; its programs: {', '.join(names)}" if names else ""),
-                where,
+            listed = f"; its programs: {', '.join(names)}" if names else "; it declares none (a library)"
+            self.errors.append(
+                NoSuchEntry(f"no PROGRAM named '{entry}' in {self.module.file}{_nearest(entry, names)}{listed}")
             )
             return None
         if not programs:  # a library: rp check takes it as checked (NoProgram), rp run refuses it
@@ -983,6 +980,18 @@ class _RoutineChecker(_Scope):
 _FOLD: dict[str, Callable[[float, float], float]] = {
     "+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b,
 }  # fmt: skip
+
+
+def _nearest(entry: str, programs: list[str]) -> str:
+    """`` (did you mean 'x'?)`` for an entry name: the closest PROGRAM, else the only one that holds its letters in
+    order (``pik``: ``pickupRod``, an abbreviation too short to be close as a misspelling is)."""
+    holding = [name for name in programs if _holds_in_order(name.lower(), entry.lower())]
+    return suggest(entry, programs) or (f" (did you mean '{holding[0]}'?)" if len(holding) == 1 else "")
+
+
+def _holds_in_order(name: str, letters: str) -> bool:
+    rest = iter(name)
+    return all(letter in rest for letter in letters)  # each search goes on from the letter found before
 
 
 def _fold(node: ast.Expr, constant: Callable[[str], float | bool | str | None]) -> float | bool | str | None:

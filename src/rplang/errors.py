@@ -128,6 +128,11 @@ def read_input(path: str | Path, what: str = "") -> bytes:
         raise NotAFile(path, what) from None
 
 
+class NoSuchEntry(UsageError):
+    """``--entry NAME`` names no PROGRAM of the file (exit 64): a mistake of the command line, as a ``--cell``
+    that does not exist is, not of the program (the file is fine; its other errors are reported beside it)."""
+
+
 class ProgramIsADirectory(UsageError):
     """A directory given where a program belongs (exit 64), ``rp run .`` or ``rp view /`` alike."""
 
