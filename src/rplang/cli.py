@@ -276,9 +276,9 @@ def _calib(args: argparse.Namespace) -> int:
 
 
 def _calib_import(args: argparse.Namespace) -> int:
-    """rp calib import: the file is read first, and a store this import created is removed again if the import
-    fails (a file that cannot be read or parsed, a mapping the store lacks): a failed first import leaves
-    nothing behind."""
+    """rp calib import: the file is read first, the import is one transaction (a failure midway keeps none of
+    it), and a store this import created is removed again if the import fails (a file that cannot be read or
+    parsed, a mapping the store lacks): a failed import leaves the store as it was, a failed first one nothing."""
     from rplang import calib
     from rplang.source import read_text
 
@@ -378,7 +378,10 @@ def _check(args: argparse.Namespace) -> int:
         backend = None
         try:
             sources[file] = read_source(file)
-            backend = _backend(args.backend, file, args.cell)
+            try:
+                backend = _backend(args.backend, file, args.cell)
+            except ConfigError as broken:  # a cell (or robot) file that does not read: the program's own errors too
+                raise _beside_broken_cell(broken, sources[file], file) from None
             loaded = load_source(sources[file], file, backend=backend)
         except RpError as error:
             if isinstance(error, ErrorList) and any(isinstance(e, NoProgram) for e in error.errors):
@@ -394,6 +397,27 @@ def _check(args: argparse.Namespace) -> int:
             print(f"{file}: ok")
             _blind(file, args, loaded)
     return worst
+
+
+def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorList:
+    """The errors of the cell file that does not read, and those of the program that no cell changes: its syntax
+    and its IMPORTs' (a file missing, a cycle). The rest of the check (names, types, units) rests on the cell's
+    sensors, actions and taught poses; checked against another cell it would call names undefined that the
+    user's cell has, so it waits for the cell. Exit 65, as either alone."""
+    from rplang.modules import link
+    from rplang.parser import parse
+
+    try:
+        link(parse(source, file))
+        own: Sequence[RpError] = ()
+    except RpError as error:
+        own = error.diagnostics()
+    except RecursionError:  # too deeply nested: the check proper says so, once the cell reads
+        own = ()
+    checked = f"of {file} only the syntax and IMPORTs were checked" if own else f"{file} parses, IMPORTs included"
+    last = broken.diagnostics()[-1]
+    last.notes = (*last.notes, f"{checked}; its names, types and units are checked once the cell reads")
+    return ErrorList([*broken.diagnostics(), *own])
 
 
 def _blind(file: str, args: argparse.Namespace, loaded: Loaded) -> None:
@@ -716,10 +740,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     try:
         words = sys.argv[1:] if argv is None else argv
-        args, extra = _parser(_command_of(words)).parse_known_args(words)
+        parser = _parser(_command_of(words))
+        args, extra = parser.parse_known_args(words)
         if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
             raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
-        _no_empty_paths(args, words)
+        _no_empty_paths(parser, args)
         if args.command in _SUBCOMMANDS:
             return _SUBCOMMANDS[args.command].run(args)
         _parser().print_help()
@@ -743,14 +768,25 @@ def _main(argv: Sequence[str] | None) -> int:
 PATH_OPTIONS = ("cell", "robot", "store", "grid", "report", "plot", "coverage", "output", "trace_file")
 
 
-def _no_empty_paths(args: argparse.Namespace, words: Sequence[str]) -> None:
-    """Refuse an option of :data:`PATH_OPTIONS` given empty (an operand of the same name, ``rp plot ''``, is
-    the input reader's to refuse: no such file)."""
-    for dest in PATH_OPTIONS:
-        flag = "--" + dest.replace("_", "-")
-        given = any(word == flag or word.startswith(flag + "=") for word in words)
-        if given and getattr(args, dest, None) == "":
+def _no_empty_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse an option of :data:`PATH_OPTIONS` given empty, however it was typed (``--store ''``, ``--stor=``,
+    ``-o ''``): the parsed values are looked at, and the option named by its long spelling. An operand of the
+    same name (``rp plot ''``) is the input reader's to refuse: no such file."""
+    for action in _chosen_options(parser, args):
+        if action.dest in PATH_OPTIONS and getattr(args, action.dest, None) == "":
+            flag = max(action.option_strings, key=len)  # --output, not -o
             raise UsageError(f"{flag} '': an empty path; give the file's name")
+
+
+def _chosen_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Iterator[argparse.Action]:
+    """The options of ``parser`` and of the subcommand parsers ``args`` chose (rp calib export's, say)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            chosen = action.choices.get(getattr(args, action.dest, None) or "")
+            if chosen is not None:
+                yield from _chosen_options(chosen, args)
+        elif action.option_strings:
+            yield action
 
 
 def _sweep(args: argparse.Namespace) -> int:
