@@ -178,7 +178,9 @@ def test_a_path_option_given_empty_is_refused_before_anything_runs(
     monkeypatch.chdir(tmp_path)
     for given in ([option, ""], [f"{option}="]):
         assert main(["run", str(program), "-n", "1", *given]) == 64
-        assert capsys.readouterr().err == f"rp: error: {option} '': an empty path; give the file's name\n"
+        assert capsys.readouterr().err == (
+            f"rp: error: argument {option}: an empty path; give the file's name (see 'rp run --help')\n"
+        )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["prog.cell.toml", "prog.rp"]
 
 
@@ -188,14 +190,14 @@ EMPTY_PATHS = [
     (["run", "P", "--rep="], "--report"),
     (["debug", "P", "--trace-f", ""], "--trace-file"),
     (["check", "--ce", "", "P"], "--cell"),
-    (["calib", "export", "P", "-o", ""], "--output"),
-    (["calib", "export", "P", "-o="], "--output"),
+    (["calib", "export", "P", "-o", ""], "-o/--output"),
+    (["calib", "export", "P", "-o="], "-o/--output"),
     (["calib", "list", "--store", ""], "--store"),
     (["calib", "show", "P", "Distance", "--pl", ""], "--plot"),
     (["calib", "reref", "P", "Distance", "--st="], "--store"),
-    (["plot", "report.json", "-o", ""], "--output"),
-    (["view", "P", "-o", ""], "--output"),
-    (["sweep", "P", "-o", ""], "--output"),
+    (["plot", "report.json", "-o", ""], "-o/--output"),
+    (["view", "P", "-o", ""], "-o/--output"),
+    (["sweep", "P", "-o", ""], "-o/--output"),
     (["sweep", "P", "--gr", ""], "--grid"),
 ]
 
@@ -209,15 +211,18 @@ def test_an_empty_path_option_is_refused_however_it_is_typed(
     program.write_text(Path(PROGRAM).read_text())
     monkeypatch.chdir(tmp_path)
     assert main([str(program) if word == "P" else word for word in argv]) == 64
-    assert capsys.readouterr().err == f"rp: error: {option} '': an empty path; give the file's name\n"
+    command = " ".join(argv[: 2 if argv[0] == "calib" else 1])
+    assert capsys.readouterr().err == (
+        f"rp: error: argument {option}: an empty path; give the file's name (see 'rp {command} --help')\n"
+    )
     assert [p.name for p in tmp_path.iterdir()] == ["prog.rp"]
 
 
 def test_every_option_that_names_a_file_is_a_path_option() -> None:
-    """A new option taking a FILE, DIR or PATH is refused empty too: its dest must be in PATH_OPTIONS."""
+    """A new option taking a FILE, DIR or PATH is refused empty too: it must convert its value by cli._path."""
     import argparse
 
-    from rplang.cli import PATH_OPTIONS, _parser
+    from rplang.cli import _parser, _path
 
     def options(parser: argparse.ArgumentParser) -> list[argparse.Action]:
         found = []
@@ -230,8 +235,9 @@ def test_every_option_that_names_a_file_is_a_path_option() -> None:
         return found
 
     kinds = ("FILE", "DIR", "PATH", "OUT", "SWEEP")  # SWEEP.toml
-    named = {a.dest for a in options(_parser()) if str(a.metavar).split(".")[0] in kinds}
-    assert named == set(PATH_OPTIONS)
+    named = [a for a in options(_parser()) if str(a.metavar).split(".")[0] in kinds]
+    assert len(named) >= 20
+    assert [a.option_strings for a in named if a.type is not _path] == []
 
 
 def test_rp_check_beside_a_broken_cell_shows_the_programs_syntax_errors_too(
@@ -344,6 +350,7 @@ def test_entry_selection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
         ("pik", " (did you mean 'pickupRod'?)"),  # its letters in order: too short to be close as a misspelling
         ("pickupRd", " (did you mean 'pickupRod'?)"),  # close
         ("main", ""),  # neither: the list says what there is
+        ("", ""),  # an empty name holds any program's letters: no suggestion
     ],
 )
 def test_an_entry_that_names_no_program_is_a_usage_error_with_the_nearest_name(

@@ -521,6 +521,22 @@ def test_an_import_that_fails_midway_keeps_nothing(tmp_path: Path) -> None:
         assert export_text(reopened, "json") != before
 
 
+def test_all_or_nothing_inside_another_joins_it_to_the_end(tmp_path: Path) -> None:
+    """An inner block left the outer one's transaction marked closed: its next write began a second one (an
+    error), and an error after it could not roll back what the inner block wrote."""
+    from rplang.calib import export_text, import_file
+
+    sheet = "mapping,x,s\nDistance,-100,60\n"
+    with Store(tmp_path / "b.sqlite") as store:
+        paper(store, 3, seed=9)
+        before = export_text(store, "json")
+        with pytest.raises(KeyboardInterrupt), store.all_or_nothing():
+            import_file(store, "one.csv", sheet, None)  # an all_or_nothing of its own, inside
+            import_file(store, "two.csv", sheet, None)  # after the inner one ended: still the outer transaction
+            raise KeyboardInterrupt
+        assert export_text(store, "json") == before
+
+
 def test_rp_calib_commands(tmp_path: Path) -> None:
     program = tmp_path / "task.rp"
     program.write_text(PROGRAM.read_text())

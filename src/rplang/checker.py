@@ -39,7 +39,7 @@ from rplang.geometry import COMPONENTS, Pose
 from rplang.mapping_checks import check_mapping
 from rplang.reaching import ONLY_OWN, OWN, SET, Assigning, assigned, assignments, reaching
 from rplang.records import record
-from rplang.suggestions import Budget, NameIndex, Suggester
+from rplang.suggestions import Budget, NameIndex, Suggester, did_you_mean
 from rplang.suggestions import suggest as suggest
 from rplang.units import DIMENSIONS, component_dimension, dimension_name
 from rplang.values import ANY, BOOL, LIST, MAPPING, NONE, NUMBER, POSE, STRING, StaticType
@@ -985,8 +985,8 @@ _FOLD: dict[str, Callable[[float, float], float]] = {
 def _nearest(entry: str, programs: list[str]) -> str:
     """`` (did you mean 'x'?)`` for an entry name: the closest PROGRAM, else the only one that holds its letters in
     order (``pik``: ``pickupRod``, an abbreviation too short to be close as a misspelling is)."""
-    holding = [name for name in programs if _holds_in_order(name.lower(), entry.lower())]
-    return suggest(entry, programs) or (f" (did you mean '{holding[0]}'?)" if len(holding) == 1 else "")
+    holding = [name for name in programs if _holds_in_order(name.lower(), entry.lower())] if entry else []
+    return suggest(entry, programs) or did_you_mean(holding[0] if len(holding) == 1 else None)
 
 
 def _holds_in_order(name: str, letters: str) -> bool:

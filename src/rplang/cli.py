@@ -24,7 +24,9 @@ from rplang.errors import (
     ErrorList,
     NameNotFound,
     NoProgram,
+    ProgramError,
     RpError,
+    Span,
     UsageError,
     format_error,
 )
@@ -100,7 +102,7 @@ class _Subcommand(NamedTuple):
 def _check_arguments(check: _Parser) -> None:
     check.add_argument("files", nargs="+", metavar="FILE", help=".rp program files")
     check.add_argument("--backend", default=None, help="check against this backend's sensors and actions")
-    check.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    check.add_argument("--cell", type=_path, default=None, metavar="FILE", help=CELL_HELP)
 
 
 def _run_arguments(run: _Parser) -> None:
@@ -116,7 +118,9 @@ def _debug_arguments(debug: _Parser) -> None:
 
 def _plot_arguments(plot: _Parser) -> None:
     plot.add_argument("report", metavar="REPORT.json")
-    plot.add_argument("-o", "--output", default="plots", metavar="DIR", help="folder for the PNGs (default: plots)")
+    plot.add_argument(
+        "-o", "--output", type=_path, default="plots", metavar="DIR", help="folder for the PNGs (default: plots)"
+    )
 
 
 def _fmt_arguments(fmt: _Parser) -> None:
@@ -131,13 +135,15 @@ def _no_arguments(parser: _Parser) -> None:
 def _sweep_arguments(sweep: _Parser) -> None:
     from rplang.sweep.command import add_arguments
 
-    add_arguments(sweep, CELL_HELP, _positive)
+    add_arguments(sweep, CELL_HELP, _positive, _path)
 
 
 def _view_arguments(view: _Parser) -> None:
     view.add_argument("file", metavar="FILE", help="a .rp program or a .cell.toml cell file")
-    view.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
-    view.add_argument("-o", "--output", default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)")
+    view.add_argument("--cell", type=_path, default=None, metavar="FILE", help=CELL_HELP)
+    view.add_argument(
+        "-o", "--output", type=_path, default="cell.png", metavar="OUT", help=".png or .html (default: cell.png)"
+    )
     view.add_argument("--execution", type=_positive, default=None, metavar="K", help="the tool's path in execution K")
     view.add_argument("--seed", type=int, default=None, help="the simulator's seed (default 0)")
     view.add_argument(
@@ -151,22 +157,32 @@ def _run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--seed", type=_seed, default=None, help=SEED_HELP)
     run.add_argument("--entry", default=None, metavar="NAME", help="the PROGRAM to run (default: the first)")
     run.add_argument("--backend", default=None, help="backend name (default: sim, the simulator)")
-    run.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
-    run.add_argument("--robot", default=None, metavar="FILE", help="--backend ur: the robot file (docs/ur.md)")
+    run.add_argument("--cell", type=_path, default=None, metavar="FILE", help=CELL_HELP)
+    run.add_argument(
+        "--robot", type=_path, default=None, metavar="FILE", help="--backend ur: the robot file (docs/ur.md)"
+    )
     run.add_argument("--dry-run", action="store_true", help="--backend ur: connect to nothing, print the commands")
     run.add_argument("--yes", action="store_true", help="--backend ur: do not ask before the first motion")
-    run.add_argument("--report", default=None, metavar="FILE", help="write the report as JSON (docs/report.md)")
-    run.add_argument("--plot", default=None, metavar="DIR", help="write PNG plots of the learning into DIR")
+    run.add_argument(
+        "--report", type=_path, default=None, metavar="FILE", help="write the report as JSON (docs/report.md)"
+    )
+    run.add_argument("--plot", type=_path, default=None, metavar="DIR", help="write PNG plots of the learning into DIR")
     run.add_argument(
         "--trace", action="store_true", help="print every statement, pose, reading and engine decision (to stderr)"
     )
-    run.add_argument("--trace-file", default=None, metavar="FILE", help="write the trace as JSON lines to FILE")
+    run.add_argument(
+        "--trace-file", type=_path, default=None, metavar="FILE", help="write the trace as JSON lines to FILE"
+    )
     quiet = run.add_mutually_exclusive_group()
     quiet.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar: errors only")
     quiet.add_argument("--json", action="store_true", help="the report as JSON on standard output, no summary")
     store = run.add_mutually_exclusive_group()
     store.add_argument(
-        "--store", default=None, metavar="PATH", help="calibration store (default: <program>.calib.sqlite beside it)"
+        "--store",
+        type=_path,
+        default=None,
+        metavar="PATH",
+        help="calibration store (default: <program>.calib.sqlite beside it)",
     )
     store.add_argument("--no-store", action="store_true", help="learn in memory only; keep nothing")
     run.add_argument("--fresh", action="store_true", help="start a new calibration (the old one stays archived)")
@@ -181,7 +197,7 @@ def _run_options(run: argparse.ArgumentParser) -> None:
         help="statements allowed per execution before it is stopped (default 1,000,000)",
     )
     run.add_argument(
-        "--coverage", default=None, metavar="FILE",
+        "--coverage", type=_path, default=None, metavar="FILE",
         help="write which statements and branches ran: .json, or .lcov/.info (LCOV); a table is printed too",
     )  # fmt: skip
 
@@ -190,9 +206,13 @@ def _calib_arguments(calib: _Parser) -> None:
     commands = calib.add_subparsers(dest="calib_command", metavar="COMMAND", parser_class=_Parser, required=True)
     _store_target(commands.add_parser("list", help="the stored mappings"))
     show = _store_target(commands.add_parser("show", help="a mapping's tuples and its current estimate"), "MAPPING")
-    show.add_argument("--plot", default=None, metavar="FILE", help="also draw the tuples and the estimate as a PNG")
+    show.add_argument(
+        "--plot", type=_path, default=None, metavar="FILE", help="also draw the tuples and the estimate as a PNG"
+    )
     export = _store_target(commands.add_parser("export", help="the stored tuples as CSV or JSON"))
-    export.add_argument("-o", "--output", default=None, metavar="FILE", help="write here (default: standard output)")
+    export.add_argument(
+        "-o", "--output", type=_path, default=None, metavar="FILE", help="write here (default: standard output)"
+    )
     export.add_argument("--format", choices=("csv", "json"), default=None, help="default: from -o's suffix, else csv")
     imp = _store_target(
         commands.add_parser("import", help="add tuples from a CSV file or a JSON export (source 'import')"), "FILE"
@@ -204,9 +224,11 @@ def _calib_arguments(calib: _Parser) -> None:
     reref = commands.add_parser("reref", help="measure a mapping's reference signal again, on the backend")
     reref.add_argument("target", metavar="PROGRAM", help="the program (for its backend and cell)")
     reref.add_argument("mapping", metavar="MAPPING")
-    reref.add_argument("--store", default=None, metavar="PATH", help="the store (default: beside the program)")
+    reref.add_argument(
+        "--store", type=_path, default=None, metavar="PATH", help="the store (default: beside the program)"
+    )
     reref.add_argument("--backend", default=None)
-    reref.add_argument("--cell", default=None, metavar="FILE", help=CELL_HELP)
+    reref.add_argument("--cell", type=_path, default=None, metavar="FILE", help=CELL_HELP)
     reref.add_argument("--seed", type=_seed, default=None, help=SEED_HELP)
 
 
@@ -216,7 +238,7 @@ def _store_target(parser: _Parser, operand: str | None = None) -> _Parser:
     if operand is not None:
         parser.add_argument("operand", metavar=operand, nargs="?")
         parser.set_defaults(operand_dest=operand.lower())  # args.mapping or args.file, once resolved
-    parser.add_argument("--store", default=None, metavar="FILE", help="the store file (instead of TARGET)")
+    parser.add_argument("--store", type=_path, default=None, metavar="FILE", help="the store file (instead of TARGET)")
     return parser
 
 
@@ -336,6 +358,15 @@ def _positive(text: str) -> int:
     return value
 
 
+def _path(text: str) -> str:
+    """A file or folder option's value: given empty (``--store ''``, ``--stor=``, ``-o ''``) it would read as not
+    given (the default store written quietly) or as the folder '.'. An operand of that name (``rp plot ''``) is the
+    input reader's to refuse: no such file."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path; give the file's name")
+    return text
+
+
 def _seed(text: str) -> int:
     from rplang.backends.base import valid_seed
 
@@ -412,8 +443,8 @@ def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorLis
         own: Sequence[RpError] = ()
     except RpError as error:
         own = error.diagnostics()
-    except RecursionError:  # too deeply nested: the check proper says so, once the cell reads
-        own = ()
+    except RecursionError:  # the words of api.load_source's
+        own = (ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2)),)
     checked = f"of {file} only the syntax and IMPORTs were checked" if own else f"{file} parses, IMPORTs included"
     last = broken.diagnostics()[-1]
     last.notes = (*last.notes, f"{checked}; its names, types and units are checked once the cell reads")
@@ -744,7 +775,6 @@ def _main(argv: Sequence[str] | None) -> int:
         args, extra = parser.parse_known_args(words)
         if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
             raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
-        _no_empty_paths(parser, args)
         if args.command in _SUBCOMMANDS:
             return _SUBCOMMANDS[args.command].run(args)
         _parser().print_help()
@@ -761,32 +791,6 @@ def _main(argv: Sequence[str] | None) -> int:
         traceback.print_exc()
         print("rp: internal error (a bug in rp, not in your program): please report it", file=sys.stderr)
         return EX_SOFTWARE
-
-
-#: The options that name a file or a folder (their dests). Given empty (``--store ''``) one would read as not
-#: given at all (the default store written quietly) or as the folder '.'.
-PATH_OPTIONS = ("cell", "robot", "store", "grid", "report", "plot", "coverage", "output", "trace_file")
-
-
-def _no_empty_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """Refuse an option of :data:`PATH_OPTIONS` given empty, however it was typed (``--store ''``, ``--stor=``,
-    ``-o ''``): the parsed values are looked at, and the option named by its long spelling. An operand of the
-    same name (``rp plot ''``) is the input reader's to refuse: no such file."""
-    for action in _chosen_options(parser, args):
-        if action.dest in PATH_OPTIONS and getattr(args, action.dest, None) == "":
-            flag = max(action.option_strings, key=len)  # --output, not -o
-            raise UsageError(f"{flag} '': an empty path; give the file's name")
-
-
-def _chosen_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Iterator[argparse.Action]:
-    """The options of ``parser`` and of the subcommand parsers ``args`` chose (rp calib export's, say)."""
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            chosen = action.choices.get(getattr(args, action.dest, None) or "")
-            if chosen is not None:
-                yield from _chosen_options(chosen, args)
-        elif action.option_strings:
-            yield action
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -443,11 +443,11 @@ class Store:
         """One transaction for every write made inside (``rp calib import``): they commit together at the end, and
         an error anywhere (or Ctrl-C) rolls back all of them. Not for a run's executions, which commit as they go."""
         with self._transaction():
-            self._joined = True
+            joined, self._joined = self._joined, True  # (one inside another joins it, and leaves it open)
             try:
                 yield
             finally:
-                self._joined = False
+                self._joined = joined
 
     # ---- runs and executions
     @_guarded

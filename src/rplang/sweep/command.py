@@ -19,10 +19,15 @@ from rplang.errors import EX_OK, EX_SOFTWARE, UsageError, format_error
 from rplang.messages import counted
 
 
-def add_arguments(p: argparse.ArgumentParser, cell_help: str, positive: Callable[[str], int]) -> None:
-    """The ``sweep`` subcommand's arguments (cli.py makes its parser)."""
+def add_arguments(
+    p: argparse.ArgumentParser, cell_help: str, positive: Callable[[str], int], path: Callable[[str], str]
+) -> None:
+    """The ``sweep`` subcommand's arguments (cli.py makes its parser, and gives its converters: ``path`` refuses an
+    empty file name)."""
     p.add_argument("file", metavar="FILE", help="the .rp program")
-    p.add_argument("--grid", default=None, metavar="SWEEP.toml", help="the grid: seeds, keys and their values")
+    p.add_argument(
+        "--grid", type=path, default=None, metavar="SWEEP.toml", help="the grid: seeds, keys and their values"
+    )
     values = "a grid key and its values, e.g. sensors.Sensor1.noise=0.01,0.02 or cell.units=0..19 (repeatable)"
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUES", help=values)
     p.add_argument("--seeds", default=None, metavar="N|LIST", help="N derived seeds, or a list: 1,2,3 or 1..20")
@@ -32,15 +37,19 @@ def add_arguments(p: argparse.ArgumentParser, cell_help: str, positive: Callable
     engine = p.add_mutually_exclusive_group()
     engine.add_argument("--workers", type=positive, default=None, metavar="N", help="local processes (default: all)")
     engine.add_argument("--dask", default=None, metavar="ADDRESS", help="run on this Dask scheduler instead")
-    p.add_argument("-o", "--output", default=None, metavar="FILE", help="results, JSON lines (default: beside)")
+    p.add_argument(
+        "-o", "--output", type=path, default=None, metavar="FILE", help="results, JSON lines (default: beside)"
+    )
     p.add_argument("--resume", action="store_true", help="keep the runs already in the results file")
     plots = p.add_mutually_exclusive_group()
-    plots.add_argument("--plot", default=None, metavar="DIR", help="folder for the PNGs (default: <results>-plots)")
+    plots.add_argument(
+        "--plot", type=path, default=None, metavar="DIR", help="folder for the PNGs (default: <results>-plots)"
+    )
     plots.add_argument("--no-plot", action="store_true", help="no plots")
     p.add_argument("-q", "--quiet", action="store_true", help="no table and no progress bar: errors only")
     p.add_argument("--entry", default=None, metavar="NAME", help="the PROGRAM to run (default: the first)")
     p.add_argument("--backend", default=None, help="backend name (default: sim, the simulator)")
-    p.add_argument("--cell", default=None, metavar="FILE", help=cell_help)
+    p.add_argument("--cell", type=path, default=None, metavar="FILE", help=cell_help)
     p.add_argument("--max-steps", type=positive, default=None, metavar="N", help="statements per execution")
 
 
