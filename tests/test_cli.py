@@ -178,8 +178,94 @@ def test_a_path_option_given_empty_is_refused_before_anything_runs(
     monkeypatch.chdir(tmp_path)
     for given in ([option, ""], [f"{option}="]):
         assert main(["run", str(program), "-n", "1", *given]) == 64
-        assert capsys.readouterr().err == f"rp: error: {option} '': an empty path; give the file's name\n"
+        assert capsys.readouterr().err == (
+            f"rp: error: argument {option}: an empty path; give the file's name (see 'rp run --help')\n"
+        )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["prog.cell.toml", "prog.rp"]
+
+
+# An empty path however it is typed: abbreviated, short, with '=', in every subcommand that takes one.
+EMPTY_PATHS = [
+    (["run", "P", "--stor", ""], "--store"),
+    (["run", "P", "--rep="], "--report"),
+    (["debug", "P", "--trace-f", ""], "--trace-file"),
+    (["check", "--ce", "", "P"], "--cell"),
+    (["calib", "export", "P", "-o", ""], "-o/--output"),
+    (["calib", "export", "P", "-o="], "-o/--output"),
+    (["calib", "list", "--store", ""], "--store"),
+    (["calib", "show", "P", "Distance", "--pl", ""], "--plot"),
+    (["calib", "reref", "P", "Distance", "--st="], "--store"),
+    (["plot", "report.json", "-o", ""], "-o/--output"),
+    (["view", "P", "-o", ""], "-o/--output"),
+    (["sweep", "P", "-o", ""], "-o/--output"),
+    (["sweep", "P", "--gr", ""], "--grid"),
+]
+
+
+@pytest.mark.parametrize(("argv", "option"), EMPTY_PATHS, ids=[" ".join(a) for a, _ in EMPTY_PATHS])
+def test_an_empty_path_option_is_refused_however_it_is_typed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, argv: list[str], option: str
+) -> None:
+    """``--stor ''`` and ``-o ''`` slipped past a check of the words as typed (the default store was written)."""
+    program = tmp_path / "prog.rp"
+    program.write_text(Path(PROGRAM).read_text())
+    monkeypatch.chdir(tmp_path)
+    assert main([str(program) if word == "P" else word for word in argv]) == 64
+    command = " ".join(argv[: 2 if argv[0] == "calib" else 1])
+    assert capsys.readouterr().err == (
+        f"rp: error: argument {option}: an empty path; give the file's name (see 'rp {command} --help')\n"
+    )
+    assert [p.name for p in tmp_path.iterdir()] == ["prog.rp"]
+
+
+def test_every_option_that_names_a_file_is_a_path_option() -> None:
+    """A new option taking a FILE, DIR or PATH is refused empty too: it must convert its value by cli._path."""
+    import argparse
+
+    from rplang.cli import _parser, _path
+
+    def options(parser: argparse.ArgumentParser) -> list[argparse.Action]:
+        found = []
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for each in action.choices.values():
+                    found.extend(options(each))
+            elif action.option_strings:
+                found.append(action)
+        return found
+
+    kinds = ("FILE", "DIR", "PATH", "OUT", "SWEEP")  # SWEEP.toml
+    named = [a for a in options(_parser()) if str(a.metavar).split(".")[0] in kinds]
+    assert len(named) >= 20
+    assert [a.option_strings for a in named if a.type is not _path] == []
+
+
+def test_rp_check_beside_a_broken_cell_shows_the_programs_syntax_errors_too(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Only the cell file's error was shown: a user fixed it, checked again, and only then met the program's."""
+    cell = (Path(PROGRAM).parent / "pickup_rod.cell.toml").read_text() + "units = = 3\n"
+    broken = f"{len(cell.splitlines())}:9: error: not valid TOML: Invalid value"
+    text = Path(PROGRAM).read_text()
+    for name, program in (("bad", text.replace("  MOVE offsetest;", "  MOVE offsetest", 1)), ("good", text)):
+        (tmp_path / f"{name}.cell.toml").write_text(cell)
+        (tmp_path / f"{name}.rp").write_text(program)
+    bad, good = tmp_path / "bad", tmp_path / "good"
+
+    def check(program: Path) -> tuple[list[str], list[str]]:
+        assert main(["check", f"{program}.rp"]) == 65
+        err = capsys.readouterr().err.splitlines()
+        return [line for line in err if ": error: " in line], [line for line in err if "note: " in line]
+
+    assert check(bad) == (
+        [f"{bad}.cell.toml:{broken}", f"{bad}.rp:37:17: error: expected ';' after the MOVE statement"],
+        [f"  note: of {bad}.rp only the syntax and IMPORTs were checked; its names, types and units are checked "
+         "once the cell reads"],
+    )  # fmt: skip
+    assert check(good) == (
+        [f"{good}.cell.toml:{broken}"],
+        [f"  note: {good}.rp parses, IMPORTs included; its names, types and units are checked once the cell reads"],
+    )
 
 
 def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -254,11 +340,34 @@ def test_entry_selection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     two.write_text('// two programs\nPROGRAM a() { PRINT "a"; }\nPROGRAM b() { PRINT "b"; }\n')
     assert main(["run", str(two), "--entry", "b"]) == 0
     assert capsys.readouterr().out.startswith("b\n")
-    assert main(["run", str(two), "--entry", "c"]) == 65
-    # at the first PROGRAM's name (it was the file's first character: here, under the comment)
-    assert capsys.readouterr().err.startswith(
-        f"{two}:2:9: error: no PROGRAM named 'c' in this file; its programs: a, b"
-    )
+    assert main(["run", str(two), "--entry", "c"]) == 64  # the command line's mistake (it was 65, the file's)
+    assert capsys.readouterr().err == f"rp: error: no PROGRAM named 'c' in {two}; its programs: a, b\n"
+
+
+@pytest.mark.parametrize(
+    ("entry", "hint"),
+    [
+        ("pik", " (did you mean 'pickupRod'?)"),  # its letters in order: too short to be close as a misspelling
+        ("pickupRd", " (did you mean 'pickupRod'?)"),  # close
+        ("main", ""),  # neither: the list says what there is
+        ("", ""),  # an empty name holds any program's letters: no suggestion
+    ],
+)
+def test_an_entry_that_names_no_program_is_a_usage_error_with_the_nearest_name(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], entry: str, hint: str
+) -> None:
+    """rp run and rp sweep alike; the program's own errors are reported beside it, and then it is the file's (65)."""
+    listed = f"no PROGRAM named '{entry}' in {PROGRAM}{hint}; its programs: pickupRod"
+    for command in (["run", PROGRAM, "--no-store"], ["sweep", PROGRAM, "-n", "1", "-o", str(tmp_path / "o")]):
+        assert main([*command, "--entry", entry]) == 64
+        assert capsys.readouterr().err == f"rp: error: {listed}\n"
+    typo = tmp_path / "typo.rp"
+    typo.write_text(Path(PROGRAM).read_text().replace("getCorrection(Distance)", "getCorrection(Distnce)"))
+    assert main(["check", str(typo)]) == 65
+    capsys.readouterr()
+    assert main(["run", str(typo), "--no-store", "--entry", entry]) == 65
+    err = capsys.readouterr().err
+    assert err.startswith(f"rp: error: {listed.replace(PROGRAM, str(typo))}\n{typo}:36:29: error: undefined name")
 
 
 def test_halt_exits_zero_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
