@@ -9,9 +9,15 @@ mappings, with nothing else around them, and each answer is checked equal
 to the recorded one (so the figure is of the very decisions the run made).
 Printed: CPU time per execution (``time.process_time``: the load of the
 shared machine enters it least), the median of ``--rounds`` replays, split
-by mapping; ``--profile`` adds a cProfile of one more replay.
+by mapping — each call timed, which adds its own ~13 µs an execution —
+and beside it the *untimed* total: the same calls replayed with one clock
+read around all of them (the steady figure; the per-mapping split is its
+breakdown). ``--estimator NAME`` replaces every mapping's ESTIMATOR row as
+``throughput.py`` does (``isotonic``: the language's default engine);
+``--profile`` adds a cProfile of one more replay.
 
-Usage: ``python benchmarks/engine_replay.py [-n 3000] [--seed 1] [--rounds 3] [--profile]``. Nothing is asserted.
+Usage: ``python benchmarks/engine_replay.py [-n 3000] [--seed 1] [--rounds 3] [--estimator NAME] [--profile]``.
+Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -29,20 +35,20 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from rplang.api import load, run  # noqa: E402
-from rplang.backends.sim import SimBackend  # noqa: E402
+from rplang.api import run  # noqa: E402
 from rplang.engine import calibration as calibration_module  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
+from throughput import loaded  # noqa: E402 — the program with its ESTIMATOR rows replaced, as there
 
-PROGRAM = ROOT / "programs" / "pickup_rod.rp"
 #: The calls calibrations.py makes into a 1-D calibration during a run.
 CALLS = ("start_execution", "observed", "set_reference", "locate", "update", "step", "settle")
 
 Call = tuple[int, str, tuple[Any, ...], Any]  # which calibration, the method, its arguments, its answer
 
 
-def record(executions: int, seed: int) -> tuple[list[Calibration], list[Call]]:
-    """The calibrations of a run of the shipped program, and every call the run made into them, in order."""
+def record(executions: int, seed: int, estimator: str | None = None) -> tuple[list[Calibration], list[Call]]:
+    """The calibrations of a run of the shipped program (every ESTIMATOR row ``estimator``, None: as shipped),
+    and every call the run made into them, in order."""
     calls: list[Call] = []
     made: dict[int, int] = {}
     calibrations: list[Calibration] = []
@@ -70,7 +76,7 @@ def record(executions: int, seed: int) -> tuple[list[Calibration], list[Call]]:
     for name in CALLS:
         setattr(Calibration, name, recording(name))
     try:
-        run(load(PROGRAM, backend=SimBackend(seed=seed)), executions, out=lambda _: None, keep=100)
+        run(loaded(estimator, seed), executions, out=lambda _: None, keep=100)
     finally:
         for name, method in originals.items():
             setattr(Calibration, name, method)
@@ -107,26 +113,42 @@ def replay(calibrations: list[Calibration], calls: list[Call]) -> tuple[dict[str
     return spent, fresh
 
 
+def replay_untimed(calibrations: list[Calibration], calls: list[Call]) -> float:
+    """CPU seconds all the calls take on fresh calibrations, one clock read around them all (answers unchecked:
+    :func:`replay` checks the same calls)."""
+    fresh = [Calibration(c.spec) for c in calibrations]
+    bound = [(getattr(fresh[index], name), args) for index, name, args, _ in calls]
+    t0 = time.process_time()
+    for method, args in bound:
+        method(*args)
+    return time.process_time() - t0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-n", type=int, default=3000, help="executions recorded (default 3000)")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--estimator", help="every mapping's ESTIMATOR row replaced by this (default: as shipped)")
     parser.add_argument("--profile", action="store_true", help="a cProfile of one more replay")
     args = parser.parse_args()
     import scipy.optimize  # noqa: F401 — as in a long run: every isotonic fit runs scipy's kernel
 
-    calibrations, calls = record(args.n, args.seed)
-    rounds = []
-    for _ in range(args.rounds):
+    calibrations, calls = record(args.n, args.seed, args.estimator)
+    rounds, untimed = [], []
+    for _ in range(args.rounds):  # alternating, so that a change of the machine's load meets both alike
         spent, fresh = replay(calibrations, calls)
         rounds.append(spent)
-    print(f"The engine alone: {args.n:,} executions of pickup_rod.rp (seed {args.seed}), {len(calls):,} calls;")
-    print(f"  every answer equal to the run's. CPU µs per execution, median of {args.rounds} replays:")
-    total = statistics.median(sum(v for k, v in s.items() if k != "choice") for s in rounds) / args.n * 1e6
-    parts = "  ".join(f"{name} {statistics.median(s[name] for s in rounds) / args.n * 1e6:,.0f}" for name in rounds[0])
+        untimed.append(replay_untimed(calibrations, calls))
+    estimator = f"ESTIMATOR {args.estimator}" if args.estimator else "as shipped"
+    print(f"The engine alone: {args.n:,} executions of pickup_rod.rp ({estimator}, seed {args.seed}), {len(calls):,}")
+    print(f"  calls; every answer equal to the run's. CPU µs per execution, median of {args.rounds} replays:")
+    per_execution = 1e6 / args.n
+    total = statistics.median(sum(v for k, v in s.items() if k != "choice") for s in rounds) * per_execution
+    parts = "  ".join(f"{name} {statistics.median(s[name] for s in rounds) * per_execution:,.0f}" for name in rounds[0])
     sizes = ", ".join(str(len(c.data)) for c in fresh)
-    print(f"  all {total:,.0f}   {parts} (of them, in the cross-validations)   |S| at the end: {sizes}")
+    print(f"  untimed {statistics.median(untimed) * per_execution:,.1f}   (each call timed: all {total:,.0f}   {parts}")
+    print(f"  (of them, in the cross-validations))   |S| at the end: {sizes}")
     if args.profile:
         profile = cProfile.Profile()
         profile.enable()
