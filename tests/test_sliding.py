@@ -88,6 +88,25 @@ def test_a_fit_continued_from_any_size_is_the_unsplit_fit(seed: int, split: int,
     assert fresh.knots(data) == live.knots(data)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 300), st.sampled_from((0.97, 0.9)), st.sampled_from((454, 20, 3)))
+def test_the_root_s_weight_left_unrepaired_only_where_it_is_a_block_of_its_own(
+    seed: int, n: int, factor: float, window: int
+) -> None:
+    """The root's new weight repairs nothing where the root is a block alone (its mean 0.0 whatever it weighs):
+    after every tuple the state is the rebuild's, with tuples at and beside the root's offset (within RESOLUTION
+    and just beyond it), signals of ±0.0 and of either sign beside it, so that the root pools and unpools."""
+    rng = np.random.default_rng(seed)
+    xs = rng.choice([0.0, -0.0, 1e-10, -1e-10, 3e-9, -3e-9, 5.0, -5.0, 20.0, -20.0, 100.0], n).tolist()
+    ss = (rng.choice([0.0, -0.0, 1.0, -1.0], n) * rng.integers(1, 4, n)).tolist()
+    data = DataSet()
+    live = SlidingIsotonic(factor, window, REFERENCE_WEIGHT, 1.0)
+    for i, (x, s) in enumerate(zip(xs, ss, strict=True)):
+        data.append(x, s, float(i), "update", i)
+        knots = tuple(list(k) if isinstance(k, list) else k for k in live.knots(data))
+        assert live.rebuilt(data, len(data) - len(data) % live.every).knots(data) == knots
+
+
 def _calibration(estimator: str, forget: float = 0.97, modifies: bool = False) -> Calibration:
     spec = MappingSpec(
         name="Distance", position="p", kind="TRANSLATION", axis="X", sensors=LinearCombination((("S1", 1.0),)),

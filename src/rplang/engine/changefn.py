@@ -226,9 +226,10 @@ class Estimate(ABC):
         if self._knots_lists is None:  # built on the first call: only REFERENCE TRACK and plots call it
             if self._increasing is None:
                 self._knots_lists = (self._knots_x.tolist(), self._knots_s.tolist())
-            else:  # the inverse's lists are the knots' own floats, kept or reversed: no second tolist
-                step = 1 if self._increasing else -1
-                self._knots_lists = (self._inv_x_list[::step], self._inv_s_list[::step])
+            elif self._increasing:  # the inverse's lists are the knots' own (never written: shared, not copied)
+                self._knots_lists = (self._inv_x_list, self._inv_s_list)
+            else:  # ... or reversed: no second tolist
+                self._knots_lists = (self._inv_x_list[::-1], self._inv_s_list[::-1])
         return _interp_list(x, *self._knots_lists)
 
     def _backward(self, s: float) -> float:

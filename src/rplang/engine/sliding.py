@@ -196,8 +196,24 @@ class SlidingIsotonic:
         root_w = self._root_weight()
         if root_w != self._root_w:
             self._root_w = root_w
-            self._w[self._position(0.0, _ROOT)] = root_w
-            self._repair_blocks(0.0, 0.0)
+            p = self._position(0.0, _ROOT)
+            self._w[p] = root_w
+            if not self._alone(p):
+                self._repair_blocks(0.0, 0.0)
+
+    def _alone(self, p: int) -> bool:
+        """Is the tuple at position ``p`` a block of its own, one point (no offset within RESOLUTION of it)?
+
+        Then the root's new weight changes nothing but its own: the block's mean is fsum of its one w·s (the
+        root's 0.0) over its weight, 0.0 whatever the weight, and its mean offset 0.0 alike, so the repair
+        would write back what is there (the blocks around it are PAVA's, strictly ordered about that 0.0).
+        On the shipped task the root is alone at every step: a repair saved a tuple (issue 20).
+        """
+        xs, lo = self._x, self._lo
+        if (p > 0 and xs[p] - xs[p - 1] <= RESOLUTION) or (p + 1 < len(xs) and xs[p + 1] - xs[p] <= RESOLUTION):
+            return False
+        k = bisect_right(lo, xs[p]) - 1  # the block holding p: it starts at p, the next block at p + 1
+        return k >= 0 and lo[k] == xs[p] and self._start(k + 1) == p + 1
 
     def _add_trend(self, term: float) -> None:
         """Σw·x·s += term, and the bound of the running sum's rounding error (in units of 2⁻⁵³) with it."""
