@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from fold_by_fold import read_on_knots
 from rplang.engine.calibration import Calibration
-from rplang.engine.changefn import PAVA_IN_PYTHON_UP_TO, fit, isotonic_fit, pava
+from rplang.engine.changefn import PAVA_IN_PYTHON_UP_TO, _pava_compiled, fit, isotonic_fit, pava
 from rplang.engine.spec import LinearCombination, MappingSpec
 
 with warnings.catch_warnings():  # scikit-learn's own imports may warn; none of that is under test
@@ -76,6 +76,22 @@ def test_isotonic_fit_gives_the_same_figures_in_python_and_in_scipy() -> None:
             y, wy = s[np.argsort(x)], w[np.argsort(x)]  # offsets are distinct: nothing pooled
             expected = pava(y.tolist(), wy.tolist()) if increasing else pava(y[::-1].tolist(), wy[::-1].tolist())[::-1]
             np.testing.assert_allclose(fitted, expected, rtol=0, atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 1200), st.booleans(), st.booleans())
+def test_the_compiled_kernel_written_over_its_input_is_scipys_public_fit_bit_for_bit(
+    seed: int, n: int, increasing: bool, ties: bool
+) -> None:
+    """``_pava_compiled`` (scratch: over its input; the kept block array copied) is scipy's isotonic_regression."""
+    from scipy.optimize import isotonic_regression
+
+    rng = np.random.default_rng(seed)
+    y = np.round(rng.normal(0, 8, n)) if ties else rng.normal(0, 8, n)
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float)
+    expected = isotonic_regression(y, weights=w, increasing=increasing).x
+    for scratch in (False, True):
+        assert _pava_compiled(y.copy(), w, increasing, scratch=scratch).tobytes() == expected.tobytes()
 
 
 @settings(max_examples=200, deadline=None)

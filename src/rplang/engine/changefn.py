@@ -563,16 +563,18 @@ def isotonic_fit(
         xu = np.add.reduceat(w * xs, starts) / wsum
         su = np.add.reduceat(w * ss, starts) / wsum
     if len(su) > PAVA_IN_PYTHON_UP_TO or "scipy.optimize" in sys.modules:
-        return xu, _pava_compiled(su, wsum, increasing), wsum
+        return xu, _pava_compiled(su, wsum, increasing, scratch=True), wsum  # su is this call's own: overwritten
     fitted = pava(su.tolist(), wsum.tolist()) if increasing else pava(su[::-1].tolist(), wsum[::-1].tolist())[::-1]
     return xu, np.asarray(fitted, dtype=float), wsum
 
 
-def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool) -> FloatArray:
+def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool, scratch: bool = False) -> FloatArray:
     """``scipy.optimize.isotonic_regression(y, weights=w, increasing=increasing).x``, w > 0: the same kernel.
 
     Its import (0.3 s) pays off on fits this large; the kernel is called as the public function calls it,
     without that function's checks and result object (two thirds of its time on a FORGET window's 455 points).
+    ``scratch``: ``y`` is a contiguous float64 array the caller no longer needs, so an increasing fit is
+    written over it (the kernel's input is a copy of it, bit for bit: the same figures) rather than copied.
     """
     kernel = _pava_kernel()
     if kernel is None:  # a SciPy that moved its kernel: the public function, the same figures
@@ -581,10 +583,22 @@ def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool) -> FloatArray
         public: FloatArray = isotonic_regression(y, weights=w, increasing=increasing).x
         return public
     step = 1 if increasing else -1
-    values = np.array(y[::step], order="C", dtype=np.float64, copy=True)
+    values = y if scratch and increasing else np.array(y[::step], order="C", dtype=np.float64, copy=True)
     weights = np.array(w[::step], order="C", dtype=np.float64, copy=True)
-    fitted: FloatArray = kernel(values, weights, np.full(len(y) + 1, -1, dtype=np.intp))[0]
+    fitted: FloatArray = kernel(values, weights, _unset_blocks(len(y) + 1))[0]
     return fitted[::step]
+
+
+_UNSET = np.full(512, -1, dtype=np.intp)
+
+
+def _unset_blocks(n: int) -> IntArray:
+    """``np.full(n, -1, dtype=np.intp)``, the kernel's block array, as a slice of a kept one copied (np.full is a
+    Python function around ``empty`` and ``copyto``: a microsecond of a refit's ~50)."""
+    global _UNSET
+    if n > len(_UNSET):
+        _UNSET = np.full(2 * n, -1, dtype=np.intp)
+    return _UNSET[:n].copy()
 
 
 @functools.cache
