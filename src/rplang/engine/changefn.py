@@ -330,6 +330,19 @@ class IsotonicEstimate(Estimate):
     def _from_knots(self) -> None:
         pass
 
+    def inverse(self, s: float) -> float:
+        """f_est⁻¹(s): :meth:`Estimate.inverse` written out (the default engine asks it ~4 times an execution:
+        a call of a few lines, not four), the same floats: ``_interp_list``'s segment and ``_lerp``'s line."""
+        ts = self._inv_s_list
+        last = len(ts) - 2
+        if last < 0:
+            return s / self.initial_slope
+        i = bisect.bisect_right(ts, s) - 1
+        i = 0 if i < 0 else last if i > last else i
+        t0, t1, vs = ts[i], ts[i + 1], self._inv_x_list
+        value = vs[i] if t1 - t0 <= 0 else vs[i] + (vs[i + 1] - vs[i]) * (s - t0) / (t1 - t0)
+        return value if math.isfinite(value) else s / self.initial_slope
+
 
 class PchipEstimate(Estimate):
     """A monotone cubic through the isotonic knots; linear beyond the outer knots.

@@ -269,8 +269,9 @@ class SlidingIsotonic:
             while q < end and xs[q] - xs[q - 1] <= RESOLUTION:
                 q += 1
             if q == end:  # one block of one point: unless it pools, a new mean for it (the common case)
-                total = fsum(w[start:end])
-                m = fsum(ws[start:end]) / total
+                one = end == start + 1  # one tuple: its own sums (fsum's of one term, -0.0 as 0.0), no slices
+                total = w[start] if one else fsum(w[start:end])
+                m = (ws[start] + 0.0 if one else fsum(ws[start:end])) / total
                 below = mean[first - 1] if first else None
                 above = mean[stop] if stop < count else None
                 if (below is None or ((below < m) if increasing else (below > m))) and (
@@ -283,7 +284,8 @@ class SlidingIsotonic:
                         self._links += (abs(above - m) <= RESOLUTION) - (abs(above - was) <= RESOLUTION)
                     self._lo[first] = xs[start]
                     mean[first] = m
-                    self._mean_x[first] = fsum(self._wx[start:end]) / total
+                    wx = self._wx
+                    self._mean_x[first] = (wx[start] + 0.0 if one else fsum(wx[start:end])) / total
                     return
         left = first  # blocks [0, left) of the old lists are the bottom of the stack ...
         starts: list[int] = []  # ... and these its top: the new blocks' first positions, means and Σw
