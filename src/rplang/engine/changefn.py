@@ -331,17 +331,20 @@ class IsotonicEstimate(Estimate):
         pass
 
     def inverse(self, s: float) -> float:
-        """f_est⁻¹(s): :meth:`Estimate.inverse` written out (the default engine asks it ~4 times an execution:
-        a call of a few lines, not four), the same floats: ``_interp_list``'s segment and ``_lerp``'s line."""
+        """f_est⁻¹(s): :meth:`Estimate.inverse` in two calls, not five (the default engine asks ~4 an execution)."""
         ts = self._inv_s_list
-        last = len(ts) - 2
-        if last < 0:
+        if len(ts) < 2:
             return s / self.initial_slope
-        i = bisect.bisect_right(ts, s) - 1
-        i = 0 if i < 0 else last if i > last else i
-        t0, t1, vs = ts[i], ts[i + 1], self._inv_x_list
-        value = vs[i] if t1 - t0 <= 0 else vs[i] + (vs[i + 1] - vs[i]) * (s - t0) / (t1 - t0)
+        value = _interp_list(s, ts, self._inv_x_list)
         return value if math.isfinite(value) else s / self.initial_slope
+
+    def __call__(self, x: float) -> float:
+        """f_est(x): :meth:`Estimate.__call__` likewise (REFERENCE TRACK asks it at every update)."""
+        if len(self._inv_s_list) < 2:
+            return self.initial_slope * x
+        lists = self._knots_lists
+        value = _interp_list(x, *lists) if lists is not None else self._forward(x)
+        return value if math.isfinite(value) else self.initial_slope * x
 
 
 class PchipEstimate(Estimate):
@@ -901,9 +904,13 @@ def _slope_segment(ts: list[float], t: float, ties: bool) -> int:
 
 
 def _interp_list(t: float, ts: list[float], vs: list[float]) -> float:
-    """:func:`_interp` on plain floats (the same segment: ``bisect_right`` is ``searchsorted(side="right")``)."""
-    i = min(max(bisect.bisect_right(ts, t) - 1, 0), len(ts) - 2)
-    return _lerp(t, ts[i], ts[i + 1], vs[i], vs[i + 1])
+    """:func:`_interp` on plain floats (the same segment: ``bisect_right`` is ``searchsorted(side="right")``), at
+    least two knots; :func:`_lerp`'s line written out (the inverse's hot path: a call fewer)."""
+    last = len(ts) - 2
+    i = bisect.bisect_right(ts, t) - 1
+    i = 0 if i < 0 else last if i > last else i
+    t0, t1 = ts[i], ts[i + 1]
+    return vs[i] if t1 - t0 <= 0 else vs[i] + (vs[i + 1] - vs[i]) * (t - t0) / (t1 - t0)
 
 
 def _interp(t: float, ts: FloatArray, vs: FloatArray) -> float:
