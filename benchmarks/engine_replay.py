@@ -147,8 +147,8 @@ def main() -> None:
     total = statistics.median(sum(v for k, v in s.items() if k != "choice") for s in rounds) * per_execution
     parts = "  ".join(f"{name} {statistics.median(s[name] for s in rounds) * per_execution:,.0f}" for name in rounds[0])
     sizes = ", ".join(str(len(c.data)) for c in fresh)
-    print(f"  untimed {statistics.median(untimed) * per_execution:,.1f}   (each call timed: all {total:,.0f}   {parts}")
-    print(f"  (of them, in the cross-validations))   |S| at the end: {sizes}")
+    print(f"  untimed (one clock read around all the calls): {statistics.median(untimed) * per_execution:,.1f}")
+    print(f"  each call timed: all {total:,.0f}   {parts} (of them, in the cross-validations); |S| at the end: {sizes}")
     if args.profile:
         profile = cProfile.Profile()
         profile.enable()
