@@ -8,8 +8,8 @@ import pickle
 import numpy as np
 import pytest
 
-from rplang.engine.changefn import REFERENCE_WEIGHT, fit
-from rplang.engine.dataset import ROOT, SOURCES, DataSet, Rooted
+from rplang.engine.changefn import fit
+from rplang.engine.dataset import ROOT, SOURCES, DataSet
 from rplang.engine.record import DataTuple
 
 
@@ -97,28 +97,3 @@ def test_a_fit_given_the_kept_order_has_the_sorted_fits_floats(kind: str, isoton
         sorted_here = fit(kind, view.x, view.s, 1.0, w, isotonic, checked=True)
         assert kept.knots_x.tobytes() == sorted_here.knots_x.tobytes(), step
         assert kept.knots_s.tobytes() == sorted_here.knots_s.tobytes(), step
-
-
-@pytest.mark.parametrize(("kind", "isotonic"), [("isotonic", None), ("pchip", None), ("hybrid", True)])
-@pytest.mark.parametrize("window", [7, 60, None])
-def test_a_rooted_window_fits_the_floats_of_the_concatenated_one(
-    kind: str, isotonic: bool | None, window: int | None
-) -> None:
-    """A fit handed the window's columns with the root's slot after them (no concatenation) has the same knots,
-    bit for bit, through S's growth (the slot after the newest tuple moves to a new column) and any offset."""
-    rng = np.random.default_rng(11)
-    data = DataSet(capacity=2)
-    for step in range(150):
-        x = float(rng.choice([0.0, -0.0, round(float(rng.normal(0.0, 5.0)), 1), float(rng.normal(0.0, 50.0))]))
-        data.append(x, float(np.round(2.0 * x + rng.normal(0.0, 1.0))), 0.0, "secant", 0)
-        view = data.view(window)
-        w = 0.97 ** np.arange(len(view) - 1, -1, -1, dtype=float)
-        xr, sr = data.rooted(window)
-        assert xr.tobytes() == np.append(view.x, ROOT).tobytes() and sr.tobytes() == np.append(view.s, 0.0).tobytes()
-        assert not (xr.flags.writeable or sr.flags.writeable)
-        order = data.by_offset(window)
-        rooted = Rooted(order, xr, sr, np.append(w, REFERENCE_WEIGHT))
-        kept = fit(kind, view.x, view.s, 1.0, w, isotonic, checked=True, order=rooted)
-        concatenated = fit(kind, view.x, view.s, 1.0, w, isotonic, checked=True, order=order)
-        assert kept.knots_x.tobytes() == concatenated.knots_x.tobytes(), step
-        assert kept.knots_s.tobytes() == concatenated.knots_s.tobytes(), step

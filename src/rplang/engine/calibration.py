@@ -38,7 +38,7 @@ from rplang.engine.changefn import (
     hybrid_prefers_isotonic,
     hybrid_schedule,
 )
-from rplang.engine.dataset import DataSet, Rooted
+from rplang.engine.dataset import DataSet
 from rplang.engine.errors import CalibrationError
 from rplang.engine.record import DataTuple, ExecutionStats
 from rplang.engine.secant import CorrectionSession, SessionError
@@ -78,7 +78,6 @@ class Calibration(Bookkeeping[float]):
         self._hybrid_key: tuple[DataSet, int, int] | None = None  # ESTIMATOR hybrid: the S prefix it chose on ...
         self._hybrid_isotonic = False  # ... and its choice
         self._weights_for: tuple[int, np.ndarray | None] = (-1, None)  # FORGET's weights of the last view size
-        self._rooted_for: tuple[int, np.ndarray] = (-1, np.empty(0))  # ... and with the root's after them
         self.session: CorrectionSession | None = None
         self._window = self._fitted_window(spec)
         self._ageless = spec.age is None  # AGE's view moves with the clock: refitted at every ask
@@ -156,9 +155,7 @@ class Calibration(Bookkeeping[float]):
                 # An isotonic fit's order by offset, kept as the window slides (DataSet.by_offset: a list of
                 # floats and a buffer, ~50 B a tuple: only where it slides), the root's offset after the tuples.
                 uses_order = isotonic or spec.estimator in ("isotonic", "pchip")
-                order: Rooted | None = None
-                if uses_order and self._slides is not None:  # and the window's columns with the root after them
-                    order = Rooted(self.data.by_offset(window), *self.data.rooted(window), self._rooted(len(view)))
+                order = self.data.by_offset(window) if uses_order and self._slides is not None else None
                 self._estimate = fit(
                     spec.estimator, view.x, view.s, spec.initial_slope, self._weights(len(view)), isotonic,
                     checked=True, order=order,
@@ -180,16 +177,6 @@ class Calibration(Bookkeeping[float]):
             weights.flags.writeable = False
         self._weights_for = (n, weights)
         return weights
-
-    def _rooted(self, n: int) -> np.ndarray:
-        """:meth:`_weights` (``n``) with the root's weight after them (read-only; kept likewise): what an isotonic fit
-        appends to them, made once a view size (:class:`~rplang.engine.dataset.Rooted`)."""
-        if n != self._rooted_for[0]:
-            weights = self._weights(n)
-            rooted = np.append(np.ones(n) if weights is None else weights, REFERENCE_WEIGHT)
-            rooted.flags.writeable = False
-            self._rooted_for = (n, rooted)
-        return self._rooted_for[1]
 
     def _hybrid_choice(self, window: int | None) -> bool:
         """ESTIMATOR hybrid's model (True: isotonic), cross-validated on S's prefix at the last decision size.

@@ -55,7 +55,7 @@ from typing import Self, cast
 import numpy as np
 import numpy.typing as npt
 
-from rplang.engine.dataset import FloatArray, IntArray, Rooted
+from rplang.engine.dataset import FloatArray, IntArray
 from rplang.engine.rational import (
     RationalKnots,
     fit_curve,
@@ -104,13 +104,12 @@ class Estimate(ABC):
         weights: npt.ArrayLike | None = None,
         *,
         checked: bool = False,
-        order: IntArray | Rooted | None = None,
+        order: IntArray | None = None,
     ) -> None:
         """``checked``: x, s (and weights) are 1-D float arrays of one length, finite, weights > 0 — a
         :class:`~rplang.engine.dataset.DataSet` view and its FORGET weights — so they are not checked again.
         ``order``: the stable order by offset of x and the root after it (``np.argsort(np.append(x, 0.0),
-        kind="stable")``: :meth:`~rplang.engine.dataset.DataSet.by_offset`'s), so an isotonic fit does not sort;
-        or a :class:`~rplang.engine.dataset.Rooted` window, whose arrays with the root it does not build either."""
+        kind="stable")``: :meth:`~rplang.engine.dataset.DataSet.by_offset`'s), so an isotonic fit does not sort."""
         if initial_slope == 0 or not math.isfinite(initial_slope):
             raise ValueError("initial_slope must be finite and non-zero")
         self.initial_slope = initial_slope
@@ -128,7 +127,7 @@ class Estimate(ABC):
         self._fit(xa, sa, wa, order)
 
     @abstractmethod
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | Rooted | None) -> None:
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
         """Fit to the tuples (validated, finite); ``w`` weighs them; ``order`` as :class:`Estimate` says (or
         None). Knots include the root."""
 
@@ -249,7 +248,7 @@ class LinearEstimate(Estimate):
 
     kind = "linear"
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | Rooted | None) -> None:
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
         # Group by signal (the inverse must be a function of s), averaging x; the root is a tuple too.
         s_all = np.append(_signal_keys(s), 0.0)
         x_all = np.append(x, 0.0)
@@ -325,7 +324,7 @@ class IsotonicEstimate(Estimate):
 
     kind = "isotonic"
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | Rooted | None) -> None:
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
         self._set_knots(*_isotonic_knots(x, s, w, self.initial_slope, order))
 
     def _from_knots(self) -> None:
@@ -358,7 +357,7 @@ class PchipEstimate(Estimate):
 
     kind = "pchip"
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | Rooted | None) -> None:
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
         xk, sk, increasing = _isotonic_knots(x, s, w, self.initial_slope, order)
         self._set_knots(xk, sk, increasing)
         if len(xk) >= 3:
@@ -423,7 +422,7 @@ class HybridEstimate(Estimate):
         isotonic: bool | None = None,
         *,
         checked: bool = False,
-        order: IntArray | Rooted | None = None,
+        order: IntArray | None = None,
     ) -> None:
         """``isotonic``: the model chosen already (:func:`hybrid_prefers_isotonic`); None cross-validates here."""
         self._isotonic = isotonic
@@ -432,7 +431,7 @@ class HybridEstimate(Estimate):
     #: The rational curve's knots read one by one (:class:`~rplang.engine.rational.RationalKnots`), or None.
     _curve: RationalKnots | None = None
 
-    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | Rooted | None) -> None:
+    def _fit(self, x: FloatArray, s: FloatArray, w: FloatArray, order: IntArray | None) -> None:
         self.uses_prior = False
         isotonic = self._isotonic
         if isotonic is None:
@@ -508,7 +507,7 @@ def fit(
     isotonic: bool | None = None,
     *,
     checked: bool = False,
-    order: IntArray | Rooted | None = None,
+    order: IntArray | None = None,
 ) -> Estimate:
     """Fit the estimator called ``kind`` to tuples (x, s), optionally weighted (forgetting).
 
@@ -680,21 +679,16 @@ def _isotonic_knots(
     s: FloatArray,
     weights: FloatArray,
     initial_slope: float,
-    order: IntArray | Rooted | None = None,
+    order: IntArray | None = None,
 ) -> tuple[FloatArray, FloatArray, bool]:
     """The isotonic fit's knots (offsets ascending, signals) and its direction (True: increasing).
 
     The knots' signals are strictly monotone that way: blocks are more than :data:`KNOT_RESOLUTION` apart.
-    ``order``: the stable order by offset of x and the root after it (None sorts); a
-    :class:`~rplang.engine.dataset.Rooted` one brings x, s and the weights with the root after them too (the
-    same floats as the concatenations here, which are three of a refit's ~35 numpy calls).
+    ``order``: the stable order by offset of x and the root after it (None sorts).
     """
-    if isinstance(order, Rooted):
-        xs, ss, w, order = order.x, order.s, order.w, order.order
-    else:
-        xs = np.concatenate((x, _ROOT))
-        ss = np.concatenate((s, _ROOT))
-        w = np.concatenate((weights, _ROOT_WEIGHT))
+    xs = np.concatenate((x, _ROOT))
+    ss = np.concatenate((s, _ROOT))
+    w = np.concatenate((weights, _ROOT_WEIGHT))
     increasing = _increasing(float(np.dot(w * xs, ss)), initial_slope)
     return (*_block_knots(*isotonic_fit(xs, ss, w, increasing, order)), increasing)
 

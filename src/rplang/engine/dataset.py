@@ -72,19 +72,6 @@ class View:
         return len(self.x)
 
 
-@dataclass(frozen=True, slots=True)
-class Rooted:
-    """A window of S by offset for an isotonic fit that copies nothing (issue 20): :meth:`DataSet.by_offset`'s
-    ``order``, and the window's offsets ``x``, signals ``s`` (:meth:`DataSet.rooted`) and weights ``w``, each
-    with the root's after them (0.0, 0.0, its weight) — what the fit would otherwise concatenate. Valid until S
-    next changes."""
-
-    order: IntArray
-    x: FloatArray
-    s: FloatArray
-    w: FloatArray
-
-
 class DataSet:
     """S, append-only; :attr:`version` changes whenever it does."""
 
@@ -212,16 +199,6 @@ class DataSet:
         stop = self._n
         start = 0 if window is None else max(0, stop - window)
         return self._by_offset.order(self._x, start, stop, self.version - stop)
-
-    def rooted(self, window: int | None) -> tuple[FloatArray, FloatArray]:
-        """:meth:`view` ``(window)``'s offsets and signals, each with the root's 0.0 after it: read-only slices of
-        S's columns, not copies — the slot after S's newest tuple is written 0.0, so they hold until S next grows."""
-        stop = self._n
-        if stop == len(self._x):
-            self._grow()
-        self._x[stop] = self._s[stop] = ROOT
-        start = 0 if window is None else max(0, stop - window)
-        return self._x_ro[start : stop + 1], self._s_ro[start : stop + 1]
 
     def view(
         self, window: int | None = None, age: float | None = None, now: float | None = None, end: int | None = None
