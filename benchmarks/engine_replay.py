@@ -46,11 +46,9 @@ CALLS = ("start_execution", "observed", "set_reference", "locate", "update", "st
 Call = tuple[int, str, tuple[Any, ...], Any]  # which calibration, the method, its arguments, its answer
 
 
-def record(
-    executions: int, seed: int, estimator: str | None = None, program: Loaded | None = None
-) -> tuple[list[Calibration], list[Call]]:
-    """The calibrations of a run of the shipped program (every ESTIMATOR row ``estimator``, None: as shipped; or
-    ``program``: a recording backend's), and every call the run made into them, in order."""
+def record(executions: int, program: Loaded) -> tuple[list[Calibration], list[Call]]:
+    """The calibrations of a run of ``program`` (the shipped one: ``loaded(estimator, seed)``; or one on a
+    recording backend), and every call the run made into them, in order."""
     calls: list[Call] = []
     made: dict[int, int] = {}
     calibrations: list[Calibration] = []
@@ -78,7 +76,7 @@ def record(
     for name in CALLS:
         setattr(Calibration, name, recording(name))
     try:
-        run(program or loaded(estimator, seed), executions, out=lambda _: None, keep=100)
+        run(program, executions, out=lambda _: None, keep=100)
     finally:
         for name, method in originals.items():
             setattr(Calibration, name, method)
@@ -136,7 +134,7 @@ def main() -> None:
     args = parser.parse_args()
     import scipy.optimize  # noqa: F401 — as in a long run: every isotonic fit runs scipy's kernel
 
-    calibrations, calls = record(args.n, args.seed, args.estimator)
+    calibrations, calls = record(args.n, loaded(args.estimator, args.seed))
     rounds, untimed = [], []
     for _ in range(args.rounds):  # alternating, so that a change of the machine's load meets both alike
         spent, fresh = replay(calibrations, calls)

@@ -116,7 +116,7 @@ def measure(executions: int, seed: int, estimator: str | None) -> dict[str, floa
         return dataclasses.replace(throughput.loaded(estimator, seed), backend=backend)
 
     recording = _Recording(SimBackend(seed=seed))
-    calibrations, engine_calls = engine_replay.record(executions, seed, program=program(recording))
+    calibrations, engine_calls = engine_replay.record(executions, program(recording))
     calls = recording.calls
     figures: dict[str, float] = {}
     full: list[Report] = []

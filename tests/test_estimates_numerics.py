@@ -92,6 +92,9 @@ def test_the_compiled_kernel_written_over_its_input_is_scipys_public_fit_bit_for
     expected = isotonic_regression(y, weights=w, increasing=increasing).x
     for scratch in (False, True):
         assert _pava_compiled(y.copy(), w, increasing, scratch=scratch).tobytes() == expected.tobytes()
+    given = y.tobytes()
+    _pava_compiled(y, w, increasing)  # not scratch: the caller's signals are left as they were
+    assert y.tobytes() == given
 
 
 @settings(max_examples=200, deadline=None)

@@ -104,7 +104,8 @@ def test_the_root_s_weight_left_unrepaired_only_where_it_is_a_block_of_its_own(
     for i, (x, s) in enumerate(zip(xs, ss, strict=True)):
         data.append(x, s, float(i), "update", i)
         knots = tuple(list(k) if isinstance(k, list) else k for k in live.knots(data))
-        assert live.rebuilt(data, len(data) - len(data) % live.every).knots(data) == knots
+        rebuilt = live.rebuilt(data, len(data) - len(data) % live.every).knots(data)
+        assert repr(rebuilt) == repr(knots)  # to the sign of a zero (== takes -0.0 for 0.0)
 
 
 def _calibration(estimator: str, forget: float = 0.97, modifies: bool = False) -> Calibration:

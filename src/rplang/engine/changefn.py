@@ -612,9 +612,10 @@ def _unset_blocks(n: int) -> IntArray:
     """``np.full(n, -1, dtype=np.intp)``, the kernel's block array, as a slice of a kept one copied (np.full is a
     Python function around ``empty`` and ``copyto``: a microsecond of a refit's ~50)."""
     global _UNSET
-    if n > len(_UNSET):
-        _UNSET = np.full(2 * n, -1, dtype=np.intp)
-    return _UNSET[:n].copy()
+    unset = _UNSET  # read once: a thread that grew it meanwhile leaves this one its own, long enough
+    if n > len(unset):
+        unset = _UNSET = np.full(2 * n, -1, dtype=np.intp)
+    return unset[:n].copy()
 
 
 @functools.cache
