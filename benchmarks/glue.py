@@ -8,9 +8,12 @@ alone (:mod:`engine_replay`). Printed, CPU µs an execution (``time.process_time
 machine enters it least), the median over three seeds, each timed once after one recording run:
 
 * full — the run as it is;
-* canned — the run on the recorded answers (every execution's record checked equal to the full run's);
-* engine — the engine's calls replayed alone (each answer checked equal to the run's);
-* answers — the recorded answers read back alone (what canned pays for them);
+* canned — the run on the recorded answers (its report — every execution's tallies and S — checked
+  equal to the full run's);
+* engine — the engine's calls replayed alone, one clock read around them all (each answer checked equal
+  to the run's in a replay of its own);
+* answers — the recorded answers read back alone through the canned backend's methods and readers (what
+  canned pays for them);
 * floor — the simulator's calls replayed alone (``throughput.replay``);
 * glue = canned − engine − answers, and what the three cost together beyond their parts:
   full − floor − engine − glue (the processor's caches and branch predictors, shared by three working sets
@@ -94,7 +97,7 @@ def _canned(name: str) -> Callable[..., Any]:
     return method
 
 
-for _name in (*throughput.RECORDED, "move_until"):
+for _name in throughput.RECORDED:  # (no guarded motion: its readings would go unasked, as throughput's replay)
     setattr(_Recording, _name, _recording(_name))
     setattr(_Canned, _name, _canned(_name))
 
@@ -103,10 +106,6 @@ def _cpu_us(action: Callable[[], object], executions: int) -> float:
     t0 = time.process_time()
     action()
     return (time.process_time() - t0) / executions * 1e6
-
-
-def _records(report: Report) -> list[dict[str, Any]]:
-    return [record.to_json() for record in report.executions]
 
 
 def measure(executions: int, seed: int, estimator: str | None) -> dict[str, float]:
@@ -120,19 +119,21 @@ def measure(executions: int, seed: int, estimator: str | None) -> dict[str, floa
     calls = recording.calls
     figures: dict[str, float] = {}
     full: list[Report] = []
-    figures["full"] = _cpu_us(
-        lambda: full.append(run(program(SimBackend(seed=seed)), executions, **_QUIET)), executions
-    )
+    full_program = program(SimBackend(seed=seed))  # (loaded before the clock starts, as the canned one)
+    figures["full"] = _cpu_us(lambda: full.append(run(full_program, executions, **_QUIET)), executions)
     canned_program = program(_Canned(SimBackend(seed=seed), iter([answer for _, _, answer in calls])))
     canned: list[Report] = []
     figures["canned"] = _cpu_us(lambda: canned.append(run(canned_program, executions, **_QUIET)), executions)
-    if _records(canned[0]) != _records(full[0]):
+    if canned[0].to_json() != full[0].to_json():
         raise SystemExit(f"seed {seed}: the canned run decided otherwise than the run it was recorded from")
-    spent = engine_replay.replay(calibrations, engine_calls)[0]  # by mapping, and "choice": a part of them
-    figures["engine"] = sum(t for name, t in spent.items() if name != "choice") / executions * 1e6
-    answers = iter([answer for _, _, answer in calls])
-    steps = [answers.__next__] * len(calls)  # one call an answer, as the canned backend's
-    figures["answers"] = _cpu_us(lambda: [step() for step in steps], executions)
+    engine_replay.replay(calibrations, engine_calls)  # each answer checked equal to the run's
+    figures["engine"] = engine_replay.replay_untimed(calibrations, engine_calls) / executions * 1e6
+    answering = _Canned(SimBackend(seed=seed), iter([answer for _, _, answer in calls]))
+    readers = {args[0]: answering.reader(args[0]) for name, args, _ in calls if name == "read"}
+    steps = [  # each answer through the canned backend's method or reader, as the canned run reads it
+        (readers[args[0]], ()) if name == "read" else (getattr(answering, name), args) for name, args, _ in calls
+    ]
+    figures["answers"] = _cpu_us(lambda: [step(*args) for step, args in steps], executions)
     floor = [(name, args) for name, args, _ in calls]
     figures["floor"] = throughput.replay(floor, seed, time.process_time) / executions * 1e6
     figures["glue"] = figures["canned"] - figures["engine"] - figures["answers"]

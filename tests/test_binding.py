@@ -125,3 +125,23 @@ MAPPING M { POSITION p; DIMENSION ROTATION Z; SENSORS Sensor1; SNR 5; MODIFIES T
     assert "update(M, ...) is for mappings with MODIFIES FALSE" in one.error
     assert one.error.split(": ", 1)[1] == other.error.split(": ", 1)[1]  # the same message
     assert one.error.startswith("test.rp:4:") and other.error.startswith("test.rp:4:")  # at the call
+
+
+def test_a_case_2_correction_read_in_a_guarded_motion_is_made_from_the_pose_after_the_reading() -> None:
+    """A reading inside ``MOVE … UNTIL`` moves the tool (the motion goes on while the sensor samples): the
+    correction is made from where the reading left it, so ``getCorrection(Turn).z == HERE.z`` holds at the first
+    check. Made from the pose before the reading (a review caught it), the guard never held: reached, unmet."""
+    from pathlib import Path
+
+    from rplang.api import load_source, run
+    from rplang.backends.sim import SimBackend
+
+    program = Path(__file__).resolve().parents[1] / "programs" / "corrective_loop.rp"
+    loop = "  MOVE LIN p_hold;\n  DO {"
+    guarded = "  MOVE LIN p_grasp + {z: 5};\n  MOVE LIN p_hold UNTIL getCorrection(Turn).z == HERE.z;\n" + loop
+    source = program.read_text()
+    assert loop in source
+    backend = SimBackend(program.with_suffix(".cell.toml"), seed=3)
+    loaded = load_source(source.replace(loop, guarded), str(program), backend=backend)
+    report = run(loaded, 3, out=lambda _: None)
+    assert [record.warnings for record in report.executions] == [[], [], []]

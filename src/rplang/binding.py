@@ -37,9 +37,9 @@ def combination_mean(backend: Backend, terms: Sequence[tuple[str, float]], n: in
     mean), the same float — the same expressions in the same order (a written-out ``k1 * a + k2 * b`` differs
     from ``sum(k * read() ...)`` at most in the sign of a zero, which the mean, a ``sum`` too, takes off again).
     Which readings the mean keeps is decided here, once (:func:`_kept`), for any number of terms. One reading
-    (SAMPLES 1, a Case 2 mapping's every correction) is its own mean: ``0.0 + v`` is what ``sum([v]) / 1``
-    gives, the sign of a zero included (``sum`` adds to 0; ``/ 1`` changes no bit), without the list, its sort,
-    slice and sum.
+    (SAMPLES 1, the default: every Case 2 correction of the shipped task) is its own mean: ``0.0 + v`` is what
+    ``sum([v]) / 1`` gives, the sign of a zero included (``sum`` adds to 0; ``/ 1`` changes no bit), without the
+    list, its sort, slice and sum.
     """
     first, last, kept = _kept(n)
     reads = [(sensor_reader(backend, name), k) for name, k in terms]

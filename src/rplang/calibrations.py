@@ -340,9 +340,7 @@ class Calibrations:
         """The mapping's signal relative to s_ref, the trimmed mean of SAMPLES readings."""
         return self._raw(self._bound[cal.spec.name])
 
-    def shared_reading(
-        self, name: str, asker: str, read: Callable[[], Any], pose: Pose | None = None
-    ) -> tuple[Any, int]:
+    def shared_reading(self, name: str, asker: str, read: Callable[[], Any]) -> tuple[Any, int]:
         """Case 2: the signal at the pose the robot stands at — one reading per correction, as in the paper.
 
         ``getCorrection`` and ``atReference`` (``asker``) each answer from the
@@ -353,10 +351,9 @@ class Calibrations:
         once: a session that stays put to read again gets a new reading.
         ``read`` reads mapping ``name``'s signal (an n-D one's: a vector).
         Returns the signal and the reading's number (the session sees each
-        reading once). ``pose``: the robot's, where the caller has it already (else asked of the backend).
+        reading once).
         """
-        if pose is None:
-            pose = self.backend.pose()
+        pose = self.backend.pose()
         last = self._correction_reading.get(name)
         if last is not None and (last.pose is pose or last.pose == pose) and asker not in last.askers:
             last.askers.add(asker)
@@ -436,13 +433,13 @@ class Calibrations:
             cal, axes = b.cal, b.axes
             if truth is not None and cal.stats.signal is None:
                 cal.stats.x_true = truth.truth(axes, kind, axis)
-            here = self.backend.pose()  # where the reading is taken and the step made from: nothing moves between
-            shared, reading = self.shared_reading(name, "getCorrection", signal, here)
+            shared, reading = self.shared_reading(name, "getCorrection", signal)
             value, before = float(shared), len(cal.data)
             try:
                 step, done = cal.step(value, self.backend.time() + self.time_offset, reading)
             except CalibrationError as error:
                 raise CalibrationUseError(str(error)) from None
+            here = self.backend.pose()  # after the reading: one taken in a guarded motion (UNTIL) moved the tool
             corrected = here.moved(axes, kind, axis, step)
             if self.trace is not None:
                 added, motion = len(cal.data) - before, cal.stats.corrections
