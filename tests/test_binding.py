@@ -43,6 +43,16 @@ def test_combination_mean_gives_the_sums_trimmed_mean(terms, samples, data):
     assert _bits(mean) == _bits(theirs) or (math.isnan(mean) and math.isnan(theirs))
 
 
+def test_one_reading_is_its_own_mean_to_the_bit():
+    # SAMPLES 1 skips the list, sort and sum: a zero of either sign, and the sum of two, come out as sum() has them
+    for k1, k2 in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-0.0, 1.0), (2.0, -0.5)):
+        for a, b in ((-0.0, -0.0), (-0.0, 0.0), (0.0, -0.0), (5.0, 5.0), (-1e-300, 1e-300), (1e308, 1e308)):
+            for terms, values in (([("S1", k1)], [a]), ([("S1", k1), ("S2", k2)], [a, b])):
+                mean = combination_mean(_Scripted(values), terms, 1)()  # type: ignore[arg-type]
+                plain = _Scripted(values)
+                assert _bits(mean) == _bits(_plain_trimmed_mean([sum(k * plain.read(n) for n, k in terms)]))
+
+
 def _plain_trimmed_mean(values: list[float]) -> float:
     """The trimmed mean as first written: fewer than three readings summed as they came, unsorted."""
     if len(values) < 3:
@@ -115,3 +125,23 @@ MAPPING M { POSITION p; DIMENSION ROTATION Z; SENSORS Sensor1; SNR 5; MODIFIES T
     assert "update(M, ...) is for mappings with MODIFIES FALSE" in one.error
     assert one.error.split(": ", 1)[1] == other.error.split(": ", 1)[1]  # the same message
     assert one.error.startswith("test.rp:4:") and other.error.startswith("test.rp:4:")  # at the call
+
+
+def test_a_case_2_correction_read_in_a_guarded_motion_is_made_from_the_pose_after_the_reading() -> None:
+    """A reading inside ``MOVE … UNTIL`` moves the tool (the motion goes on while the sensor samples): the
+    correction is made from where the reading left it, so ``getCorrection(Turn).z == HERE.z`` holds at the first
+    check. Made from the pose before the reading (a review caught it), the guard never held: reached, unmet."""
+    from pathlib import Path
+
+    from rplang.api import load_source, run
+    from rplang.backends.sim import SimBackend
+
+    program = Path(__file__).resolve().parents[1] / "programs" / "corrective_loop.rp"
+    loop = "  MOVE LIN p_hold;\n  DO {"
+    guarded = "  MOVE LIN p_grasp + {z: 5};\n  MOVE LIN p_hold UNTIL getCorrection(Turn).z == HERE.z;\n" + loop
+    source = program.read_text()
+    assert loop in source
+    backend = SimBackend(program.with_suffix(".cell.toml"), seed=3)
+    loaded = load_source(source.replace(loop, guarded), str(program), backend=backend)
+    report = run(loaded, 3, out=lambda _: None)
+    assert [record.warnings for record in report.executions] == [[], [], []]

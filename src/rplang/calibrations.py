@@ -60,7 +60,7 @@ if TYPE_CHECKING:
     from rplang.engine.spec import MappingSpec
 
 
-@dataclass
+@dataclass(slots=True)
 class _CorrectionReading:
     """Case 2: a mapping's newest reading, where it was taken, and which of getCorrection/atReference used it."""
 
@@ -439,7 +439,7 @@ class Calibrations:
                 step, done = cal.step(value, self.backend.time() + self.time_offset, reading)
             except CalibrationError as error:
                 raise CalibrationUseError(str(error)) from None
-            here = self.backend.pose()
+            here = self.backend.pose()  # after the reading: one taken in a guarded motion (UNTIL) moved the tool
             corrected = here.moved(axes, kind, axis, step)
             if self.trace is not None:
                 added, motion = len(cal.data) - before, cal.stats.corrections

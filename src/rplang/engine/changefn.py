@@ -226,9 +226,10 @@ class Estimate(ABC):
         if self._knots_lists is None:  # built on the first call: only REFERENCE TRACK and plots call it
             if self._increasing is None:
                 self._knots_lists = (self._knots_x.tolist(), self._knots_s.tolist())
-            else:  # the inverse's lists are the knots' own floats, kept or reversed: no second tolist
-                step = 1 if self._increasing else -1
-                self._knots_lists = (self._inv_x_list[::step], self._inv_s_list[::step])
+            elif self._increasing:  # the inverse's lists are the knots' own (never written: shared, not copied)
+                self._knots_lists = (self._inv_x_list, self._inv_s_list)
+            else:  # ... or reversed: no second tolist
+                self._knots_lists = (self._inv_x_list[::-1], self._inv_s_list[::-1])
         return _interp_list(x, *self._knots_lists)
 
     def _backward(self, s: float) -> float:
@@ -328,6 +329,22 @@ class IsotonicEstimate(Estimate):
 
     def _from_knots(self) -> None:
         pass
+
+    def inverse(self, s: float) -> float:
+        """f_est⁻¹(s): :meth:`Estimate.inverse` in two calls, not five (the default engine asks ~4 an execution)."""
+        ts = self._inv_s_list
+        if len(ts) < 2:
+            return s / self.initial_slope
+        value = _interp_list(s, ts, self._inv_x_list)
+        return value if math.isfinite(value) else s / self.initial_slope
+
+    def __call__(self, x: float) -> float:
+        """f_est(x): :meth:`Estimate.__call__` likewise (REFERENCE TRACK asks it at every update)."""
+        if len(self._inv_s_list) < 2:
+            return self.initial_slope * x
+        lists = self._knots_lists
+        value = _interp_list(x, *lists) if lists is not None else self._forward(x)
+        return value if math.isfinite(value) else self.initial_slope * x
 
 
 class PchipEstimate(Estimate):
@@ -562,16 +579,18 @@ def isotonic_fit(
         xu = np.add.reduceat(w * xs, starts) / wsum
         su = np.add.reduceat(w * ss, starts) / wsum
     if len(su) > PAVA_IN_PYTHON_UP_TO or "scipy.optimize" in sys.modules:
-        return xu, _pava_compiled(su, wsum, increasing), wsum
+        return xu, _pava_compiled(su, wsum, increasing, scratch=True), wsum  # su is this call's own: overwritten
     fitted = pava(su.tolist(), wsum.tolist()) if increasing else pava(su[::-1].tolist(), wsum[::-1].tolist())[::-1]
     return xu, np.asarray(fitted, dtype=float), wsum
 
 
-def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool) -> FloatArray:
+def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool, scratch: bool = False) -> FloatArray:
     """``scipy.optimize.isotonic_regression(y, weights=w, increasing=increasing).x``, w > 0: the same kernel.
 
     Its import (0.3 s) pays off on fits this large; the kernel is called as the public function calls it,
     without that function's checks and result object (two thirds of its time on a FORGET window's 455 points).
+    ``scratch``: ``y`` is a contiguous float64 array the caller no longer needs, so an increasing fit is
+    written over it (the kernel's input is a copy of it, bit for bit: the same figures) rather than copied.
     """
     kernel = _pava_kernel()
     if kernel is None:  # a SciPy that moved its kernel: the public function, the same figures
@@ -580,10 +599,23 @@ def _pava_compiled(y: FloatArray, w: FloatArray, increasing: bool) -> FloatArray
         public: FloatArray = isotonic_regression(y, weights=w, increasing=increasing).x
         return public
     step = 1 if increasing else -1
-    values = np.array(y[::step], order="C", dtype=np.float64, copy=True)
+    values = y if scratch and increasing else np.array(y[::step], order="C", dtype=np.float64, copy=True)
     weights = np.array(w[::step], order="C", dtype=np.float64, copy=True)
-    fitted: FloatArray = kernel(values, weights, np.full(len(y) + 1, -1, dtype=np.intp))[0]
+    fitted: FloatArray = kernel(values, weights, _unset_blocks(len(y) + 1))[0]
     return fitted[::step]
+
+
+_UNSET = np.full(512, -1, dtype=np.intp)
+
+
+def _unset_blocks(n: int) -> IntArray:
+    """``np.full(n, -1, dtype=np.intp)``, the kernel's block array, as a slice of a kept one copied (np.full is a
+    Python function around ``empty`` and ``copyto``: a microsecond of a refit's ~50)."""
+    global _UNSET
+    unset = _UNSET  # read once: a thread that grew it meanwhile leaves this one its own, long enough
+    if n > len(unset):
+        unset = _UNSET = np.full(2 * n, -1, dtype=np.intp)
+    return unset[:n].copy()
 
 
 @functools.cache
@@ -873,9 +905,13 @@ def _slope_segment(ts: list[float], t: float, ties: bool) -> int:
 
 
 def _interp_list(t: float, ts: list[float], vs: list[float]) -> float:
-    """:func:`_interp` on plain floats (the same segment: ``bisect_right`` is ``searchsorted(side="right")``)."""
-    i = min(max(bisect.bisect_right(ts, t) - 1, 0), len(ts) - 2)
-    return _lerp(t, ts[i], ts[i + 1], vs[i], vs[i + 1])
+    """:func:`_interp` on plain floats (the same segment: ``bisect_right`` is ``searchsorted(side="right")``), at
+    least two knots; :func:`_lerp`'s line written out (the inverse's hot path: a call fewer)."""
+    last = len(ts) - 2
+    i = bisect.bisect_right(ts, t) - 1
+    i = 0 if i < 0 else last if i > last else i
+    t0, t1 = ts[i], ts[i + 1]
+    return vs[i] if t1 - t0 <= 0 else vs[i] + (vs[i + 1] - vs[i]) * (t - t0) / (t1 - t0)
 
 
 def _interp(t: float, ts: FloatArray, vs: FloatArray) -> float:
