@@ -57,7 +57,6 @@ from rplang.backends.sim.cell import (
     DistanceSensor,
     Distribution,
     ForceSensor,
-    Support,
     WorldObject,
     load_cell,
 )
@@ -67,11 +66,34 @@ from rplang.backends.tomlfile import key_span
 from rplang.geometry import AXIS_INDEX, Matrix, Pose, abc_rotation, matmul, transpose
 
 # numpy is imported when the first random number is drawn, not to check a program: the functions that draw
-# import seeding (and so numpy) themselves, as `import … as`, which costs a third of `from … import` once loaded.
+# import seeding (and so numpy) then (_Seeding), and keep its makers.
 if TYPE_CHECKING:
     import numpy as np
 
+    from rplang.backends.sim.seeding import Doubles
+
 _BLOCK = 64  # an execution reads a sensor a few dozen times at most
+
+#: 1.5 * 2**52: a positive double below 2**51 plus this, minus this, is that double rounded to a whole number,
+#: ties to even (the sum's spacing is 1, and IEEE 754 rounds to nearest, ties to even), which is round()'s
+#: answer: two additions instead of round() and float() (an ADC's reading, a sixth of its cost).
+_ROUNDING = 6755399441055744.0
+
+
+class _Seeding:
+    """:mod:`~rplang.backends.sim.seeding`'s two makers, kept here once imported (with numpy) at the first draw:
+    a function's ``import`` statement costs ~1,000 instructions every time, and every execution makes a
+    placement's stream and a noise stream."""
+
+    generator: Callable[[Sequence[int], int], np.random.Generator] | None = None
+    doubles: Callable[[Sequence[int], int, int], Doubles | np.random.Generator] | None = None
+
+    @classmethod
+    def load(cls) -> None:
+        import rplang.backends.sim.seeding as seeding
+
+        cls.generator, cls.doubles = seeding.generator, seeding.doubles
+
 
 # Random streams, by purpose.
 _PLACEMENT, _NOISE, _SPREAD, _REFERENCE, _GRASP = range(5)
@@ -100,9 +122,10 @@ class _Stream:
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
-            import rplang.backends.sim.seeding as seeding
-
-            self._rng = seeding.generator(self.key, vary=2)  # default_rng(key); the execution is key[2]
+            if _Seeding.generator is None:
+                _Seeding.load()
+            assert _Seeding.generator is not None
+            self._rng = _Seeding.generator(self.key, 2)  # default_rng(key); the execution is key[2]
         return self._rng
 
     def normal(self) -> float:
@@ -218,16 +241,16 @@ class SimBackend:
         # _put_tool's pose and rotation; where reset puts the tool (as _put_tool keeps it)
         self._turned: tuple[Pose | None, Matrix] = (self._pose, self._pose.rotation())
         self._home = self._turned
-        solids: list[WorldObject | Support] = [*self.cell.supports.values(), *self.cell.objects.values()]
-        self._uniform_offsets = all(d.kind == "uniform" for solid in solids for d in solid.offsets.values())
-        self._place(nominal=True)
+        self._placer = placement.Placer(self.cell)
+        self._set_world(*self._placer.place(None))
 
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
         """``numpy.random.default_rng([seed, purpose, index, execution])``, made from blocks of executions
         (:mod:`~rplang.backends.sim.seeding`): the execution runs on in ``index`` (placement) or ``execution``."""
-        import rplang.backends.sim.seeding as seeding
-
-        return seeding.generator((self.seed, purpose, index, execution), vary=3 if execution else 2)
+        if _Seeding.generator is None:
+            _Seeding.load()
+        assert _Seeding.generator is not None
+        return _Seeding.generator((self.seed, purpose, index, execution), 3 if execution else 2)
 
     def _draw_units(self) -> dict[str, tuple[float, float]]:
         """Each distance sensor's own gain and offset (V), drawn from the cell's ``units`` (at the first reading:
@@ -268,22 +291,25 @@ class SimBackend:
         """Execution ``execution``: a new rod (its offsets drawn from (seed, execution)), the robot at home."""
         self._execution = execution
         self._gripped = False
-        self._pose = self.cell.home  # the placement's new solids follow (a new version of the scene)
+        self._pose = self.cell.home
         self._turned = self._home
-        self._streams()
-        self._place(nominal=False)
-
-    def _place(self, nominal: bool) -> None:
-        self._set_world(*placement.place(self.cell, None if nominal else self._placement(self._execution)))
+        noise = self._live = self._channels[_NOISE]  # _streams(): the executions' noise channels, restarted
+        self._readers = noise.readers
+        noise.restart((self.seed, _NOISE, execution), self._clock)
+        # the solids placed anew (the bodies the last placement made: reset is never inside nominal()), a new
+        # version of the scene
+        self._placer.place_again(self._bodies, self._supports, self._placement(execution))
+        self._moved += 1
 
     def _placement(self, execution: int) -> placement.Draws:
         """The placement's stream of execution ``execution``: ``_rng(_PLACEMENT, execution)``, or its doubles
         drawn in plain Python (:class:`seeding.Doubles`) when the cell's offsets are all uniform (the paper's)."""
-        if not self._uniform_offsets:
+        if not self._placer.uniform:
             return self._rng(_PLACEMENT, execution)
-        import rplang.backends.sim.seeding as seeding
-
-        return seeding.doubles((self.seed, _PLACEMENT, execution, 0), vary=2)
+        if _Seeding.doubles is None:
+            _Seeding.load()
+        assert _Seeding.doubles is not None
+        return _Seeding.doubles((self.seed, _PLACEMENT, execution, 0), 2, self._placer.draws)
 
     def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
         """The objects and supports from now on (a placement, or the saved one back)."""
@@ -293,7 +319,7 @@ class SimBackend:
 
     def placed(self, execution: int | None) -> tuple[dict[str, world.Body], dict[str, world.Body]]:
         """The objects and supports as execution ``execution`` places them (None: the reference), for rp view."""
-        return placement.place(self.cell, None if execution is None else self._placement(execution))
+        return self._placer.place(None if execution is None else self._placement(execution))
 
     def describe(self) -> Description:
         return Description(self.seed, self.cell.file)
@@ -437,7 +463,8 @@ class SimBackend:
             angle = world.angle_between(turn, rotation)
             if turn is rotation:
                 self._kept = (turn, angle)
-        length = math.dist((start.x, start.y, start.z), (target.x, target.y, target.z))  # start.distance_to(target)
+        # start.distance_to(target): math.dist is math.hypot of the differences (one C routine: the same bits)
+        length = math.hypot(start.x - target.x, start.y - target.y, start.z - target.z)
         travel, turning = length / motion.speed, angle / motion.rotation_speed
         return turning if turning > travel else travel  # max(travel, turning): the same pick, without a call
 
@@ -596,6 +623,7 @@ class SimBackend:
         unit_gain, unit_offset = (self._units if self._units is not None else self._draw_units())[name]
         noise, rate, drift, (low_v, high_v) = spec.noise, spec.spike_rate, spec.drift, spec.spike_size
         reference, top = spec.adc_reference, 2**spec.adc_bits - 1
+        below_top = top - 0.5  # counts below it round to top - 1 at most (24 bits at most: far below 2**51)
         mean, spread = clock.mean, clock.spread  # a period as _Clocked draws it
         (low, high), volts_at = spec.characteristic.valid, curve(spec.characteristic)
         fixed, mount, direction = spec.beam is None and spec.frame == "world", spec.mount, spec.direction
@@ -606,12 +634,16 @@ class SimBackend:
             nonlocal version, distance, clean, signal
             if self._readers is not readers:
                 return self.read(name)
-            at = clock.next
-            if at is None or at <= self._clock:  # the first reading, or one after a pause
-                at = clock.wait(self._clock)
-            else:  # the update due next: a period drawn as _Clocked does (a call a reading: ~9 k instructions an
-                # execution of pickup_rod.rp, callgrind), the same draw and the same float operations
-                u = uniforms.pop() if uniforms else stream.uniform()
+            at, now = clock.next, self._clock
+            if at is None:  # the execution's first reading: every sensor's first update drawn at once
+                at = clock.wait(now)
+            else:  # _Clocked.wait written out (two calls a reading after a motion): the same draws, the same
+                # float operations
+                if at <= now:  # a phase after a pause: as the first update's, from now (_Clocked._phased)
+                    u = uniforms.pop() if uniforms else stream.uniform()
+                    period = mean + spread * (2.0 * u - 1.0)
+                    at = now + period * (uniforms.pop() if uniforms else stream.uniform())
+                u = uniforms.pop() if uniforms else stream.uniform()  # the update after it, a period later
                 clock.next = at + (mean + spread * (2.0 * u - 1.0))
             self._clock = at
             if self._path is not None:
@@ -641,7 +673,10 @@ class SimBackend:
             if rate and (uniforms.pop() if uniforms else stream.uniform()) < rate:
                 size = low_v + (high_v - low_v) * stream.uniform()
                 volts += size if stream.uniform() < 0.5 else -size
-            level = round(volts / reference * top)
+            counts: float = volts / reference * top
+            if 0.5 < counts < below_top:  # round(counts) is 1 … top - 1, a measurement: the nearest whole
+                return (counts + _ROUNDING) - _ROUNDING  # number, ties to even, as round() gives it, as a float
+            level = round(counts)
             if not 0 < level < top:  # clipped: the signal is somewhere beyond the rail, its value unknown
                 rail = 0 if level <= 0 else top
                 raise BackendError(
@@ -703,7 +738,7 @@ class SimBackend:
         can measure s_ref."""
         saved = self._bodies, self._supports
         held = {name for name, body in self._bodies.items() if body.held is not None}
-        bodies, supports = placement.place(self.cell, None)
+        bodies, supports = self._placer.place(None)
         for name in held:
             body = bodies[name]
             body.grasp(position if position is not None else self._pose)
