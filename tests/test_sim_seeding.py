@@ -80,19 +80,11 @@ BOUNDS = [(-240.0, 240.0), (-10.0, 10.0), (0.0, 1.0), (-1e-300, 1e-300), (3.0, 3
 
 @pytest.mark.parametrize("seed", EDGES)
 @pytest.mark.parametrize("execution", EDGES)
-@pytest.mark.parametrize("count", [0, 2, 5])
-def test_a_placement_draws_default_rngs_doubles_in_python(seed: int, execution: int, count: int) -> None:
-    """PCG64 on Python integers draws numpy's uniforms and doubles, from the first (the paper's two offsets);
-    so do the first ``count`` drawn for the whole block on numpy's arrays, and the Python steps after them."""
-    mine = seeding.doubles((seed, 0, execution, 0), 2, count)
+def test_a_placement_draws_default_rngs_doubles_in_python(seed: int, execution: int) -> None:
+    """PCG64 on Python integers draws numpy's uniforms and doubles, from the first (the paper's two offsets)."""
+    mine = seeding.doubles((seed, 0, execution, 0), vary=2)
     assert isinstance(mine, seeding.Doubles) == (execution < 2**63 - seeding.BLOCK)  # beyond: numpy's own
     same_doubles(mine, [seed, 0, execution, 0], BOUNDS * 20)
-
-
-def test_a_block_drawn_again_hands_out_its_first_doubles_again() -> None:
-    """A placement made twice (rp view's, a second backend's) draws the same: the block's lists are not used up."""
-    first = [seeding.doubles((3, 0, 77, 0), 2, 2).uniform(-1.0, 1.0) for _ in range(2)]
-    assert first[0] == first[1] == np.random.default_rng([3, 0, 77, 0]).uniform(-1.0, 1.0)
 
 
 @settings(max_examples=200, deadline=None)

@@ -86,7 +86,7 @@ class _Seeding:
     placement's stream and a noise stream."""
 
     generator: Callable[[Sequence[int], int], np.random.Generator] | None = None
-    doubles: Callable[[Sequence[int], int, int], Doubles | np.random.Generator] | None = None
+    doubles: Callable[[Sequence[int], int], Doubles | np.random.Generator] | None = None
 
     @classmethod
     def load(cls) -> None:
@@ -309,7 +309,7 @@ class SimBackend:
         if _Seeding.doubles is None:
             _Seeding.load()
         assert _Seeding.doubles is not None
-        return _Seeding.doubles((self.seed, _PLACEMENT, execution, 0), 2, self._placer.draws)
+        return _Seeding.doubles((self.seed, _PLACEMENT, execution, 0), 2)
 
     def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
         """The objects and supports from now on (a placement, or the saved one back)."""

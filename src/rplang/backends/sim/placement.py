@@ -40,8 +40,8 @@ def place(cell: Cell, rng: Draws | None) -> tuple[dict[str, Body], dict[str, Bod
 class Placer:
     """A cell's placements: :meth:`place` for each execution, the solids' constants worked out once.
 
-    ``draws`` is how many offsets a placement draws (one number each); ``uniform`` says they are all
-    uniform (then a :class:`~rplang.backends.sim.seeding.Doubles` may serve as ``rng``).
+    ``uniform`` says the offsets it draws are all uniform (then a :class:`~rplang.backends.sim.seeding.Doubles`
+    may serve as ``rng``).
     """
 
     def __init__(self, cell: Cell) -> None:
@@ -51,7 +51,6 @@ class Placer:
             _Solid(name, spec, nominal[spec.on] if spec.on is not None else None) for name, spec in cell.objects.items()
         ]
         solids = [*self.supports, *self.objects]
-        self.draws = sum(len(solid.draws) for solid in solids)
         self.uniform = all(uniform for solid in solids for _, uniform, _, _ in solid.draws)
 
     def place(self, rng: Draws | None) -> tuple[dict[str, Body], dict[str, Body]]:

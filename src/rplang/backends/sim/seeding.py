@@ -23,12 +23,6 @@ step, then the XSL-RR output), seeded from the same four words as ``pcg64_set_se
 :meth:`~Doubles.random` and :meth:`~Doubles.uniform` are numpy's ``next_double`` and ``random_uniform``.
 Made in ~1 µs and drawn in ~0.5 µs, where numpy's generator takes ~10 µs to make (its bit generator, lock
 and capsule) and a scalar ``uniform`` call ~4 µs. The test compares its draws with ``default_rng(key)``'s.
-
-A placement draws the same count of doubles in every execution (one per offset), so the first ``count`` of
-each execution of a block are drawn together too (:func:`_block_doubles`): the same PCG64 steps on numpy
-uint64 arrays, 128-bit words as (high, low) pairs and their products from 32-bit halves, ~0.1 µs an
-execution, and a :class:`Doubles` hands them out before stepping on Python integers itself (which a
-placement never needs: its Python state is only made for a draw beyond them).
 """
 
 from __future__ import annotations
@@ -91,17 +85,15 @@ def generator(key: Sequence[int], vary: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(_Words(block[k - start])))  # type: ignore[arg-type]
 
 
-def doubles(key: Sequence[int], vary: int, count: int = 0) -> Doubles | np.random.Generator:
+def doubles(key: Sequence[int], vary: int) -> Doubles | np.random.Generator:
     """``default_rng(list(key))`` for a stream that draws only :meth:`~Doubles.random` and scalar
-    :meth:`~Doubles.uniform`: a :class:`Doubles` whose first ``count`` doubles were drawn with its block's
-    (numpy's own generator for a key the blocks do not serve)."""
+    :meth:`~Doubles.uniform`: a :class:`Doubles` (numpy's own generator for a key the blocks do not serve)."""
     k = key[vary]
     start = k - k % BLOCK
-    block = _block_doubles((*key[:vary], start, *key[vary + 1 :]), vary, count)
-    if block is None:
+    words = _block_words((*key[:vary], start, *key[vary + 1 :]), vary)
+    if words is None:
         return np.random.default_rng(list(key))
-    words, first = block
-    return Doubles(words[k - start], first[k - start])
+    return Doubles(words[k - start])
 
 
 #: PCG64's multiplier (PCG_DEFAULT_MULTIPLIER_128) and its 128- and 64-bit words.
@@ -112,40 +104,25 @@ _MASK_64 = (1 << 64) - 1
 
 class Doubles:
     """PCG64's doubles on Python integers: a generator seeded with ``words`` (the four uint64 words
-    SeedSequence makes) draws the same :meth:`random` and :meth:`uniform` numbers as this does. ``first`` are
-    its first doubles in [0, 1) (the top 53 bits of an output over 2⁵³), if already drawn (:func:`doubles`)."""
+    SeedSequence makes) draws the same :meth:`random` and :meth:`uniform` numbers as this does."""
 
-    def __init__(self, words: Sequence[int], first: Sequence[float] = ()) -> None:
-        self._words = words
-        self._first = iter(first)
-        self._skip = len(first)
-        self._state: int | None = None
-        self._increment = 0
+    def __init__(self, words: Sequence[int]) -> None:
+        increment = ((words[2] << 64 | words[3]) << 1 | 1) & _MASK_128
+        state = (increment + (words[0] << 64 | words[1])) & _MASK_128  # the state 0 stepped, plus the seed's
+        self._increment = increment
+        self._state = (state * _PCG_MULT + increment) & _MASK_128
 
     def random(self) -> float:
-        """``Generator.random()``: the next double in [0, 1) (``0.0 + 1.0 · x`` is x)."""
+        """``Generator.random()``: the top 53 bits of the next output over 2⁵³ (``0.0 + 1.0 · x`` is x)."""
         return self.uniform(0.0, 1.0)
 
     def uniform(self, low: float, high: float) -> float:
-        """``Generator.uniform(low, high)`` for two finite floats: the next double in [0, 1), scaled (a
-        placement's draws)."""
-        x = next(self._first, None)
-        return low + (high - low) * (x if x is not None else self._step())
-
-    def _step(self) -> float:
-        """The next output's double, on Python integers: seeded as ``pcg64_set_seed`` seeds, the first
-        doubles (drawn with the block) stepped past."""
-        if self._state is None:
-            words = self._words
-            increment = ((words[2] << 64 | words[3]) << 1 | 1) & _MASK_128
-            state = (increment + (words[0] << 64 | words[1])) & _MASK_128  # the state 0 stepped, plus the seed's
-            self._increment, self._state = increment, (state * _PCG_MULT + increment) & _MASK_128
-            for _ in range(self._skip):
-                self._state = (self._state * _PCG_MULT + increment) & _MASK_128
+        """``Generator.uniform(low, high)`` for two finite floats: the top 53 bits of the next output over 2⁵³,
+        scaled (a placement's draws)."""
         state = self._state = (self._state * _PCG_MULT + self._increment) & _MASK_128
         word, turn = (state >> 64 ^ state) & _MASK_64, state >> 122
         word = (word >> turn | word << (64 - turn)) & _MASK_64
-        return (word >> 11) * (1.0 / 9007199254740992.0)
+        return low + (high - low) * ((word >> 11) * (1.0 / 9007199254740992.0))
 
     def normal(self, loc: float, scale: float) -> float:
         """Not drawn here (numpy's ziggurat): a stream that draws normals is a numpy generator."""
@@ -153,51 +130,10 @@ class Doubles:
 
 
 @lru_cache(maxsize=8)
-def _block_doubles(
-    template: tuple[int, ...], vary: int, count: int
-) -> tuple[list[list[int]], list[list[float]]] | None:
-    """:func:`_block`'s words as Python integers, and the first ``count`` doubles each seeds (PCG64 stepped
-    over the block at once: ``pcg64_set_seed``, then ``count`` times a step, the XSL-RR output and
-    ``next_double``)."""
+def _block_words(template: tuple[int, ...], vary: int) -> list[list[int]] | None:
+    """:func:`_block` as Python integers."""
     block = _block(template, vary)
-    if block is None:
-        return None
-    increment = _Words128(block[:, 2] << _ONE | block[:, 3] >> _63, block[:, 3] << _ONE | _ONE)
-    state = increment.plus(_Words128(block[:, 0], block[:, 1])).times_mult_plus(increment)
-    first = np.empty((BLOCK, count))
-    for i in range(count):
-        state = state.times_mult_plus(increment)
-        word, turn = state.high ^ state.low, state.high >> _58
-        turned = np.bitwise_or(word >> turn, word << ((_64 - turn) & _63))  # rotated right by turn
-        first[:, i] = (turned >> _11).astype(np.float64) * (1.0 / 9007199254740992.0)
-    return block.tolist(), first.tolist()
-
-
-_ONE, _11, _32, _58, _63, _64 = (np.uint64(n) for n in (1, 11, 32, 58, 63, 64))
-_LOW_32 = np.uint64(_MASK)
-_MULT_HIGH, _MULT_LOW = np.uint64(_PCG_MULT >> 64), np.uint64(_PCG_MULT & _MASK_64)
-
-
-class _Words128:
-    """128-bit whole numbers of a block, one per execution: uint64 arrays of their high and low words
-    (numpy's arrays wrap modulo 2⁶⁴, as C's uint64 does)."""
-
-    def __init__(self, high: npt.NDArray[np.uint64], low: npt.NDArray[np.uint64]) -> None:
-        self.high, self.low = high, low
-
-    def plus(self, other: _Words128) -> _Words128:
-        low = self.low + other.low
-        return _Words128(self.high + other.high + (low < self.low).astype(np.uint64), low)
-
-    def times_mult_plus(self, increment: _Words128) -> _Words128:
-        """``self · PCG_DEFAULT_MULTIPLIER_128 + increment`` modulo 2¹²⁸: a PCG64 step."""
-        a0, a1 = self.low & _LOW_32, self.low >> _32
-        b0, b1 = _MULT_LOW & _LOW_32, _MULT_LOW >> _32
-        p00, p01, p10 = a0 * b0, a0 * b1, a1 * b0
-        middle = (p00 >> _32) + (p01 & _LOW_32) + (p10 & _LOW_32)  # below 3 · 2³²: no carry lost
-        low = (p00 & _LOW_32) | (middle << _32)
-        high = a1 * b1 + (p01 >> _32) + (p10 >> _32) + (middle >> _32) + self.high * _MULT_LOW + self.low * _MULT_HIGH
-        return _Words128(high, low).plus(increment)
+    return None if block is None else block.tolist()
 
 
 class _Words(ISeedSequence):
