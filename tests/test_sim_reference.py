@@ -340,7 +340,7 @@ def plain_placement(cell: Cell, rng: np.random.Generator | None) -> dict[str, tu
 )
 @pytest.mark.parametrize("execution", [1, 1024, 70_001])
 def test_a_placement_is_the_plain_computation(edit: tuple[str, str] | None, execution: int) -> None:
-    """The placer's constants worked out once and the doubles drawn for a block (the paper's cell) place every
+    """The placer's constants worked out once and the paper's doubles (:class:`seeding.Doubles`) place every
     solid where the plain computation does, to the bit: the workbench's supports (a lift turned about y, a
     crate tilted on it), normal offsets, the paper's rod."""
     paper = SimBackend(seed=5)
@@ -356,9 +356,9 @@ def test_a_placement_is_the_plain_computation(edit: tuple[str, str] | None, exec
             for name, body in bodies.items():
                 got = (body.position, body.rotation, body.yaw, body.nominal, body.tilted)
                 assert (*got, body.nominal_rotation, body.nominal_yaw) == expected[name], name
-        assert {n: b.position for n, b in backend._bodies.items()} == {
-            n: b.position for n, b in backend.placed(execution)[0].items()
-        }
+        objects, supports = backend.placed(execution)  # re-placed by reset: each body whole, supports too
+        assert {n: vars(b) for n, b in backend._bodies.items()} == {n: vars(b) for n, b in objects.items()}
+        assert {n: vars(b) for n, b in backend._supports.items()} == {n: vars(b) for n, b in supports.items()}
 
 
 def test_a_reset_places_the_bodies_again_as_new_ones_and_lets_go_of_a_held_one() -> None:
