@@ -54,8 +54,13 @@ def load_source(
     try:
         program = check(link(parse(source, file), read), builtins, backend.poses(), entry)
     except RecursionError:
-        raise ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2)) from None
+        raise too_deep(file) from None
     return Loaded(program, backend, builtins, source)
+
+
+def too_deep(file: str) -> ProgramError:
+    """The error of a program nested too deeply to parse or check (Python's recursion limit reached)."""
+    return ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2))
 
 
 def load(path: str | Path, *, backend: Backend | None = None, entry: str | None = None) -> Loaded:

@@ -24,9 +24,7 @@ from rplang.errors import (
     ErrorList,
     NameNotFound,
     NoProgram,
-    ProgramError,
     RpError,
-    Span,
     UsageError,
     format_error,
 )
@@ -435,6 +433,7 @@ def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorLis
     and its IMPORTs' (a file missing, a cycle). The rest of the check (names, types, units) rests on the cell's
     sensors, actions and taught poses; checked against another cell it would call names undefined that the
     user's cell has, so it waits for the cell. Exit 65, as either alone."""
+    from rplang.api import too_deep
     from rplang.modules import link
     from rplang.parser import parse
 
@@ -443,8 +442,8 @@ def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorLis
         own: Sequence[RpError] = ()
     except RpError as error:
         own = error.diagnostics()
-    except RecursionError:  # the words of api.load_source's
-        own = (ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2)),)
+    except RecursionError:
+        own = (too_deep(file),)
     checked = f"of {file} only the syntax and IMPORTs were checked" if own else f"{file} parses, IMPORTs included"
     last = broken.diagnostics()[-1]
     last.notes = (*last.notes, f"{checked}; its names, types and units are checked once the cell reads")
@@ -771,8 +770,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     try:
         words = sys.argv[1:] if argv is None else argv
-        parser = _parser(_command_of(words))
-        args, extra = parser.parse_known_args(words)
+        args, extra = _parser(_command_of(words)).parse_known_args(words)
         if extra:  # argparse's own message sends to 'rp --help', which does not list a subcommand's options
             raise UsageError(f"unrecognized arguments: {' '.join(extra)} (see '{_help_of(args)} --help')")
         if args.command in _SUBCOMMANDS:

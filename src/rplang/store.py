@@ -434,9 +434,11 @@ class Store:
 
     def _transaction(self) -> contextlib.AbstractContextManager[None]:
         """A write transaction, after the queued executions' (the store's commits keep the order of events); inside
-        :meth:`all_or_nothing`, that one."""
+        :meth:`all_or_nothing`, that one (which flushed as it began)."""
+        if self._joined:
+            return contextlib.nullcontext()
         self.flush()
-        return contextlib.nullcontext() if self._joined else _Transaction(self._db, self.path)
+        return _Transaction(self._db, self.path)
 
     @contextlib.contextmanager
     def all_or_nothing(self) -> Iterator[None]:

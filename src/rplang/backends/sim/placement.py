@@ -12,7 +12,6 @@ placement then draws, adds and turns, the same operations in the same order as e
 from __future__ import annotations
 
 from collections.abc import Mapping
-from functools import lru_cache
 from typing import Protocol
 
 from rplang.backends.sim.model import Cell, Support, WorldObject
@@ -75,11 +74,6 @@ def _rotation(a: float, b: float, c: float) -> Matrix:
     return rotation_z(a) if b == 0.0 and c == 0.0 else abc_rotation(a, b, c)
 
 
-#: A solid's rotation with every offset zero: made once per orientation of the cell, not at every placement
-#: (keyed by the three angles: a Pose's own hash and equality are Python code).
-_nominal_rotation = lru_cache(maxsize=64)(_rotation)
-
-
 class _Solid:
     """One support or object of a cell: what its placements share."""
 
@@ -97,7 +91,7 @@ class _Solid:
         self.turns_over = p.b != 0.0 or p.c != 0.0 or "b" in spec.offsets or "c" in spec.offsets
         self.tilted = self.turns_over
         nominal: Vector = (p.x, p.y, p.z)
-        nominal_rotation, nominal_yaw = _nominal_rotation(p.a, p.b, p.c), p.a
+        nominal_rotation, nominal_yaw = _rotation(p.a, p.b, p.c), p.a  # (once per cell: the Placer's)
         if support is not None:
             nominal = add(support.nominal, apply(support.nominal_rotation, nominal))
             nominal_rotation = matmul(support.nominal_rotation, nominal_rotation)
