@@ -117,12 +117,16 @@ def test_a_toml_syntax_error_has_a_position() -> None:
     ],
 )
 def test_a_key_set_twice_is_shown_at_the_key(text: str, where: tuple[int, int], written: str) -> None:
+    message = "this key is set twice in the file (TOML takes one value per key); keep one"
+    _assert_refused_at(text, where, written, message)
+
+
+def _assert_refused_at(text: str, where: tuple[int, int], written: str, message: str) -> None:
+    """The cell text is refused with ``message``, at line:column ``where``, its span over ``written``."""
     with pytest.raises(ConfigError) as info:
         parse_cell(text, "c.toml")
     span = info.value.span
-    assert info.value.message == (
-        "not valid TOML: this key is set twice in the file (TOML takes one value per key); keep one"
-    )
+    assert info.value.message == f"not valid TOML: {message}"
     assert span is not None and (span.line, span.column) == where
     assert text.split("\n")[span.line - 1][span.column - 1 : span.end_column - 1] == written
 
@@ -142,14 +146,8 @@ def test_a_table_declared_twice_is_called_a_table_at_its_header(
     text: str, where: tuple[int, int], written: str
 ) -> None:
     """It said "this key is set twice" at the header."""
-    with pytest.raises(ConfigError) as info:
-        parse_cell(text, "c.toml")
-    span = info.value.span
-    assert info.value.message == (
-        "not valid TOML: this table is declared twice in the file (an earlier [header] or key names it too); merge them"
-    )
-    assert span is not None and (span.line, span.column) == where
-    assert text.split("\n")[span.line - 1][span.column - 1 : span.end_column - 1] == written
+    message = "this table is declared twice in the file (an earlier [header] or key names it too); merge them"
+    _assert_refused_at(text, where, written, message)
 
 
 def test_a_cell_can_extend_another(tmp_path: Path) -> None:

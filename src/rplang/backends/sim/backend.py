@@ -48,7 +48,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 from rplang.backends.base import ActionInfo, ActionValue, BackendError, Description, SensorInfo, valid_seed
 from rplang.backends.sim import placement, sensing, world
@@ -80,13 +80,23 @@ _BLOCK = 64  # an execution reads a sensor a few dozen times at most
 _ROUNDING = 6755399441055744.0
 
 
+def _first_generator(key: Sequence[int], vary: int) -> np.random.Generator:
+    _Seeding.load()
+    return _Seeding.generator(key, vary)
+
+
+def _first_doubles(key: Sequence[int], vary: int) -> Doubles | np.random.Generator:
+    _Seeding.load()
+    return _Seeding.doubles(key, vary)
+
+
 class _Seeding:
     """:mod:`~rplang.backends.sim.seeding`'s two makers, kept here once imported (with numpy) at the first draw:
     a function's ``import`` statement costs ~1,000 instructions every time, and every execution makes a
-    placement's stream and a noise stream."""
+    placement's stream and a noise stream. Until then each is a stand-in that loads them and passes its call on."""
 
-    generator: Callable[[Sequence[int], int], np.random.Generator] | None = None
-    doubles: Callable[[Sequence[int], int], Doubles | np.random.Generator] | None = None
+    generator: ClassVar[Callable[[Sequence[int], int], np.random.Generator]] = _first_generator
+    doubles: ClassVar[Callable[[Sequence[int], int], Doubles | np.random.Generator]] = _first_doubles
 
     @classmethod
     def load(cls) -> None:
@@ -122,9 +132,6 @@ class _Stream:
 
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
-            if _Seeding.generator is None:
-                _Seeding.load()
-            assert _Seeding.generator is not None
             self._rng = _Seeding.generator(self.key, 2)  # default_rng(key); the execution is key[2]
         return self._rng
 
@@ -247,9 +254,6 @@ class SimBackend:
     def _rng(self, purpose: int, index: int, execution: int = 0) -> np.random.Generator:
         """``numpy.random.default_rng([seed, purpose, index, execution])``, made from blocks of executions
         (:mod:`~rplang.backends.sim.seeding`): the execution runs on in ``index`` (placement) or ``execution``."""
-        if _Seeding.generator is None:
-            _Seeding.load()
-        assert _Seeding.generator is not None
         return _Seeding.generator((self.seed, purpose, index, execution), 3 if execution else 2)
 
     def _draw_units(self) -> dict[str, tuple[float, float]]:
@@ -293,9 +297,7 @@ class SimBackend:
         self._gripped = False
         self._pose = self.cell.home
         self._turned = self._home
-        noise = self._live = self._channels[_NOISE]  # _streams(): the executions' noise channels, restarted
-        self._readers = noise.readers
-        noise.restart((self.seed, _NOISE, execution), self._clock)
+        self._streams()
         # the solids placed anew (the bodies the last placement made: reset is never inside nominal()), a new
         # version of the scene
         self._placer.place_again(self._bodies, self._supports, self._placement(execution))
@@ -306,9 +308,6 @@ class SimBackend:
         drawn in plain Python (:class:`seeding.Doubles`) when the cell's offsets are all uniform (the paper's)."""
         if not self._placer.uniform:
             return self._rng(_PLACEMENT, execution)
-        if _Seeding.doubles is None:
-            _Seeding.load()
-        assert _Seeding.doubles is not None
         return _Seeding.doubles((self.seed, _PLACEMENT, execution, 0), 2)
 
     def _set_world(self, bodies: dict[str, world.Body], supports: dict[str, world.Body]) -> None:
