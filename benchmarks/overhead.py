@@ -4,8 +4,10 @@ Both run on the same engine binding and simulator, with the same seeds, so
 they take the same decisions — checked here: every execution's hits,
 corrections and tuples must agree before any time is printed. Printed: the
 median CPU time per execution of each, over interleaved rounds (each round
-runs the three in the opposite order to the last, so neither side always
-follows the other on a loaded machine), and the ratio interpreter / Python
+starts with the next of the three, so neither side always follows the other
+on a loaded machine, and each is as often first: the first run of a round's
+seed fills the process's caches — the rotations of poses, the simulator's
+rays — that the others then find filled), and the ratio interpreter / Python
 (target ≤ 1.10, issue 20). Then the cost of the statement hook
 (rplang.hooks) when a listener is attached: the same runs with coverage
 counting every statement, beside the runs with nothing attached (which pay
@@ -134,7 +136,7 @@ def main() -> None:
         ("+ coverage", lambda seed, count: interpreted(seed, count, [Coverage()])),
     )  # fmt: skip
     for r in range(rounds):
-        for name, task in tasks if r % 2 == 0 else tasks[::-1]:
+        for name, task in tasks[r % 3 :] + tasks[: r % 3]:
             t0 = time.process_time()
             task(r + 2, n)
             times[name].append((time.process_time() - t0) / n)

@@ -460,24 +460,45 @@ class _Compiler:
 
     # ---- statements
     def block(self, body: tuple[ast.Stmt, ...]) -> Exec:
-        """The statements in order: each counted against the step budget and shown to the hook before it runs."""
-        it, limit, hook, index = self.it, self.it.max_steps, self.it.on_statement, self.index or {}
-        compiled = tuple((stmt, self._stmts[type(stmt)](stmt)) for stmt in body)
+        """The statements in order: each counted against the step budget and shown to the hook before it runs
+        (with a hook attached each statement's closure calls it first: without one, no test per statement)."""
+        it, limit = self.it, self.it.max_steps
+        compiled = tuple((stmt, self._hooked(stmt, self._stmts[type(stmt)](stmt))) for stmt in body)
+        if len(compiled) == 1:  # (an IF's branch, a TRY's body, a short routine: no loop)
+            ((stmt, code),) = compiled
+
+            def one(slots: Slots) -> _Return | None:
+                steps = it.steps = it.steps + 1
+                if steps > limit:
+                    it._out_of_steps(stmt)
+                returned = code(slots)
+                return returned if returned.__class__ is _Return else None  # (a call's value is no RETURN)
+
+            return one
 
         def run(slots: Slots) -> _Return | None:
-            scope = None if hook is None else Locals(index, slots)
             for stmt, code in compiled:
                 steps = it.steps = it.steps + 1
                 if steps > limit:
                     it._out_of_steps(stmt)
-                if scope is not None:
-                    hook(Step(it, stmt, scope))  # type: ignore[misc]
                 returned = code(slots)
                 if returned is not None and returned.__class__ is _Return:  # (a call's value is no RETURN)
                     return returned
             return None
 
         return run
+
+    def _hooked(self, stmt: ast.Stmt, code: Exec) -> Exec:
+        """``code``, shown to the hook (if one is attached) as a :class:`~rplang.hooks.Step` just before it runs."""
+        it, hook, index = self.it, self.it.on_statement, self.index or {}
+        if hook is None:
+            return code
+
+        def shown(slots: Slots) -> _Return | None:
+            hook(Step(it, stmt, Locals(index, slots)))
+            return code(slots)
+
+        return shown
 
     def _slot(self, name: str) -> int:
         assert self.index is not None, "statements are compiled in a routine"
@@ -495,7 +516,12 @@ class _Compiler:
         return tick
 
     def _assign(self, node: ast.Assign) -> Exec:
-        i, value = self._slot(node.name), self.expr(node.value)
+        i, call = self._slot(node.name), node.value
+        if isinstance(call, ast.Call) and call.name not in self.it._compiled:  # a built-in's call stores its value
+            return self._call(call, into=i)  # type: ignore[return-value]  # its value is ignored: no _Return
+        if isinstance(call, ast.Here):  # at = HERE: the same
+            return self._here(call, into=i)  # type: ignore[return-value]
+        value = self.expr(node.value)
 
         def assign(slots: Slots) -> None:
             slots[i] = value(slots)
@@ -508,15 +534,21 @@ class _Compiler:
         until = None if node.until is None else self.truth(node.until, "UNTIL")
         known, held, target = self._operand(node.target)
         fixed = held if known and isinstance(held, Pose) else None  # MOVE pref or {x: 10, ...}: a pose, made once
+        local = self._local(node.target)  # MOVE offsetest: its slot, read here (a call fewer)
+
+        def refused(value: Value) -> RpRuntimeError:
+            if value is _UNSET and isinstance(node.target, ast.Var):
+                return _unassigned(node.target)
+            return RpRuntimeError(messages.needs("MOVE", "pose", type_name(value)), target_span)
 
         def run(slots: Slots) -> None:
+            pose: Value
             if fixed is not None:
                 pose = fixed
             else:
-                value = target(slots)
-                if not isinstance(value, Pose):
-                    raise RpRuntimeError(messages.needs("MOVE", "pose", type_name(value)), target_span)
-                pose = value
+                pose = target(slots) if local is None else slots[local]
+                if not isinstance(pose, Pose):
+                    raise refused(pose)
             if until is None:
                 try:
                     move(pose, kind)
@@ -547,7 +579,7 @@ class _Compiler:
             self.truth(node.condition, "WHILE"),
             self._tick(node),
         )
-        test_first = isinstance(node, ast.While)
+        test_first, limit = isinstance(node, ast.While), it.max_steps
 
         def run(slots: Slots) -> _Return | None:
             it.loops.append(node)
@@ -562,8 +594,10 @@ class _Compiler:
                         tick()
                     if not condition(slots):
                         return None
-                    if not test_first:
-                        tick()
+                    if not test_first:  # (tick(), written out: every DO … WHILE's iteration)
+                        steps = it.steps = it.steps + 1
+                        if steps > limit:
+                            it._out_of_steps(node)
             finally:
                 it.loops.pop()
 
@@ -761,7 +795,8 @@ class _Compiler:
             return units.tagged(node.value, units.DIMENSIONS[node.unit])
         return node.value
 
-    def _here(self, node: ast.Here) -> Eval:
+    def _here(self, node: ast.Here, into: int | None = None) -> Eval:
+        """HERE; ``into``, a slot its value is stored in (an assignment's)."""
         pose, span = self.it.backend.pose, node.span
 
         def here(slots: Any) -> Value:
@@ -769,23 +804,30 @@ class _Compiler:
                 result: Pose = pose()
             except _CALLED_OUT as error:
                 raise _failed(error, span) from None
+            if into is not None:
+                slots[into] = result
             return result
 
         return here
 
+    def _local(self, node: ast.Expr) -> int | None:
+        """The slot of ``node`` where it is a variable of the routine being compiled (not a global); else None."""
+        if not isinstance(node, ast.Var) or self.index is None or self._known(node)[0]:
+            return None
+        return self.index.get(node.name)
+
     def _var(self, node: ast.Var) -> Eval:
-        name, span, globals_ = node.name, node.span, self.it.globals
-        unassigned = f"variable '{name}' is used before it is assigned"
+        name, globals_ = node.name, self.it.globals
         known, fixed = self._known(node)
         if known:
             return lambda slots: fixed
-        if self.index is not None and name in self.index:
-            i = self.index[name]
+        i = self._local(node)
+        if i is not None:
 
             def local(slots: Slots) -> Value:
                 value: Value = slots[i]
                 if value is _UNSET:
-                    raise RpRuntimeError(unassigned, span)
+                    raise _unassigned(node)
                 return value
 
             return local
@@ -794,7 +836,7 @@ class _Compiler:
             try:
                 return globals_[name]
             except KeyError:
-                raise RpRuntimeError(unassigned, span) from None
+                raise _unassigned(node) from None
 
         if self.index is not None:
             return global_
@@ -807,7 +849,8 @@ class _Compiler:
 
         return scoped
 
-    def _call(self, node: ast.Call) -> Eval:
+    def _call(self, node: ast.Call, into: int | None = None) -> Eval:
+        """A call; ``into``, a slot the value of a built-in's call is stored in (``x = getCorrection(m);``)."""
         it, args = self.it, tuple(self.expr(a) for a in node.args)
         routine = it._compiled.get(node.name)
         if routine is not None:
@@ -818,9 +861,9 @@ class _Compiler:
         builtin = it.builtins.get(node.name)
         if builtin is None:  # pragma: no cover - the checker resolves every call
             raise RpRuntimeError(f"undefined procedure or function '{node.name}'", node.name_span)
-        return self._builtin(node, builtin, args)
+        return self._builtin(node, builtin, args, into)
 
-    def _builtin(self, node: ast.Call, builtin: Builtin, args: tuple[Eval, ...]) -> Eval:
+    def _builtin(self, node: ast.Call, builtin: Builtin, args: tuple[Eval, ...], into: int | None) -> Eval:
         """A call of a built-in: its arguments' types checked, its failures an error of its kind at the call."""
         it, impl, name = self.it, builtin.impl, node.name
         kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "RUNTIME"
@@ -831,11 +874,11 @@ class _Compiler:
         )
         known = [self._known(a) for a in node.args]
         if builtin.bind is not None and known and known[0][0] and not it.units and all(i for i, *_ in checks):
-            return self._calling(node, builtin.bind(it, known[0][1]), args[1:], checks, kind, bound=True)
+            return self._calling(node, builtin.bind(it, known[0][1]), args[1:], checks, kind, into, bound=True)
         fixed = tuple(value for _, value in known) if all(k for k, _ in known) else None  # no argument to evaluate
         if it.units:
             impl = _with_units(name, impl)
-        return self._calling(node, impl, args, checks, kind, bound=False, fixed=fixed)
+        return self._calling(node, impl, args, checks, kind, into, bound=False, fixed=fixed)
 
     def _calling(
         self,
@@ -844,6 +887,7 @@ class _Compiler:
         args: tuple[Eval, ...],
         checks: Any,
         kind: str,
+        into: int | None,
         *,
         bound: bool,
         fixed: tuple[Value, ...] | None = None,
@@ -851,10 +895,26 @@ class _Compiler:
         """The call of a built-in: ``impl(it, values)``, or ``impl(*values)`` where it is ``bound`` to its first
         argument, known before the run (:attr:`Builtin.bind`; ``args`` the others). The arguments are checked
         against ``checks`` (an argument's index, its exact types, its type's name, its span) and a failure is
-        an error of ``kind`` at the call: the same errors at the same positions either way."""
-        it, span, name = self.it, node.span, node.name
+        an error of ``kind`` at the call: the same errors at the same positions either way. Its value is stored
+        in slot ``into`` too, if given (an assignment's: a call fewer)."""
+        it, span, name, isfinite = self.it, node.span, node.name, math.isfinite
         first = 1 if bound else 0  # the index in ``checks`` of the first argument evaluated here
         single = args[0] if len(args) == 1 else None  # (one argument: no list comprehension's call)
+        if not checks and (not args if bound else fixed is not None):  # nothing to evaluate or check at the call
+            at_once = impl if bound else partial(impl, it, fixed)
+
+            def call_at_once(slots: Any) -> Value:  # getCorrection(Distance), ForceZ(), vacuumOn()
+                try:
+                    result = at_once()
+                except _CALLED_OUT as error:
+                    raise _failed(error, span, kind) from None
+                if isinstance(result, float) and not isfinite(result):
+                    raise _not_finite(name, result, span)
+                if into is not None:
+                    slots[into] = result
+                return result
+
+            return call_at_once
 
         def call(slots: Any) -> Value:
             if fixed is not None:
@@ -871,8 +931,10 @@ class _Compiler:
                 result = impl(*values) if bound else impl(it, values)
             except _CALLED_OUT as error:
                 raise _failed(error, span, kind) from None
-            if isinstance(result, float) and not math.isfinite(result):  # a reading, distance() of far poses
-                raise RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
+            if isinstance(result, float) and not isfinite(result):  # a reading, distance() of far poses
+                raise _not_finite(name, result, span)
+            if into is not None:
+                slots[into] = result
             return result
 
         return call
@@ -1031,6 +1093,16 @@ class _Compiler:
 
 #: What a call into the backend, the calibrations or a built-in may raise: made a runtime error by :func:`_failed`.
 _CALLED_OUT = (BackendError, CalibrationUseError, BuiltinError)
+
+
+def _not_finite(name: str, result: float, span: Span) -> RpRuntimeError:
+    """The error of a built-in whose result is infinite or NaN, at its call."""
+    return RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
+
+
+def _unassigned(var: ast.Var) -> RpRuntimeError:
+    """The error of reading ``var`` before its first assignment, at the use."""
+    return RpRuntimeError(f"variable '{var.name}' is used before it is assigned", var.span)
 
 
 def _failed(error: Exception, span: Span | None, kind: str = "RUNTIME") -> RpRuntimeError:

@@ -121,28 +121,29 @@ class _Tally:
     within_tolerance: int = 0
 
     def add(self, number: int, record: MappingRecord) -> None:
+        hit, corrections, within = record.hit, record.corrections, record.within_tolerance
         self.case = record.case
         self.used += 1
-        self.corrections += record.corrections
-        self.searches += record.searched
+        self.corrections += corrections
+        self.searches += record.searches > 0  # (record.searched, without its property's call)
         self.readings += record.readings
-        if record.within_tolerance is not None:
+        if within is not None:
             self.tolerance_judged += 1
-            self.within_tolerance += record.within_tolerance
-        if record.hit is None:
+            self.within_tolerance += within
+        if hit is None:
             return
         self.judged += 1
-        self.hits += record.hit
+        self.hits += hit
         recent = self.recent
         if len(recent) == WINDOW:
             self.recent_hits -= recent[0]  # it leaves the window
-        recent.append(record.hit)
-        self.recent_hits += record.hit
+        recent.append(hit)
+        self.recent_hits += hit
         if self.reached_at is None and len(recent) == WINDOW and self.recent_hits >= _REACHED:
             self.reached_at = number
-        if record.corrections > 0:
+        if corrections > 0:
             self.recognised += 1
-            self.recognised_hits += record.hit
+            self.recognised_hits += hit
 
 
 @dataclass(slots=True)
