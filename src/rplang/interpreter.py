@@ -258,6 +258,7 @@ class Interpreter:
         self._compiled = {name: _Routine(routine) for name, routine in program.routines.items()}
         entry = program.entry
         self._entry = self._compiled.get(entry.name) or _Routine(entry)
+        self._enter = self._invoker(self._entry, None)
         self.started = False  # the globals are set and do not change (the compiled routines may hold them)
         self.units = program.runtime_units  # values carry their dimension (rplang.units)
 
@@ -284,14 +285,13 @@ class Interpreter:
         ``moves`` then count what the execution did before it.
         """
         self.steps = self.moves = self.string_chars = 0
-        self.loops, self.calls, self.routines, self.handling = [], [], [], []
+        if self.loops or self.calls or self.routines or self.handling:  # (each is emptied as it was filled, but
+            for stack in (self.loops, self.calls, self.routines, self.handling):  # an interrupt may land between)
+                stack.clear()
         self.stopped_early = self._unmet = None
         self.warnings = []
-        return self._guarded(self._execute)
-
-    def _execute(self) -> Span | None:
         try:
-            self._invoke(self._entry, [], None)
+            self._guarded(self._enter, [])
         except _HaltSignal as halt:
             return halt.span
         finally:
@@ -303,16 +303,18 @@ class Interpreter:
         """The value of ``node`` with the variables of ``scope``, then the globals (a constant, the debugger's)."""
         return _Compiler(self, None, None).expr(node)(scope)
 
-    def _guarded(self, run: Callable[[], _T]) -> _T:
-        """``run()`` with deep recursion allowed; on any failure the backend is stopped; Python's recursion limit
-        is an error."""
+    def _guarded(self, run: Callable[..., _T], *args: Any) -> _T:
+        """``run(*args)`` with deep recursion allowed; on any failure the backend is stopped (a HALT is none);
+        Python's recursion limit is an error."""
         old_limit = sys.getrecursionlimit()
         sys.setrecursionlimit(max(old_limit, _PYTHON_RECURSION_LIMIT))
         try:
-            return run()
+            return run(*args)
         except RecursionError:
             self.stop()
             raise NestedTooDeeply("the program is nested too deeply to run", self.program.entry.span) from None
+        except _HaltSignal:
+            raise
         except BaseException:
             self.stop()
             raise
@@ -325,36 +327,42 @@ class Interpreter:
             self.backend.stop()
 
     # ---- routines
-    def _invoke(self, routine: _Routine, args: list[Value], site: CallSite | None, caller: Any = None) -> Value:
-        """Run ``routine`` with ``args`` (not changed: its slots are a new list), called from ``site`` (None: the
-        entry program, which has no call site); ``caller``, the caller's variables, is not used (a call without
-        arguments is this method's partial, called as every compiled expression is: a frame fewer)."""
-        node, routines = routine.node, self.routines
-        if len(routines) >= MAX_CALL_DEPTH:
-            raise LimitReached(
-                f"calls nested {MAX_CALL_DEPTH} deep when calling '{node.name}': "
-                "does a recursive FUNCTION or PROCEDURE lack a base case?",
-                node.span if site is None else site.span,
-            )
-        body = routine.body or routine.compile(self)
-        if site is not None:
-            self.calls.append(site)
-        routines.append(node.name)
-        try:
-            returned = body(args + routine.blank)
-        except RpRuntimeError as error:
-            if not error.calls:  # the innermost routine the error passes names the whole chain
-                error.calls = tuple(reversed(self.calls))
-            raise
-        finally:
-            routines.pop()
+    def _invoker(self, routine: _Routine, site: CallSite | None) -> Callable[..., Value]:
+        """The call of ``routine`` from ``site`` (None: the entry program, which has no call site): given its
+        arguments (not changed: its slots are a new list), it runs the routine; a second argument, the caller's
+        variables, is not used (a call without arguments is this function's partial, called as every compiled
+        expression is: a frame fewer). The interpreter's stacks are bound here: they live as long as it."""
+        it, node, calls, routines = self, routine.node, self.calls, self.routines
+        name, function, span = node.name, node.kind == "FUNCTION", node.span if site is None else site.span
+
+        def invoke(args: list[Value], caller: Any = None) -> Value:
+            if len(routines) >= MAX_CALL_DEPTH:
+                raise LimitReached(
+                    f"calls nested {MAX_CALL_DEPTH} deep when calling '{name}': "
+                    "does a recursive FUNCTION or PROCEDURE lack a base case?",
+                    span,
+                )
+            body = routine.body or routine.compile(it)
             if site is not None:
-                self.calls.pop()
-        if returned is not None:
-            return returned.value
-        if node.kind == "FUNCTION":
-            raise RpRuntimeError(f"FUNCTION '{node.name}' ended without RETURN", node.name_span)
-        return None
+                calls.append(site)
+            routines.append(name)
+            try:
+                returned = body(args + routine.blank)
+            except RpRuntimeError as error:
+                if not error.calls:  # the innermost routine the error passes names the whole chain
+                    error.calls = tuple(reversed(calls))
+                raise
+            finally:
+                routines.pop()
+                if site is not None:
+                    calls.pop()
+            if returned is not None:
+                return returned.value
+            if function:
+                raise RpRuntimeError(f"FUNCTION '{name}' ended without RETURN", node.name_span)
+            return None
+
+        return invoke
 
     # ---- what statements share
     def _out_of_steps(self, stmt: ast.Stmt) -> None:
@@ -854,10 +862,10 @@ class _Compiler:
         it, args = self.it, tuple(self.expr(a) for a in node.args)
         routine = it._compiled.get(node.name)
         if routine is not None:
-            invoke, site = it._invoke, None if self.routine is None else CallSite(node.span, self.routine)
+            invoke = it._invoker(routine, None if self.routine is None else CallSite(node.span, self.routine))
             if not args:  # ``graspRod();``: the call itself, with the caller's slots as its unused last argument
-                return partial(invoke, routine, [], site)
-            return lambda slots: invoke(routine, [arg(slots) for arg in args], site)
+                return partial(invoke, [])
+            return lambda slots: invoke([arg(slots) for arg in args])
         builtin = it.builtins.get(node.name)
         if builtin is None:  # pragma: no cover - the checker resolves every call
             raise RpRuntimeError(f"undefined procedure or function '{node.name}'", node.name_span)
