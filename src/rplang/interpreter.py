@@ -13,13 +13,21 @@ is a runtime error at the use.
 
 A statement's closure returns ``None``, or the :class:`_Return` of a RETURN
 that ends its routine (so a FUNCTION's result costs no exception); a block
-counts each statement against the step budget and, only when a hook is
-attached, hands it to ``on_statement`` as a :class:`~rplang.hooks.Step`
-whose scope is the call's slots seen as a read-only mapping
-(:class:`Locals`): with no hook, one ``is not None`` test per statement.
-An expression given from outside (a constant, the debugger's ``print`` or
-condition, :meth:`Interpreter.eval`) is compiled the same way against a
-mapping of names instead of slots.
+counts each statement against the step budget. Only when a hook is attached
+is each statement's closure wrapped in one that first hands it to
+``on_statement`` as a :class:`~rplang.hooks.Step` whose scope is the call's
+slots seen as a read-only mapping (:class:`Locals`): with no hook, nothing
+per statement. An expression given from outside (a constant, the debugger's
+``print`` or condition, :meth:`Interpreter.eval`) is compiled the same way
+against a mapping of names instead of slots.
+
+The common shapes are compiled to closures of their own, each a Python call
+fewer: a built-in's call or HERE assigned to a variable stores into its
+slot itself; ``MOVE v`` reads ``v``'s slot; a built-in's call with nothing
+to evaluate or check (``getCorrection(Distance)``, ``ForceZ()``) calls its
+implementation at once; a one-statement block runs it without a loop; a
+routine's call is a closure made where it is compiled, its callee, call
+site and kind bound.
 
 Safety nets, each ending with a clear error and never a Python traceback:
 
