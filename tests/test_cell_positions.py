@@ -6,11 +6,14 @@ a missing key's table header; a list's entry); the line and column are where tha
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from rplang.backends.sim.cell import cell_from_data, load_cell, read_cell_data
 from rplang.backends.tomlplaces import Places, parse_path
@@ -254,3 +257,55 @@ def test_a_place_reads_and_parses_each_file_of_the_chain_once(tmp_path: Path, mo
     span = key_span(str(over), "sensors.Sensor1", "nosuch")  # not a key anywhere: the table's header, in the base
     assert span is not None and span.file == str(tmp_path / "base.cell.toml")
     assert len(parsed) == 2  # the override and its base, once each (were 8: each parsed twice, the chain walked twice)
+
+
+SHIPPED_TOML = sorted(
+    [
+        *ROOT.glob("programs/*.toml"),
+        *ROOT.glob("tests/**/*.toml"),
+        *ROOT.glob("benchmarks/*.toml"),
+        ROOT / "pyproject.toml",
+    ]
+)
+
+
+def _scans(text: str) -> None:
+    """``Places`` ends on ``text`` and raises nothing; every place it keeps lies in the text (a line of it, or the
+    line after its last: an empty value at the very end)."""
+    places = Places(text, "f.toml", {})
+    last = text.count("\n") + 1
+    for found in (places.keys, places.whole_keys, places.values, places.tables):
+        assert all(1 <= span.line <= span.end_line <= last for span in found.values()), text
+
+
+def test_the_scan_ends_on_a_string_cut_open() -> None:
+    """A literal string with no closing quote once looped for ever (the scan looked for the quote past the end)."""
+    for text in ("a = 'abc", "a = '''abc\n", 'a = "abc\\', "'key", "a = ['x', 'y", "[t.'u", "a = [}", "a = { b ="):
+        _scans(text)
+    assert Places("a = 'abc", "f.toml", {}).values[("a",)].column == 5  # the value begins at its quote
+
+
+def test_the_scan_ends_where_a_prefix_of_a_shipped_file_cuts_a_string_a_list_or_a_line() -> None:
+    """The prefixes most likely to trip the scan: cut just before and after every quote (a string cut open) and at
+    every line's end (inside a list or an inline table); all prefixes: the slow test below."""
+    for file in SHIPPED_TOML:
+        text = file.read_text()
+        cuts = {i + d for i, char in enumerate(text) if char in "'\"" for d in (0, 1)} | {
+            m.start() for m in re.finditer("\n", text)
+        }
+        for stop in sorted(cuts):
+            _scans(text[:stop])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("file", SHIPPED_TOML, ids=lambda file: file.name)
+def test_the_scan_ends_on_every_prefix_of_a_shipped_file(file: Path) -> None:
+    text = file.read_text()
+    for stop in range(len(text) + 1):
+        _scans(text[:stop])
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.text(alphabet="[]{}=.,'\"#\\\n\r\t abc01-", max_size=60))
+def test_the_scan_ends_on_any_toml_ish_text(text: str) -> None:
+    _scans(text)

@@ -289,14 +289,11 @@ def _set_twice(text: str, line: int, column: int, file: str) -> ConfigError:
 
 def _last_key(text: str, line: int, column: int, file: str) -> Span | None:
     """The whole key of the last key/value pair before ``line:column``, where tomllib stopped: right after that
-    pair's value, so the text before it is TOML as far as a scan of positions needs (:class:`Places`); None if
-    the scan cannot tell."""
+    pair's value, so the text before it is TOML as far as a scan of positions needs (:class:`Places`, which
+    scans any text); None if it has no key."""
     lines = text.split("\n")
     stop = sum(len(each) + 1 for each in lines[: line - 1]) + column - 1
-    try:
-        keys = Places(text[:stop], file, {}).whole_keys.values()
-    except (IndexError, tomllib.TOMLDecodeError):
-        return None
+    keys = Places(text[:stop], file, {}).whole_keys.values()
     return max(keys, key=lambda span: (span.line, span.column), default=None)
 
 

@@ -12,6 +12,13 @@ path (``("sensors", "Sensor1", "spike_size", 1)``: a list entry by its index):
 * ``tables``: what opened a table — its ``[header]``, ``[[header]]``, the dotted key part or the inline
   table ``{…}`` — where a missing key of it is reported.
 
+The scan ends on any text, TOML or not, and raises nothing: each step moves on by at least one character
+or stops at the end of the text (which ends whatever is open: a string, a list, an inline table), and a
+nesting deeper than Python's stack keeps the places found before it. A text ``tomllib`` refused is
+scanned too: :func:`~rplang.backends.tomlfile._last_key` scans the text before the place ``tomllib``
+stopped at. That prefix does not cut a string open (``tomllib`` reports a key or table set twice after it
+has read the whole key and value), but the scan does not rest on it.
+
 It runs only when a message is made, never on a file that loads: its cost is not on any run's path (a
 sweep's plan scans its grid file once, so that a point's wrong value, found by a worker that has no grid
 file, can point where it is written).
@@ -22,6 +29,7 @@ written in.
 from __future__ import annotations
 
 import bisect
+import contextlib
 import re
 import tomllib
 from pathlib import Path
@@ -34,10 +42,21 @@ KeyPath = tuple[str | int, ...]
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
 _BLANK = " \t"
 _ATOM_END = ",]}#\n"
+_QUOTES = ('"', "'")  # a tuple: "" (the end of the text) is in no tuple of characters, as it is in any str
+
+
+def _key_name(written: str) -> str:
+    """A quoted key's name: as tomllib reads it, or the text between its quotes if tomllib cannot (a key that is
+    not TOML, ``"a\\q"``, or one the end of the text cut open)."""
+    try:
+        name = tomllib.loads(f"k = {written}")["k"]
+    except tomllib.TOMLDecodeError:
+        name = None
+    return name if isinstance(name, str) else written.strip(written[:1])
 
 
 class Places:
-    """Positions of the keys, values and tables of one TOML text (which ``tomllib`` accepts)."""
+    """Positions of the keys, values and tables of one TOML text (any text: see the module's docstring)."""
 
     def __init__(self, text: str, file: str, data: dict[str, object] | None = None) -> None:
         self.text, self.file = text, file
@@ -49,7 +68,8 @@ class Places:
         self._starts = [0] + [m.end() for m in re.finditer("\n", text)]
         self._at = 0
         self._arrays: dict[KeyPath, int] = {}
-        self._document()
+        with contextlib.suppress(RecursionError):  # lists or tables nested deeper than the stack: the places so far
+            self._document()
 
     def where(self, dotted: str, index: int | None = None, at: str = "value") -> Span | None:
         """The value (``at`` "key": the whole key first) whose path, its names joined by dots, is ``dotted``, else the
@@ -71,22 +91,30 @@ class Places:
 
     # ---- the grammar, as far as positions need it ---------------------------------------------------
 
+    def _char(self) -> str:
+        """The character the scan is at; "" at the end of the text."""
+        return self.text[self._at] if self._at < len(self.text) else ""
+
+    def _step(self, count: int = 1) -> None:
+        """Step over ``count`` characters, not past the end of the text."""
+        self._at = min(self._at + count, len(self.text))
+
     def _document(self) -> None:
         table: KeyPath = ()
         while self._skip(newlines=True) < len(self.text):
             if self.text.startswith("[[", self._at):
                 table = self._header(2)
-            elif self.text[self._at] == "[":
+            elif self._char() == "[":
                 table = self._header(1)
             else:
                 self._keyval(table)
 
     def _header(self, brackets: int) -> KeyPath:
         start = self._at
-        self._at += brackets
+        self._step(brackets)
         parts = self._key(())
         self._skip()
-        self._at += brackets
+        self._step(brackets)
         path = parts[-1][0]
         header = self.span(start, self._at)
         for above, _ in parts[:-1]:  # [sensors.Sensor1] opens sensors too, if nothing did before
@@ -105,17 +133,17 @@ class Places:
         while True:
             self._skip()
             start = self._at
-            if self.text[self._at] in "\"'":
-                name = tomllib.loads(f"k = {self._string()}")["k"]
+            if self._char() in _QUOTES:
+                name = _key_name(self._string())
             else:
                 match = _BARE.match(self.text, self._at)
-                name, self._at = (match.group(), match.end()) if match else ("", self._at + 1)
+                name, self._at = (match.group(), match.end()) if match else ("", min(self._at + 1, len(self.text)))
             path = (*path, name)
             parts.append((path, self.span(start, self._at)))
             self._skip()
             if not self.text.startswith(".", self._at):
                 return parts
-            self._at += 1
+            self._step()
 
     def _keyval(self, table: KeyPath) -> None:
         parts = self._key(table)
@@ -126,38 +154,40 @@ class Places:
         first = parts[0][1]
         self.whole_keys[path] = Span(self.file, first.line, first.column, span.end_line, span.end_column)
         self._skip()
-        self._at += 1  # "="
+        self._step()  # "="
         self._value(path)
 
     def _value(self, path: KeyPath) -> None:
         self._skip()
         start = self._at
-        char = self.text[self._at]
+        char = self._char()
         if char == "{":
-            self._at += 1
-            while self._skip() < len(self.text) and self.text[self._at] != "}":
-                if self.text[self._at] == ",":
-                    self._at += 1
+            self._step()
+            while self._skip() < len(self.text) and self._char() != "}":
+                if self._char() == ",":
+                    self._step()
                 else:
                     self._keyval(path)
-            self._at += 1
+            self._step()
         elif char == "[":
-            self._at += 1
+            self._step()
             index = 0
-            while self._skip(newlines=True) < len(self.text) and self.text[self._at] != "]":
-                if self.text[self._at] == ",":
-                    self._at += 1
+            while self._skip(newlines=True) < len(self.text) and self._char() != "]":
+                if self._char() == ",":
+                    self._step()
                 else:
                     self._value((*path, index))
                     index += 1
-            self._at += 1
-        elif char in "\"'":
+            self._step()
+        elif char in _QUOTES:
             self._string()
         else:
             end = self._at
             while end < len(self.text) and self.text[end] not in _ATOM_END:
                 end += 1
-            self._at = end
+            # Not TOML (``[}``, ``a = ,``): no value is written here; step over the character, so that a list
+            # goes on to its next entry rather than scan this place again.
+            self._at = end if end > start else min(start + 1, len(self.text))
             while self._at > start and self.text[self._at - 1] in _BLANK + "\r":
                 self._at -= 1
         self.values[path] = self.span(start, self._at)
@@ -170,9 +200,9 @@ class Places:
         quote = text[start]
         delimiter = quote * 3 if text.startswith(quote * 3, start) else quote
         at = start + len(delimiter)
-        while not text.startswith(delimiter, at):
+        while at < len(text) and not text.startswith(delimiter, at):  # unterminated: the text's end ends it
             at += 2 if quote == '"' and text[at] == "\\" else 1
-        at += len(delimiter)
+        at = min(at + len(delimiter), len(text))
         while len(delimiter) == 3 and text.startswith(quote, at):  # """a""""": up to two quotes end the text
             at += 1
         self._at = at
@@ -208,7 +238,7 @@ def places(file: str, text: str | None = None) -> Places | None:
     try:
         source = Path(file).read_text(encoding="utf-8") if text is None else text
         return Places(source, file, tomllib.loads(source))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, IndexError):  # IndexError: a bug of the scan
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return None
 
 
