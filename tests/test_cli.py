@@ -240,10 +240,12 @@ def test_every_option_that_names_a_file_is_a_path_option() -> None:
     assert [a.option_strings for a in named if a.type is not _path] == []
 
 
-def test_rp_check_beside_a_broken_cell_shows_the_programs_syntax_errors_too(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+@pytest.mark.parametrize("command", [["check"], ["run", "-n", "1", "--no-store"]], ids=["check", "run"])
+def test_rp_check_and_run_beside_a_broken_cell_show_the_programs_syntax_errors_too(
+    command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Only the cell file's error was shown: a user fixed it, checked again, and only then met the program's."""
+    """Only the cell file's error was shown: a user fixed it, checked (or ran) again, and only then met the
+    program's. ``rp run`` says as much as ``rp check``, with the same exit code."""
     cell = (Path(PROGRAM).parent / "pickup_rod.cell.toml").read_text() + "units = = 3\n"
     broken = f"{len(cell.splitlines())}:9: error: not valid TOML: Invalid value"
     text = Path(PROGRAM).read_text()
@@ -253,7 +255,7 @@ def test_rp_check_beside_a_broken_cell_shows_the_programs_syntax_errors_too(
     bad, good = tmp_path / "bad", tmp_path / "good"
 
     def check(program: Path) -> tuple[list[str], list[str]]:
-        assert main(["check", f"{program}.rp"]) == 65
+        assert main([command[0], f"{program}.rp", *command[1:]]) == 65
         err = capsys.readouterr().err.splitlines()
         return [line for line in err if ": error: " in line], [line for line in err if "note: " in line]
 

@@ -432,7 +432,8 @@ def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorLis
     """The errors of the cell file that does not read, and those of the program that no cell changes: its syntax
     and its IMPORTs' (a file missing, a cycle). The rest of the check (names, types, units) rests on the cell's
     sensors, actions and taught poses; checked against another cell it would call names undefined that the
-    user's cell has, so it waits for the cell. Exit 65, as either alone."""
+    user's cell has, so it waits for the cell. ``rp check`` and ``rp run`` say the same. Exit 65, as either alone
+    (a syntax error and a cell that does not read are both a file to mend before anything can run)."""
     from rplang.api import too_deep
     from rplang.modules import link
     from rplang.parser import parse
@@ -472,7 +473,10 @@ def _run(args: argparse.Namespace) -> int:
             raise UsageError("--robot, --dry-run and --yes are for --backend ur")
         _writable_outputs(args)
         ur = {"robot": args.robot, "dry_run": args.dry_run, "yes": args.yes, "out": _out(args)}
-        backend = _backend(args.backend, args.file, args.cell, args.seed, **ur)
+        try:
+            backend = _backend(args.backend, args.file, args.cell, args.seed, **ur)
+        except ConfigError as broken:  # as rp check says it: the program's own errors too
+            raise _beside_broken_cell(broken, sources[args.file], args.file) from None
         loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
         kwargs = {"max_steps": args.max_steps} if args.max_steps else {}
         coverage, listeners = _listeners(args, loaded)
