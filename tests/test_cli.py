@@ -270,6 +270,34 @@ def test_rp_check_and_run_beside_a_broken_cell_show_the_programs_syntax_errors_t
     )
 
 
+def test_a_cell_that_does_not_read_is_shown_before_the_program_whatever_their_names(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The cell file is read first and stops everything: its error leads (errors were sorted by file name, and a
+    --cell named after the program printed after the program's)."""
+    (tmp_path / "z.toml").write_text("[cell\n")
+    (tmp_path / "a.rp").write_text("PROGRAM p() { MOVE }\n")
+    assert main(["check", "--cell", str(tmp_path / "z.toml"), str(tmp_path / "a.rp")]) == 65
+    err = capsys.readouterr().err
+    assert [line.split(":")[0] for line in err.splitlines() if ": error: " in line] == [
+        str(tmp_path / "z.toml"),
+        str(tmp_path / "a.rp"),
+    ]
+
+
+def test_an_error_list_reads_file_by_file_in_the_order_given_each_by_position() -> None:
+    from rplang.errors import ErrorList, NoSuchEntry, ProgramError, Span
+
+    def at(file: str, line: int, column: int = 1) -> ProgramError:
+        return ProgramError(f"{file} {line}", Span(file, line, column, line, column + 1))
+
+    given = [at("z.toml", 3), at("b.rp", 9), at("a.rp", 1), at("b.rp", 2, 5), at("z.toml", 1), NoSuchEntry("no p")]
+    shown = [str(e) for e in ErrorList(given).errors]
+    assert shown == ["no p", "z.toml:1:1: z.toml 1", "z.toml:3:1: z.toml 3", "b.rp:2:5: b.rp 2", "b.rp:9:1: b.rp 9",
+                     "a.rp:1:1: a.rp 1"]  # fmt: skip
+    assert ErrorList(given[:1]).message == "1 error found"
+
+
 def test_rp_calib_export_counts_in_words(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     store = str(tmp_path / "s.sqlite")
     out = tmp_path / "one.json"

@@ -106,3 +106,21 @@ def test_a_program_importing_a_library_runs(tmp_path: Path, capsys: pytest.Captu
     )
     assert main(["run", "--backend", "fake", "-q", str(tmp_path / "main.rp")]) == EX_OK
     assert capsys.readouterr().out.splitlines()[0] == "40"
+
+
+def test_errors_are_shown_file_by_file_in_the_order_the_files_are_read(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The library before the program that imports it, each file's errors by line (they were sorted by file name:
+    main.rp's before zz.rp's, though zz.rp is read first), whichever the checker found first."""
+    _write(
+        tmp_path,
+        {
+            "main.rp": 'IMPORT "zz.rp";\nPROGRAM main() { MOVE 3; probe(); }\nCONST probe2 = 1;\nCONST probe2 = 2;\n',
+            "zz.rp": "PROCEDURE probe() {\n  WAIT 5 mm;\n  MOVE 3;\n}\n",
+        },
+    )
+    code, out = _check(tmp_path, capsys)
+    errors = [line.split(": error: ")[0] for line in out.splitlines() if ": error: " in line]
+    main_rp, zz_rp = tmp_path / "main.rp", tmp_path / "zz.rp"
+    assert (code, errors) == (EX_DATAERR, [f"{zz_rp}:2:8", f"{zz_rp}:3:8", f"{main_rp}:2:23", f"{main_rp}:4:7"])

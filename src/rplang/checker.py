@@ -233,11 +233,18 @@ class _Checker:
         self._check_arguments()
         chosen = self._entry(entry)
         if self.errors:
-            raise ErrorList(self.errors)
+            raise ErrorList(self._in_files_order())
         assert chosen is not None
         return Program(
             self.module, chosen, self.routines, self.constants, self.mappings, self.taught, self.runtime_units
         )
+
+    def _in_files_order(self) -> list[RpError]:
+        """The errors, file by file in the order the files were read (each library before the file that imports
+        it, the program's own last), as :class:`ErrorList` keeps them; the order found within a file."""
+        read = dict.fromkeys([*(d.span.file for d in self.module.decls), self.module.file])
+        rank = {file: number for number, file in enumerate(read)}
+        return sorted(self.errors, key=lambda e: rank.get(e.span.file, len(rank)) if e.span else -1)
 
     def _infer_dimensions(self) -> None:
         """The quiet first pass: each parameter's dimension from its first use as one, each FUNCTION's from its

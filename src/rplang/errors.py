@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from rplang.messages import counted
 from rplang.records import record
 
 EX_OK = 0
@@ -202,15 +203,25 @@ class LimitReached(RpRuntimeError):
 
 
 class ErrorList(ProgramError):
-    """Several errors found at once (the checker reports all of them)."""
+    """Several errors found at once (the checker reports all of them), in the order a user reads them.
+
+    One rule: the files in the order their errors are given, each file's errors by line and column; an error
+    with no place (the command line's, ``--entry``) first. The files come in the order they were read, so
+    ``errors`` lists them so: a cell file that does not read before the program checked against it, a library
+    before the program that IMPORTs it (the checker orders them so). Within a file the order found
+    would follow the checker's passes (declarations, then constants, then routines), not the text.
+    """
 
     def __init__(self, errors: Iterable[RpError]) -> None:
+        given = list(errors)
+        files: dict[str, int] = {}
+        for error in given:
+            if error.span is not None:
+                files.setdefault(error.span.file, len(files))
         self.errors = sorted(
-            errors,
-            key=lambda e: (e.span.file, e.span.line, e.span.column) if e.span else ("", 0, 0),
+            given, key=lambda e: (files[e.span.file], e.span.line, e.span.column) if e.span else (-1, 0, 0)
         )
-        count = len(self.errors)
-        super().__init__(f"{count} error{'s' if count != 1 else ''} found")
+        super().__init__(f"{counted(len(self.errors), 'error')} found")
         if any(e.exit_code != EX_DATAERR for e in self.errors):
             self.exit_code = max(e.exit_code for e in self.errors)
 
