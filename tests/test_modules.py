@@ -124,3 +124,23 @@ def test_errors_are_shown_file_by_file_in_the_order_the_files_are_read(
     errors = [line.split(": error: ")[0] for line in out.splitlines() if ": error: " in line]
     main_rp, zz_rp = tmp_path / "main.rp", tmp_path / "zz.rp"
     assert (code, errors) == (EX_DATAERR, [f"{zz_rp}:2:8", f"{zz_rp}:3:8", f"{main_rp}:2:23", f"{main_rp}:4:7"])
+
+
+def test_a_parameters_dimension_from_a_library_is_placed_in_the_library(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The use that gave a library's parameter its dimension is in the library: its place names the file (it read
+    "at 2:19", a line of the program's file, which says something else)."""
+    _write(
+        tmp_path,
+        {
+            "main.rp": 'IMPORT "lib.rp";\nPROGRAM main() { lift(30 deg); }\n',
+            "lib.rp": "PROCEDURE lift(d) {\n  MOVE HERE + {z: d};\n}\n",
+        },
+    )
+    code, out = _check(tmp_path, capsys)
+    assert code == EX_DATAERR
+    assert (
+        f"{tmp_path / 'main.rp'}:2:23: error: argument 1 of 'lift': 30 deg is an angle, but 'lift' uses its "
+        f"parameter 'd' as a length (at {tmp_path / 'lib.rp'}:2:19: {{z: d}})"
+    ) in out

@@ -208,7 +208,7 @@ NOT_A_DURATION = "2:31 WAIT needs a duration (s, ms), but this is "
     ("expr", "said"),
     [
         # computed from 't' (through a sign and arithmetic): where its dimension came from is said
-        ("-(t * twice(t))", "in mm*s ('t' is a duration, from line 2: WAIT t)"),
+        ("-(t * twice(t))", "in mm*s ('t' is a duration, at 2:23: WAIT t)"),
         # 't' only passed to a call, or in a list that is indexed: the value's dimension is not 't''s
         ("twice(t) + 1 mm", "a length"),
         ("-twice(t * 2)", "a length"),

@@ -110,6 +110,13 @@ class _Global:
     span: Span | None
 
 
+def _at(place: Span, beside: Span) -> str:
+    """``at 3:19``: where a message about ``beside`` says something else is, as every position reads
+    (FILE:LINE:COL), the file named only if it is another (``at lib.rp:3:19``). One wording for a first
+    declaration and for the use that gave a parameter its dimension."""
+    return f"at {place.line}:{place.column}" if place.file == beside.file else f"at {place}"
+
+
 def check(
     module: ast.Module,
     builtins: Mapping[str, Builtin],
@@ -274,10 +281,10 @@ class _Checker:
             param = self.routines[callee].params[i].name
             want = self.demands.get(callee, {}).get(param)
             if want is not None and want[0] != got:
-                where = f"{want[1].line}:{want[1].column}: {want[2]}"
+                where = f"{_at(want[1], arg.span)}: {want[2]}"
                 self.error(
                     f"argument {i + 1} of '{callee}': {units.is_(got, _show_operand(arg))}, but '{callee}' uses "
-                    f"its parameter '{param}' as {dimension_name(want[0])} (at {where})",
+                    f"its parameter '{param}' as {dimension_name(want[0])} ({where})",
                     arg.span,
                 )
             elif self.param_dims.get(callee, {}).get(param) != got:
@@ -293,9 +300,8 @@ class _Checker:
                     what = "a taught pose of the cell" if previous.kind == Kind.TAUGHT else "a built-in"
                     self.error(f"'{decl.name}' is already {what}; choose another name", decl.name_span)
                 else:
-                    first = previous.span
-                    where = f"{first.line}:{first.column}" if first.file == decl.name_span.file else str(first)
-                    self.error(f"duplicate declaration of '{decl.name}' (first declared at {where})", decl.name_span)
+                    where = _at(previous.span, decl.name_span)
+                    self.error(f"duplicate declaration of '{decl.name}' (first declared {where})", decl.name_span)
                 continue
             self.order[decl.name] = place
             type_ = {Kind.POSE: POSE, Kind.MAPPING: MAPPING, Kind.FUNCTION: ANY}.get(kind, NONE)
@@ -556,7 +562,7 @@ class _Scope:
 
     def origin(self, node: ast.Expr) -> str:
         """Where the dimension of ``node`` came from, if it is a parameter or computed from parameters
-        (``from line 3: {z: d}``; only a routine has parameters: :class:`_RoutineChecker`), else ""."""
+        (``at 3:19: {z: d}``; only a routine has parameters: :class:`_RoutineChecker`), else ""."""
         return ""
 
     def expect(self, node: ast.Expr, wanted: StaticType, what: str) -> None:
@@ -736,8 +742,8 @@ class _RoutineChecker(_Scope):
         return None
 
     def origin(self, node: ast.Expr) -> str:
-        """A parameter read's ``from line 3: {z: d}``; an expression's, for each parameter that is one of its
-        operands (``as 't' is, from line 2: WAIT t``, or ``'t' is a duration, …`` where the expression's dimension
+        """A parameter read's ``at 3:19: {z: d}``; an expression's, for each parameter that is one of its
+        operands (``as 't' is, at 2:8: WAIT t``, or ``'t' is a duration, …`` where the expression's dimension
         is another): a message about a dimension says where a parameter's came from, however it is computed with.
         A parameter only passed to a call, or indexed, or whose component is taken, gives the value no dimension:
         it is not named (:func:`_operands`)."""
@@ -756,12 +762,12 @@ class _RoutineChecker(_Scope):
         return "; ".join(said.values())
 
     def _first_use(self, node: ast.Var) -> str:
-        """``from line 3: {z: d}``: the use that gave the parameter ``node`` reads its dimension, if it reads the
+        """``at 3:19: {z: d}``: the use that gave the parameter ``node`` reads its dimension, if it reads the
         caller's value; else ""."""
         if node.name in self.params and SET not in self._sees(node):
             first = self.c.demands.get(self.routine.name, {}).get(node.name)
             if first is not None:
-                return f"from line {first[1].line}: {first[2]}"
+                return f"{_at(first[1], node.span)}: {first[2]}"
         return ""
 
     def _assign(self, node: ast.Assign) -> None:

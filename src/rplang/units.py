@@ -109,18 +109,18 @@ def unit_of(dimension: str) -> str:
 
 
 # ---- the wording the checker and the run share ("shown" is a literal as written, or a value; "" if neither;
-# "origin" where a parameter's dimension came from, ``from line 3: {z: d}``, or "": the checker's to know)
+# "origin" where a parameter's dimension came from, ``at 3:19: {z: d}``, or "": the checker's to know)
 
 
 def quantity(dim: str, shown: str, origin: str = "") -> str:
-    """``an angle (30 deg)``, ``a length ('d', from line 3: {z: d})``, or ``a length`` for an expression that is
+    """``an angle (30 deg)``, ``a length ('d', at 3:19: {z: d})``, or ``a length`` for an expression that is
     not a literal."""
     inner = ", ".join(part for part in (shown, origin) if part)
     return f"{dimension_name(dim)} ({inner})" if inner else dimension_name(dim)
 
 
 def is_(dim: str, shown: str, origin: str = "") -> str:
-    """``30 deg is an angle``, ``'d' is an angle (from line 3: {c: d})``, or ``this is a length`` (an operand
+    """``30 deg is an angle``, ``'d' is an angle (at 3:19: {c: d})``, or ``this is a length`` (an operand
     shown by no text).
 
     A compound: ``'a' is in mm^2``, or ``6 mm^2 is not a length, an angle or a duration`` (shown in its unit).
