@@ -63,18 +63,24 @@ def test_a_cycle_names_both_imports(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert f"the cycle begins at {tmp_path / 'a.rp'}:2:8" in out
 
 
-def test_a_clash_names_both_declarations(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_place_in_another_file_names_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A clash names both declarations; the use that gave a library's parameter its dimension is placed in the
+    library (it read "at 2:19", a line of the program's file, which says something else)."""
     _write(
         tmp_path,
         {
-            "main.rp": 'IMPORT "lib.rp";\nCONST pitch = 5;\nPROGRAM main() { }\n',
-            "lib.rp": "\nCONST pitch = 20 mm;\n",
+            "main.rp": 'IMPORT "lib.rp";\nCONST pitch = 5;\nPROGRAM main() { lift(30 deg); }\n',
+            "lib.rp": "\nCONST pitch = 20 mm;\nPROCEDURE lift(d) {\n  MOVE HERE + {z: d};\n}\n",
         },
     )
     code, out = _check(tmp_path, capsys)
     assert code == EX_DATAERR
-    assert f"{tmp_path / 'main.rp'}:2:7: error: duplicate declaration of 'pitch' (first declared at " in out
-    assert f"{tmp_path / 'lib.rp'}:2:7)" in out
+    main_rp, lib = tmp_path / "main.rp", tmp_path / "lib.rp"
+    assert f"{main_rp}:2:7: error: duplicate declaration of 'pitch' (first declared at {lib}:2:7)" in out
+    assert (
+        f"{main_rp}:3:23: error: argument 1 of 'lift': 30 deg is an angle, but 'lift' uses its parameter 'd' as a "
+        f"length (at {lib}:4:19: {{z: d}})"
+    ) in out
 
 
 def test_errors_inside_a_library_point_into_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -124,23 +130,3 @@ def test_errors_are_shown_file_by_file_in_the_order_the_files_are_read(
     errors = [line.split(": error: ")[0] for line in out.splitlines() if ": error: " in line]
     main_rp, zz_rp = tmp_path / "main.rp", tmp_path / "zz.rp"
     assert (code, errors) == (EX_DATAERR, [f"{zz_rp}:2:8", f"{zz_rp}:3:8", f"{main_rp}:2:23", f"{main_rp}:4:7"])
-
-
-def test_a_parameters_dimension_from_a_library_is_placed_in_the_library(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """The use that gave a library's parameter its dimension is in the library: its place names the file (it read
-    "at 2:19", a line of the program's file, which says something else)."""
-    _write(
-        tmp_path,
-        {
-            "main.rp": 'IMPORT "lib.rp";\nPROGRAM main() { lift(30 deg); }\n',
-            "lib.rp": "PROCEDURE lift(d) {\n  MOVE HERE + {z: d};\n}\n",
-        },
-    )
-    code, out = _check(tmp_path, capsys)
-    assert code == EX_DATAERR
-    assert (
-        f"{tmp_path / 'main.rp'}:2:23: error: argument 1 of 'lift': 30 deg is an angle, but 'lift' uses its "
-        f"parameter 'd' as a length (at {tmp_path / 'lib.rp'}:2:19: {{z: d}})"
-    ) in out
