@@ -260,7 +260,7 @@ def test_the_summary_after_a_quit_says_the_debugger_was_quit(
     out, err = debug("run 2\nquit\n", str(PICKUP), "-n", "3", "--no-store", capsys=capsys, monkeypatch=monkeypatch)
     assert "  quit the debugger: the summary covers the 1 execution that finished" in out
     assert "Ctrl-C" not in out + err
-    assert "rp: quit the debugger after 1 finished executions" in err
+    assert "rp: quit the debugger after 1 finished execution\n" in err
 
 
 class _CtrlC(io.StringIO):

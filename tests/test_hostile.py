@@ -180,3 +180,13 @@ def test_the_line_shown_is_the_line_lark_counts() -> None:
     shown = format_diagnostic(failure.value, source).splitlines()
     assert shown[0].startswith("f.rp:2:7: error: unexpected ';'")
     assert shown[1:] == [" 2 |   x = ;", "   |       ^"]
+
+
+def test_a_call_chain_cut_by_one_says_one_more_call() -> None:
+    """``… 1 more call``, not ``… 1 more calls``: the count's noun agrees with it everywhere (messages.counted)."""
+    from rplang.errors import MAX_SHOWN_CALLS, CallSite, RpRuntimeError, Span
+
+    error = RpRuntimeError("boom", Span("f.rp", 1, 1, 1, 2))
+    error.calls = tuple(CallSite(Span("f.rp", n, 1, n, 2), "p") for n in range(1, MAX_SHOWN_CALLS + 2))
+    shown = format_diagnostic(error)
+    assert "\n  … 1 more call\n" in shown and shown.count("called from") == MAX_SHOWN_CALLS

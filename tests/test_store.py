@@ -478,6 +478,21 @@ def test_export_then_import_reproduces_the_estimate(tmp_path: Path) -> None:
         assert all(a.inverse(s) == b.inverse(s) for s in range(-200, 201, 7))
 
 
+def test_an_import_counts_in_words(tmp_path: Path) -> None:
+    """One tuple is "1 tuple" in either format (the JSON path said "1 tuples")."""
+    from rplang.calib import export_text, import_file
+
+    with Store(tmp_path / "a.sqlite") as source:
+        paper(source, 1)
+        data = json.loads(export_text(source, "json"))
+    data["mappings"] = [{**data["mappings"][0], "tuples": data["mappings"][0]["tuples"][:1]}]
+    name = data["mappings"][0]["name"]
+    with Store(tmp_path / "b.sqlite") as store:
+        assert import_file(store, "e.json", json.dumps(data), None)[-1] == f"{name}: 1 tuple imported into {store.path}"
+        csv = import_file(store, "s.csv", "x,s\n-100,60\n", name)
+        assert csv == [f"{name}: 1 tuple imported into {store.path}"]
+
+
 def test_csv_import_of_hand_measured_tuples(tmp_path: Path) -> None:
     from rplang.calib import import_file
 
@@ -514,8 +529,8 @@ def test_an_import_that_fails_midway_keeps_nothing(tmp_path: Path) -> None:
             import_file(store, "sheet.csv", sheet, None)
         assert export_text(store, "json") == before
         assert import_file(store, "sheet.csv", sheet.replace("NoSuchMapping", "Rotation"), None) == [
-            f"Distance: 1 tuples imported into {store.path}",
-            f"Rotation: 1 tuples imported into {store.path}",
+            f"Distance: 1 tuple imported into {store.path}",
+            f"Rotation: 1 tuple imported into {store.path}",
         ]  # the store is still open for writing after the rollbacks
     with Store(tmp_path / "b.sqlite", read_only=True) as reopened:
         assert export_text(reopened, "json") != before

@@ -455,7 +455,7 @@ def test_ctrl_c_writes_what_finished_and_resume_ends_as_an_uninterrupted_sweep(t
     _, err = child.communicate(timeout=60)
     finished = len(out.read_text().splitlines())
     if child.returncode == 130:  # interrupted (on a slow machine it may have finished first: then 0)
-        assert f"rp: interrupted: {finished} of 24 runs are in {out}" in err
+        assert f"rp: interrupted: {finished} runs of 24 written to {out}" in err
         assert 2 <= finished < 24
     else:
         assert child.returncode == 0

@@ -30,6 +30,7 @@ from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import MappingSpec, spec_from_json, spec_to_json
 from rplang.errors import ConfigError, UsageError, named_file
 from rplang.geometry import Pose
+from rplang.messages import counted
 from rplang.paths import store_path_for
 from rplang.report import WINDOW, tuple_json
 from rplang.store import Store, StoredMapping
@@ -65,7 +66,7 @@ def list_lines(store: Store) -> list[str]:
     mappings = store.active()
     if not mappings:
         return [f"{store.path}: no calibration stored yet"]
-    lines = [f"{store.path}: {len(mappings)} mapping{'s' if len(mappings) != 1 else ''}, "
+    lines = [f"{store.path}: {counted(len(mappings), 'mapping')}, "
              f"last execution {store.last_execution()}"]  # fmt: skip
     head = f"  {'mapping':<12} {'case':>4} {'tuples':>7} {'s_ref':>9}"
     lines.append(f"{head} {'newest from execution':>22} {'calibration begun':>18} {f'last {WINDOW} hit':>12}")
@@ -81,7 +82,7 @@ def list_lines(store: Store) -> list[str]:
         lines.append(f"  {m.name:<12} {case:>4} {len(tuples):>7} {s_ref:>9} {last:>22} {begun:>18} {rate:>12}")
     archived = store.archived_count()
     if archived:
-        lines.append(f"  ({archived} archived mapping{'s' if archived != 1 else ''} kept in the file)")
+        lines.append(f"  ({counted(archived, 'archived mapping')} kept in the file)")
     return lines
 
 
@@ -91,8 +92,8 @@ def last_hit_rate(store: Store, mapping: StoredMapping) -> str:
     if hits.rate is None:
         return "last hit rate: none recorded yet"
     return (
-        f"last hit rate: {100 * hits.rate:.0f}% ({hits.hits} of the last {hits.executions} executions that used it, "
-        f"the newest execution {hits.newest})"
+        f"last hit rate: {100 * hits.rate:.0f}% ({hits.hits} of the last {counted(hits.executions, 'execution')} "
+        f"that used it, the newest execution {hits.newest})"
     )
 
 
@@ -111,7 +112,7 @@ def _show_nd(m: StoredMapping) -> list[str]:
     lines = [f"{m.name}: {dims} of {spec.position}" + (" (FRAME WORLD)" if spec.frame == "world" else "")]
     lines.append(f"  SENSORS {', '.join(map(str, spec.signals))}; SNR {', '.join(f'{v:g}' for v in spec.snrs)}")
     s_ref = ", ".join(f"{v:g}" for v in m.s_refs) if m.s_refs is not None else "-"
-    lines.append(f"  s_ref ({s_ref}); {len(m.nd_tuples)} tuples; units {', '.join(spec.units)}")
+    lines.append(f"  s_ref ({s_ref}); {counted(len(m.nd_tuples), 'tuple')}; units {', '.join(spec.units)}")
     lines.append(f"  {'x':>30} {'s':>30} {'source':>8} {'execution':>10}")
     for t in m.nd_tuples:
         x, s = (", ".join(f"{v:.2f}" for v in vector) for vector in (t.x, t.s))
@@ -126,7 +127,7 @@ def show_lines(store: Store, name: str, rows: int = 11) -> list[str]:
     spec, unit = m.spec, m.spec.unit
     what = f"{spec.kind} {spec.axis} of {spec.position}" + (" (FRAME WORLD)" if spec.frame == "world" else "")
     lines = [f"{m.name}: {what}, SENSORS {spec.sensors}, ESTIMATOR {spec.estimator}"]
-    lines.append(f"  s_ref {m.s_ref if m.s_ref is not None else '-'}; {len(m.tuples)} tuples")
+    lines.append(f"  s_ref {m.s_ref if m.s_ref is not None else '-'}; {counted(len(m.tuples), 'tuple')}")
     lines.append(f"  {last_hit_rate(store, m)}")
     for sensor, d in sorted((m.sensors or {}).items()):  # what the data was learnt with
         described = "; ".join(v for v in (d.get("kind"), d.get("characteristic"), d.get("mount"), d.get("serial")) if v)
@@ -226,7 +227,7 @@ def _import_json(store: Store, file: str, text: str, only: str | None, now: floa
                 for t in entry["tuples"]
             ]
             store.add_tuples(stored.id, rows)
-            lines.append(f"{spec.name}: {len(rows)} tuples imported into {store.path}")
+            lines.append(f"{spec.name}: {counted(len(rows), 'tuple')} imported into {store.path}")
         return lines
     except (KeyError, TypeError, ValueError, AttributeError) as error:
         raise ConfigError(f"{file}: not a valid rp calib export ({type(error).__name__}: {error})") from None
@@ -255,7 +256,7 @@ def _import_csv(store: Store, file: str, text: str, only: str | None, now: float
         if stored.spec.is_nd:
             raise ConfigError(f"{file}: {name} is an n-D mapping, which rp calib import cannot take yet")
         store.add_tuples(stored.id, rows)
-        lines.append(f"{name}: {len(rows)} tuples imported into {store.path}")
+        lines.append(f"{name}: {counted(len(rows), 'tuple')} imported into {store.path}")
     return lines or [f"{file}: no tuples to import"]
 
 
@@ -285,6 +286,6 @@ def plot_mapping(store: Store, name: str, file: str) -> Path:
         raise UsageError(f"{name} is an n-D mapping: rp calib show --plot draws 1-D change functions only")
     tuples = [tuple_json(t) for t in m.tuples]
     try:
-        return plot_stored(m.spec, tuples, file, f"{store.path.name}: mapping {name}, {len(tuples)} tuples")
+        return plot_stored(m.spec, tuples, file, f"{store.path.name}: mapping {name}, {counted(len(tuples), 'tuple')}")
     except OSError as error:
         raise UsageError(f"cannot write '{file}': {error.strerror or error}") from None

@@ -507,8 +507,8 @@ def _run(args: argparse.Namespace) -> int:
 
                 write(coverage, args.coverage)
         except RpError as error:  # the executions ran: say so, and where their calibration is
-            kept = f"; their calibration is in {store.path}" if store is not None else ""
-            error.notes = (*error.notes, f"the {report.count} executions ran{kept}")
+            kept = f"; {'its' if report.count == 1 else 'their'} calibration is in {store.path}" if store else ""
+            error.notes = (*error.notes, f"the {counted(report.count, 'execution')} ran{kept}")
             raise
     except RpError as error:
         _note_cell(error, args.file, backend, args.cell)
@@ -526,10 +526,10 @@ def _run(args: argparse.Namespace) -> int:
         for line in ["coverage of the program's statements and branches:", *coverage.table()]:
             print(line, file=sys.stderr if args.json else sys.stdout)
     if report.interrupted and quit_debugger:
-        print(f"rp: quit the debugger after {report.count} finished executions", file=sys.stderr)
+        print(f"rp: quit the debugger after {counted(report.count, 'finished execution')}", file=sys.stderr)
         return EX_OK
     if report.interrupted:
-        print(f"rp: interrupted after {report.count} finished executions", file=sys.stderr)
+        print(f"rp: interrupted after {counted(report.count, 'finished execution')}", file=sys.stderr)
         return EX_INTERRUPTED
     if report.failed:
         first = report.failed[0]

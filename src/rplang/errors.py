@@ -273,7 +273,7 @@ def _call_lines(calls: Sequence[CallSite]) -> list[str]:
         return [str(c) for c in calls]
     half = MAX_SHOWN_CALLS // 2
     hidden = len(calls) - 2 * half
-    return [*map(str, calls[:half]), f"… {hidden} more calls", *map(str, calls[-half:])]
+    return [*map(str, calls[:half]), f"… {counted(hidden, 'more call')}", *map(str, calls[-half:])]
 
 
 def _diagnostic(error: RpError, source: str | SourceLines | None) -> str:

@@ -35,6 +35,7 @@ from rplang import ast
 from rplang.errors import EX_OK, RpError, Span, UsageError
 from rplang.lexis import Token, tokenize
 from rplang.mapping_checks import signed_after_name
+from rplang.messages import counted
 from rplang.parser import parse
 from rplang.walk import shape, walk
 
@@ -399,6 +400,6 @@ def format_files(files: Iterable[str], check: bool, out: Callable[[str], None]) 
                 raise UsageError(f"cannot write '{file}': {error.strerror or error}") from None
             out(f"{file}: formatted")
     if check and changed:
-        out(f"rp fmt: {changed} file{'s' if changed != 1 else ''} would be reformatted")
+        out(f"rp fmt: {counted(changed, 'file')} would be reformatted")
         return EX_WOULD_CHANGE
     return EX_OK

@@ -64,6 +64,4 @@ def out_of_range(index: str, length: int) -> str:
     """``index 4 is beyond the list's 3 items (indexes run from 1 to 3)``."""
     if length == 0:
         return f"index {index} of an empty list: it has no items"
-    return (
-        f"index {index} is beyond the list's {length} item{'s' if length != 1 else ''} (indexes run from 1 to {length})"
-    )
+    return f"index {index} is beyond the list's {counted(length, 'item')} (indexes run from 1 to {length})"

@@ -22,6 +22,7 @@ from typing import Any
 
 from rplang.engine.calibration import Calibration
 from rplang.engine.spec import MappingSpec, spec_from_json
+from rplang.messages import counted
 from rplang.report import WINDOW
 
 SOURCE_STYLE = {
@@ -63,7 +64,7 @@ def plot_estimate(
     styles = ("--", "-.", "-")
     for i, upto in enumerate(snapshots):
         est = estimate_at(spec, tuples, upto).estimate
-        label = "initial estimate" if upto == 0 else f"f_est after {upto} executions"
+        label = "initial estimate" if upto == 0 else f"f_est after {counted(upto, 'execution')}"
         ax.plot(grid, [est(x) for x in grid], styles[min(i, 2)], lw=1.6, label=label)
     for source, (marker, color) in SOURCE_STYLE.items():
         points = [(float(t[0]), float(t[1])) for t in tuples if t[3] == source]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rplang.messages import counted
 from rplang.report import CYCLE_TIMES, WINDOW, MappingSummary, Report
 
 #: The summary's columns in plain words; docs/report.md gives each one's paper term and definition.
@@ -35,8 +36,7 @@ def format_summary(report: Report, name: str, quit_debugger: bool = False) -> li
     """
     done = report.count
     where = f" (cell {_shown_path(report.cell)}, seed {report.seed})" if report.cell else ""
-    plural = "s" if done != 1 else ""
-    lines = [f"{name}: {done} execution{plural} of {report.entry} on the {report.backend} backend{where}"]
+    lines = [f"{name}: {counted(done, 'execution')} of {report.entry} on the {report.backend} backend{where}"]
     if report.tuples:
         lines.append(_row([title for title, _ in SUMMARY_COLUMNS], left=2))
         for mapping in report.tuples:
@@ -44,15 +44,15 @@ def format_summary(report: Report, name: str, quit_debugger: bool = False) -> li
         lines.extend(LEGEND)
     lines.extend(_cycle_time_lines(report))
     if report.failed:
-        lines.append(f"  {report.failures} execution{'s' if report.failures != 1 else ''} failed; the first:")
+        lines.append(f"  {counted(report.failures, 'execution')} failed; the first:")
         lines.append(f"    execution {report.failed[0].number}: {report.failed[0].error}")
     for warning, times in report.warnings.items():
-        lines.append(f"  warning: {warning} ({times} time{'s' if times != 1 else ''})")
+        lines.append(f"  warning: {warning} ({counted(times, 'time')})")
     if report.halted:
         lines.append(f"  halted by HALT at {report.halted}")
     if report.interrupted:
         why = "quit the debugger" if quit_debugger else "interrupted (Ctrl-C)"
-        lines.append(f"  {why}: the summary covers the {done} execution{plural} that finished")
+        lines.append(f"  {why}: the summary covers the {counted(done, 'execution')} that finished")
     return lines
 
 
@@ -80,7 +80,7 @@ def _cycle_time_lines(report: Report) -> list[str]:
         return []
     timed = report.count - report.failures  # the executions whose cycle times count
     if timed < 2 * CYCLE_TIMES:
-        return [f"  cycle time: {mean:.2f} s mean over {timed} execution{'s' if timed != 1 else ''}"]
+        return [f"  cycle time: {mean:.2f} s mean over {counted(timed, 'execution')}"]
     return [f"  cycle time: {first:.2f} s mean over the first 10 executions, {last:.2f} s over the last 10"]
 
 

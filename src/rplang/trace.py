@@ -27,6 +27,7 @@ from typing import IO, Any
 from rplang.backends.base import ActionValue, Backend, DelegatingBackend
 from rplang.errors import SourceLines
 from rplang.geometry import Pose
+from rplang.messages import counted
 
 Event = dict[str, Any]
 
@@ -152,10 +153,10 @@ _ENGINE: dict[str, Callable[[Event], str]] = {
     "update": lambda e: (
         f"update at {_number(e['x'])} {e['unit']} for signal {_number(e['signal'])}: "
         + ("hit (at the estimate's pose)" if e["hit"] else "search (away from the estimate's pose)")
-        + f", {e['tuples_added']} tuple{'s' if e['tuples_added'] != 1 else ''} added"
+        + f", {counted(e['tuples_added'], 'tuple')} added"
     ),
     "correction": lambda e: (
-        f"signal {_number(e['signal'])}: at the reference, {e['tuples_added']} tuples added"
+        f"signal {_number(e['signal'])}: at the reference, {counted(e['tuples_added'], 'tuple')} added"
         if e["done"]
         else f"signal {_number(e['signal'])}: step {_number(e['step'])} {e['unit']} in the {e['frame']} frame"
         + (f" (world Δ {_vector(e['world_delta'])} mm)" if e["unit"] == "mm" else "")
@@ -163,7 +164,7 @@ _ENGINE: dict[str, Callable[[Event], str]] = {
     ),
     "at_reference": lambda e: (
         f"signal {_number(e['signal'])}: {'at' if e['at'] else 'not at'} the reference"
-        + (f", {e['tuples_added']} tuples added" if e.get("tuples_added") else "")
+        + (f", {counted(e['tuples_added'], 'tuple')} added" if e.get("tuples_added") else "")
     ),
     "reference": lambda e: (
         f"s_ref {_REFERENCE_HOW[e['how']]}: {_number(e['s_ref'])}; DIMENSION {e['kind']} {e['axis']} of the "

@@ -39,6 +39,7 @@ from typing import IO, TYPE_CHECKING, Any
 from rplang.debug.engine import DebugError, Debugger, Quit, format_value
 from rplang.errors import RpError, format_error
 from rplang.geometry import COMPONENTS, Pose
+from rplang.messages import counted
 from rplang.values import MappingValue, Value, type_name
 
 if TYPE_CHECKING:
@@ -421,7 +422,7 @@ class Adapter:
     def _mapping(self, debugger: Debugger, name: str) -> Message:
         mapping, cal = debugger.mapping(name)
         spec = mapping.spec
-        what = f"{spec.kind} {spec.axis} of {spec.position}" + (f", {len(cal.tuples)} tuples" if cal else "")
+        what = f"{spec.kind} {spec.axis} of {spec.position}" + (f", {counted(len(cal.tuples), 'tuple')}" if cal else "")
         children = self._ref(lambda: self._mapping_children(debugger, name))
         return {"name": name, "value": what, "type": "mapping", "variablesReference": children}
 
@@ -438,7 +439,7 @@ class Adapter:
         ]  # fmt: skip
         return [
             {"name": "s_ref", "value": format_value(cal.s_ref), "variablesReference": 0},
-            {"name": "tuples", "value": f"{len(tuples)} tuples", "variablesReference": self._ref(listed)},
+            {"name": "tuples", "value": counted(len(tuples), "tuple"), "variablesReference": self._ref(listed)},
             {"name": "last decision", "value": debugger.last_decision(name), "variablesReference": 0},
         ]
 
@@ -474,7 +475,7 @@ class Adapter:
         for line in format_summary(report, Path(loaded.program.file).name, quit_debugger=report.interrupted):
             self.output(line)
         if report.interrupted:
-            self.output(f"rp: the debugger quit after {report.count} finished executions", "stderr")
+            self.output(f"rp: the debugger quit after {counted(report.count, 'finished execution')}", "stderr")
             return EX_OK
         failure = report.failed[0].failure if report.failed else None
         if failure is not None:

@@ -42,6 +42,7 @@ from rplang.coverage import statements
 from rplang.errors import RpError, Span
 from rplang.geometry import Pose, matmul, transpose
 from rplang.hooks import Listener, Step
+from rplang.messages import counted
 from rplang.parser import parse
 from rplang.reaching import assigned_names
 from rplang.suggestions import suggest
@@ -356,7 +357,7 @@ class Debugger(Listener):
         tuples = cal.tuples
         s_ref = "-" if cal.s_ref is None else f"{cal.s_ref:.4g}"
         newest = f" (the newest {SHOWN_TUPLES} below)" if len(tuples) > SHOWN_TUPLES else ""
-        lines = [head, f"  s_ref {s_ref}; {len(tuples)} tuple{'s' if len(tuples) != 1 else ''}{newest}"]
+        lines = [head, f"  s_ref {s_ref}; {counted(len(tuples), 'tuple')}{newest}"]
         lines.extend(tuple_lines(tuples[-SHOWN_TUPLES:], spec.unit))
         lines.extend(estimate_lines(cal.estimate, spec, rows=5))
         lines.append(f"  last decision: {self.last_decision(name)}")

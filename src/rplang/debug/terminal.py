@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import IO
 
 from rplang.debug.engine import DebugError, Debugger, Quit, format_value
+from rplang.messages import counted
 
 HELP = """\
   break LINE|ROUTINE [if COND]  stop there (when COND holds)      delete N   remove breakpoint N
@@ -89,7 +90,7 @@ class Terminal:
 
     def do_breaks(self, debugger: Debugger, rest: str) -> bool:
         for bp in debugger.breakpoints.values():
-            self.write(f"{bp} (hit {bp.hits} time{'s' if bp.hits != 1 else ''})")
+            self.write(f"{bp} (hit {counted(bp.hits, 'time')})")
         if not debugger.breakpoints:
             self.write("no breakpoints")
         return False

@@ -21,6 +21,7 @@ from rplang.errors import ERROR_KINDS, NoProgram, RpError, Span
 from rplang.geometry import Pose
 from rplang.lexis import KEYWORDS, Token
 from rplang.lsp.index import USER_KINDS, Index, Occurrence, Symbol, cell_table, comment_above, decl_of, source_of
+from rplang.messages import counted
 from rplang.modules import import_path
 from rplang.values import MAPPING
 from rplang.walk import walk
@@ -214,7 +215,7 @@ def _learned(index: Index, mapping: str) -> str:
     s_ref = f"{stored.s_ref:.1f}" if stored.s_ref is not None else "not measured"
     newest = max((t.execution for t in stored.tuples), default=None)
     lines = [
-        f"learnt ({path.name}): {len(stored.tuples)} data tuples, s_ref {s_ref}, "
+        f"learnt ({path.name}): {counted(len(stored.tuples), 'data tuple')}, s_ref {s_ref}, "
         f"started {age(time.time() - stored.created)} ago"
         + (f", newest from execution {newest}" if newest is not None else ""),
         "",

@@ -80,13 +80,16 @@ def command(args: argparse.Namespace) -> int:
         from rplang.sweep.results import read
 
         kept = len(read(output)) if output.exists() else 0
-        print(f"rp: interrupted: {kept} of {runs} runs are in {output}; --resume goes on from there", file=sys.stderr)
+        print(
+            f"rp: interrupted: {counted(kept, 'run')} of {runs} written to {output}; --resume goes on from there",
+            file=sys.stderr,
+        )
         raise
     axes = [name for name, _ in ready.sweep.axes()]
     if not args.quiet:
         for line in table_lines(result.summaries, axes):
             print(line)
-        print(f"  results: {output} ({len(result.rows)} runs)")
+        print(f"  results: {output} ({counted(len(result.rows), 'run')})")
         if not args.no_plot:
             print(f"  plots: {_plots(result.summaries, axes, args.plot or _plot_folder(output))}")
     return _failures(result)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from rplang.errors import ConfigError
+from rplang.messages import counted
 from rplang.sweep.grid import Sweep
 from rplang.sweep.planning import Plan, plan
 from rplang.sweep.results import PointSummary, ResultsFile, read, row, run_key, summarise
@@ -114,8 +115,8 @@ def _resumed(path: Path, order: dict[Any, int], made: str) -> list[dict[str, Any
             raise ConfigError(f"{path}: run {line}: not a run of a sweep (no label, seed or executions)") from None
         if key not in order:
             raise ConfigError(
-                f"{path}: run {line} ({key[0]}, seed {key[1]}, {key[2]} executions) is not a run of this sweep: "
-                "resume with the same program, grid, seeds and executions, or write to another file (-o)"
+                f"{path}: run {line} ({key[0]}, seed {key[1]}, {counted(key[2], 'execution')}) is not a run of this "
+                "sweep: resume with the same program, grid, seeds and executions, or write to another file (-o)"
             )
         if data.get("error") is not None:  # run again
             continue
