@@ -671,3 +671,12 @@ def test_a_set_key_that_sets_what_another_sets_names_it() -> None:
         "--set: mapping.*.FORGET: set twice: --set mapping.Distance.FORGET sets it too; set the others by name "
         "(mapping.Rotation.FORGET)"
     )
+
+
+def test_a_sweep_of_one_run_says_one_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The results line said "(1 runs)"."""
+    out = tmp_path / "one.jsonl"
+    assert main(["sweep", PROGRAM, "--seeds", "1", "-n", "1", "-o", str(out), "--no-plot", "--workers", "1"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].endswith(": 1 run (1 point × 1 seed) of 1 execution on 1 worker (this process)")
+    assert printed[-1] == f"  results: {out} (1 run)"
