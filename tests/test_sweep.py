@@ -455,7 +455,7 @@ def test_ctrl_c_writes_what_finished_and_resume_ends_as_an_uninterrupted_sweep(t
     _, err = child.communicate(timeout=60)
     finished = len(out.read_text().splitlines())
     if child.returncode == 130:  # interrupted (on a slow machine it may have finished first: then 0)
-        assert f"rp: interrupted: {finished} of 24 runs are in {out}" in err
+        assert f"rp: interrupted: {finished} runs of 24 written to {out}" in err
         assert 2 <= finished < 24
     else:
         assert child.returncode == 0
@@ -671,3 +671,12 @@ def test_a_set_key_that_sets_what_another_sets_names_it() -> None:
         "--set: mapping.*.FORGET: set twice: --set mapping.Distance.FORGET sets it too; set the others by name "
         "(mapping.Rotation.FORGET)"
     )
+
+
+def test_a_sweep_of_one_run_says_one_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The results line said "(1 runs)"."""
+    out = tmp_path / "one.jsonl"
+    assert main(["sweep", PROGRAM, "--seeds", "1", "-n", "1", "-o", str(out), "--no-plot", "--workers", "1"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].endswith(": 1 run (1 point × 1 seed) of 1 execution on 1 worker (this process)")
+    assert printed[-1] == f"  results: {out} (1 run)"
