@@ -147,6 +147,22 @@ def test_a_failed_execution_is_recorded_and_the_run_goes_on() -> None:
     assert ("stop",) in backend.log
 
 
+def test_an_assigned_built_in_that_fails_leaves_its_variable_unassigned() -> None:
+    """``x = time();`` stores into x's slot in the call itself: a failed call stores nothing."""
+    from dataclasses import replace
+
+    source = "PROGRAM main() {\n  TRY { x = time(); } ON ERROR { PRINT errorMessage(); }\n  PRINT x;\n}"
+    loaded = load_source(source, "t.rp", backend=FakeBackend())
+    loaded.builtins["time"] = replace(loaded.builtins["time"], impl=lambda rt, args: float("inf"))
+    printed: list[str] = []
+    report = run(loaded, 1, out=printed.append)
+    assert printed == ["time(…) gave inf, not a finite number"]
+    failure = report.failed[0].failure
+    assert failure is not None and failure.span is not None
+    assert (failure.span.line, failure.span.column) == (3, 9)
+    assert failure.message == "variable 'x' is used before it is assigned"
+
+
 def test_a_built_in_whose_result_is_not_finite_fails_at_the_call(run_text: RunText) -> None:
     """The last net for item 2 of issue 21: a backend (or a built-in) handing back inf never reaches a motion."""
     from dataclasses import replace
