@@ -11,7 +11,7 @@ rays — that the others then find filled), and the ratio interpreter / Python
 (target ≤ 1.10, issue 20). Then the cost of the statement hook
 (rplang.hooks) when a listener is attached: the same runs with coverage
 counting every statement, beside the runs with nothing attached (which pay
-nothing per statement for it).
+one ``is not None`` test per statement).
 
 Usage: ``python benchmarks/overhead.py [--quick]``. Nothing is asserted about time.
 """

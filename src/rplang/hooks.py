@@ -7,8 +7,8 @@ the globals, the call stack and a side-effect-free expression evaluator.
 Nothing else of the interpreter's internals is visible: it compiles routines
 to closures over slots, and a ``Step``'s scope is those slots seen as a
 read-only mapping of names to values, so every tool reads variables by name.
-With no hook attached the interpreter pays nothing per statement: only
-with one is each statement's closure wrapped (``benchmarks/overhead.py``).
+With no hook attached the interpreter pays one ``is not None`` test per
+statement (``benchmarks/overhead.py``).
 
 Above the interpreter, a :class:`~rplang.session.Session` runs any number of
 :class:`Listener` objects: it tells each one the program, the start of every

@@ -13,19 +13,20 @@ is a runtime error at the use.
 
 A statement's closure returns ``None``, or the :class:`_Return` of a RETURN
 that ends its routine (so a FUNCTION's result costs no exception); a block
-counts each statement against the step budget. Only when a hook is attached
-is each statement's closure wrapped in one that first hands it to
-``on_statement`` as a :class:`~rplang.hooks.Step` whose scope is the call's
-slots seen as a read-only mapping (:class:`Locals`): with no hook, nothing
-per statement. An expression given from outside (a constant, the debugger's
-``print`` or condition, :meth:`Interpreter.eval`) is compiled the same way
-against a mapping of names instead of slots.
+counts each statement against the step budget and, only when a hook is
+attached, hands it to ``on_statement`` as a :class:`~rplang.hooks.Step`
+whose scope is the call's slots seen as a read-only mapping
+(:class:`Locals`): with no hook, one ``is not None`` test per statement.
+An expression given from outside (a constant, the debugger's ``print`` or
+condition, :meth:`Interpreter.eval`) is compiled the same way against a
+mapping of names instead of slots.
 
 The common shapes are compiled to closures of their own, each a Python call
 fewer: a built-in's call or HERE assigned to a variable stores into its
 slot itself; ``MOVE v`` reads ``v``'s slot; a built-in's call with nothing
 to evaluate or check (``getCorrection(Distance)``, ``ForceZ()``) calls its
-implementation at once; a one-statement block runs it without a loop; a
+implementation at once; a one-statement block without a hook runs it
+without a loop; a
 routine's call is a closure made where it is compiled, its callee, call
 site and kind bound.
 
@@ -476,11 +477,10 @@ class _Compiler:
 
     # ---- statements
     def block(self, body: tuple[ast.Stmt, ...]) -> Exec:
-        """The statements in order: each counted against the step budget and shown to the hook before it runs
-        (with a hook attached each statement's closure calls it first: without one, no test per statement)."""
-        it, limit = self.it, self.it.max_steps
-        compiled = tuple((stmt, self._hooked(stmt, self._stmts[type(stmt)](stmt))) for stmt in body)
-        if len(compiled) == 1:  # (an IF's branch, a TRY's body, a short routine: no loop)
+        """The statements in order: each counted against the step budget and shown to the hook before it runs."""
+        it, limit, hook, index = self.it, self.it.max_steps, self.it.on_statement, self.index or {}
+        compiled = tuple((stmt, self._stmts[type(stmt)](stmt)) for stmt in body)
+        if len(compiled) == 1 and hook is None:  # (an IF's branch, a TRY's body, a short routine: no loop)
             ((stmt, code),) = compiled
 
             def one(slots: Slots) -> _Return | None:
@@ -493,28 +493,19 @@ class _Compiler:
             return one
 
         def run(slots: Slots) -> _Return | None:
+            scope = None if hook is None else Locals(index, slots)
             for stmt, code in compiled:
                 steps = it.steps = it.steps + 1
                 if steps > limit:
                     it._out_of_steps(stmt)
+                if scope is not None:
+                    hook(Step(it, stmt, scope))  # type: ignore[misc]
                 returned = code(slots)
                 if returned is not None and returned.__class__ is _Return:  # (a call's value is no RETURN)
                     return returned
             return None
 
         return run
-
-    def _hooked(self, stmt: ast.Stmt, code: Exec) -> Exec:
-        """``code``, shown to the hook (if one is attached) as a :class:`~rplang.hooks.Step` just before it runs."""
-        it, hook, index = self.it, self.it.on_statement, self.index or {}
-        if hook is None:
-            return code
-
-        def shown(slots: Slots) -> _Return | None:
-            hook(Step(it, stmt, Locals(index, slots)))
-            return code(slots)
-
-        return shown
 
     def _slot(self, name: str) -> int:
         assert self.index is not None, "statements are compiled in a routine"
