@@ -114,6 +114,15 @@ def test_a_turn_chooses_the_nearer_angles_bit_for_bit_as_before(
     )
 
 
+@pytest.mark.parametrize("near", [Pose(), Pose(b=180.0), Pose(a=-179.0, b=170.0, c=179.0), Pose(a=90.0, c=-90.0)])
+def test_angles_at_minus_180_are_held_as_180_bit_for_bit_as_before(near: Pose) -> None:
+    # atan2(-0.0, -1.0) is -180°: the one angle in [-180, 180] that a pose holds otherwise (as 180°)
+    r: Matrix = ((-1.0, 0.0, 0.0), (-0.0, 1.0, 0.0), (0.0, -0.0, -1.0))
+    made = Pose.from_rotation(1.0, 2.0, 3.0, r, near=near)
+    assert made.values() == _nearer_as_before(1.0, 2.0, 3.0, r, near).values()
+    assert -180.0 < made.a <= 180.0 and -180.0 < made.c <= 180.0
+
+
 def test_a_pose_is_made_by_position_or_keyword_and_stays_frozen() -> None:
     p = Pose(1.0, 2.0, z=3.0, c=-190.0)
     assert p.values() == (1.0, 2.0, 3.0, 0.0, 0.0, 170.0)

@@ -205,9 +205,15 @@ class Pose:
             a = math.degrees(math.atan2(-r[0][1], r[1][1]))
             c = 0.0
         if near is not None:  # compared as the poses would hold the angles (wrap_deg: normal_angle here)
-            other = _angular_distance(wrap_deg(a + 180.0), wrap_deg(180.0 - b), wrap_deg(c + 180.0), near)
-            if other < _angular_distance(wrap_deg(a), b, wrap_deg(c), near):
-                return Pose(x, y, z, a + 180.0, 180.0 - b, c + 180.0)
+            # Both triples normalised once and handed to the pose as they are (its own normalisation is
+            # wrap_deg too, and keeps a normal angle): every Rotation correction makes a pose here, and
+            # each wrap_deg here or in the pose's making is a call. a and c lie in [-180, 180], b in
+            # [-90, 90]: wrap_deg keeps all but -180 as they are.
+            turned = wrap_deg(a + 180.0), wrap_deg(180.0 - b), wrap_deg(c + 180.0)
+            a = a if a > -180.0 else wrap_deg(a)  # NaN too: wrap_deg keeps it, the pose refuses it
+            c = c if c > -180.0 else wrap_deg(c)
+            if _angular_distance(*turned, near) < _angular_distance(a, b, c, near):
+                a, b, c = turned
         return Pose(x, y, z, a, b, c)
 
     def moved(self, frame: Pose, kind: str, axis: str, amount: float) -> Pose:

@@ -143,7 +143,9 @@ class _Words(ISeedSequence):
         self.state = state
 
     def generate_state(self, n_words: int, dtype: npt.DTypeLike = np.uint32) -> npt.NDArray[np.uint64]:
-        if n_words != 4 or np.dtype(dtype) != np.uint64:
+        # PCG64 passes the type np.uint64 itself: asked first, as making a dtype to compare costs ~2,500
+        # instructions, every execution
+        if n_words != 4 or (dtype is not np.uint64 and np.dtype(dtype) != np.uint64):
             raise NotImplementedError("these words seed a PCG64 only")
         return self.state
 
