@@ -121,6 +121,7 @@ class _Stream:
     def __init__(self) -> None:
         self.key: Sequence[int] = ()
         self._rng: np.random.Generator | None = None
+        self._out: tuple[np.ndarray, np.ndarray] | None = None  # the normals' and uniforms' block, drawn into
         self.normals: list[float] = []
         self.uniforms: list[float] = []
 
@@ -133,16 +134,26 @@ class _Stream:
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
             self._rng = _Seeding.generator(self.key, 2)  # default_rng(key); the execution is key[2]
+            if self._out is None:  # once a stream: numpy is loaded by now
+                import numpy as np
+
+                self._out = np.empty(_BLOCK), np.empty(_BLOCK)
         return self._rng
 
+    # A block is drawn into the stream's own array (``out=``), then listed: the same draws as a new array of
+    # _BLOCK, without numpy making one (~1,000 instructions a block, two blocks an execution).
     def normal(self) -> float:
         if not self.normals:
-            self.normals.extend(self._generator().standard_normal(_BLOCK).tolist())
+            generator = self._generator()
+            assert self._out is not None
+            self.normals.extend(generator.standard_normal(out=self._out[0]).tolist())
         return self.normals.pop()
 
     def uniform(self) -> float:
         if not self.uniforms:
-            self.uniforms.extend(self._generator().random(_BLOCK).tolist())
+            generator = self._generator()
+            assert self._out is not None
+            self.uniforms.extend(generator.random(out=self._out[1]).tolist())
         return self.uniforms.pop()
 
 
