@@ -504,14 +504,14 @@ class SimBackend:
     def _collision(self, target: Pose) -> str | None:
         """Why the tool, or what it holds, would be more than 5 mm deep in a free solid at ``target``."""
         tool = (target.x, target.y, target.z)
-        free = []
+        free = 0  # the free solids counted, not listed (every motion asks; the rest only for a held body)
         for body in self._all:
             if body.held is None:
-                free.append(body)
+                free += 1
                 depth = -world.clearance(body, tool)
                 if depth > world.COLLISION_MM:
                     return f"the tool would drive {depth:.0f} mm into the {body.spec.name}"
-        if not free or len(free) == len(self._all):  # nothing to meet, or nothing held
+        if not free or free == len(self._all):  # nothing to meet, or nothing held
             return None
         probes = []
         for held in self._bodies.values():
@@ -519,7 +519,9 @@ class SimBackend:
                 moved = replace(held)
                 world.carry(moved, target)
                 probes.append((f"the {held.spec.name} it holds", world.held_points(moved)))
-        for body in free:
+        for body in self._all:
+            if body.held is not None:
+                continue
             for who, points in probes:
                 depth = max((d for _, d, _ in world.contacts(body, points)), default=0.0)
                 if depth > world.COLLISION_MM:
