@@ -278,6 +278,19 @@ def _scans(text: str) -> None:
         assert all(1 <= span.line <= span.end_line <= last for span in found.values()), text
 
 
+def test_a_cell_nested_too_deeply_for_tomllib_is_one_error_at_its_file(tmp_path: Path) -> None:
+    cell = tmp_path / "deep.cell.toml"
+    cell.write_text("a = " + "[" * 3000 + "]" * 3000 + "\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "rplang", "check", str(ROOT / "programs" / "pickup_rod.rp"), "--cell", str(cell)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 65 and "Traceback" not in result.stderr and "internal error" not in result.stderr
+    assert result.stderr.startswith(f"{cell}:1:1: error: the file is nested too deeply to read")
+
+
 def test_the_scan_ends_on_a_string_cut_open() -> None:
     """A literal string with no closing quote once looped for ever (the scan looked for the quote past the end)."""
     for text in ("a = 'abc", "a = '''abc\n", 'a = "abc\\', "'key", "a = ['x', 'y", "[t.'u", "a = [}", "a = { b ="):

@@ -246,9 +246,12 @@ def read_text(path: str | Path, what: str) -> str:
 
 
 def parse_toml(text: str, file: str) -> dict[str, Any]:
-    """The TOML document ``text``; a syntax error is a :class:`ConfigError` at its line and column in ``file``."""
+    """The TOML document ``text``; a syntax error is a :class:`ConfigError` at its line and column in ``file``, and
+    so is a document nested too deeply for ``tomllib`` (Python's recursion limit: a list of lists 1,000 deep)."""
     try:
         return tomllib.loads(text)
+    except RecursionError:
+        raise ConfigError("the file is nested too deeply to read", Span(file, 1, 1, 1, 2)) from None
     except tomllib.TOMLDecodeError as error:
         message = str(error)
         where = TOML_POSITION.search(message)

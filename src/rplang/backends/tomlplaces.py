@@ -2,8 +2,8 @@
 
 ``tomllib`` gives values, not positions, and its values are what the loaders validate; a message about one
 (``sensors.Sensor1.noise: expected a number in volts``) should point where it is written, as the program's
-errors do. :class:`Places` scans a document that ``tomllib`` has already accepted — so it need not check
-anything, only follow the grammar far enough to know where each key path begins and ends — and keeps, per
+errors do. :class:`Places` scans a document (most often one ``tomllib`` has accepted; any text, see below) — it
+checks nothing, only follows the grammar far enough to know where each key path begins and ends — and keeps, per
 path (``("sensors", "Sensor1", "spike_size", 1)``: a list entry by its index):
 
 * ``keys``: the key as written (the last part of a dotted key: ``x`` of ``offsets.x = …``), and
@@ -56,7 +56,8 @@ def _key_name(written: str) -> str:
 
 
 class Places:
-    """Positions of the keys, values and tables of one TOML text (any text: see the module's docstring)."""
+    """Positions of the keys, values and tables of one TOML text (any text, given ``data``: see the module's
+    docstring; without it the text is read by ``tomllib`` first, which refuses one that is not TOML)."""
 
     def __init__(self, text: str, file: str, data: dict[str, object] | None = None) -> None:
         self.text, self.file = text, file
