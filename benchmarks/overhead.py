@@ -126,7 +126,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer executions (CI)")
     args = parser.parse_args()
-    n, rounds = (300, 3) if args.quick else (2000, 5)
+    n, rounds = (300, 3) if args.quick else (2000, 6)
     same = interpreted(1, n) == by_hand(1, n)
     print(f"Interpreter overhead: programs/pickup_rod.rp, {n:,} executions per round, {rounds} interleaved rounds")
     print(f"  same decisions in every execution: {'yes' if same else 'NO — the comparison is void'}")
@@ -136,7 +136,7 @@ def main() -> None:
         ("+ coverage", lambda seed, count: interpreted(seed, count, [Coverage()])),
     )  # fmt: skip
     for r in range(rounds):
-        for name, task in tasks[r % 3 :] + tasks[: r % 3]:
+        for name, task in tasks[r % len(tasks) :] + tasks[: r % len(tasks)]:
             t0 = time.process_time()
             task(r + 2, n)
             times[name].append((time.process_time() - t0) / n)

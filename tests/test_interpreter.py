@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from conftest import Ran
 from rplang.api import load_source, run
+from rplang.backends.base import BackendError
 from rplang.backends.fake import FakeBackend
 from rplang.errors import EX_DATAERR, EX_SOFTWARE, ProgramError, RpRuntimeError
 from rplang.geometry import Pose
@@ -147,19 +148,34 @@ def test_a_failed_execution_is_recorded_and_the_run_goes_on() -> None:
     assert ("stop",) in backend.log
 
 
-def test_an_assigned_built_in_that_fails_leaves_its_variable_unassigned() -> None:
+@pytest.mark.parametrize(
+    ("assigned", "said"),
+    [
+        ("time()", "time(…) gave inf, not a finite number"),  # a call with nothing to evaluate: at once
+        ("sqrt(v)", "sqrt of a negative number (-1)"),  # a call whose argument is evaluated and checked
+        ("HERE", "the robot's pose cannot be read"),  # HERE assigned
+    ],
+)
+def test_an_assigned_built_in_that_fails_leaves_its_variable_unassigned(assigned: str, said: str) -> None:
     """``x = time();`` stores into x's slot in the call itself: a failed call stores nothing."""
     from dataclasses import replace
 
-    source = "PROGRAM main() {\n  TRY { x = time(); } ON ERROR { PRINT errorMessage(); }\n  PRINT x;\n}"
-    loaded = load_source(source, "t.rp", backend=FakeBackend())
+    tried = f"TRY {{ x = {assigned}; }} ON ERROR {{ PRINT errorMessage(); }}"
+    source = f"PROGRAM main() {{\n  v = -1;\n  {tried}\n  PRINT x;\n}}"
+    backend = FakeBackend()
+    loaded = load_source(source, "t.rp", backend=backend)
     loaded.builtins["time"] = replace(loaded.builtins["time"], impl=lambda rt, args: float("inf"))
+
+    def unreadable() -> Pose:
+        raise BackendError("the robot's pose cannot be read")
+
+    backend.pose = unreadable  # type: ignore[method-assign]
     printed: list[str] = []
     report = run(loaded, 1, out=printed.append)
-    assert printed == ["time(…) gave inf, not a finite number"]
+    assert printed == [said]
     failure = report.failed[0].failure
     assert failure is not None and failure.span is not None
-    assert (failure.span.line, failure.span.column) == (3, 9)
+    assert (failure.span.line, failure.span.column) == (4, 9)
     assert failure.message == "variable 'x' is used before it is assigned"
 
 

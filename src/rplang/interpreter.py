@@ -26,9 +26,8 @@ fewer: a built-in's call or HERE assigned to a variable stores into its
 slot itself; ``MOVE v`` reads ``v``'s slot; a built-in's call with nothing
 to evaluate or check (``getCorrection(Distance)``, ``ForceZ()``) calls its
 implementation at once; a one-statement block without a hook runs it
-without a loop; a
-routine's call is a closure made where it is compiled, its callee, call
-site and kind bound.
+without a loop; a routine's call is a closure made where it is compiled,
+its callee, call site and kind bound.
 
 Safety nets, each ending with a clear error and never a Python traceback:
 
@@ -586,7 +585,7 @@ class _Compiler:
             self.truth(node.condition, "WHILE"),
             self._tick(node),
         )
-        test_first, limit = isinstance(node, ast.While), it.max_steps
+        test_first = isinstance(node, ast.While)
 
         def run(slots: Slots) -> _Return | None:
             it.loops.append(node)
@@ -601,10 +600,8 @@ class _Compiler:
                         tick()
                     if not condition(slots):
                         return None
-                    if not test_first:  # (tick(), written out: every DO … WHILE's iteration)
-                        steps = it.steps = it.steps + 1
-                        if steps > limit:
-                            it._out_of_steps(node)
+                    if not test_first:
+                        tick()
             finally:
                 it.loops.pop()
 
@@ -923,10 +920,9 @@ class _Compiler:
 
             return call_at_once
 
-        def call(slots: Any) -> Value:
-            if fixed is not None:
-                values: Sequence[Value] = fixed
-            elif single is not None:
+        def call(slots: Any) -> Value:  # (fixed arguments with checks: ``args`` gives the same values)
+            values: Sequence[Value]
+            if single is not None:
                 values = (single(slots),)
             else:
                 values = [arg(slots) for arg in args] if args else ()

@@ -125,7 +125,7 @@ class _Tally:
         self.case = record.case
         self.used += 1
         self.corrections += corrections
-        self.searches += record.searches > 0  # (record.searched, without its property's call)
+        self.searches += record.searched
         self.readings += record.readings
         if within is not None:
             self.tolerance_judged += 1
