@@ -31,7 +31,7 @@ binding, not a lookup, a readiness test and three forwarding frames.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
@@ -79,8 +79,6 @@ class _Bound:
     axes: Pose  # the frame its DIMENSION is meant in (:func:`task_axes`)
     mean: Callable[[], float]  # its sensor combination read ``samples`` times, averaged (:func:`combination_mean`)
     samples: int  # its SAMPLES
-    #: the same, its combination read REFERENCE_SAMPLES times: what reference(M) reads (None in that one)
-    reference: _Bound | None = None
 
 
 def _unbound() -> float:
@@ -141,6 +139,7 @@ class Calibrations:
         self._stored: dict[str, int] = {}  # mapping name -> its id in the store
         self._committed: dict[str, int] = {}  # mapping name -> tuples of S already in the store
         self._bound: dict[str, _Bound] = {}  # each 1-D mapping used so far, by name
+        self._reference_bound: dict[str, _Bound] = {}  # ... and as reference(M) reads it: made at its first use
         self._calls: dict[str, MappingCalls] = {}  # each mapping's calls (:meth:`calls`), by name
         self._correction_reading: dict[str, _CorrectionReading] = {}  # Case 2: each mapping's newest reading
         self._readings_taken = 0
@@ -199,10 +198,7 @@ class Calibrations:
             spec = cal.spec
             terms, axes = spec.sensors.terms, task_axes(spec, frame)
             mean = combination_mean(self.backend, terms, spec.samples)
-            at_reference = _Bound(
-                cal, frame, axes, combination_mean(self.backend, terms, REFERENCE_SAMPLES), REFERENCE_SAMPLES
-            )
-            bound = self._bound[mapping.name] = _Bound(cal, frame, axes, mean, spec.samples, at_reference)
+            bound = self._bound[mapping.name] = _Bound(cal, frame, axes, mean, spec.samples)
         return bound
 
     def _made(self, mapping: MappingValue) -> Calibration:
@@ -503,9 +499,12 @@ class Calibrations:
         bound = self._bind(mapping)
         if mapping.spec.reference_signal is not None:
             raise CalibrationUseError(reference_given(mapping.name))
+        read = self._reference_bound.get(mapping.name)
+        if read is None:  # its combination read REFERENCE_SAMPLES times (few programs say reference(M))
+            mean = combination_mean(self.backend, bound.cal.spec.sensors.terms, REFERENCE_SAMPLES)
+            read = self._reference_bound[mapping.name] = replace(bound, mean=mean, samples=REFERENCE_SAMPLES)
         try:
-            assert bound.reference is not None, "a mapping's bound has its reference's"
-            s_ref = self._raw(bound.reference, relative=False)
+            s_ref = self._raw(read, relative=False)
         except BackendError as error:
             raise CalibrationUseError(reference_unread(mapping.name, error)) from None
         self._set_reference(bound.cal, s_ref, how="read here")

@@ -212,8 +212,10 @@ class SlidingIsotonic:
         xs, lo = self._x, self._lo
         if (p > 0 and xs[p] - xs[p - 1] <= RESOLUTION) or (p + 1 < len(xs) and xs[p + 1] - xs[p] <= RESOLUTION):
             return False
-        k = bisect_right(lo, xs[p]) - 1  # the block holding p: it starts at p, the next block at p + 1
-        return k >= 0 and lo[k] == xs[p] and self._start(k + 1) == p + 1
+        # The block holding p: it starts at p, the next block at p + 1. k >= 0: the first block starts at
+        # xs[0] <= xs[p] (the repairs before this call left every block's key fresh).
+        k = bisect_right(lo, xs[p]) - 1
+        return lo[k] == xs[p] and self._start(k + 1) == p + 1
 
     def _add_trend(self, term: float) -> None:
         """Σw·x·s += term, and the bound of the running sum's rounding error (in units of 2⁻⁵³) with it."""
