@@ -20,6 +20,7 @@ from rplang import store as store_module
 from rplang.api import load, run
 from rplang.backends.sim import SimBackend
 from rplang.engine import sliding
+from rplang.engine.dataset import DataSet
 from rplang.engine.record import DataTuple
 from rplang.report import ExecutionRecord, Report
 from rplang.store import Store, StoredTuples, StoreError
@@ -387,6 +388,31 @@ def test_one_group_of_n_d_executions_stores_the_rows_one_commit_each_would(
     assert rows == stored[0.0]
     assert len(rows["nd_tuples"]) > store_module.ROWS_A_STATEMENT  # some inserted 32 to a statement
     assert len(rows["nd_tuples"]) % store_module.ROWS_A_STATEMENT != 0  # and a rest one by one
+
+
+def test_a_group_reads_each_executions_span_of_s_and_refuses_a_cleared_s(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An execution's tuples are queued as a span of S and read once a group at its flush: each execution's own
+    tuples, whatever S gained after it; a span of an S cleared meanwhile is refused, never stored as others."""
+    monkeypatch.setattr(store_module, "GROUP_COMMIT_S", 3600.0)
+    data = DataSet()
+    spans = []
+    for number in (1, 2, 3):
+        start = len(data)
+        for k in range(number):
+            data.append(float(number), 10.0 * number + k, float(number), "update", number)
+        spans.append((7, data, start, len(data)))
+    data.append(9.0, 9.0, 9.0, "secant", 4)  # the next execution's, not queued
+    with Store(tmp_path / "s.sqlite") as store:
+        for number, span in enumerate(spans, 1):
+            store.commit_execution(1, number, float(number), (), spans=[span])
+        batch = store._pending
+        assert store_module._tuple_rows(batch) == [(7, *t) for t in list(data)[:6]]
+        data.clear()
+        with pytest.raises(RuntimeError, match="cleared"):
+            store_module._tuple_rows(batch)
+        store._pending = []
 
 
 def test_ctrl_c_mid_execution_commits_the_finished_group_and_a_next_run_continues(

@@ -87,6 +87,19 @@ class StoredCalibration(Protocol):
     def s_refs(self) -> Sequence[float] | None: ...
 
 
+class GrowingTuples(Protocol):
+    """A data set S as a store reads a span of it when a group of executions commits
+    (:class:`~rplang.engine.dataset.DataSet`): S only grows while its generation stays."""
+
+    @property
+    def generation(self) -> int: ...
+    def since(self, start: int) -> list[DataTuple]: ...
+
+
+#: (mapping id, S, start, stop): S's tuples [start, stop), what an execution added, read when its group commits.
+TupleSpan = tuple[int, GrowingTuples, int, int]
+
+
 class CalibrationStore(Protocol):
     """Where the calibrations persist (rplang.store.Store is one)."""
 
@@ -105,6 +118,7 @@ class CalibrationStore(Protocol):
         track_drift: Iterable[tuple[int, float]] = (),
         hits: Iterable[tuple[int, bool]] = (),
         nd_tuples: Iterable[tuple[int, NdTuple]] = (),
+        spans: Iterable[TupleSpan] = (),
     ) -> None: ...
     def last_clock(self) -> float: ...
 

@@ -41,6 +41,7 @@ from rplang.binding import (
     CalibrationStore,
     CalibrationUseError,
     Trace,
+    TupleSpan,
     combination_mean,
     reference_failed,
     reference_given,
@@ -49,7 +50,7 @@ from rplang.binding import (
     task_axes,
 )
 from rplang.engine.errors import CalibrationError
-from rplang.engine.record import DataTuple, ExecutionStats, NdTuple
+from rplang.engine.record import ExecutionStats, NdTuple
 from rplang.geometry import Pose
 from rplang.ndcalibrations import NdCalibrations
 from rplang.records import record
@@ -276,15 +277,14 @@ class Calibrations:
         if self.store is None or self.run is None:
             return
         stored, committed = self._stored, self._committed
-        rows: list[tuple[int, DataTuple]] = []
+        spans: list[TupleSpan] = []  # read at the group's flush, each S once (not DataSet.since an execution)
         drift: list[tuple[int, float]] = []
         hits: list[tuple[int, bool]] = []
         for name, cal in self.calibrations.items():
             size = len(cal.data)
             start = committed.get(name, size)
             if start < size:
-                mapping_id = stored[name]
-                rows.extend([(mapping_id, t) for t in cal.data.since(start)])
+                spans.append((stored[name], cal.data, start, size))
             committed[name] = size
             if name in stored:
                 drift.append((stored[name], cal.track_drift))
@@ -297,7 +297,7 @@ class Calibrations:
             committed[name] = len(nd.data)
             if name in stored and nd.stats.hit is not None:
                 hits.append((stored[name], nd.stats.hit))
-        self.store.commit_execution(self.run, number, self.time(), rows, error, drift, hits, nd_rows)
+        self.store.commit_execution(self.run, number, self.time(), (), error, drift, hits, nd_rows, spans)
 
     def start_execution(self, number: int) -> None:
         self._correction_reading.clear()

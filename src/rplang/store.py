@@ -71,7 +71,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import chain
 from pathlib import Path
-from typing import Any, ParamSpec, TypeVar, overload
+from typing import TYPE_CHECKING, Any, ParamSpec, TypeVar, overload
 
 from rplang.engine.record import DataTuple, NdTuple
 from rplang.engine.spec import DEFAULT_FRAME, MappingSpec, spec_to_json
@@ -98,6 +98,9 @@ from rplang.store_schema import (
     unpack_snapshot,
     validate,
 )
+
+if TYPE_CHECKING:
+    from rplang.binding import GrowingTuples, TupleSpan
 
 __all__ = ["BUSY_TIMEOUT_S", "SCHEMA_VERSION", "HitRate", "Store", "StoreError", "StoreWriteError", "StoredMapping"]
 
@@ -201,9 +204,36 @@ class _Pending:
 
     hits: list[tuple[int, bool]]  # (mapping id, hit)
     tuples: list[tuple[int, DataTuple]]  # (mapping id, tuple)
+    spans: list[tuple[int, GrowingTuples, int, int, int]]  # (mapping id, S, start, stop, S's generation then)
     nd_tuples: list[tuple[int, NdTuple]]  # (mapping id, tuple)
     track_drift: list[tuple[int, float]]  # (mapping id, residual)
     execution: tuple[int, int, float, str | None]  # its row: run, number, clock, error
+
+
+def _tuple_rows(batch: list[_Pending]) -> list[tuple[object, ...]]:
+    """The group's rows of the tuples table, in the order of its executions: each one's ``tuples``, then its spans.
+
+    A span's tuples are read now, each S once from the first tuple the group's spans name (``since``: its
+    columns read at once), not once an execution. That they are the tuples the execution added rests on S
+    only growing meanwhile (:class:`~rplang.engine.dataset.DataSet` is append-only; only ``clear``, which no
+    run calls, makes a new generation): checked, so a cleared S fails loudly, never stores other tuples.
+    """
+    first: dict[int, tuple[GrowingTuples, int]] = {}
+    for p in batch:
+        for _, data, start, _, _ in p.spans:
+            known = first.get(id(data))
+            if known is None or start < known[1]:
+                first[id(data)] = (data, start)
+    read = {key: (start, data.since(start)) for key, (data, start) in first.items()}
+    rows: list[tuple[object, ...]] = []
+    for p in batch:
+        rows.extend([(m, *t) for m, t in p.tuples])
+        for m, data, start, stop, generation in p.spans:
+            if data.generation != generation:
+                raise RuntimeError(f"a data set was cleared with {stop - start} of its tuples queued for the store")
+            base, tuples = read[id(data)]
+            rows.extend([(m, *t) for t in tuples[start - base : stop - base]])
+    return rows
 
 
 #: The columns a group commit inserts into, by table, in the order of its rows.
@@ -497,15 +527,21 @@ class Store:
         track_drift: Iterable[tuple[int, float]] = (),
         hits: Iterable[tuple[int, bool]] = (),
         nd_tuples: Iterable[tuple[int, NdTuple]] = (),
+        spans: Iterable[TupleSpan] = (),
     ) -> None:
         """One execution: its new tuples (each with its mapping's id), n-D tuples alike, the mappings' REFERENCE
         TRACK residuals (mapping id, residual), its hits (mapping id, hit) and its row — committed together, in
         the transaction of a group commit (the module docstring): now if :data:`GROUP_COMMIT_S` have passed
         since the last commit, else with the next execution's or at :meth:`flush`. :attr:`pending` says which.
+        ``spans``: more new tuples, as spans of their S (:data:`~rplang.binding.TupleSpan`), after ``tuples``
+        and read at the flush, each S once for the whole group (:func:`_span_rows`).
         """
         # Queued as given (copied: the caller's lists may change); the rows are made at the flush, one pass a
         # table over the whole group, not five small ones an execution.
-        pending = _Pending(list(hits), list(tuples), list(nd_tuples), list(track_drift), (run, number, clock, error))
+        kept = [(m, data, start, stop, data.generation) for m, data, start, stop in spans]
+        pending = _Pending(
+            list(hits), list(tuples), kept, list(nd_tuples), list(track_drift), (run, number, clock, error)
+        )
         self._pending.append(pending)  # one append: an execution is queued whole or not at all (Ctrl-C)
         if time.monotonic() - self._committed_at >= GROUP_COMMIT_S:
             self.flush()
@@ -525,7 +561,7 @@ class Store:
             with _Transaction(self._db, self.path):
                 db = self._db
                 _insert(db, "hits", [(m, p.execution[1], int(hit)) for p in batch for m, hit in p.hits])
-                _insert(db, "tuples", [(m, *t) for p in batch for m, t in p.tuples])
+                _insert(db, "tuples", _tuple_rows(batch))
                 _insert(
                     db,
                     "nd_tuples",

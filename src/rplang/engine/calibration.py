@@ -187,7 +187,7 @@ class Calibration(Bookkeeping[float]):
         """
         data, spec = self.data, self.spec
         size = hybrid_schedule(len(data))
-        key = (data, data.version - len(data), size)  # version - len changes only when S is cleared
+        key = (data, data.generation, size)
         if self._hybrid_key != key:
             newest = data.time_at(size - 1) if size else None
             view = data.view(window, spec.age, newest, end=size)

@@ -101,6 +101,11 @@ class DataSet:
     def __len__(self) -> int:
         return self._n
 
+    @property
+    def generation(self) -> int:
+        """``version - len``: changes only when S is cleared (between two, S only grew)."""
+        return self.version - self._n
+
     def __iter__(self) -> Iterator[DataTuple]:
         for i in range(self._n):
             yield self[i]

@@ -117,7 +117,7 @@ class SlidingIsotonic:
         must agree with, bit for bit."""
         other = SlidingIsotonic(self.factor, self.window, self.reference_weight, self.initial_slope)
         other._build(data, anchor, len(data))
-        other._key = (data, data.version - len(data))
+        other._key = (data, data.generation)
         return other
 
     # -- building
