@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 import warnings
 
 import numpy as np
@@ -12,7 +13,16 @@ from hypothesis import strategies as st
 
 from fold_by_fold import read_on_knots
 from rplang.engine.calibration import Calibration
-from rplang.engine.changefn import PAVA_IN_PYTHON_UP_TO, _pava_compiled, fit, isotonic_fit, pava
+from rplang.engine.changefn import (
+    KNOT_RESOLUTION,
+    PAVA_IN_PYTHON_UP_TO,
+    REFERENCE_WEIGHT,
+    _isotonic_knots,
+    _pava_compiled,
+    fit,
+    isotonic_fit,
+    pava,
+)
 from rplang.engine.spec import LinearCombination, MappingSpec
 
 with warnings.catch_warnings():  # scikit-learn's own imports may warn; none of that is under test
@@ -95,6 +105,64 @@ def test_the_compiled_kernel_written_over_its_input_is_scipys_public_fit_bit_for
     given = y.tobytes()
     _pava_compiled(y, w, increasing)  # not scratch: the caller's signals are left as they were
     assert y.tobytes() == given
+
+
+def _isotonic_knots_as_written_before(
+    x: np.ndarray, s: np.ndarray, w: np.ndarray, initial_slope: float
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The isotonic knots as ``_isotonic_knots`` computed them before its trims (the root's weight concatenated at
+    every fit, ``ndarray.all`` for all offsets apart, the fitted steps' ``abs``): the reference they keep."""
+    xs, ss, ws = np.concatenate((x, [0.0])), np.concatenate((s, [0.0])), np.concatenate((w, [REFERENCE_WEIGHT]))
+    trend = float(np.dot(ws * xs, ss))
+    increasing = trend > 0 if trend != 0 else initial_slope > 0
+    order = np.argsort(xs, kind="stable")
+    xo, so, wo = xs[order], ss[order], ws[order]
+    apart = xo[1:] - xo[:-1] > KNOT_RESOLUTION
+    if apart.all():
+        wu, xu, su = wo, wo * xo / wo, wo * so / wo
+    else:
+        starts = np.flatnonzero(np.concatenate(([True], apart)))
+        wu = np.add.reduceat(wo, starts)
+        xu, su = np.add.reduceat(wo * xo, starts) / wu, np.add.reduceat(wo * so, starts) / wu
+    if len(su) > PAVA_IN_PYTHON_UP_TO or "scipy.optimize" in sys.modules:
+        fitted = _pava_compiled(su, wu, increasing)
+    else:
+        fitted = np.array(
+            pava(su.tolist(), wu.tolist()) if increasing else pava(su[::-1].tolist(), wu[::-1].tolist())[::-1]
+        )
+    starts = np.flatnonzero(np.concatenate(([True], np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)))
+    return np.add.reduceat(wu * xu, starts) / np.add.reduceat(wu, starts), fitted[starts], increasing
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 600),
+    st.sampled_from((0.0, 1.0, 20.0)),
+    st.sampled_from((1.0, -1.0)),
+    st.booleans(),
+)
+def test_the_isotonic_knots_are_as_before_their_trims_bit_for_bit(
+    seed: int, n: int, grid: float, slope: float, forget: bool
+) -> None:
+    """A Case 2 refit's knots (FORGET's read-only weights kept with the root's, no ``all``, no ``abs``) are the
+    knots as written before, bit for bit: tied offsets or none, either direction, the weights kept or not."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-10, 10, n)
+    if grid:
+        x = np.round(x / grid * 4) * grid / 4
+    s = np.round(slope * 3 * x + rng.normal(0, 4, n))  # whole counts, as Rotation's Sensor1 - Sensor2
+    w = 0.97 ** np.arange(n - 1, -1, -1, dtype=float) if forget else np.ones(n)
+    w.flags.writeable = not forget  # FORGET's are read-only (kept with the root's); a writable array never is
+    expected = _isotonic_knots_as_written_before(x, s, w, 1.0)
+    for _ in range(2):  # the second time, read-only weights are the kept ones
+        xk, sk, increasing = _isotonic_knots(x, s, w, 1.0)
+        assert increasing == expected[2]
+        assert xk.tobytes() == expected[0].tobytes() and sk.tobytes() == expected[1].tobytes()
+    if not forget:
+        w[:] = rng.uniform(0.1, 2.0, n)  # written in place: not a kept array, so the fit sees the new weights
+        expected = _isotonic_knots_as_written_before(x, s, w, 1.0)
+        assert _isotonic_knots(x, s, w, 1.0)[0].tobytes() == expected[0].tobytes()
 
 
 @settings(max_examples=200, deadline=None)

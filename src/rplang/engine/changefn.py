@@ -570,11 +570,12 @@ def isotonic_fit(
     if order is None:
         order = np.argsort(x, kind="stable")
     xs, ss, w = x[order], s[order], weights[order]
-    apart = xs[1:] - xs[:-1] > KNOT_RESOLUTION
-    if apart.all():  # every offset distinct: each group is one tuple
+    # The groups' starts: flatnonzero, less its wrappers (and the count of them says whether all are apart: no
+    # ndarray.all, a Python function around logical_and.reduce).
+    starts = np.concatenate((_TRUE, xs[1:] - xs[:-1] > KNOT_RESOLUTION)).nonzero()[0]
+    if len(starts) == len(xs):  # every offset distinct: each group is one tuple
         wsum, xu, su = w, w * xs / w, w * ss / w
     else:
-        starts = np.concatenate((_TRUE, apart)).nonzero()[0]  # flatnonzero, less its wrappers
         wsum = np.add.reduceat(w, starts)
         xu = np.add.reduceat(w * xs, starts) / wsum
         su = np.add.reduceat(w * ss, starts) / wsum
@@ -689,9 +690,24 @@ def _isotonic_knots(
     """
     xs = np.concatenate((x, _ROOT))
     ss = np.concatenate((s, _ROOT))
-    w = np.concatenate((weights, _ROOT_WEIGHT))
+    w = _rooted_weights(weights)
     increasing = _increasing(float(np.dot(w * xs, ss)), initial_slope)
-    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing, order)), increasing)
+    return (*_block_knots(*isotonic_fit(xs, ss, w, increasing, order), increasing), increasing)
+
+
+def _rooted_weights(weights: FloatArray) -> FloatArray:
+    """``np.concatenate((weights, _ROOT_WEIGHT))``, the root's weight after the tuples', kept for the last weights
+    that no one can write (an array of its own, read-only): a calibration's FORGET weights are one such array for
+    every refit once its window is full (``Calibration._weights``), so a Case 2 refit concatenates them once."""
+    global _ROOTED
+    last, rooted = _ROOTED  # read once: a thread that replaced it meanwhile leaves this one a pair that matches
+    if last is weights:
+        return rooted
+    rooted = np.concatenate((weights, _ROOT_WEIGHT))
+    if weights.base is None and not weights.flags.writeable:
+        rooted.flags.writeable = False
+        _ROOTED = (weights, rooted)
+    return rooted
 
 
 def _increasing(trend: float, initial_slope: float) -> bool:
@@ -700,11 +716,14 @@ def _increasing(trend: float, initial_slope: float) -> bool:
     return trend > 0 if trend != 0 else initial_slope > 0
 
 
-def _block_knots(xu: FloatArray, fitted: FloatArray, wu: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The knots of an isotonic fit (:func:`isotonic_fit`'s distinct offsets, fitted signals and weights)."""
-    # Blocks are runs of equal fitted values: one knot each, at the block's weighted mean offset.
-    # The offsets are distinct, so the blocks' means are too.
-    starts = np.concatenate((_TRUE, np.abs(fitted[1:] - fitted[:-1]) > KNOT_RESOLUTION)).nonzero()[0]
+def _block_knots(xu: FloatArray, fitted: FloatArray, wu: FloatArray, increasing: bool) -> tuple[FloatArray, FloatArray]:
+    """The knots of an isotonic fit (:func:`isotonic_fit`'s distinct offsets, fitted signals and weights, and the
+    direction it was fitted in)."""
+    # Blocks are runs of equal fitted values (within KNOT_RESOLUTION): one knot each, at the block's weighted mean
+    # offset. The offsets are distinct, so the blocks' means are too. The fit is monotone that way, so each step
+    # taken in that direction is its abs (a - b is -(b - a) bit for bit): one numpy call fewer.
+    steps = fitted[1:] - fitted[:-1] if increasing else fitted[:-1] - fitted[1:]
+    starts = np.concatenate((_TRUE, steps > KNOT_RESOLUTION)).nonzero()[0]
     xk = np.add.reduceat(wu * xu, starts) / np.add.reduceat(wu, starts)
     return xk, fitted[starts]
 
@@ -803,7 +822,7 @@ class _Folds:
         for k in range(count):
             kept = order[fold_by_offset != k]
             increasing = _increasing(self._trend(k) if math.isnan(trends[k]) else trends[k], initial_slope)
-            xk, sk = _block_knots(*isotonic_fit(xe, se, we, increasing, kept))
+            xk, sk = _block_knots(*isotonic_fit(xe, se, we, increasing, kept), increasing)
             step = 1 if increasing else -1  # the knots' signals are strictly monotone: by signal as is, or reversed
             knots.append((sk[::step], xk[::step]))
         missed = np.minimum(np.abs(_read_folds(knots, sf, bounds, initial_slope) - xf), self.cap)
@@ -874,6 +893,8 @@ class _Folds:
 _ROOT = np.zeros(1)
 _ROOT_WEIGHT = np.full(1, REFERENCE_WEIGHT)
 _TRUE = np.ones(1, dtype=bool)
+#: The last weights :func:`_rooted_weights` kept, and theirs with the root's.
+_ROOTED: tuple[FloatArray | None, FloatArray] = (None, _ROOT_WEIGHT)
 _TWO_KNOTS = np.array([0.0, 1.0])  # a stand-in for a fold of fewer knots (_read_folds)
 
 
