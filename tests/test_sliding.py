@@ -59,7 +59,9 @@ def test_the_sliding_fit_is_a_rebuild_bit_for_bit_and_the_batch_fit_to_rounding(
         kx, ks, increasing = (list(k) if isinstance(k, list) else k for k in live.knots(data))
         size = len(data)
         # Bit for bit: a state built from scratch at |S| with the same anchor (what a restored S builds).
-        assert live.rebuilt(data, size - size % live.every).knots(data) == (kx, ks, increasing)
+        rebuilt = live.rebuilt(data, size - size % live.every)
+        assert rebuilt.knots(data) == (kx, ks, increasing)
+        assert rebuilt._w == live._w  # the tuples' and the root's weights (a step's root: 10 times its tuple's)
         # To rounding: the batch fit (weights anchored at the newest tuple, numpy's sums).
         view = data.view(window)
         w = factor ** np.arange(len(view) - 1, -1, -1, dtype=float)

@@ -193,7 +193,7 @@ class SlidingIsotonic:
             for column in (xs, self._id, self._w, self._ws, self._wx):
                 del column[p]
             self._repair_blocks(x_old, x_old)
-        root_w = self._root_weight()
+        root_w = self.reference_weight * w  # _root_weight(): λ^(A - size) is the new tuple's λ^(A - 1 - i), one pow
         if root_w != self._root_w:
             self._root_w = root_w
             p = self._position(0.0, _ROOT)
