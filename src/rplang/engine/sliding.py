@@ -289,6 +289,15 @@ class SlidingIsotonic:
                     wx = self._wx
                     self._mean_x[first] = (wx[start] + 0.0 if one else fsum(wx[start:end])) / total
                     return
+        elif start == end and (
+            first == 0
+            or stop >= count
+            or ((mean[first - 1] < mean[stop]) if increasing else (mean[first - 1] > mean[stop]))
+        ):  # the region emptied (its one tuple left the window) and the blocks about it stay apart: they are dropped
+            old_links = self._links_around(first, stop)
+            del self._lo[first:stop], mean[first:stop], self._mean_x[first:stop]
+            self._links += self._links_around(first, first) - old_links
+            return
         left = first  # blocks [0, left) of the old lists are the bottom of the stack ...
         starts: list[int] = []  # ... and these its top: the new blocks' first positions, means and Σw
         means: list[float] = []
@@ -338,7 +347,11 @@ class SlidingIsotonic:
             sums.append(total)
         wx = self._wx
         ends = [*starts[1:], self._start(right)] if starts else []
-        mean_x = [fsum(wx[a:b]) / total for a, b, total in zip(starts, ends, sums, strict=True)]
+        # (a one-tuple block's fsum is its term + 0.0, as above)
+        mean_x = [
+            (wx[a] + 0.0 if b == a + 1 else fsum(wx[a:b])) / total
+            for a, b, total in zip(starts, ends, sums, strict=True)
+        ]
         old_links = self._links_around(left, right)
         self._lo[left:right] = [xs[a] for a in starts]
         mean[left:right] = means
