@@ -613,7 +613,7 @@ def test_a_folds_isotonic_fit_sorted_once_gives_the_same_floats(seed: int, n: in
         keep = fold != k
         kept = order[np.append(fold, -1)[order] != k]
         xk, sk, increasing = _isotonic_knots(x[keep], s[keep], w[keep], 1.0)
-        sorted_x, sorted_s = _block_knots(*isotonic_fit(xe, se, we, increasing, kept))  # as _Folds fits
+        sorted_x, sorted_s = _block_knots(*isotonic_fit(xe, se, we, increasing, kept), increasing)  # as _Folds fits
         assert sorted_x.tobytes() == xk.tobytes() and sorted_s.tobytes() == sk.tobytes()
         # The fold's held-out tuples read on its knots: the tests' unguarded reference (knots' signals strictly
         # ascending) gives the guarded _interp's floats.
