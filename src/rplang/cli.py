@@ -432,7 +432,8 @@ def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorLis
     """The errors of the cell file that does not read, and those of the program that no cell changes: its syntax
     and its IMPORTs' (a file missing, a cycle). The rest of the check (names, types, units) rests on the cell's
     sensors, actions and taught poses; checked against another cell it would call names undefined that the
-    user's cell has, so it waits for the cell. Exit 65, as either alone."""
+    user's cell has, so it waits for the cell. ``rp check`` and ``rp run`` say the same. Exit 65, as either alone
+    (a syntax error and a cell that does not read are both a file to mend before anything can run)."""
     from rplang.api import too_deep
     from rplang.modules import link
     from rplang.parser import parse
@@ -472,7 +473,10 @@ def _run(args: argparse.Namespace) -> int:
             raise UsageError("--robot, --dry-run and --yes are for --backend ur")
         _writable_outputs(args)
         ur = {"robot": args.robot, "dry_run": args.dry_run, "yes": args.yes, "out": _out(args)}
-        backend = _backend(args.backend, args.file, args.cell, args.seed, **ur)
+        try:
+            backend = _backend(args.backend, args.file, args.cell, args.seed, **ur)
+        except ConfigError as broken:  # as rp check says it: the program's own errors too
+            raise _beside_broken_cell(broken, sources[args.file], args.file) from None
         loaded = load_source(sources[args.file], args.file, backend=backend, entry=args.entry)
         kwargs = {"max_steps": args.max_steps} if args.max_steps else {}
         coverage, listeners = _listeners(args, loaded)
@@ -503,8 +507,8 @@ def _run(args: argparse.Namespace) -> int:
 
                 write(coverage, args.coverage)
         except RpError as error:  # the executions ran: say so, and where their calibration is
-            kept = f"; their calibration is in {store.path}" if store is not None else ""
-            error.notes = (*error.notes, f"the {report.count} executions ran{kept}")
+            kept = f"; {'its' if report.count == 1 else 'their'} calibration is in {store.path}" if store else ""
+            error.notes = (*error.notes, f"the {counted(report.count, 'execution')} ran{kept}")
             raise
     except RpError as error:
         _note_cell(error, args.file, backend, args.cell)
@@ -522,10 +526,10 @@ def _run(args: argparse.Namespace) -> int:
         for line in ["coverage of the program's statements and branches:", *coverage.table()]:
             print(line, file=sys.stderr if args.json else sys.stdout)
     if report.interrupted and quit_debugger:
-        print(f"rp: quit the debugger after {report.count} finished executions", file=sys.stderr)
+        print(f"rp: quit the debugger after {counted(report.count, 'finished execution')}", file=sys.stderr)
         return EX_OK
     if report.interrupted:
-        print(f"rp: interrupted after {report.count} finished executions", file=sys.stderr)
+        print(f"rp: interrupted after {counted(report.count, 'finished execution')}", file=sys.stderr)
         return EX_INTERRUPTED
     if report.failed:
         first = report.failed[0]
