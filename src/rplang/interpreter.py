@@ -21,6 +21,15 @@ An expression given from outside (a constant, the debugger's ``print`` or
 condition, :meth:`Interpreter.eval`) is compiled the same way against a
 mapping of names instead of slots.
 
+The common shapes are compiled to closures of their own, each a Python call
+fewer: a built-in's call or HERE assigned to a variable stores into its
+slot itself; ``MOVE v`` reads ``v``'s slot; a built-in's call with nothing
+to evaluate or check (``getCorrection(Distance)``, ``ForceZ()``) calls its
+implementation at once; a one-statement block without a hook runs it
+without a loop; a
+routine's call is a closure made where it is compiled, its callee, call
+site and kind bound.
+
 Safety nets, each ending with a clear error and never a Python traceback:
 
 * a step budget per execution (default 1,000,000 statements) names the
@@ -258,6 +267,7 @@ class Interpreter:
         self._compiled = {name: _Routine(routine) for name, routine in program.routines.items()}
         entry = program.entry
         self._entry = self._compiled.get(entry.name) or _Routine(entry)
+        self._enter = self._invoker(self._entry, None)
         self.started = False  # the globals are set and do not change (the compiled routines may hold them)
         self.units = program.runtime_units  # values carry their dimension (rplang.units)
 
@@ -284,14 +294,13 @@ class Interpreter:
         ``moves`` then count what the execution did before it.
         """
         self.steps = self.moves = self.string_chars = 0
-        self.loops, self.calls, self.routines, self.handling = [], [], [], []
+        if self.loops or self.calls or self.routines or self.handling:  # (each is emptied as it was filled, but
+            for stack in (self.loops, self.calls, self.routines, self.handling):  # an interrupt may land between)
+                stack.clear()
         self.stopped_early = self._unmet = None
         self.warnings = []
-        return self._guarded(self._execute)
-
-    def _execute(self) -> Span | None:
         try:
-            self._invoke(self._entry, [], None)
+            self._guarded(self._enter, [])
         except _HaltSignal as halt:
             return halt.span
         finally:
@@ -303,16 +312,18 @@ class Interpreter:
         """The value of ``node`` with the variables of ``scope``, then the globals (a constant, the debugger's)."""
         return _Compiler(self, None, None).expr(node)(scope)
 
-    def _guarded(self, run: Callable[[], _T]) -> _T:
-        """``run()`` with deep recursion allowed; on any failure the backend is stopped; Python's recursion limit
-        is an error."""
+    def _guarded(self, run: Callable[..., _T], *args: Any) -> _T:
+        """``run(*args)`` with deep recursion allowed; on any failure the backend is stopped (a HALT is none);
+        Python's recursion limit is an error."""
         old_limit = sys.getrecursionlimit()
         sys.setrecursionlimit(max(old_limit, _PYTHON_RECURSION_LIMIT))
         try:
-            return run()
+            return run(*args)
         except RecursionError:
             self.stop()
             raise NestedTooDeeply("the program is nested too deeply to run", self.program.entry.span) from None
+        except _HaltSignal:
+            raise
         except BaseException:
             self.stop()
             raise
@@ -325,36 +336,42 @@ class Interpreter:
             self.backend.stop()
 
     # ---- routines
-    def _invoke(self, routine: _Routine, args: list[Value], site: CallSite | None, caller: Any = None) -> Value:
-        """Run ``routine`` with ``args`` (not changed: its slots are a new list), called from ``site`` (None: the
-        entry program, which has no call site); ``caller``, the caller's variables, is not used (a call without
-        arguments is this method's partial, called as every compiled expression is: a frame fewer)."""
-        node, routines = routine.node, self.routines
-        if len(routines) >= MAX_CALL_DEPTH:
-            raise LimitReached(
-                f"calls nested {MAX_CALL_DEPTH} deep when calling '{node.name}': "
-                "does a recursive FUNCTION or PROCEDURE lack a base case?",
-                node.span if site is None else site.span,
-            )
-        body = routine.body or routine.compile(self)
-        if site is not None:
-            self.calls.append(site)
-        routines.append(node.name)
-        try:
-            returned = body(args + routine.blank)
-        except RpRuntimeError as error:
-            if not error.calls:  # the innermost routine the error passes names the whole chain
-                error.calls = tuple(reversed(self.calls))
-            raise
-        finally:
-            routines.pop()
+    def _invoker(self, routine: _Routine, site: CallSite | None) -> Callable[..., Value]:
+        """The call of ``routine`` from ``site`` (None: the entry program, which has no call site): given its
+        arguments (not changed: its slots are a new list), it runs the routine; a second argument, the caller's
+        variables, is not used (a call without arguments is this function's partial, called as every compiled
+        expression is: a frame fewer). The interpreter's stacks are bound here: they live as long as it."""
+        it, node, calls, routines = self, routine.node, self.calls, self.routines
+        name, function, span = node.name, node.kind == "FUNCTION", node.span if site is None else site.span
+
+        def invoke(args: list[Value], caller: Any = None) -> Value:
+            if len(routines) >= MAX_CALL_DEPTH:
+                raise LimitReached(
+                    f"calls nested {MAX_CALL_DEPTH} deep when calling '{name}': "
+                    "does a recursive FUNCTION or PROCEDURE lack a base case?",
+                    span,
+                )
+            body = routine.body or routine.compile(it)
             if site is not None:
-                self.calls.pop()
-        if returned is not None:
-            return returned.value
-        if node.kind == "FUNCTION":
-            raise RpRuntimeError(f"FUNCTION '{node.name}' ended without RETURN", node.name_span)
-        return None
+                calls.append(site)
+            routines.append(name)
+            try:
+                returned = body(args + routine.blank)
+            except RpRuntimeError as error:
+                if not error.calls:  # the innermost routine the error passes names the whole chain
+                    error.calls = tuple(reversed(calls))
+                raise
+            finally:
+                routines.pop()
+                if site is not None:
+                    calls.pop()
+            if returned is not None:
+                return returned.value
+            if function:
+                raise RpRuntimeError(f"FUNCTION '{name}' ended without RETURN", node.name_span)
+            return None
+
+        return invoke
 
     # ---- what statements share
     def _out_of_steps(self, stmt: ast.Stmt) -> None:
@@ -463,6 +480,17 @@ class _Compiler:
         """The statements in order: each counted against the step budget and shown to the hook before it runs."""
         it, limit, hook, index = self.it, self.it.max_steps, self.it.on_statement, self.index or {}
         compiled = tuple((stmt, self._stmts[type(stmt)](stmt)) for stmt in body)
+        if len(compiled) == 1 and hook is None:  # (an IF's branch, a TRY's body, a short routine: no loop)
+            ((stmt, code),) = compiled
+
+            def one(slots: Slots) -> _Return | None:
+                steps = it.steps = it.steps + 1
+                if steps > limit:
+                    it._out_of_steps(stmt)
+                returned = code(slots)
+                return returned if returned.__class__ is _Return else None  # (a call's value is no RETURN)
+
+            return one
 
         def run(slots: Slots) -> _Return | None:
             scope = None if hook is None else Locals(index, slots)
@@ -495,7 +523,12 @@ class _Compiler:
         return tick
 
     def _assign(self, node: ast.Assign) -> Exec:
-        i, value = self._slot(node.name), self.expr(node.value)
+        i, call = self._slot(node.name), node.value
+        if isinstance(call, ast.Call) and call.name not in self.it._compiled:  # a built-in's call stores its value
+            return self._call(call, into=i)  # type: ignore[return-value]  # its value is ignored: no _Return
+        if isinstance(call, ast.Here):  # at = HERE: the same
+            return self._here(call, into=i)  # type: ignore[return-value]
+        value = self.expr(node.value)
 
         def assign(slots: Slots) -> None:
             slots[i] = value(slots)
@@ -508,15 +541,21 @@ class _Compiler:
         until = None if node.until is None else self.truth(node.until, "UNTIL")
         known, held, target = self._operand(node.target)
         fixed = held if known and isinstance(held, Pose) else None  # MOVE pref or {x: 10, ...}: a pose, made once
+        local = self._local(node.target)  # MOVE offsetest: its slot, read here (a call fewer)
+
+        def refused(value: Value) -> RpRuntimeError:
+            if value is _UNSET and isinstance(node.target, ast.Var):
+                return _unassigned(node.target)
+            return RpRuntimeError(messages.needs("MOVE", "pose", type_name(value)), target_span)
 
         def run(slots: Slots) -> None:
+            pose: Value
             if fixed is not None:
                 pose = fixed
             else:
-                value = target(slots)
-                if not isinstance(value, Pose):
-                    raise RpRuntimeError(messages.needs("MOVE", "pose", type_name(value)), target_span)
-                pose = value
+                pose = target(slots) if local is None else slots[local]
+                if not isinstance(pose, Pose):
+                    raise refused(pose)
             if until is None:
                 try:
                     move(pose, kind)
@@ -547,7 +586,7 @@ class _Compiler:
             self.truth(node.condition, "WHILE"),
             self._tick(node),
         )
-        test_first = isinstance(node, ast.While)
+        test_first, limit = isinstance(node, ast.While), it.max_steps
 
         def run(slots: Slots) -> _Return | None:
             it.loops.append(node)
@@ -562,8 +601,10 @@ class _Compiler:
                         tick()
                     if not condition(slots):
                         return None
-                    if not test_first:
-                        tick()
+                    if not test_first:  # (tick(), written out: every DO … WHILE's iteration)
+                        steps = it.steps = it.steps + 1
+                        if steps > limit:
+                            it._out_of_steps(node)
             finally:
                 it.loops.pop()
 
@@ -761,7 +802,8 @@ class _Compiler:
             return units.tagged(node.value, units.DIMENSIONS[node.unit])
         return node.value
 
-    def _here(self, node: ast.Here) -> Eval:
+    def _here(self, node: ast.Here, into: int | None = None) -> Eval:
+        """HERE; ``into``, a slot its value is stored in (an assignment's)."""
         pose, span = self.it.backend.pose, node.span
 
         def here(slots: Any) -> Value:
@@ -769,23 +811,30 @@ class _Compiler:
                 result: Pose = pose()
             except _CALLED_OUT as error:
                 raise _failed(error, span) from None
+            if into is not None:
+                slots[into] = result
             return result
 
         return here
 
+    def _local(self, node: ast.Expr) -> int | None:
+        """The slot of ``node`` where it is a variable of the routine being compiled (not a global); else None."""
+        if not isinstance(node, ast.Var) or self.index is None or self._known(node)[0]:
+            return None
+        return self.index.get(node.name)
+
     def _var(self, node: ast.Var) -> Eval:
-        name, span, globals_ = node.name, node.span, self.it.globals
-        unassigned = f"variable '{name}' is used before it is assigned"
+        name, globals_ = node.name, self.it.globals
         known, fixed = self._known(node)
         if known:
             return lambda slots: fixed
-        if self.index is not None and name in self.index:
-            i = self.index[name]
+        i = self._local(node)
+        if i is not None:
 
             def local(slots: Slots) -> Value:
                 value: Value = slots[i]
                 if value is _UNSET:
-                    raise RpRuntimeError(unassigned, span)
+                    raise _unassigned(node)
                 return value
 
             return local
@@ -794,7 +843,7 @@ class _Compiler:
             try:
                 return globals_[name]
             except KeyError:
-                raise RpRuntimeError(unassigned, span) from None
+                raise _unassigned(node) from None
 
         if self.index is not None:
             return global_
@@ -807,20 +856,21 @@ class _Compiler:
 
         return scoped
 
-    def _call(self, node: ast.Call) -> Eval:
+    def _call(self, node: ast.Call, into: int | None = None) -> Eval:
+        """A call; ``into``, a slot the value of a built-in's call is stored in (``x = getCorrection(m);``)."""
         it, args = self.it, tuple(self.expr(a) for a in node.args)
         routine = it._compiled.get(node.name)
         if routine is not None:
-            invoke, site = it._invoke, None if self.routine is None else CallSite(node.span, self.routine)
+            invoke = it._invoker(routine, None if self.routine is None else CallSite(node.span, self.routine))
             if not args:  # ``graspRod();``: the call itself, with the caller's slots as its unused last argument
-                return partial(invoke, routine, [], site)
-            return lambda slots: invoke(routine, [arg(slots) for arg in args], site)
+                return partial(invoke, [])
+            return lambda slots: invoke([arg(slots) for arg in args])
         builtin = it.builtins.get(node.name)
         if builtin is None:  # pragma: no cover - the checker resolves every call
             raise RpRuntimeError(f"undefined procedure or function '{node.name}'", node.name_span)
-        return self._builtin(node, builtin, args)
+        return self._builtin(node, builtin, args, into)
 
-    def _builtin(self, node: ast.Call, builtin: Builtin, args: tuple[Eval, ...]) -> Eval:
+    def _builtin(self, node: ast.Call, builtin: Builtin, args: tuple[Eval, ...], into: int | None) -> Eval:
         """A call of a built-in: its arguments' types checked, its failures an error of its kind at the call."""
         it, impl, name = self.it, builtin.impl, node.name
         kind = "SENSOR" if builtin.sensor else "ACTION" if builtin.action else "RUNTIME"
@@ -831,11 +881,11 @@ class _Compiler:
         )
         known = [self._known(a) for a in node.args]
         if builtin.bind is not None and known and known[0][0] and not it.units and all(i for i, *_ in checks):
-            return self._calling(node, builtin.bind(it, known[0][1]), args[1:], checks, kind, bound=True)
+            return self._calling(node, builtin.bind(it, known[0][1]), args[1:], checks, kind, into, bound=True)
         fixed = tuple(value for _, value in known) if all(k for k, _ in known) else None  # no argument to evaluate
         if it.units:
             impl = _with_units(name, impl)
-        return self._calling(node, impl, args, checks, kind, bound=False, fixed=fixed)
+        return self._calling(node, impl, args, checks, kind, into, bound=False, fixed=fixed)
 
     def _calling(
         self,
@@ -844,6 +894,7 @@ class _Compiler:
         args: tuple[Eval, ...],
         checks: Any,
         kind: str,
+        into: int | None,
         *,
         bound: bool,
         fixed: tuple[Value, ...] | None = None,
@@ -851,10 +902,26 @@ class _Compiler:
         """The call of a built-in: ``impl(it, values)``, or ``impl(*values)`` where it is ``bound`` to its first
         argument, known before the run (:attr:`Builtin.bind`; ``args`` the others). The arguments are checked
         against ``checks`` (an argument's index, its exact types, its type's name, its span) and a failure is
-        an error of ``kind`` at the call: the same errors at the same positions either way."""
-        it, span, name = self.it, node.span, node.name
+        an error of ``kind`` at the call: the same errors at the same positions either way. Its value is stored
+        in slot ``into`` too, if given (an assignment's: a call fewer)."""
+        it, span, name, isfinite = self.it, node.span, node.name, math.isfinite
         first = 1 if bound else 0  # the index in ``checks`` of the first argument evaluated here
         single = args[0] if len(args) == 1 else None  # (one argument: no list comprehension's call)
+        if not checks and (not args if bound else fixed is not None):  # nothing to evaluate or check at the call
+            at_once = impl if bound else partial(impl, it, fixed)
+
+            def call_at_once(slots: Any) -> Value:  # getCorrection(Distance), ForceZ(), vacuumOn()
+                try:
+                    result = at_once()
+                except _CALLED_OUT as error:
+                    raise _failed(error, span, kind) from None
+                if isinstance(result, float) and not isfinite(result):
+                    raise _not_finite(name, result, span)
+                if into is not None:
+                    slots[into] = result
+                return result
+
+            return call_at_once
 
         def call(slots: Any) -> Value:
             if fixed is not None:
@@ -871,8 +938,10 @@ class _Compiler:
                 result = impl(*values) if bound else impl(it, values)
             except _CALLED_OUT as error:
                 raise _failed(error, span, kind) from None
-            if isinstance(result, float) and not math.isfinite(result):  # a reading, distance() of far poses
-                raise RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
+            if isinstance(result, float) and not isfinite(result):  # a reading, distance() of far poses
+                raise _not_finite(name, result, span)
+            if into is not None:
+                slots[into] = result
             return result
 
         return call
@@ -1031,6 +1100,16 @@ class _Compiler:
 
 #: What a call into the backend, the calibrations or a built-in may raise: made a runtime error by :func:`_failed`.
 _CALLED_OUT = (BackendError, CalibrationUseError, BuiltinError)
+
+
+def _not_finite(name: str, result: float, span: Span) -> RpRuntimeError:
+    """The error of a built-in whose result is infinite or NaN, at its call."""
+    return RpRuntimeError(f"{name}(…) gave {show(result)}, not a finite number", span)
+
+
+def _unassigned(var: ast.Var) -> RpRuntimeError:
+    """The error of reading ``var`` before its first assignment, at the use."""
+    return RpRuntimeError(f"variable '{var.name}' is used before it is assigned", var.span)
 
 
 def _failed(error: Exception, span: Span | None, kind: str = "RUNTIME") -> RpRuntimeError:
