@@ -31,7 +31,7 @@ binding, not a lookup, a readiness test and three forwarding frames.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +41,7 @@ from rplang.binding import (
     CalibrationStore,
     CalibrationUseError,
     Trace,
+    TupleSpan,
     combination_mean,
     reference_failed,
     reference_given,
@@ -49,7 +50,7 @@ from rplang.binding import (
     task_axes,
 )
 from rplang.engine.errors import CalibrationError
-from rplang.engine.record import DataTuple, ExecutionStats, NdTuple
+from rplang.engine.record import ExecutionStats, NdTuple
 from rplang.geometry import Pose
 from rplang.ndcalibrations import NdCalibrations
 from rplang.records import record
@@ -79,8 +80,6 @@ class _Bound:
     axes: Pose  # the frame its DIMENSION is meant in (:func:`task_axes`)
     mean: Callable[[], float]  # its sensor combination read ``samples`` times, averaged (:func:`combination_mean`)
     samples: int  # its SAMPLES
-    #: the same, its combination read REFERENCE_SAMPLES times: what reference(M) reads (None in that one)
-    reference: _Bound | None = None
 
 
 def _unbound() -> float:
@@ -141,6 +140,7 @@ class Calibrations:
         self._stored: dict[str, int] = {}  # mapping name -> its id in the store
         self._committed: dict[str, int] = {}  # mapping name -> tuples of S already in the store
         self._bound: dict[str, _Bound] = {}  # each 1-D mapping used so far, by name
+        self._reference_bound: dict[str, _Bound] = {}  # ... and as reference(M) reads it: made at its first use
         self._calls: dict[str, MappingCalls] = {}  # each mapping's calls (:meth:`calls`), by name
         self._correction_reading: dict[str, _CorrectionReading] = {}  # Case 2: each mapping's newest reading
         self._readings_taken = 0
@@ -199,10 +199,7 @@ class Calibrations:
             spec = cal.spec
             terms, axes = spec.sensors.terms, task_axes(spec, frame)
             mean = combination_mean(self.backend, terms, spec.samples)
-            at_reference = _Bound(
-                cal, frame, axes, combination_mean(self.backend, terms, REFERENCE_SAMPLES), REFERENCE_SAMPLES
-            )
-            bound = self._bound[mapping.name] = _Bound(cal, frame, axes, mean, spec.samples, at_reference)
+            bound = self._bound[mapping.name] = _Bound(cal, frame, axes, mean, spec.samples)
         return bound
 
     def _made(self, mapping: MappingValue) -> Calibration:
@@ -280,15 +277,14 @@ class Calibrations:
         if self.store is None or self.run is None:
             return
         stored, committed = self._stored, self._committed
-        rows: list[tuple[int, DataTuple]] = []
+        spans: list[TupleSpan] = []  # read at the group's flush, each S once (not DataSet.since an execution)
         drift: list[tuple[int, float]] = []
         hits: list[tuple[int, bool]] = []
         for name, cal in self.calibrations.items():
             size = len(cal.data)
             start = committed.get(name, size)
             if start < size:
-                mapping_id = stored[name]
-                rows.extend([(mapping_id, t) for t in cal.data.since(start)])
+                spans.append((stored[name], cal.data, start, size))
             committed[name] = size
             if name in stored:
                 drift.append((stored[name], cal.track_drift))
@@ -301,7 +297,7 @@ class Calibrations:
             committed[name] = len(nd.data)
             if name in stored and nd.stats.hit is not None:
                 hits.append((stored[name], nd.stats.hit))
-        self.store.commit_execution(self.run, number, self.time(), rows, error, drift, hits, nd_rows)
+        self.store.commit_execution(self.run, number, self.time(), (), error, drift, hits, nd_rows, spans)
 
     def start_execution(self, number: int) -> None:
         self._correction_reading.clear()
@@ -503,9 +499,12 @@ class Calibrations:
         bound = self._bind(mapping)
         if mapping.spec.reference_signal is not None:
             raise CalibrationUseError(reference_given(mapping.name))
+        read = self._reference_bound.get(mapping.name)
+        if read is None:  # its combination read REFERENCE_SAMPLES times (few programs say reference(M))
+            mean = combination_mean(self.backend, bound.cal.spec.sensors.terms, REFERENCE_SAMPLES)
+            read = self._reference_bound[mapping.name] = replace(bound, mean=mean, samples=REFERENCE_SAMPLES)
         try:
-            assert bound.reference is not None, "a mapping's bound has its reference's"
-            s_ref = self._raw(bound.reference, relative=False)
+            s_ref = self._raw(read, relative=False)
         except BackendError as error:
             raise CalibrationUseError(reference_unread(mapping.name, error)) from None
         self._set_reference(bound.cal, s_ref, how="read here")

@@ -117,7 +117,7 @@ class SlidingIsotonic:
         must agree with, bit for bit."""
         other = SlidingIsotonic(self.factor, self.window, self.reference_weight, self.initial_slope)
         other._build(data, anchor, len(data))
-        other._key = (data, data.version - len(data))
+        other._key = (data, data.generation)
         return other
 
     # -- building
@@ -193,7 +193,7 @@ class SlidingIsotonic:
             for column in (xs, self._id, self._w, self._ws, self._wx):
                 del column[p]
             self._repair_blocks(x_old, x_old)
-        root_w = self._root_weight()
+        root_w = self.reference_weight * w  # _root_weight(): λ^(A - size) is the new tuple's λ^(A - 1 - i), one pow
         if root_w != self._root_w:
             self._root_w = root_w
             p = self._position(0.0, _ROOT)
@@ -212,8 +212,10 @@ class SlidingIsotonic:
         xs, lo = self._x, self._lo
         if (p > 0 and xs[p] - xs[p - 1] <= RESOLUTION) or (p + 1 < len(xs) and xs[p + 1] - xs[p] <= RESOLUTION):
             return False
-        k = bisect_right(lo, xs[p]) - 1  # the block holding p: it starts at p, the next block at p + 1
-        return k >= 0 and lo[k] == xs[p] and self._start(k + 1) == p + 1
+        # The block holding p: it starts at p, the next block at p + 1. k >= 0: the first block starts at
+        # xs[0] <= xs[p] (the repairs before this call left every block's key fresh).
+        k = bisect_right(lo, xs[p]) - 1
+        return lo[k] == xs[p] and self._start(k + 1) == p + 1
 
     def _add_trend(self, term: float) -> None:
         """Σw·x·s += term, and the bound of the running sum's rounding error (in units of 2⁻⁵³) with it."""
@@ -287,6 +289,15 @@ class SlidingIsotonic:
                     wx = self._wx
                     self._mean_x[first] = (wx[start] + 0.0 if one else fsum(wx[start:end])) / total
                     return
+        elif start == end and (
+            first == 0
+            or stop >= count
+            or ((mean[first - 1] < mean[stop]) if increasing else (mean[first - 1] > mean[stop]))
+        ):  # the region emptied (its one tuple left the window) and the blocks about it stay apart: they are dropped
+            old_links = self._links_around(first, stop)
+            del self._lo[first:stop], mean[first:stop], self._mean_x[first:stop]
+            self._links += self._links_around(first, first) - old_links
+            return
         left = first  # blocks [0, left) of the old lists are the bottom of the stack ...
         starts: list[int] = []  # ... and these its top: the new blocks' first positions, means and Σw
         means: list[float] = []
@@ -336,7 +347,11 @@ class SlidingIsotonic:
             sums.append(total)
         wx = self._wx
         ends = [*starts[1:], self._start(right)] if starts else []
-        mean_x = [fsum(wx[a:b]) / total for a, b, total in zip(starts, ends, sums, strict=True)]
+        # (a one-tuple block's fsum is its term + 0.0, as above)
+        mean_x = [
+            (wx[a] + 0.0 if b == a + 1 else fsum(wx[a:b])) / total
+            for a, b, total in zip(starts, ends, sums, strict=True)
+        ]
         old_links = self._links_around(left, right)
         self._lo[left:right] = [xs[a] for a in starts]
         mean[left:right] = means
