@@ -407,12 +407,11 @@ def test_a_group_reads_each_executions_span_of_s_and_refuses_a_cleared_s(
     with Store(tmp_path / "s.sqlite") as store:
         for number, span in enumerate(spans, 1):
             store.commit_execution(1, number, float(number), (), spans=[span])
-        batch = store._pending
-        assert store_module._tuple_rows(batch) == [(7, *t) for t in list(data)[:6]]
+        assert store_module._tuple_rows(store._pending) == [(7, *t) for t in list(data)[:6]]
         data.clear()
         with pytest.raises(RuntimeError, match="cleared"):
-            store_module._tuple_rows(batch)
-        store._pending = []
+            store.flush()
+        assert store.pending == 0  # said once: the group is not queued again, so closing the store is quiet
 
 
 def test_ctrl_c_mid_execution_commits_the_finished_group_and_a_next_run_continues(

@@ -220,20 +220,25 @@ def _tuple_rows(batch: list[_Pending]) -> list[tuple[object, ...]]:
     """
     first: dict[int, tuple[GrowingTuples, int]] = {}
     for p in batch:
-        for _, data, start, _, _ in p.spans:
-            known = first.get(id(data))
-            if known is None or start < known[1]:
-                first[id(data)] = (data, start)
+        for _, data, start, _, _ in p.spans:  # one S's spans come in order, back to back: its first is the start
+            first.setdefault(id(data), (data, start))
     read = {key: (start, data.since(start)) for key, (data, start) in first.items()}
     rows: list[tuple[object, ...]] = []
     for p in batch:
         rows.extend([(m, *t) for m, t in p.tuples])
-        for m, data, start, stop, generation in p.spans:
-            if data.generation != generation:
-                raise RuntimeError(f"a data set was cleared with {stop - start} of its tuples queued for the store")
+        for m, data, start, stop, _ in p.spans:
             base, tuples = read[id(data)]
             rows.extend([(m, *t) for t in tuples[start - base : stop - base]])
     return rows
+
+
+def _refuse_cleared(batch: Sequence[_Pending]) -> None:
+    """A RuntimeError if an S a span of ``batch`` reads was cleared since it was queued (its tuples are gone: no
+    run clears one, so this is a bug, said once — the group is not queued again)."""
+    for p in batch:
+        for _, data, start, stop, generation in p.spans:
+            if data.generation != generation:
+                raise RuntimeError(f"a data set was cleared with {stop - start} of its tuples queued for the store")
 
 
 #: The columns a group commit inserts into, by table, in the order of its rows.
@@ -534,7 +539,7 @@ class Store:
         the transaction of a group commit (the module docstring): now if :data:`GROUP_COMMIT_S` have passed
         since the last commit, else with the next execution's or at :meth:`flush`. :attr:`pending` says which.
         ``spans``: more new tuples, as spans of their S (:data:`~rplang.binding.TupleSpan`), after ``tuples``
-        and read at the flush, each S once for the whole group (:func:`_span_rows`).
+        and read at the flush, each S once for the whole group (:func:`_tuple_rows`).
         """
         # Queued as given (copied: the caller's lists may change); the rows are made at the flush, one pass a
         # table over the whole group, not five small ones an execution.
@@ -557,6 +562,7 @@ class Store:
         if not self._pending:
             return
         batch, self._pending = self._pending, []
+        _refuse_cleared(batch)
         try:
             with _Transaction(self._db, self.path):
                 db = self._db

@@ -558,7 +558,7 @@ def isotonic_fit(
     tied points separately and give them different values at one offset.
     Returns ``(offsets, fitted signals, weights)``, one entry per distinct
     offset, offsets ascending; the fitted signals are monotone in the given
-    direction.
+    direction. ``x`` is not empty (every caller's holds the root, (0, 0)).
 
     The hot path of every refit: each step is the cheapest numpy call that gives the same floats
     (``a[1:] - a[:-1]`` is ``np.diff``; with no tied offsets, pooling is the identity and
@@ -697,8 +697,10 @@ def _isotonic_knots(
 
 def _rooted_weights(weights: FloatArray) -> FloatArray:
     """``np.concatenate((weights, _ROOT_WEIGHT))``, the root's weight after the tuples', kept for the last weights
-    that no one can write (an array of its own, read-only): a calibration's FORGET weights are one such array for
-    every refit once its window is full (``Calibration._weights``), so a Case 2 refit concatenates them once."""
+    that no one can write (an array of its own, read-only; its owner never makes it writable again): a
+    calibration's FORGET weights are one such array for every refit once its window is full
+    (``Calibration._weights``), so the shipped task's Case 2 refit concatenates them once. Only the last array is
+    kept: two Case 2 FORGET mappings refitting in turn concatenate at each refit, as before."""
     global _ROOTED
     last, rooted = _ROOTED  # read once: a thread that replaced it meanwhile leaves this one a pair that matches
     if last is weights:
