@@ -13,7 +13,7 @@ one run (medians of 3, wall and CPU seconds):
   for every smaller store; beside it what a run asks next (``last_execution``,
   ``last_clock``);
 * the cost of committing an execution (``Store.commit_execution`` as a run
-  calls it: two mappings, a tuple, two hits, two residuals), wall and CPU
+  calls it: two mappings, a tuple as a span of S, two hits, two residuals), wall and CPU
   microseconds, with one transaction per execution (``GROUP_COMMIT_S`` 0) and
   with the group commit, against the goal of about 80 us.
 
@@ -34,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from rplang import store as store_module  # noqa: E402
+from rplang.engine.dataset import DataSet  # noqa: E402
 from rplang.engine.record import DataTuple  # noqa: E402
 from rplang.engine.spec import LinearCombination, MappingSpec  # noqa: E402
 from rplang.geometry import Pose  # noqa: E402
@@ -125,11 +126,15 @@ def commit_cost(executions: int, window: float) -> Clock:
         with tempfile.TemporaryDirectory() as folder, Store(Path(folder) / "c.calib.sqlite") as store:
             run = store.begin_run("bench.rp", None, 1, "sim")
             ids = [store.open_mapping(spec, Pose(600, 0, 150, 0, 180, 0))[0].id for spec in specs]
+            # The mapping's S, grown as a run grows it (the append, ~1 us, is timed with the commit): an
+            # execution's new tuples are a span of it, read at the group's flush from S as it is then
+            data = DataSet()
             start = _now()
             for n in range(1, executions + 1):
+                data.append((n % 480) - 240.0, 0.27 * n, n * 2.5, "update", n)
                 store.commit_execution(
-                    run, n, n * 2.5, [(ids[0], DataTuple((n % 480) - 240.0, 0.27 * n, n * 2.5, "update", n))],
-                    None, [(i, 0.0) for i in ids], [(i, n % 3 > 0) for i in ids],
+                    run, n, n * 2.5, (), None, [(i, 0.0) for i in ids], [(i, n % 3 > 0) for i in ids],
+                    spans=[(ids[0], data, n - 1, n)],
                 )  # fmt: skip
             store.flush()
             wall, cpu = _since(start)

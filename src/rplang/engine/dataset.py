@@ -203,7 +203,7 @@ class DataSet:
         """
         stop = self._n
         start = 0 if window is None else max(0, stop - window)
-        return self._by_offset.order(self._x, start, stop, self.version - stop)
+        return self._by_offset.order(self._x, start, stop, self.version - stop)  # (self.generation, written out)
 
     def view(
         self, window: int | None = None, age: float | None = None, now: float | None = None, end: int | None = None

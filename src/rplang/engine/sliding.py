@@ -102,7 +102,7 @@ class SlidingIsotonic:
         The lists are the state's own: copy them before keeping them past the next call.
         """
         n = len(data)
-        key = (data, data.version - n)
+        key = (data, data.version - n)  # (data.generation, without its property's call: every knots())
         anchor = n - n % self.every
         if self._key != key or not self.anchor == anchor <= self.size <= n:
             self._build(data, anchor, anchor)
