@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT / "src"))
 from rplang.api import Loaded, run  # noqa: E402
 from rplang.engine import calibration as calibration_module  # noqa: E402
 from rplang.engine.calibration import Calibration  # noqa: E402
-from throughput import loaded  # noqa: E402 — the program with its ESTIMATOR rows replaced, as there
+from throughput import KEEP, loaded  # noqa: E402 — the program with its ESTIMATOR rows replaced, as there
 
 #: The calls calibrations.py makes into a 1-D calibration during a run.
 CALLS = ("start_execution", "observed", "set_reference", "locate", "update", "step", "settle")
@@ -76,7 +76,7 @@ def record(executions: int, program: Loaded) -> tuple[list[Calibration], list[Ca
     for name in CALLS:
         setattr(Calibration, name, recording(name))
     try:
-        run(program, executions, out=lambda _: None, keep=100)
+        run(program, executions, out=lambda _: None, keep=KEEP)
     finally:
         for name, method in originals.items():
             setattr(Calibration, name, method)

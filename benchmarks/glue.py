@@ -17,7 +17,8 @@ machine enters it least), the median over three seeds, each timed once after one
 * floor — the simulator's calls replayed alone (``throughput.replay``);
 * glue = canned − engine − answers, and what the three cost together beyond their parts:
   full − floor − engine − glue (the processor's caches and branch predictors, shared by three working sets
-  where each replay has one; the count of instructions — callgrind — has no such remainder).
+  where each replay has one; in instructions — callgrind — the remainder is negative instead: each replay pays
+  for its own loop).
 
 Usage: ``python benchmarks/glue.py [--quick] [--estimator NAME|shipped]`` (default ``isotonic``, the project's
 default engine: the program's ESTIMATOR rows replaced). Nothing is asserted about time.

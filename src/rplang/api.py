@@ -20,7 +20,7 @@ from rplang import backends
 from rplang.backends.base import Backend
 from rplang.builtins import Builtin, registry
 from rplang.checker import Program, check
-from rplang.errors import ProgramError, Span
+from rplang.errors import too_deep
 from rplang.modules import link
 from rplang.parser import parse
 from rplang.source import read_source as read_source  # the CLI reads programs through the API
@@ -56,11 +56,6 @@ def load_source(
     except RecursionError:
         raise too_deep(file) from None
     return Loaded(program, backend, builtins, source)
-
-
-def too_deep(file: str) -> ProgramError:
-    """The error of a program nested too deeply to parse or check (Python's recursion limit reached)."""
-    return ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2))
 
 
 def load(path: str | Path, *, backend: Backend | None = None, entry: str | None = None) -> Loaded:

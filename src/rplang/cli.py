@@ -434,7 +434,7 @@ def _beside_broken_cell(broken: ConfigError, source: str, file: str) -> ErrorLis
     sensors, actions and taught poses; checked against another cell it would call names undefined that the
     user's cell has, so it waits for the cell. ``rp check`` and ``rp run`` say the same. Exit 65, as either alone
     (a syntax error and a cell that does not read are both a file to mend before anything can run)."""
-    from rplang.api import too_deep
+    from rplang.errors import too_deep
     from rplang.modules import link
     from rplang.parser import parse
 
@@ -507,7 +507,11 @@ def _run(args: argparse.Namespace) -> int:
 
                 write(coverage, args.coverage)
         except RpError as error:  # the executions ran: say so, and where their calibration is
-            kept = f"; {'its' if report.count == 1 else 'their'} calibration is in {store.path}" if store else ""
+            kept = (
+                f"; {'its' if report.count == 1 else 'their'} calibration is in {store.path}"
+                if store is not None
+                else ""
+            )
             error.notes = (*error.notes, f"the {counted(report.count, 'execution')} ran{kept}")
             raise
     except RpError as error:

@@ -202,6 +202,12 @@ class LimitReached(RpRuntimeError):
     """A safety limit of the run (steps, call depth, string budget): no TRY handles it."""
 
 
+def too_deep(file: str) -> ProgramError:
+    """The error of a program nested too deeply to parse or check (Python's recursion limit reached): the one
+    message the API, ``rp check`` and the editor give."""
+    return ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2))
+
+
 class ErrorList(ProgramError):
     """Several errors found at once (the checker reports all of them), in the order a user reads them.
 

@@ -543,7 +543,8 @@ class _Compiler:
         local = self._local(node.target)  # MOVE offsetest: its slot, read here (a call fewer)
 
         def refused(value: Value) -> RpRuntimeError:
-            if value is _UNSET and isinstance(node.target, ast.Var):
+            if value is _UNSET:  # only a slot read gives it (a global's read raises its own error)
+                assert isinstance(node.target, ast.Var)
                 return _unassigned(node.target)
             return RpRuntimeError(messages.needs("MOVE", "pose", type_name(value)), target_span)
 
@@ -920,7 +921,8 @@ class _Compiler:
 
             return call_at_once
 
-        def call(slots: Any) -> Value:  # (fixed arguments with checks: ``args`` gives the same values)
+        def call(slots: Any) -> Value:  # (fixed arguments with checks: ``args`` gives the same values; its ending
+            # is call_at_once's: keep the two the same)
             values: Sequence[Value]
             if single is not None:
                 values = (single(slots),)

@@ -81,7 +81,8 @@ def _cycle_time_lines(report: Report) -> list[str]:
     timed = report.count - report.failures  # the executions whose cycle times count
     if timed < 2 * CYCLE_TIMES:
         return [f"  cycle time: {mean:.2f} s mean over {counted(timed, 'execution')}"]
-    return [f"  cycle time: {first:.2f} s mean over the first 10 executions, {last:.2f} s over the last 10"]
+    n = CYCLE_TIMES
+    return [f"  cycle time: {first:.2f} s mean over the first {n} executions, {last:.2f} s over the last {n}"]
 
 
 def _shown_path(path: str) -> str:

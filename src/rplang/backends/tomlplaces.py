@@ -138,7 +138,11 @@ class Places:
                 name = _key_name(self._string())
             else:
                 match = _BARE.match(self.text, self._at)
-                name, self._at = (match.group(), match.end()) if match else ("", min(self._at + 1, len(self.text)))
+                if match:
+                    name, self._at = match.group(), match.end()
+                else:
+                    name = ""
+                    self._step()
             path = (*path, name)
             parts.append((path, self.span(start, self._at)))
             self._skip()
@@ -188,7 +192,9 @@ class Places:
                 end += 1
             # Not TOML (``[}``, ``a = ,``): no value is written here; step over the character, so that a list
             # goes on to its next entry rather than scan this place again.
-            self._at = end if end > start else min(start + 1, len(self.text))
+            self._at = end
+            if end == start:
+                self._step()
             while self._at > start and self.text[self._at - 1] in _BLANK + "\r":
                 self._at -= 1
         self.values[path] = self.span(start, self._at)

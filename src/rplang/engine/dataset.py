@@ -132,10 +132,11 @@ class DataSet:
         return self._x[start:stop].tolist(), self._s[start:stop].tolist()
 
     def since(self, start: int) -> list[DataTuple]:
-        """The tuples from index ``start`` on (what an execution added, to commit), as :meth:`__getitem__` gives them.
+        """The tuples from index ``start`` on, as :meth:`__getitem__` gives them: what a group of executions added,
+        read once at the store's flush (which slices each execution's span out of it).
 
         Each column's range is read at once (``tolist`` gives the floats and ints ``float()``/``int()`` give one
-        element at a time): the store's commit after every execution read five numpy scalars a tuple.
+        element at a time), not five numpy scalars a tuple.
         """
         stop = self._n
         if start >= stop:

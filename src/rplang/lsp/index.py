@@ -25,7 +25,7 @@ from rplang import ast
 from rplang.backends.base import Backend
 from rplang.builtins import Builtin, registry
 from rplang.checker import Program, check
-from rplang.errors import ConfigError, ProgramError, RpError, Span
+from rplang.errors import ConfigError, ProgramError, RpError, Span, too_deep
 from rplang.lexis import Token, tokenize
 from rplang.modules import link
 from rplang.parser import parse
@@ -135,7 +135,7 @@ def analyse(text: str, file: str, cell: Cell | None = None) -> Index:
     except ProgramError as error:
         index.errors = list(error.diagnostics())
     except RecursionError:
-        index.errors = [ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2))]
+        index.errors = [too_deep(file)]
     if cell is not None:
         index.builtins = registry(cell.backend)
     if index.module is not None:
@@ -146,7 +146,7 @@ def analyse(text: str, file: str, cell: Cell | None = None) -> Index:
         except ProgramError as error:
             index.errors = list(error.diagnostics())
         except RecursionError:
-            index.errors = [ProgramError("the program is nested too deeply to check", Span(file, 1, 1, 1, 2))]
+            index.errors = [too_deep(file)]
     _Resolver(index).run()
     return index
 
@@ -163,7 +163,7 @@ def _link(index: Index, module: ast.Module) -> ast.Module | None:
     except ProgramError as error:
         index.errors = list(error.diagnostics())
     except RecursionError:
-        index.errors = [ProgramError("the program is nested too deeply to check", Span(index.file, 1, 1, 1, 2))]
+        index.errors = [too_deep(index.file)]
     return None
 
 

@@ -65,8 +65,8 @@ from rplang.backends.sim.sensing import describe_sensor
 from rplang.backends.tomlfile import key_span
 from rplang.geometry import AXIS_INDEX, Matrix, Pose, abc_rotation, matmul, transpose
 
-# numpy is imported when the first random number is drawn, not to check a program: the functions that draw
-# import seeding (and so numpy) then (_Seeding), and keep its makers.
+# numpy is imported when the first random number is drawn, not to check a program: the first draw imports
+# seeding (and so numpy) through _Seeding, which keeps its two makers.
 if TYPE_CHECKING:
     import numpy as np
 
@@ -250,8 +250,8 @@ class SimBackend:
         self._bodies: dict[str, world.Body] = {}
         self._supports: dict[str, world.Body] = {}
         self._all: list[world.Body] = []
-        # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world,
-        # the only places that change them); a distance sensor's reader keeps what it saw at which version.
+        # The scene's version: one more whenever the tool or a solid may have moved (_put_tool, _set_world and
+        # reset, the only places that change them); a distance sensor's reader keeps what it saw at which version.
         self._moved = 0
         self._units: dict[str, tuple[float, float]] | None = None  # each distance sensor's (gain, offset V)
         self._looks: dict[str, str] = {}  # _look's text per sensor: the cell file is scanned once, not per fault

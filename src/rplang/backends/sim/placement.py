@@ -45,9 +45,10 @@ class Placer:
 
     def __init__(self, cell: Cell) -> None:
         self.supports = [_Solid(name, spec, None) for name, spec in cell.supports.items()]
-        nominal = {solid.name: solid for solid in self.supports}
+        supports_by_name = {solid.name: solid for solid in self.supports}
         self.objects = [
-            _Solid(name, spec, nominal[spec.on] if spec.on is not None else None) for name, spec in cell.objects.items()
+            _Solid(name, spec, supports_by_name[spec.on] if spec.on is not None else None)
+            for name, spec in cell.objects.items()
         ]
         solids = [*self.supports, *self.objects]
         self.uniform = all(uniform for solid in solids for _, uniform, _, _ in solid.draws)

@@ -174,7 +174,8 @@ def carry(body: Body, tool: Pose, r: Matrix | None = None) -> None:
 
 
 def slab(o: Vector, d: Vector, bounds: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
-    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None."""
+    """The interval of the ray o + t·d inside an axis-aligned box (the slab method), or None: :func:`box_interval`
+    on vectors (the world's own rays call it directly, a call fewer)."""
     return box_interval(*o, *d, bounds)
 
 
@@ -240,8 +241,8 @@ def _intersect(p: tuple[float, float] | None, q: tuple[float, float] | None) -> 
 def _outer_interval(body: Body, o: Vector, d: Vector) -> tuple[float, float] | None:
     shape = body.shape
     if shape.kind == "box":
-        return slab(o, d, body.bounds)
-    return _intersect(slab(o, d, body.bounds), _tube(o, d, shape.axis, _tube_centre(shape), _radius(shape)))
+        return box_interval(*o, *d, body.bounds)
+    return _intersect(box_interval(*o, *d, body.bounds), _tube(o, d, shape.axis, _tube_centre(shape), _radius(shape)))
 
 
 def _radius(shape: Shape) -> float:
@@ -263,7 +264,7 @@ def _cavity_bounds(cavity: Cavity) -> tuple[tuple[float, float], ...]:
 
 
 def _cavity_interval(cavity: Cavity, o: Vector, d: Vector) -> tuple[float, float] | None:
-    column = slab(o, d, _cavity_bounds(cavity))
+    column = box_interval(*o, *d, _cavity_bounds(cavity))
     if cavity.shape == "box":
         return column
     return _intersect(column, _tube(o, d, 2, cavity.at, cavity.size[0] / 2))
